@@ -78,3 +78,141 @@ def test_collector_two_workers_split_envs():
     # next_obs is the following observation inside an episode
     t = 10
     assert np.allclose(arrays["next_obs"][t], arrays["obs"][t + 1])
+
+
+# ----------------------------------------------------------------------------- direct MuJoCo stepping
+
+FAST_TASKS = ("HalfCheetah-v5", "Walker2d-v5")
+
+
+def _compare_vec_envs(task, kwargs, steps, n=4, seed=7, scale=1.0):
+    """Step a directly stepped SerialVecEnv and a gymnasium-stepped one with the same seeds and actions."""
+    fast = SerialVecEnv(task, n, kwargs, seed=seed)
+    slow = SerialVecEnv(task, n, kwargs, seed=seed, direct=False)
+    assert fast.direct and not slow.direct
+    rng = np.random.default_rng(seed)
+    o_f, o_s = fast.reset(), slow.reset()
+    assert np.array_equal(o_f, o_s)
+    ends = {"terminated": 0, "truncated": 0}
+    episodes = []
+    for t in range(steps):
+        # beyond the action bounds sometimes: both clip the same way
+        act = scale * rng.standard_normal((n, fast.act_dim))
+        a, b = fast.step(act), slow.step(act)
+        for field in ("obs", "final_obs", "rewards", "terminated", "truncated"):
+            x, y = getattr(a, field), getattr(b, field)
+            assert x.dtype == y.dtype and np.array_equal(x, y), (task, t, field)
+        assert a.episodes == b.episodes, (task, t)  # (index, return, length): returns equal exactly
+        ends["terminated"] += int(a.terminated.sum())
+        ends["truncated"] += int(a.truncated.sum())
+        episodes.extend(a.episodes)
+    assert np.array_equal(fast._ret, slow._ret) and np.array_equal(fast._len, slow._len)
+    fast.close()
+    slow.close()
+    return ends, episodes
+
+
+@pytest.mark.parametrize("task", FAST_TASKS)
+def test_direct_stepping_equals_gymnasium(task):
+    """Observations, rewards, flags and episode returns bit-identical to gymnasium over thousands of
+    steps with resets: time limits (both tasks) and falls (Walker2d)."""
+    ends, episodes = _compare_vec_envs(task, {"max_episode_steps": 300}, 1500)
+    assert len(episodes) >= 4 * 4
+    assert ends["terminated"] > 0 if task == "Walker2d-v5" else ends["truncated"] > 0
+    if task == "Walker2d-v5":  # random actions fall within 300 steps; a shorter limit also truncates
+        ends, _ = _compare_vec_envs(task, {"max_episode_steps": 25}, 1000, seed=3, scale=0.5)
+        assert ends["truncated"] > 0 and ends["terminated"] > 0
+    # the default time limit (1,000 steps), smaller actions: longer Walker2d episodes
+    ends, _ = _compare_vec_envs(task, None, 1200, n=2, seed=1, scale=0.3)
+    assert ends["truncated"] + ends["terminated"] > 0
+
+
+@pytest.mark.parametrize("task, kwargs", [
+    ("HalfCheetah-v5", {"forward_reward_weight": 2.0, "ctrl_cost_weight": 0.3, "reset_noise_scale": 0.2,
+                        "exclude_current_positions_from_observation": False, "max_episode_steps": 100}),
+    ("Walker2d-v5", {"healthy_reward": 0.5, "healthy_z_range": [0.9, 2.0], "healthy_angle_range": (-0.5, 0.5),
+                     "ctrl_cost_weight": 0.01, "forward_reward_weight": 1.5, "max_episode_steps": 200}),
+    ("Walker2d-v5", {"terminate_when_unhealthy": False, "exclude_current_positions_from_observation": False,
+                     "max_episode_steps": 150}),
+])
+def test_direct_stepping_equals_gymnasium_with_kwargs(task, kwargs):
+    ends, _ = _compare_vec_envs(task, kwargs, 600, n=3, seed=11)
+    assert ends["truncated"] + ends["terminated"] > 0
+    if kwargs.get("terminate_when_unhealthy") is False:
+        assert ends["terminated"] == 0
+
+
+@pytest.mark.parametrize("task", FAST_TASKS)
+def test_direct_stepper_equals_raw_env_step_float64(task):
+    """Before uidil's float32 casts: the stepper's float64 results equal gymnasium's ``env.step``."""
+    from uidil.envs.fast import direct_stepper
+    from uidil.envs.registry import make_env
+
+    n = 3
+    envs_f = [make_env(task) for _ in range(n)]
+    envs_s = [make_env(task) for _ in range(n)]
+    raw_s = [e.unwrapped for e in envs_s]
+    stepper = direct_stepper(task, {}, [e.unwrapped for e in envs_f])
+    assert stepper is not None
+    for i in range(n):
+        o1, o2 = envs_f[i].reset(seed=i)[0], envs_s[i].reset(seed=i)[0]
+        assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    low, high = envs_f[0].action_space.low, envs_f[0].action_space.high
+    resets = 0
+    for t in range(2000):
+        act = np.clip(rng.standard_normal((n, len(low))), low, high)
+        obs, rew, term = stepper.step(act)
+        for i in range(n):
+            o, r, te, tr, _ = raw_s[i].step(act[i])
+            assert obs.dtype == o.dtype and np.array_equal(obs[i], o), (t, i)
+            assert rew[i] == r and bool(term[i]) == te and not tr, (t, i)
+            if te or t % 500 == 499:
+                resets += 1
+                assert np.array_equal(envs_f[i].reset()[0], envs_s[i].reset()[0])
+    assert resets > 0
+    for e in envs_f + envs_s:
+        e.close()
+
+
+def test_direct_stepping_falls_back_to_gymnasium(monkeypatch):
+    """Other tasks, unusual keyword arguments and UIDIL_DIRECT_STEP=0 step through gymnasium."""
+    assert SerialVecEnv("HalfCheetah-v5", 1).direct and SerialVecEnv("Walker2d-v5", 1).direct
+    assert SerialVecEnv("HalfCheetah-v5", 1, {"max_episode_steps": 50}).direct
+    for task, kwargs in [("Hopper-v5", None), ("HalfCheetah-v4", None), ("Walker2d-v4", None), (TASK_ID, None),
+                         ("HalfCheetah-v5", {"frame_skip": 2}), ("Walker2d-v5", {"frame_skip": 8}),
+                         ("HalfCheetah-v5", {"render_mode": "rgb_array"})]:
+        assert not SerialVecEnv(task, 1, kwargs).direct, (task, kwargs)
+    assert not SerialVecEnv("HalfCheetah-v5", 1, direct=False).direct
+    monkeypatch.setenv("UIDIL_DIRECT_STEP", "0")
+    assert not SerialVecEnv("Walker2d-v5", 1).direct
+    # a subclass may change step(): not reproduced
+    from gymnasium.envs.mujoco.half_cheetah_v5 import HalfCheetahEnv
+
+    from uidil.envs.fast import supported
+
+    class Changed(HalfCheetahEnv):
+        pass
+
+    env = Changed()
+    assert not supported("HalfCheetah-v5", {}, [env])
+    env.close()
+
+
+def test_collector_direct_equals_gymnasium_in_workers():
+    """Rollouts and evaluations from worker processes do not depend on who steps MuJoCo."""
+    pol = GaussianPolicy(17, 6, (8,))
+    actor = NumpyActor(pol)
+    outs = []
+    for direct in (True, False):
+        with Collector("HalfCheetah-v5", 4, 30, eval_episodes=2, env_kwargs={"max_episode_steps": 40}, seed=2,
+                       num_workers=2, direct=direct) as col:
+            a, ep_a = col.collect(actor)
+            b, ep_b = col.collect(actor)
+            ev = col.evaluate(actor)
+        outs.append((a, b, ev, ep_a + ep_b))
+    (a0, b0, ev0, ep0), (a1, b1, ev1, ep1) = outs
+    for k in a0:
+        assert np.array_equal(a0[k], a1[k]) and np.array_equal(b0[k], b1[k]), k
+    assert np.array_equal(ev0[0], ev1[0]) and np.array_equal(ev0[1], ev1[1])
+    assert ep0 == ep1 and len(ep0) == 4

@@ -1,4 +1,5 @@
-"""The adversarial methods beyond GAIL / UID-GAIL: losses by hand, Theorem 2's optimum, WGAIL weights."""
+"""The adversarial methods beyond GAIL / UID-GAIL: losses by hand, Theorem 2's optimum, WGAIL weights,
+methods as declared pieces (a new loss is one function and one registry row)."""
 
 import math
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from uidil.algorithms.methods import METHODS, wgail_weights
+from uidil.algorithms.methods import METHODS, wgail_frozen, wgail_weights
 from uidil.nets import mlp
 from uidil.objectives import DIVERGENCES, fgan_loss, uid_loss
 from uidil.objectives.losses import pu_gail_loss, uid_wail_authors_loss
@@ -68,7 +69,7 @@ def test_pu_gail_loss_by_hand():
     d = torch.tensor(demo, requires_grad=True)
     loss, m = pu_gail_loss(eta, "nnpu")(d, torch.tensor(agent))
     assert m["loss"] == pytest.approx(eta * np.mean([sp(-z) for z in demo]), rel=1e-6)
-    assert float(loss) == pytest.approx(-neg, rel=1e-6)
+    assert float(loss.detach()) == pytest.approx(-neg, rel=1e-6)
 
 
 @pytest.mark.parametrize("name", sorted(DIVERGENCES))
@@ -134,35 +135,51 @@ def test_uid_discriminator_approaches_theorem_2_optimum():
     assert float((printed - derived).abs().max()) > 0.3
 
 
-class FakeTrainer:
-    def __init__(self):
-        from uidil.config import TrainConfig
-        from uidil.nets import GaussianPolicy
-
-        self.cfg = TrainConfig(method="wgail", steps=100, wgail_beta=1.0, wgail_freeze=0.1)
-        torch.manual_seed(0)
-        self.policy = GaussianPolicy(1, 1, (4,), obs_norm=False)
-        self.demo_obs = np.zeros((2, 1), np.float32)
-        self.demo_act = np.array([[0.0], [1.0]], np.float32)
-        self.demo_x = torch.zeros(2, 2)
-        self.disc = lambda x: torch.tensor([0.0, math.log(3.0)])  # D = 1/2 and 3/4
-        self.demo_w = None
-        self.step = 0
-
-
 def test_wgail_weights_by_hand_and_freeze():
-    t = FakeTrainer()
-    wgail_weights(t)
-    with torch.no_grad():
-        logp = t.policy.log_prob(torch.as_tensor(t.demo_obs), torch.as_tensor(t.demo_act)).numpy()
-    # w = [(1/D - 1) pi(a|s)]^(1/2): (1 * pi_0)^0.5 and (1/3 * pi_1)^0.5, normalised to mean 1
-    raw = np.array([(1.0 * math.exp(logp[0])) ** 0.5, (1 / 3 * math.exp(logp[1])) ** 0.5])
-    assert t.demo_w.numpy() == pytest.approx(raw / raw.mean(), rel=1e-5)
-    frozen = t.demo_w.clone()
-    t.step = 50  # past 10% of the 100-step budget: weights stay
-    t.disc = lambda x: torch.tensor([5.0, -5.0])
-    assert wgail_weights(t)["wgail/frozen"] == 1.0
-    assert torch.equal(t.demo_w, frozen)
+    from uidil.config import TrainConfig
+
+    cfg = TrainConfig(method="wgail", steps=100, wgail_beta=1.0, wgail_freeze=0.1)
+    logits = torch.tensor([0.0, math.log(3.0)])  # D = 1/2 and 3/4
+    logp = torch.tensor([-1.0, -2.0])  # log pi(a|s) of the two demonstrations
+    w, m = wgail_weights(logits, logp, cfg)
+    # w = [(1/D - 1) pi(a|s)]^(1/2): (1 * e^-1)^0.5 and (1/3 * e^-2)^0.5, normalised to mean 1
+    raw = np.array([(1.0 * math.exp(-1.0)) ** 0.5, (1 / 3 * math.exp(-2.0)) ** 0.5])
+    assert w.numpy() == pytest.approx(raw / raw.mean(), rel=1e-5)
+    assert m["wgail/w_max"] == pytest.approx(float(w.max()))
+    # beta -> 0: w proportional to (1/D - 1) pi itself
+    w0, _ = wgail_weights(logits, logp, TrainConfig(method="wgail", wgail_beta=0.0))
+    raw0 = np.array([math.exp(-1.0), math.exp(-2.0) / 3])
+    assert w0.numpy() == pytest.approx(raw0 / raw0.mean(), rel=1e-5)
+    # frozen from 10% of the 100-step budget on
+    assert not wgail_frozen(cfg, 9) and wgail_frozen(cfg, 10) and wgail_frozen(cfg, 50)
+
+
+def test_wgail_weights_held_by_the_loop_freeze():
+    """The adversarial component re-estimates the declared weights until the freeze rule says
+    stop, always at least once, and keeps them afterwards."""
+    from uidil.algorithms.adversarial import AdversarialImitation
+    from uidil.config import TrainConfig
+    from uidil.envs.toy import scripted_demos
+    from uidil.nets import GaussianPolicy
+
+    cfg = TrainConfig(method="wgail", steps=100, wgail_freeze=0.1, hidden=(8,), disc_updates=1, disc_batch=16)
+    demos = scripted_demos(2, 0.5, seed=1)
+    torch.manual_seed(0)
+
+    def disc_input(obs, act):
+        return torch.as_tensor(np.concatenate([obs, act], 1), dtype=torch.float32)
+
+    part = AdversarialImitation(cfg, METHODS["wgail"], demos, demos.without_labels(), disc_input,
+                                np.random.default_rng(0))
+    policy = GaussianPolicy(2, 2, (8,), obs_norm=False)
+    assert part.weights is None
+    assert part.update_weights(policy, step=50) == pytest.approx(
+        {"wgail/frozen": 0.0, "wgail/w_max": float(part.weights.max()), "wgail/w_min": float(part.weights.min())})
+    first = part.weights.clone()
+    assert first.shape == (demos.n,) and float(first.mean()) == pytest.approx(1.0, rel=1e-5)
+    part.update_discriminator(disc_input(demos.observations, demos.actions))
+    assert part.update_weights(policy, step=60) == {"wgail/frozen": 1.0}
+    assert torch.equal(part.weights, first)
 
 
 def test_weighted_gail_loss_by_hand_and_equals_2iwil_form():
@@ -175,3 +192,122 @@ def test_weighted_gail_loss_by_hand_and_equals_2iwil_form():
     assert float(loss) == pytest.approx(expected, rel=1e-6)
     loss2, _ = iwgail_loss(torch.tensor(demo), torch.tensor(agent), torch.tensor(w))
     assert float(loss2) == pytest.approx(expected, rel=1e-6)
+
+
+# --- methods as declared pieces ---------------------------------------------------------------
+
+
+def toy_run(tmp_path, method: str, **fields):
+    """A fast-preset config on the toy task with two labelled sources (expert and noisy)."""
+    from uidil.config import TrainConfig, apply_preset
+    from uidil.data import Demonstrations, save
+    from uidil.envs.toy import TASK_ID, scripted_demos
+
+    path = tmp_path / "toy.h5"
+    if not path.exists():
+        save(Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
+                                         scripted_demos(4, 1.0, seed=2, name="noisy")]), path)
+    cfg = TrainConfig(method=method, task=TASK_ID, demos=str(path), out=str(tmp_path / method), **fields)
+    return apply_preset(cfg, "fast", explicit={"task", "demos", "out", *fields})
+
+
+def test_a_new_loss_is_one_function_and_one_registry_row(tmp_path, monkeypatch):
+    """A positive-unlabeled loss written here and one ``Method`` row are all a new method needs:
+    the loop builds its objective, trains it, logs it and records the settings it reads."""
+    import json
+
+    import torch.nn.functional as F
+
+    from uidil.algorithms.methods import Method
+    from uidil.algorithms.run import train_run
+    from uidil.objectives import get_divergence
+
+    def pu_positive_loss(prior: float):
+        """Demonstrations positive with class prior ``prior``, agent pairs unlabeled (non-negative risk)."""
+
+        def loss(logits_demo, logits_agent, w_demo=None):
+            # prior E_e[-log D]
+            pos = prior * F.softplus(-logits_demo).mean()
+            # E_theta[-log(1 - D)] - prior E_e[-log(1 - D)], clipped at 0
+            neg = F.softplus(logits_agent).mean() - prior * F.softplus(logits_demo).mean()
+            total = pos + torch.clamp(neg, min=0.0)
+            return total, {"loss": float(total.detach()), "neg_risk": float(neg.detach())}
+
+        return loss
+
+    monkeypatch.setitem(METHODS, "pu-new", Method(
+        "pu-new", "a throwaway PU discriminator", "this test", lambda cfg: pu_positive_loss(cfg.pu_prior),
+        lambda cfg: get_divergence("js").reward, reads=("pu_prior",)))
+    cfg = toy_run(tmp_path, "pu-new", pu_prior=0.3)
+    summary = train_run(cfg, progress=False)
+    assert summary["method"] == "pu-new" and summary["evaluations"] == 2
+    assert summary["settings"]["pu_prior"] == 0.3
+    assert "alpha" not in summary["settings"] and "correction" not in summary["settings"]
+    rows = [json.loads(x) for x in (tmp_path / "pu-new" / "metrics.jsonl").read_text().splitlines()]
+    assert {"disc/loss", "disc/neg_risk", "disc/acc_demo", "disc/p_demo/expert", "disc/p_demo/noisy"} <= set(rows[-1])
+
+
+#: Evaluation returns of fast-preset runs (4,000 steps, an evaluation every 500) on the UID authors'
+#: D2 HalfCheetah files, recorded with the code before the methods became declared pieces (when
+#: IC-GAIL's setup replaced the trainer's objective and WGAIL's and 2IWIL's hooks wrote its weights).
+RECORDED = {
+    "wgail": ({"method": "wgail"}, [
+        -0.8363290900991625, -0.4962645726131664, -1.2949180866710506, -0.8944379564740328,
+        -1.8521003494212502, -1.9559058513801388, -1.850376108969193, -1.5094880190072015]),
+    "2iwil": ({"method": "2iwil"}, [
+        -0.8357866680409509, -0.5679810567886154, -1.2745116482712238, -1.213512290240678,
+        -2.438578555137644, -1.8850498888188296, -1.8651536377449136, -1.9501751798674452]),
+    "ic-gail": ({"method": "ic-gail"}, [
+        -0.836413023001099, -0.3229320167464291, -0.9972936109532254, -0.731759831524406,
+        -1.7160172680480215, -1.6175995118454152, -1.4556081589248806, -0.831111414672574]),
+    "ic-gail-gp": ({"method": "ic-gail", "grad_penalty": 10.0}, [
+        -0.8362759224469956, -0.43074489205462463, -1.1876266592474545, -0.8230594358991915,
+        -2.2636388601430797, -1.5729215947742838, -1.444326916914492, -1.0231380680512892]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RECORDED))
+def test_declared_pieces_train_as_the_hooks_did(d2_demos, tmp_path, name):
+    import json
+
+    from uidil.algorithms.run import train_run
+    from uidil.config import TrainConfig, apply_preset
+
+    fields, expected = RECORDED[name]
+    cfg = TrainConfig(demos=str(d2_demos), out=str(tmp_path / name), steps=4000, eval_every=500, **fields)
+    cfg = apply_preset(cfg, "fast", explicit={"demos", "out", "steps", "eval_every", *fields})
+    train_run(cfg, progress=False)
+    rows = [json.loads(x) for x in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in rows] == list(range(500, 4001, 500))
+    assert [r["eval/return_mean"] for r in rows] == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+def test_icgail_extra_inputs_reach_the_loss():
+    """IC-GAIL declares its labelled subset; the loop samples it with its generator and the objective
+    scores it in the same forward pass: the loss equals icgail_loss on those logits."""
+    from uidil.algorithms.methods import icgail_inputs
+    from uidil.config import TrainConfig
+    from uidil.envs.toy import scripted_demos
+    from uidil.objectives import on_logits
+    from uidil.objectives.icgail import icgail_logit_loss, icgail_loss
+
+    from uidil.data import Demonstrations
+
+    demos = Demonstrations.concatenate([scripted_demos(2, 0.0, seed=1, name="good"),
+                                        scripted_demos(2, 1.0, seed=2, name="bad")])
+    x = torch.as_tensor(np.concatenate([demos.observations, demos.actions], 1), dtype=torch.float32)
+    extra = icgail_inputs(TrainConfig(method="ic-gail", conf_fraction=0.5), demos, x)
+    assert len(extra.x) == demos.n // 2 and set(extra.per_row) == {"confidence"}
+    assert extra.metrics["icgail/prior"] == pytest.approx(float(extra.per_row["confidence"].mean()))
+    batch = extra.sample(np.random.default_rng(0), 8)
+    j = np.random.default_rng(0).integers(0, len(extra.x), 8)
+    assert torch.equal(batch.x, extra.x[j]) and torch.equal(batch.kwargs["confidence"], extra.per_row["confidence"][j])
+    torch.manual_seed(0)
+    disc = mlp(4, 1, (8,))
+
+    def d(inp):
+        return disc(inp).squeeze(-1)
+
+    loss, _ = on_logits(icgail_logit_loss())(d, x[:5], x[5:9], None, batch)
+    expected, _ = icgail_loss(d(batch.x), batch.kwargs["confidence"], d(x[:5]), d(x[5:9]), extra.constants["prior"])
+    assert float(loss.detach()) == pytest.approx(float(expected.detach()), rel=1e-6)

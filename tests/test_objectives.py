@@ -73,7 +73,7 @@ def grads(loss_fn, demo, agent):
     d, a = demo.clone().requires_grad_(True), agent.clone().requires_grad_(True)
     loss, m = loss_fn(d, a)
     loss.backward()
-    return d.grad, a.grad, float(loss), m
+    return d.grad, a.grad, float(loss.detach()), m
 
 
 def test_corrections_differ_exactly_when_bracket_positive():
@@ -134,13 +134,13 @@ def test_gradient_penalty_on_a_linear_critic():
     # grad of x . w is w everywhere: penalty = (||w|| - 1)^2 = (5 - 1)^2 = 16
     disc = Linear([3.0, 4.0])
     xd, xa = torch.randn(8, 2), torch.randn(8, 2)
-    assert float(gradient_penalty(disc, xd, xa)) == pytest.approx(16.0, rel=1e-6)
-    assert float(gradient_penalty(disc, xd, xa, target=5.0)) == pytest.approx(0.0, abs=1e-10)
+    assert float(gradient_penalty(disc, xd, xa).detach()) == pytest.approx(16.0, rel=1e-6)
+    assert float(gradient_penalty(disc, xd, xa, target=5.0).detach()) == pytest.approx(0.0, abs=1e-10)
     base = on_logits(gail_loss())
     wrapped = with_gradient_penalty(base, weight=10.0)
     l0, _ = base(disc, xd, xa)
     l1, m = wrapped(disc, xd, xa)
-    assert float(l1) == pytest.approx(float(l0) + 160.0, rel=1e-5)
+    assert float(l1.detach()) == pytest.approx(float(l0.detach()) + 160.0, rel=1e-5)
     assert m["grad_penalty"] == pytest.approx(16.0, rel=1e-6)
 
 
@@ -152,10 +152,36 @@ def test_discriminator_loss_falls_on_a_fixed_batch():
     xd, xa = torch.randn(64, 4) + 1.0, torch.randn(64, 4) - 1.0
     for loss_fn in (on_logits(gail_loss()), on_logits(uid_loss(0.5, "nnpu"))):
         opt = torch.optim.Adam(disc.parameters(), lr=1e-2)
-        first = float(loss_fn(disc, xd, xa)[0])
+        first = float(loss_fn(disc, xd, xa)[0].detach())
         for _ in range(100):
             loss, _ = loss_fn(disc, xd, xa)
             opt.zero_grad()
             loss.backward()
             opt.step()
-        assert float(loss_fn(disc, xd, xa)[0]) < first - 0.1
+        assert float(loss_fn(disc, xd, xa)[0].detach()) < first - 0.1
+
+
+def test_extra_inputs_are_scored_with_the_batches_and_reach_the_wrapped_loss():
+    """A method's extra batch: its pairs go through the discriminator in the same forward pass
+    (logits_extra), its other fields reach the loss as keyword arguments, and the gradient penalty
+    wraps the objective without touching them."""
+    from uidil.objectives import ExtraBatch
+
+    disc = Linear([1.0, -2.0])
+    xd, xa, xe = torch.tensor([[1.0, 0.0]]), torch.tensor([[0.0, 1.0]]), torch.tensor([[2.0, 2.0], [1.0, 1.0]])
+    seen = {}
+
+    def loss(logits_demo, logits_agent, w_demo=None, *, logits_extra, scale):
+        seen.update(demo=logits_demo, agent=logits_agent, extra=logits_extra)
+        total = scale * (logits_demo.sum() + logits_agent.sum() + logits_extra.sum())
+        return total, {"loss": float(total.detach())}
+
+    extra = ExtraBatch(xe, {"scale": 2.0})
+    total, m = on_logits(loss)(disc, xd, xa, None, extra)
+    # logits x . w: demo 1, agent -2, extra -2 and -1; loss 2 * (1 - 2 - 3) = -8
+    assert seen["demo"].tolist() == [1.0] and seen["agent"].tolist() == [-2.0]
+    assert seen["extra"].tolist() == [-2.0, -1.0] and float(total.detach()) == -8.0
+    # the penalty (||w|| - 1)^2 = (sqrt(5) - 1)^2 on top, the extras passed through
+    wrapped, m = with_gradient_penalty(on_logits(loss), weight=1.0)(disc, xd, xa, None, extra)
+    assert float(wrapped.detach()) == pytest.approx(-8.0 + (math.sqrt(5.0) - 1.0) ** 2, rel=1e-6)
+    assert m["grad_penalty"] == pytest.approx((math.sqrt(5.0) - 1.0) ** 2, rel=1e-6)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from uidil.algorithms.adversarial import train
+from uidil.algorithms.run import train_run
 from uidil.cli import app
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations, save
@@ -80,7 +80,7 @@ def test_learners_never_see_hidden_labels(d2_demos, tmp_path, method):
         cfg = TrainConfig(method=method, demos=str(path), out=str(tmp_path / name), mixing="all")
         from uidil.config import apply_preset
 
-        summary = train(apply_preset(cfg, "fast", explicit={"mixing", "demos", "out"}), progress=False)
+        summary = train_run(apply_preset(cfg, "fast", explicit={"mixing", "demos", "out"}), progress=False)
         assert summary["steps"] > 0
     assert returns(tmp_path / "orig") == returns(tmp_path / "shuf")
 
@@ -178,7 +178,7 @@ def test_uid_gail_learns_point_goal(tmp_path):
     cfg = TrainConfig(method="uid-gail", task=TASK_ID, demos=str(tmp_path / "toy.h5"), steps=40_000,
                       out=str(tmp_path / "run"), batch_size=1000, num_envs=10, num_workers=0, eval_every=5000,
                       hidden=(32, 32), mixing="episodes", max_kl=0.02)
-    summary = train(cfg, progress=False)
+    summary = train_run(cfg, progress=False)
     first, last = returns(tmp_path / "run")[0], summary["last_return"]
     assert first < -30
     assert last > -20, returns(tmp_path / "run")
@@ -201,7 +201,7 @@ def test_drex_learns_point_goal(tmp_path):
                       out=str(tmp_path / "run"), batch_size=1000, num_envs=10, num_workers=0, eval_every=5000,
                       hidden=(32, 32), mixing="all", max_kl=0.02, rex_pairs=1000, rex_snippet=20,
                       rex_iterations=500, bc_steps=1000)
-    summary = train(cfg, progress=False)
+    summary = train_run(cfg, progress=False)
     assert summary["final_return"] > -30, returns(tmp_path / "run")
 
 
@@ -232,3 +232,131 @@ def test_expert_train_keeps_checkpoints_and_resumes(tmp_path):
 
     expert = load_expert(out)
     assert expert.final.step == 3000
+
+
+# --- evaluation schedule, summary, logs ------------------------------------------------------
+
+
+def toy_config(tmp_path, name="run", **fields) -> TrainConfig:
+    """A fast-preset run on the toy task with two labelled sources (expert and noisy)."""
+    from uidil.config import apply_preset
+
+    path = tmp_path / "toy.h5"
+    if not path.exists():
+        save(Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
+                                         scripted_demos(4, 1.0, seed=2, name="noisy")]), path)
+    fields.setdefault("method", "gail")
+    cfg = TrainConfig(task=TASK_ID, demos=str(path), out=str(tmp_path / name), **fields)
+    return apply_preset(cfg, "fast", explicit={"task", "demos", "out", *fields})
+
+
+def rows_of(run):
+    return [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_tail_schedule_evaluates_where_the_schedule_says(tmp_path):
+    from uidil.config import evaluations
+
+    cfg = toy_config(tmp_path, eval_schedule="tail", eval_every=500, eval_sparse_every=1000, eval_window=2,
+                     steps=4000)
+    summary = train_run(cfg, progress=False)
+    rows = rows_of(tmp_path / "run")
+    # the final window (the last 2 evaluations, steps 3000 to 4000) every 500 steps; every 1000 before it
+    assert [r["step"] for r in rows] == [1000, 2000, 3000, 3500, 4000]
+    returns_ = [r["eval/return_mean"] for r in rows]
+    assert summary["evaluations"] == 5 == evaluations(cfg)
+    assert summary["eval_schedule"] == "tail"
+    assert summary["return_last100"] == pytest.approx(np.mean(returns_[-2:]), rel=1e-12)
+    assert summary["final_return"] == pytest.approx(np.mean(returns_), rel=1e-12)  # 5 < final_window 10
+
+
+def test_run_folder_records_settings_sources_heartbeat_and_tensorboard(tmp_path):
+    import os
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from uidil.config import settings_read
+
+    cfg = toy_config(tmp_path, method="pu-gail")
+    summary = train_run(cfg, progress=False)
+    out = tmp_path / "run"
+    saved = json.loads((out / "summary.json").read_text())
+    assert saved == json.loads(json.dumps(summary))
+    # exactly the fields the method read: pu-gail's correction is recorded, UID's alpha is not
+    assert saved["settings"] == json.loads(json.dumps(settings_read(cfg)))
+    assert summary["settings"]["correction"] == "nnpu" and summary["settings"]["pu_prior"] == 0.5
+    assert "alpha" not in summary["settings"]
+    assert not {"alpha", "divergence", "correction"} & set(summary)
+    assert summary["demos_name"] == "toy" and summary["eval_schedule"] == "paper" and summary["evaluations"] == 2
+    # the training set's sources (authors mixing: the first 1,000 transitions of each; 200 here)
+    assert [(s["name"], s["transitions"]) for s in summary["demo_sources"]] == [("expert", 200), ("noisy", 200)]
+    expert, noisy = (s["mean_return"] for s in summary["demo_sources"])
+    assert expert > noisy
+    # the heartbeat of the last evaluation
+    beat = json.loads((out / "progress.json").read_text())
+    assert set(beat) == {"step", "steps", "last_return", "time", "pid", "host"}
+    assert beat["step"] == beat["steps"] == 2000 and beat["pid"] == os.getpid()
+    assert beat["last_return"] == summary["last_return"]
+    # every numeric value of every metrics row as a TensorBoard scalar at its step
+    acc = EventAccumulator(str(out / "tb"))
+    acc.Reload()
+    rows = rows_of(out)
+    assert {"eval/return_mean", "disc/loss", "disc/p_demo/expert"} <= set(acc.Tags()["scalars"])
+    events = acc.Scalars("eval/return_mean")
+    assert [e.step for e in events] == [r["step"] for r in rows] == [1000, 2000]
+    assert [e.value for e in events] == pytest.approx([r["eval/return_mean"] for r in rows], rel=1e-6)
+
+
+def test_progress_lines_without_a_terminal(tmp_path, monkeypatch, capsys):
+    """Under nohup or a scheduler (stderr not a terminal): a plain line every UIDIL_LOG_SECONDS."""
+    monkeypatch.setenv("UIDIL_LOG_SECONDS", "0")
+    train_run(toy_config(tmp_path), progress=True)
+    lines = capsys.readouterr().err.strip().splitlines()
+    label = f"gail {TASK_ID} seed 0: "
+    assert all(line.startswith(label) for line in lines), lines
+    assert lines[0] == label + "start at step 0/2,000"
+    assert "step 1,000/2,000, return -" in lines[2] and "steps/s" in lines[2]
+    assert lines[-1].startswith(label + "done, step 2,000/2,000, return ")
+    assert len(lines) == 2 + 4  # start, one per iteration of 500 steps, done
+
+
+def test_progress_reporter_rate_limits_itself(monkeypatch):
+    import io
+
+    from uidil.algorithms.progress import ProgressReporter
+
+    monkeypatch.delenv("UIDIL_LOG_SECONDS", raising=False)
+    stream = io.StringIO()
+    rep = ProgressReporter(True, "x", 100, stream=stream)
+    assert not rep.tty and rep.every == 30.0
+    rep.start()
+    for step in range(10, 101, 10):
+        rep.update(step, -1.5, 1000.0)
+    rep.stop(100, -1.5, 1000.0)
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "x: start at step 0/100"
+    assert lines[1].startswith("x: done, step 100/100, return -1.5, 1,000 steps/s") and len(lines) == 2
+    silent = io.StringIO()
+    rep = ProgressReporter(False, "x", 100, stream=silent)
+    rep.start()
+    rep.stop(100, None)
+    assert silent.getvalue() == ""
+
+
+@pytest.mark.parametrize("fields, env, message", [
+    ({"eval_schedule": "tial"}, None, "Did you mean 'tail'"),
+    ({"eval_window": 0}, None, "eval-window must be a positive integer"),
+    ({"eval_schedule": "tail", "eval_every": 500, "eval_sparse_every": 100}, None, "eval-sparse-every"),
+    ({"eval_every": 0}, None, "eval-every must be a positive integer"),
+    ({"checkpoint_every": -1}, None, "checkpoint-every"),
+    ({}, "soon", "UIDIL_LOG_SECONDS"),
+])
+def test_bad_schedule_fails_before_anything_is_written(tmp_path, monkeypatch, fields, env, message):
+    from uidil.errors import UidError
+
+    if env is not None:
+        monkeypatch.setenv("UIDIL_LOG_SECONDS", env)
+    cfg = toy_config(tmp_path, **fields)
+    with pytest.raises(UidError, match=message):
+        train_run(cfg, progress=False)
+    assert not (tmp_path / "run").exists()

@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from uidil.cli_config import explicit_options, flag, with_config_options
 from uidil.cli_demos import friendly
 from uidil.errors import UidError
 
@@ -17,91 +18,27 @@ app = typer.Typer(name="uid", help="Imitation learning from imperfect, unlabeled
                   no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
 console = Console()
 
-
-def _explicit(ctx: typer.Context) -> set[str]:
-    """Parameters the user set on the command line (a preset does not override those)."""
-    explicit = set()
-    for k in ctx.params:
-        src = ctx.get_parameter_source(k)
-        if src is not None and getattr(src, "name", str(src)).upper() not in ("DEFAULT", "DEFAULT_MAP"):
-            explicit.add(k)
-    return explicit
+TRAIN_FLAGS = [flag("overwrite", "Replace a run already in --out."),
+               flag("resume", "Continue the run in --out from its last checkpoint (only --steps and --torch-threads "
+                    "may change)."),
+               flag("quiet", "No progress output.")]
 
 
-def _config(ctx: typer.Context, resume: bool, out: str, steps: int, preset: str, make, rename=None):
-    """The run's configuration: read back from ``out`` when resuming (``--steps`` may extend it),
-    else built by ``make()`` with the preset applied to every option not given explicitly."""
-    from uidil.config import TrainConfig, apply_preset
-    from uidil.runs import RunDir
-
-    if resume:
-        cfg = TrainConfig.from_dict(RunDir(out).read_config())
-        if "steps" in _explicit(ctx):
-            cfg.steps = steps
-        return cfg
-    explicit = {(rename or {}).get(k, k) for k in _explicit(ctx)}
-    return apply_preset(make(), preset, explicit)
-
-
-@app.command()
+@app.command(context_settings={"max_content_width": 120})
 @friendly
-def train(
-    ctx: typer.Context,
-    method: Annotated[str, typer.Option(help="Method, e.g. uid-gail, gail, uid-wail ('uid methods' lists them).")
-                      ] = "uid-gail",
-    task: Annotated[str, typer.Option(help="Gymnasium task, e.g. HalfCheetah-v5.")] = "HalfCheetah-v5",
-    demos: Annotated[str, typer.Option(help="Demonstration file ('uid demos import' makes one).")] = "",
-    steps: Annotated[int, typer.Option(help="Environment steps of the learner.")] = 1_000_000,
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
-    out: Annotated[str, typer.Option(help="Run folder to create.")] = "",
-    alpha: Annotated[float, typer.Option(help="UID class prior alpha in [0, 1] (paper: 0.7 best).")] = 0.7,
-    correction: Annotated[str, typer.Option(help="UID bracket: nnpu (Kiryo et al., the constraint the paper cites), "
-                                            "clip (eq. 8's min{0,.} taken literally), none (authors' code)."
-                                                    )] = "nnpu",
-    grad_penalty: Annotated[Optional[float], typer.Option(
-        help="Gradient-penalty weight on the discriminator (default: 0 for GAIL-type, 10 for WAIL-type; the "
-             "UID authors use 10 for all).")] = None,
-    divergence: Annotated[str, typer.Option(help="uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, "
-                                            "wasserstein.")] = "js",
-    wail_form: Annotated[str, typer.Option(help="uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed "
-                                           "branches).")] = "paper",
-    pu_prior: Annotated[float, typer.Option(help="pu-gail: class prior eta of the demonstrations.")] = 0.5,
-    disc_actions: Annotated[str, typer.Option(help="Actions the discriminator sees: clip (to the action space) or "
-                                              "raw (as sampled: the authors' code).")] = "clip",
-    mixing: Annotated[str, typer.Option(help="Training set from the file's sources: authors (first 1,000 "
-                                        "transitions of each), episodes (whole episodes, equal per source) or all.")
-                      ] = "authors",
-    learner: Annotated[str, typer.Option(help="Generator learner: trpo (paper) or ppo.")] = "trpo",
-    batch_size: Annotated[int, typer.Option(help="Transitions per generator update (paper: 5,000).")] = 5000,
-    num_envs: Annotated[int, typer.Option(help="Environments stepped together.")] = 20,
-    num_workers: Annotated[int, typer.Option(help="Worker processes for the environments (0: this process).")] = 2,
-    torch_threads: Annotated[int, typer.Option(help="Torch threads for the updates (0: all cores with worker "
-                                               "processes; use 1 on a machine shared with other jobs).")] = 0,
-    disc_updates: Annotated[int, typer.Option(help="Discriminator updates per generator update.")] = 5,
-    eval_every: Annotated[int, typer.Option(help="Evaluate every this many steps (paper: 5,000).")] = 5000,
-    eval_episodes: Annotated[int, typer.Option(help="Episodes per evaluation, mean action (paper: 10).")] = 10,
-    bootstrap_truncation: Annotated[bool, typer.Option(help="Bootstrap the value at time limits (--no-...: the "
-                                                       "authors' behaviour).")] = True,
-    obs_norm: Annotated[bool, typer.Option(help="Running observation normalisation for policy and value.")] = True,
-    env_kwarg: Annotated[Optional[list[str]], typer.Option(help="Gymnasium keyword KEY=VALUE (repeatable).")] = None,
-    preset: Annotated[str, typer.Option(help="paper (defaults) or fast (tiny budget: runs in seconds).")] = "paper",
-    overwrite: Annotated[bool, typer.Option(help="Replace a run already in --out.")] = False,
-    resume: Annotated[bool, typer.Option(help="Continue the run in --out from its last checkpoint.")] = False,
-    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
-) -> None:
-    """Train an imitation learner on a demonstration set; writes a run folder."""
-    from uidil.algorithms.adversarial import train as run_train
-    from uidil.config import TrainConfig
-    from uidil.envs.registry import parse_env_kwargs
+@with_config_options(TRAIN_FLAGS)
+def train(ctx: typer.Context, **params) -> None:
+    """Train an imitation learner on a demonstration set; writes a run folder.
 
-    cfg = _config(ctx, resume, out, steps, preset, lambda: TrainConfig(
-        method=method, task=task, demos=demos, steps=steps, seed=seed, out=out, alpha=alpha, correction=correction,
-        disc_actions=disc_actions, grad_penalty=grad_penalty, divergence=divergence, wail_form=wail_form,
-        pu_prior=pu_prior, mixing=mixing, learner=learner, batch_size=batch_size, num_envs=num_envs,
-        num_workers=num_workers, torch_threads=torch_threads, disc_updates=disc_updates, eval_every=eval_every,
-        eval_episodes=eval_episodes, bootstrap_truncation=bootstrap_truncation, obs_norm=obs_norm,
-        env_kwargs=parse_env_kwargs(env_kwarg)))
-    summary = run_train(cfg, overwrite=overwrite, resume=resume, progress=not quiet)
+    Every option is a field of the run's configuration (config.json; a sweep spec uses the same
+    names). Setting one that the chosen method does not read is an error.
+    """
+    from uidil.cli_config import config_from_command_line
+
+    cfg = config_from_command_line(ctx, params, params["resume"])
+    from uidil.algorithms.run import train_run
+
+    summary = train_run(cfg, overwrite=params["overwrite"], resume=params["resume"], progress=not params["quiet"])
     speed = f", {summary['steps_per_second']:,.0f} training steps/s" if summary.get("steps_per_second") else ""
     console.print(f"{summary['method']} on {summary['task']} seed {summary['seed']}: final return "
                   f"{summary['final_return']:.1f} (mean of last {summary['final_window']} evaluations){speed} "
@@ -151,38 +88,6 @@ def quickstart(
     run_quickstart(demos_dir, out, steps, seed, preset, overwrite, console)
 
 
-@app.command()
-@friendly
-def report(
-    root: Annotated[Path, typer.Argument(help="Folder holding run folders (searched recursively).")],
-    out: Annotated[Optional[Path], typer.Option(help="Where summary.csv and learning-curves.png go (default: ROOT).")
-                   ] = None,
-    title: Annotated[str, typer.Option(help="Plot title.")] = "",
-) -> None:
-    """Summarise finished runs: summary.csv (one row per run), a table per method, a learning-curve plot."""
-    from uidil.reports import collect_summaries, plot_learning_curves, write_summary_csv
-    from uidil.reports.plots import plot_source_verdicts
-    from uidil.reports.tables import method_means
-
-    rows = collect_summaries(root)
-    if not rows:
-        raise UidError(f"no finished runs (summary.json) under {root}")
-    out = out or root
-    out.mkdir(parents=True, exist_ok=True)
-    write_summary_csv(rows, out / "summary.csv")
-    table = Table("method", "final return: last 10 evaluations", "last 100 evaluations (paper)", "seeds",
-                  title=f"{title or root} (mean +- std over seeds)")
-    last100 = method_means(rows, "return_last100")
-    for method, (mean, std, n) in sorted(method_means(rows).items()):
-        m100, s100, _ = last100.get(method, (float("nan"),) * 3)
-        table.add_row(method, f"{mean:.1f} +- {std:.1f}", f"{m100:.1f} +- {s100:.1f}", str(n))
-    console.print(table)
-    dirs = [Path(r["run"]) for r in rows]
-    plot = plot_learning_curves(dirs, out / "learning-curves.png", title=title)
-    verdicts = plot_source_verdicts(dirs, out / "discriminator-by-source.png", title=title)
-    console.print(f"wrote {out / 'summary.csv'}, {plot}" + (f" and {verdicts}" if verdicts else ""))
-
-
 expert_app = typer.Typer(name="expert", help="Train experts by RL on the environment's reward.", no_args_is_help=True)
 app.add_typer(expert_app, name="expert")
 
@@ -208,15 +113,26 @@ def expert_train(
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
     """RL on the environment reward, keeping checkpoints with their evaluation return; resumable."""
-    from uidil.algorithms.adversarial import train as run_train
-    from uidil.config import TrainConfig
-    from uidil.envs.registry import parse_env_kwargs
+    import dataclasses
 
-    cfg = _config(ctx, resume, out, steps, preset, lambda: TrainConfig(
-        method="rl", task=task, steps=steps, seed=seed, out=out, learner=algo, checkpoint_every=checkpoint_every,
-        batch_size=batch_size, eval_every=eval_every, torch_threads=torch_threads,
-        env_kwargs=parse_env_kwargs(env_kwarg)),
-        rename={"algo": "learner"})
+    from uidil.algorithms.run import train_run as run_train
+    from uidil.config import TrainConfig, apply_preset, resume_changes
+    from uidil.envs.registry import parse_env_kwargs
+    from uidil.runs import RunDir
+
+    rename = {"algo": "learner", "env_kwarg": "env_kwargs"}
+    explicit = {rename.get(k, k) for k in explicit_options(ctx)}
+    given = dict(task=task, steps=steps, seed=seed, out=out, learner=algo, checkpoint_every=checkpoint_every,
+                 batch_size=batch_size, eval_every=eval_every, torch_threads=torch_threads,
+                 env_kwargs=parse_env_kwargs(env_kwarg))
+    if resume:
+        stored = TrainConfig.from_dict(RunDir(out).read_config())
+        changed = resume_changes(stored, {k: v for k, v in given.items() if k in explicit})
+        if changed:
+            raise UidError(f"cannot resume {out} with a changed setting: {'; '.join(changed)}")
+        cfg = dataclasses.replace(stored, out=out, **{k: given[k] for k in explicit & {"steps", "torch_threads"}})
+    else:
+        cfg = apply_preset(TrainConfig(method="rl", **given), preset, explicit)
     summary = run_train(cfg, overwrite=overwrite, resume=resume, progress=not quiet)
     console.print(f"expert on {cfg.task}: final return {summary['final_return']:.1f} after {summary['steps']:,} steps "
                   f"({summary['wall_seconds']:.0f} s) -> {cfg.out}")
@@ -224,8 +140,12 @@ def expert_train(
 
 def _mount_demos() -> None:
     from uidil.cli_demos import app as demos_app
+    from uidil.experiments.cli import sweep_command
+    from uidil.reports.cli import report_command
 
     app.add_typer(demos_app, name="demos", help="Import, inspect and mix demonstration sets.")
+    app.command("sweep", context_settings={"max_content_width": 120})(sweep_command)
+    app.command("report", context_settings={"max_content_width": 120})(report_command)
 
 
 _mount_demos()

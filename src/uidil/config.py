@@ -1,4 +1,12 @@
-"""Training configuration: one dataclass, defaults from the paper's appendix, and presets."""
+"""Training configuration: every setting declared once, with its type, default and help.
+
+:class:`TrainConfig` is the one declaration. ``uid train``'s options are generated from its fields
+(:mod:`uidil.cli_config`), a sweep spec sets the same fields by the same names, and ``config.json``
+stores them. Each field says which part of training reads it (``reader``); together with each
+method's own ``reads`` (:mod:`uidil.algorithms.methods`), :func:`fields_read` tells exactly which
+fields a run's method reads, so that setting one it ignores is an error and ``summary.json``
+records what was used.
+"""
 
 from __future__ import annotations
 
@@ -9,73 +17,98 @@ from typing import Any
 
 from uidil.errors import UidError, unknown_name
 
+#: Who reads a field: every run; methods that take demonstrations; the online generator learner
+#: (adversarial, reward-learning and RL methods); the adversarial discriminator; or the methods
+#: whose ``reads`` names the field.
+READERS = ("run", "demos", "learner", "trpo", "ppo", "disc", "online", "method")
+
+EVAL_SCHEDULES = ("paper", "tail")
+
+
+def setting(default: Any, help: str, reader: str = "run", *, factory: Any = None, cli: bool = True) -> Any:
+    """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text) and its reader."""
+    assert reader in READERS, reader
+    meta = {"help": help, "reader": reader, "cli": cli}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
 
 @dataclass
 class TrainConfig:
     """Everything a run needs; saved as ``config.json`` in the run folder."""
 
-    method: str = "uid-gail"
-    task: str = "HalfCheetah-v5"
-    demos: str = ""
-    steps: int = 1_000_000
-    seed: int = 0
-    out: str = ""
-    # objective
-    alpha: float = 0.7
-    correction: str = "nnpu"
-    #: gradient-penalty weight; None: the method's default (0 for GAIL-type, 10 for WAIL-type critics)
-    grad_penalty: float | None = None
-    gp_target: float = 1.0
-    #: f-divergence of ``uid-f`` (see ``uid methods`` and docs/methods/uid-f.md)
-    divergence: str = "js"
-    #: UID-WAIL: "paper" (eq. 10) or "authors" (bounded critic 5 sigmoid(f), reversed branches)
-    wail_form: str = "paper"
-    #: PU-GAIL's class prior eta (the UID authors fix it at 0.5)
-    pu_prior: float = 0.5
-    #: WGAIL: exponent 1/(beta+1) of the weights, and the share of the budget after which they freeze
-    wgail_beta: float = 1.0
-    wgail_freeze: float = 0.1
-    #: 2IWIL / IC-GAIL: share of demonstrations labelled with confidence (UID appendix: 20%), classifier steps
-    conf_fraction: float = 0.2
-    conf_steps: int = 5000
-    #: T-REX / D-REX (UID appendix: 5,000 pairs of length-50 snippets, Adam 1e-4, batch 64, 5,000 iterations)
-    rex_pairs: int = 5000
-    rex_snippet: int = 50
-    rex_iterations: int = 5000
-    drex_episodes: int = 5
-    #: behavioural cloning (BC, BCND, and D-REX's BC policy): gradient steps
-    bc_steps: int = 10_000
-    #: actions the discriminator sees: "clip" (to the action space, as the simulator receives them)
-    #: or "raw" (as sampled; the authors' code, whose demonstration files store unclipped actions)
-    disc_actions: str = "clip"
-    # demonstrations
-    mixing: str = "authors"
-    per_source: int | None = None
-    # discriminator (appendix: Adam 3e-4, 5 updates per policy update)
-    disc_updates: int = 5
-    disc_batch: int = 256
-    disc_lr: float = 3e-4
-    hidden: tuple[int, ...] = (100, 100)
-    # generator
-    learner: str = "trpo"
-    batch_size: int = 5000
-    num_envs: int = 20
-    num_workers: int = 2
-    #: torch threads for the updates (0: every core when environments run in worker processes, else 1)
-    torch_threads: int = 0
-    gamma: float = 0.995
-    gae_lambda: float = 0.97
-    max_kl: float = 0.01
-    log_std_init: float = 0.0
-    obs_norm: bool = True
-    bootstrap_truncation: bool = True
-    # evaluation (paper: 10 episodes with the mean action every 5,000 steps)
-    eval_every: int = 5000
-    eval_episodes: int = 10
-    final_window: int = 10
-    checkpoint_every: int = 250_000
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    preset: str = "paper"
+    # ---------------------------------------------------------------- what is trained
+    method: str = setting("uid-gail", "Method, e.g. uid-gail, gail, uid-wail ('uid methods' lists them).")
+    task: str = setting("HalfCheetah-v5", "Gymnasium task, e.g. HalfCheetah-v5.")
+    demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos")
+    demos_name: str = setting("", "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set "
+                              "it from the spec.", "demos")
+    steps: int = setting(1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online")
+    seed: int = setting(0, "Random seed.")
+    out: str = setting("", "Run folder to create.")
+    # ---------------------------------------------------------------- objective (method-specific)
+    alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best).", "method")
+    correction: str = setting("nnpu", "The bracket's non-negativity: nnpu (Kiryo et al., the constraint the paper "
+                              "cites), clip (eq. 8's min{0,.} taken literally), none (the authors' code).", "method")
+    grad_penalty: float | None = setting(None, "Gradient-penalty weight on the discriminator (default: 0 for "
+                                         "GAIL-type, 10 for WAIL-type; the UID authors use 10 for all).", "disc")
+    gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc")
+    divergence: str = setting("js", "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.",
+                              "method")
+    wail_form: str = setting("paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
+                             "method")
+    pu_prior: float = setting(0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
+                              "method")
+    wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method")
+    wgail_freeze: float = setting(0.1, "wgail: share of the budget after which the weights are frozen.", "method")
+    conf_fraction: float = setting(0.2, "2iwil, ic-gail: share of demonstrations labelled with confidence "
+                                   "(UID appendix: 20%).", "method")
+    conf_steps: int = setting(5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method")
+    rex_pairs: int = setting(5000, "t-rex, d-rex: snippet pairs for the reward model.", "method")
+    rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method")
+    rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method")
+    drex_episodes: int = setting(5, "d-rex: BC rollouts per noise level.", "method")
+    bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method")
+    disc_actions: str = setting("clip", "Actions the discriminator sees: clip (to the action space) or raw (as "
+                                "sampled: the authors' code).", "disc")
+    # ---------------------------------------------------------------- demonstrations
+    mixing: str = setting("authors", "Training set from the file's sources: authors (first 1,000 transitions of "
+                          "each), episodes (whole episodes, equal per source) or all.", "demos")
+    per_source: int | None = setting(None, "Transitions per source under the chosen mixing (default: the mixing's).",
+                                     "demos")
+    # ---------------------------------------------------------------- discriminator (appendix: Adam 3e-4, 5 updates)
+    disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc")
+    disc_batch: int = setting(256, "Demonstration pairs per discriminator update.", "disc")
+    disc_lr: float = setting(3e-4, "Discriminator learning rate (Adam).", "disc")
+    hidden: tuple[int, ...] = setting((100, 100), "Hidden layer sizes of every network, comma-separated.")
+    # ---------------------------------------------------------------- generator
+    learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online")
+    batch_size: int = setting(5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).",
+                              "online")
+    num_envs: int = setting(20, "Environments stepped together.", "online")
+    num_workers: int = setting(2, "Worker processes for the environments (0: this process).", "online")
+    torch_threads: int = setting(0, "Torch threads for the updates (0: all cores with worker processes; use 1 on a "
+                                 "machine shared with other jobs).")
+    gamma: float = setting(0.995, "Discount factor.", "online")
+    gae_lambda: float = setting(0.97, "GAE lambda.", "online")
+    max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo")
+    log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.")
+    obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
+    bootstrap_truncation: bool = setting(True, "Bootstrap the value at time limits (--no-...: the authors' "
+                                         "behaviour).", "online")
+    # ---------------------------------------------------------------- evaluation (paper: 10 episodes every 5,000 steps)
+    eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).")
+    eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).")
+    eval_schedule: str = setting("paper", "paper: evaluate every --eval-every steps throughout; tail: that densely "
+                                 "only in the last --eval-window evaluations' span, every --eval-sparse-every "
+                                 "steps before it (same reported number, less evaluation).", "online")
+    eval_window: int = setting(100, "Evaluations whose mean is the paper's reported number (the last 100).")
+    eval_sparse_every: int = setting(50_000, "tail schedule: evaluation spacing before the final window.", "online")
+    final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).")
+    checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online")
+    env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict)
+    preset: str = setting("paper", "paper (defaults) or fast (tiny budget: runs in seconds).")
 
     def to_json(self) -> str:
         return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
@@ -85,11 +118,119 @@ class TrainConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
-            raise UidError(f"config has unknown keys {sorted(unknown)}")
+            name = sorted(unknown)[0]
+            raise unknown_name("setting", name, names)
         d = dict(d)
         if "hidden" in d:
             d["hidden"] = tuple(d["hidden"])
         return cls(**d)
+
+
+FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
+
+#: Fields that do not change what a run computes (where it is written, how many cores it uses, what
+#: started it): reports group runs by every other field read by the method, except the seed.
+NOT_RESULT_FIELDS = frozenset({"out", "seed", "num_workers", "torch_threads", "checkpoint_every", "preset"})
+
+#: Fields a resumed run may change (everything else must equal what the run was started with).
+RESUMABLE_CHANGES = frozenset({"steps", "torch_threads", "out", "preset"})
+
+#: Which readers each method family has.
+FAMILY_READERS: dict[str, frozenset[str]] = {
+    "adversarial": frozenset({"run", "demos", "online", "disc", "method"}),
+    "reward": frozenset({"run", "demos", "online", "method"}),
+    "rl": frozenset({"run", "online"}),
+    "offline": frozenset({"run", "demos", "method"}),
+}
+
+#: ``run`` fields that offline methods (no environment steps) do not read.
+OFFLINE_IGNORES = frozenset({"eval_every", "eval_window"})
+
+
+def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
+    """The :class:`TrainConfig` fields a run of ``method`` (with generator ``learner``) reads."""
+    from uidil.algorithms.methods import get_method
+
+    m = get_method(method)
+    readers = set(FAMILY_READERS[m.family])
+    if "online" in readers:
+        readers.add(learner)
+    out = {name for name, f in FIELDS.items()
+           if f.metadata["reader"] in readers and f.metadata["reader"] != "method"}
+    out |= set(m.reads)
+    if m.family == "offline":
+        out -= OFFLINE_IGNORES
+    return frozenset(out)
+
+
+def readers_of(name: str) -> list[str]:
+    """The methods that read field ``name`` (with any learner)."""
+    from uidil.algorithms.methods import METHODS
+
+    return sorted(m for m in METHODS if name in fields_read(m, "trpo") | fields_read(m, "ppo"))
+
+
+def settings_read(cfg: TrainConfig) -> dict[str, Any]:
+    """The fields ``cfg``'s method reads, with their values (``summary.json``'s ``settings``)."""
+    names = fields_read(cfg.method, cfg.learner)
+    return {k: v for k, v in dataclasses.asdict(cfg).items() if k in names}
+
+
+def check_reads(cfg: TrainConfig, explicit: set[str], where: str = "on the command line") -> None:
+    """Refuse a field set explicitly that ``cfg``'s method does not read, naming the methods that do."""
+    read = fields_read(cfg.method, cfg.learner)
+    for name in sorted(explicit):
+        if name in FIELDS and name not in read:
+            users = readers_of(name)
+            flag = "--" + name.replace("_", "-")
+            other = {"trpo": "ppo", "ppo": "trpo"}.get(cfg.learner, "trpo")
+            if name in fields_read(cfg.method, other):
+                hint = f"it is read by the {other} learner, and this run uses --learner {cfg.learner}"
+            else:
+                hint = f"it is read by {', '.join(users)}" if users else "no method reads it"
+            raise UidError(f"{flag} was set {where} but method {cfg.method!r} does not read it; {hint}")
+
+
+def resume_changes(stored: TrainConfig, given: dict[str, Any]) -> list[str]:
+    """Fields in ``given`` that differ from the run's stored configuration and may not change on resume."""
+    old = dataclasses.asdict(stored)
+    bad = []
+    for k, v in given.items():
+        if k in RESUMABLE_CHANGES:
+            continue
+        ov = old.get(k)
+        if k == "hidden":
+            ov, v = tuple(ov), tuple(v)
+        if ov != v:
+            bad.append(f"{k} (the run has {ov!r}, given {v!r})")
+    return bad
+
+
+def next_eval_step(cfg: TrainConfig, step: int) -> int:
+    """The first step after ``step`` at which the schedule evaluates.
+
+    ``paper``: every ``eval_every`` steps. ``tail``: every ``eval_every`` steps once past
+    ``steps - eval_window * eval_every`` (the final window whose evaluations give the reported
+    number), and every ``eval_sparse_every`` steps before it.
+    """
+    dense = (step // cfg.eval_every + 1) * cfg.eval_every
+    if cfg.eval_schedule == "paper":
+        return dense
+    start = cfg.steps - cfg.eval_window * cfg.eval_every
+    if dense > start:
+        return dense
+    sparse = (step // cfg.eval_sparse_every + 1) * cfg.eval_sparse_every
+    # the first dense evaluation of the window: the first multiple of eval_every past its start
+    first_dense = (max(start, 0) // cfg.eval_every + 1) * cfg.eval_every
+    return min(sparse, first_dense)
+
+
+def evaluations(cfg: TrainConfig) -> int:
+    """How many evaluations a run of ``cfg.steps`` steps makes under its schedule (batches aside)."""
+    n, step, last = 0, 0, 0
+    while (step := next_eval_step(cfg, step)) <= cfg.steps:
+        n, last = n + 1, step
+    return n + (last != cfg.steps)  # the loop also evaluates at the end of training
 
 
 #: Presets override defaults; ``fast`` runs any command end to end in seconds (smoke tests, CI).

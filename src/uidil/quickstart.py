@@ -28,7 +28,7 @@ HINT = ("pass a uidil demonstration file or the folder of the UID authors' D2 Ha
 
 def run_quickstart(demos_dir: Path | None, out: Path, steps: int, seed: int, preset: str, overwrite: bool,
                    console: Console) -> dict[str, dict]:
-    from uidil.algorithms.adversarial import train
+    from uidil.algorithms.run import train_run
     from uidil.data import import_uid_h5, save
     from uidil.reports import plot_learning_curves
 
@@ -54,7 +54,7 @@ def run_quickstart(demos_dir: Path | None, out: Path, steps: int, seed: int, pre
     summaries = {}
     for method, d in runs.items():
         cfg = dataclasses.replace(base, method=method, demos=str(demo_file), out=str(d))
-        summaries[method] = train(cfg, overwrite=overwrite)
+        summaries[method] = train_run(cfg, overwrite=overwrite)
     table = Table("method", "final return", "steps", "train steps/s", title=f"{TASK}, D2 demonstrations, seed {seed}")
     for method, s in summaries.items():
         table.add_row(method, f"{s['final_return']:.1f}", f"{s['steps']:,}", f"{s['steps_per_second']:,.0f}")

@@ -1,9 +1,16 @@
-"""Run folders: ``config.json``, ``metrics.jsonl`` (one row per evaluation), ``checkpoints/``,
+"""Run folders: ``config.json``, ``metrics.jsonl`` (one row per evaluation) mirrored as TensorBoard
+scalars in ``tb/``, ``progress.json`` (a heartbeat rewritten at every evaluation), ``checkpoints/``,
 ``summary.json``. Files are written atomically so an interrupted run never leaves a corrupt one."""
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import shutil
+import socket
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +52,14 @@ class RunDir:
     def checkpoint_path(self) -> Path:
         return self.path / "checkpoints" / "latest.pt"
 
+    @property
+    def progress_path(self) -> Path:
+        return self.path / "progress.json"
+
+    @property
+    def tensorboard_path(self) -> Path:
+        return self.path / "tb"
+
     def check_new(self, overwrite: bool = False) -> None:
         """Fail before training if this folder holds a run (so nothing is lost by accident)."""
         if self.path.exists() and not self.path.is_dir():
@@ -57,8 +72,9 @@ class RunDir:
         self.check_new(overwrite)
         self.path.mkdir(parents=True, exist_ok=True)
         if overwrite:
-            for p in (self.metrics_path, self.summary_path, self.checkpoint_path):
+            for p in (self.metrics_path, self.summary_path, self.checkpoint_path, self.progress_path):
                 p.unlink(missing_ok=True)
+            shutil.rmtree(self.tensorboard_path, ignore_errors=True)
         atomic_write_text(self.config_path, config_json + "\n")
 
     def append_metrics(self, row: dict[str, Any]) -> None:
@@ -94,3 +110,69 @@ class RunDir:
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         atomic_write_text(self.summary_path, json.dumps(summary, indent=2) + "\n")
+
+    def write_progress(self, step: int, steps: int, last_return: float | None) -> None:
+        """The heartbeat a sweep's status command reads: where the run is, when, and who runs it."""
+        beat = {"step": int(step), "steps": int(steps), "last_return": last_return, "time": time.time(),
+                "pid": os.getpid(), "host": socket.gethostname()}
+        atomic_write_text(self.progress_path, json.dumps(beat) + "\n")
+
+    def read_progress(self) -> dict[str, Any] | None:
+        try:
+            return json.loads(self.progress_path.read_text())
+        except (OSError, json.JSONDecodeError):
+            return None
+
+
+class MetricsLog:
+    """Appends metrics rows to ``metrics.jsonl`` and mirrors every numeric value of a row as a
+    TensorBoard scalar at the row's ``step`` in ``<run>/tb/`` (``tensorboard --logdir SWEEP_DIR``
+    watches a whole sweep). Rows are written at evaluations only, and the event file is flushed with
+    each row, so the cost is a few writes per evaluation.
+
+    ``resume_step``: when continuing a run, TensorBoard hides the earlier session's events after
+    this step (the rows that ``truncate_metrics`` dropped). Without the ``tensorboard`` package the
+    log is ``metrics.jsonl`` alone (one warning).
+    """
+
+    def __init__(self, run: RunDir, tensorboard: bool = True, resume_step: int | None = None) -> None:
+        self.run = run
+        self._tensorboard = tensorboard
+        self._purge = None if resume_step is None else int(resume_step) + 1
+        self._writer: Any = None
+
+    def _tb(self) -> Any:
+        if self._writer is None and self._tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError as exc:  # pragma: no cover - tensorboard is a dependency
+                print(f"warning: no TensorBoard log ({exc}); metrics.jsonl has every row", file=sys.stderr)
+                self._tensorboard = False
+                return None
+            self._writer = SummaryWriter(str(self.run.tensorboard_path), purge_step=self._purge,
+                                         flush_secs=3600)
+        return self._writer
+
+    def append(self, row: dict[str, Any]) -> None:
+        self.run.append_metrics(row)
+        writer = self._tb()
+        if writer is None:
+            return
+        step = int(row.get("step", 0))
+        for key, value in row.items():
+            if key == "step" or isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            if math.isfinite(value):
+                writer.add_scalar(key, float(value), step)
+        writer.flush()
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def __enter__(self) -> MetricsLog:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -1,31 +1,71 @@
 """The methods ``uid train --method`` knows.
 
-An adversarial method is a composition: a discriminator objective (a logit loss from
-:mod:`uidil.objectives`, lifted by ``on_logits`` and maybe wrapped by a gradient penalty), a map from
-discriminator logits to the policy's reward, and optionally per-demonstration weights (2IWIL,
-WGAIL). All of them are trained by the one loop in :mod:`uidil.algorithms.adversarial`.
+An adversarial method is a composition of declared pieces, all of them pure functions of their
+arguments; the online loop (:mod:`uidil.algorithms.online`, its adversarial component
+:class:`uidil.algorithms.adversarial.AdversarialImitation`) owns every piece of state and calls them:
+
+- ``loss(cfg)``: the discriminator's logit loss (:mod:`uidil.objectives`), lifted by ``on_logits``
+  and wrapped by a gradient penalty in one place (:func:`build_objective`);
+- ``reward(cfg)``: the map from discriminator logits to the policy's reward;
+- ``weights``: per-demonstration weights of the loss's demonstration term (:class:`WeightsSpec`:
+  2IWIL's fixed importance weights, WGAIL's re-estimated ones);
+- ``extra_inputs(cfg, labelled, demo_x)``: further inputs of the loss built once from the labelled
+  training set (IC-GAIL's confidence-labelled subset), sampled by the loop for every update.
+
+A new loss is therefore one function in :mod:`uidil.objectives.losses` plus one row of
+:data:`METHODS`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 from torch import Tensor
 
 from uidil.errors import UidError, unknown_name
 from uidil.objectives import get_divergence, on_logits, uid_loss, with_gradient_penalty
+from uidil.objectives.icgail import icgail_logit_loss
 from uidil.objectives.losses import (
+    ExtraInputs,
     Objective,
     fgan_loss,
     pu_gail_loss,
     uid_wail_authors_loss,
 )
 
+if TYPE_CHECKING:
+    from uidil.config import TrainConfig
+    from uidil.data import Demonstrations
+
 RewardMap = Callable[[Tensor], Tensor]
 WAIL_FORMS = ("paper", "authors")
+FAMILIES = ("adversarial", "reward", "rl", "offline")
+
+
+def _never_frozen(cfg: TrainConfig, step: int) -> bool:
+    return False
+
+
+@dataclass(frozen=True)
+class WeightsSpec:
+    """Per-demonstration weights ``w [N]`` of the discriminator's demonstration term, declared by a
+    method; the loop holds the weights tensor and calls these pure functions.
+
+    - ``initial(cfg, labelled, demo_x [N, d]) -> (w [N], metrics)``: once before training, from the
+      labelled training set (2IWIL; ``labelled`` is None unless the method declares
+      ``reads_quality``). None: no weights until the first ``update``.
+    - ``update(logits_demo [N], logp_demo [N], cfg) -> (w [N], metrics)``: re-estimation before every
+      iteration's discriminator updates from the discriminator's logits and the policy's
+      log-likelihood of every demonstration (WGAIL). None: the weights never change.
+    - ``frozen(cfg, step)``: True once ``update`` stops (it always runs at least once).
+    """
+
+    initial: Callable[[Any, Any, Tensor], tuple[Tensor, dict[str, float]]] | None = None
+    update: Callable[[Tensor, Tensor, Any], tuple[Tensor, dict[str, float]]] | None = None
+    frozen: Callable[[Any, int], bool] = _never_frozen
 
 
 @dataclass(frozen=True)
@@ -33,27 +73,32 @@ class Method:
     name: str
     description: str
     paper: str
-    #: builds the discriminator's logit loss from the training configuration
-    loss: Callable[[Any], Callable[..., Any]]
+    #: builds the discriminator's logit loss from the training configuration (None: no discriminator)
+    loss: Callable[[Any], Callable[..., Any]] | None
     #: builds the map from discriminator logits of agent pairs to the policy's reward
-    reward: Callable[[Any], RewardMap]
+    reward: Callable[[Any], RewardMap] | None
     #: gradient-penalty weight when ``--grad-penalty`` is not given (critics need one)
     default_grad_penalty: float = 0.0
-    #: per-iteration re-estimation of demonstration weights: ``hook(trainer) -> metrics`` (WGAIL)
-    update_weights: Callable[[Any], dict[str, float]] | None = None
+    #: per-demonstration weights of the demonstration term (2IWIL, WGAIL)
+    weights: WeightsSpec | None = None
+    #: further inputs of the loss, built once: ``extra_inputs(cfg, labelled, demo_x) -> ExtraInputs`` (IC-GAIL;
+    #: ``labelled`` is None unless ``reads_quality``)
+    extra_inputs: Callable[[Any, Any, Tensor], ExtraInputs] | None = None
     #: whether the method reads demonstration quality (hidden labels) to train
     reads_quality: bool = False
     #: "adversarial" (a discriminator trained in the loop), "reward" (a reward learned before RL),
     #: "offline" (behavioural cloning, no interaction) or "rl" (the environment's reward)
     family: str = "adversarial"
-    #: reward family: ``prepare(cfg, labelled, demos) -> (reward_fn(obs, act), metrics)``
+    #: reward family: ``prepare(cfg, labelled, demos) -> (reward_fn(obs, act), metrics)`` (``labelled``: None
+    #: unless ``reads_quality``)
     prepare: Callable[..., Any] | None = None
-    #: once before training, with the labelled set: ``setup(trainer, labelled) -> metrics`` (2IWIL, IC-GAIL)
-    setup: Callable[[Any, Any], dict[str, float]] | None = None
+    #: the method-specific :class:`~uidil.config.TrainConfig` fields it reads (reader ``"method"``);
+    #: the family's fields are added by :func:`uidil.config.fields_read`
+    reads: tuple[str, ...] = ()
 
-
-def _no_loss(cfg):
-    return fgan_loss("js")  # reward-learning methods train no discriminator; kept for a uniform interface
+    def __post_init__(self) -> None:
+        assert self.family in FAMILIES, self.family
+        assert (self.loss is not None) == (self.family == "adversarial"), self.name
 
 
 def _prepare(name: str):
@@ -81,61 +126,54 @@ def _uid_wail_loss(cfg):
     return uid_loss(cfg.alpha, cfg.correction, "wasserstein")
 
 
+# ---------------------------------------------------------------------------- WGAIL
+
+
 @torch.no_grad()
-def wgail_weights(trainer) -> dict[str, float]:
+def wgail_weights(logits_demo: Tensor, logp_demo: Tensor, cfg: TrainConfig) -> tuple[Tensor, dict[str, float]]:
     """WGAIL (Wang et al. 2021): w(s, a) = [(1/D(s, a) - 1) pi(a|s)]^(1/(beta + 1)) on the
-    demonstrations, re-estimated every iteration until ``wgail_freeze`` of the budget, then frozen.
+    demonstrations, from the discriminator's logits ``logits_demo`` [N] and the policy's
+    ``logp_demo`` = log pi(a|s) [N].
 
     With D = sigmoid(z), 1/D - 1 = exp(-z), so log w = (-z + log pi(a|s)) / (beta + 1); the weights
     are normalised to mean 1 (only their ratios matter in the weighted discriminator loss).
     """
-    cfg = trainer.cfg
-    if trainer.demo_w is not None and trainer.step >= cfg.wgail_freeze * cfg.steps:
-        return {"wgail/frozen": 1.0}
-    z = trainer.disc(trainer.demo_x)
-    logp = trainer.policy.log_prob(torch.as_tensor(trainer.demo_obs), torch.as_tensor(trainer.demo_act))
-    log_w = (-z + logp) / (cfg.wgail_beta + 1.0)
+    log_w = (-logits_demo + logp_demo) / (cfg.wgail_beta + 1.0)
     w = torch.softmax(log_w, 0) * len(log_w)
-    trainer.demo_w = w
-    return {"wgail/frozen": 0.0, "wgail/w_max": float(w.max()), "wgail/w_min": float(w.min())}
+    return w, {"wgail/w_max": float(w.max()), "wgail/w_min": float(w.min())}
 
 
-def setup_2iwil(trainer, labelled) -> dict[str, float]:
-    """2IWIL (Wu et al. 2019): confidence of every demonstration (20% labelled from the hidden
-    labels, the rest predicted by the semi-conf classifier), used as importance weights of GAIL's
-    demonstration term."""
+def wgail_frozen(cfg: TrainConfig, step: int) -> bool:
+    """WGAIL's weights are re-estimated every iteration until ``wgail_freeze`` of the budget."""
+    return step >= cfg.wgail_freeze * cfg.steps
+
+
+# ---------------------------------------------------------------------------- 2IWIL and IC-GAIL
+
+
+def iwil_weights(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) -> tuple[Tensor, dict[str, float]]:
+    """2IWIL (Wu et al. 2019): confidence of every demonstration (``conf_fraction`` labelled from the
+    hidden labels, the rest predicted by the semi-conf classifier), as importance weights r / mean r
+    of GAIL's demonstration term. ``demo_x`` [N, d]: the demonstrations as the discriminator sees them."""
     from uidil.algorithms.confidence import confidence_weights, importance_weights
 
-    cfg = trainer.cfg
-    conf = confidence_weights(labelled, trainer.demo_x.numpy(), fraction=cfg.conf_fraction, seed=cfg.seed,
+    conf = confidence_weights(labelled, demo_x.numpy(), fraction=cfg.conf_fraction, seed=cfg.seed,
                               steps=cfg.conf_steps)
-    trainer.demo_w = torch.as_tensor(importance_weights(conf), dtype=torch.float32)
-    return {"2iwil/confidence_mean": float(conf.mean())}
+    w = torch.as_tensor(importance_weights(conf), dtype=torch.float32)
+    return w, {"2iwil/confidence_mean": float(conf.mean())}
 
 
-def setup_icgail(trainer, labelled) -> dict[str, float]:
-    """IC-GAIL (Wu et al. 2019): the discriminator separates the demonstrations from a mixture of the
-    agent and the non-optimal demonstrations, estimated on the 20% with known confidence."""
+def icgail_inputs(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) -> ExtraInputs:
+    """IC-GAIL (Wu et al. 2019): the ``conf_fraction`` of demonstrations with known confidence, which
+    estimate the non-optimal part of the mixture the discriminator separates the demonstrations
+    from, and the prior alpha = mean confidence (:func:`uidil.objectives.icgail.icgail_loss`)."""
     from uidil.algorithms.confidence import label_confidence
-    from uidil.objectives.icgail import icgail_loss, icgail_prior
+    from uidil.objectives.icgail import icgail_prior
 
-    cfg = trainer.cfg
     idx, conf, _ = label_confidence(labelled, fraction=cfg.conf_fraction, seed=cfg.seed)
-    x_conf, r_conf = trainer.demo_x[idx], torch.as_tensor(conf, dtype=torch.float32)
     prior = icgail_prior(conf)
-    rng = trainer.rng
-
-    def objective(disc, x_demo, x_agent, w_demo=None):
-        j = torch.as_tensor(rng.integers(0, len(x_conf), len(x_demo)))
-        logits = disc(torch.cat([x_conf[j], x_demo, x_agent]))
-        n = len(j)
-        loss, metrics = icgail_loss(logits[:n], r_conf[j], logits[n:n + len(x_demo)], logits[n + len(x_demo):],
-                                    prior)
-        return loss, metrics
-
-    weight = get_method(cfg.method).default_grad_penalty if cfg.grad_penalty is None else cfg.grad_penalty
-    trainer.objective = with_gradient_penalty(objective, weight, cfg.gp_target) if weight > 0 else objective
-    return {"icgail/prior": float(prior)}
+    return ExtraInputs(x=demo_x[idx], per_row={"confidence": torch.as_tensor(conf, dtype=torch.float32)},
+                       constants={"prior": prior}, metrics={"icgail/prior": float(prior)})
 
 
 METHODS: dict[str, Method] = {
@@ -143,40 +181,45 @@ METHODS: dict[str, Method] = {
                    "Ho & Ermon, NeurIPS 2016", lambda cfg: fgan_loss("js"), _js_reward),
     "uid-gail": Method("uid-gail", "UID, Jensen-Shannon: PU discriminator with agent prior alpha (eq. 8), "
                        "reward -log(1-D)", "Wang, Du & Xu, AAAI 2023",
-                       lambda cfg: uid_loss(cfg.alpha, cfg.correction, "js"), _js_reward),
+                       lambda cfg: uid_loss(cfg.alpha, cfg.correction, "js"), _js_reward,
+                       reads=("alpha", "correction")),
     "uid-f": Method("uid-f", "UID for any f-divergence (Theorem 1; --divergence), reward f*(T)",
                     "Wang, Du & Xu, AAAI 2023", lambda cfg: uid_loss(cfg.alpha, cfg.correction, cfg.divergence),
-                    lambda cfg: get_divergence(cfg.divergence).reward),
+                    lambda cfg: get_divergence(cfg.divergence).reward, reads=("alpha", "correction", "divergence")),
     "wail": Method("wail", "Wasserstein adversarial imitation: 1-Lipschitz critic (gradient penalty), reward r(s,a)",
                    "Xiao et al., arXiv 2019 (WGAN-GP critic: Gulrajani et al. 2017)",
                    lambda cfg: fgan_loss("wasserstein"), _critic_reward, default_grad_penalty=10.0),
     "uid-wail": Method("uid-wail", "UID, Wasserstein / total variation (eq. 10): PU critic with gradient penalty, "
                        "reward r(s,a)", "Wang, Du & Xu, AAAI 2023", _uid_wail_loss, _critic_reward,
-                       default_grad_penalty=10.0),
+                       default_grad_penalty=10.0, reads=("alpha", "correction", "wail_form")),
     "pu-gail": Method("pu-gail", "Positive-unlabeled GAIL: demonstrations positive (prior eta), agent unlabeled, "
                       "non-negative risk", "Xu & Denil, arXiv 2019 / CoRL 2020",
-                      lambda cfg: pu_gail_loss(cfg.pu_prior, cfg.correction), _js_reward),
+                      lambda cfg: pu_gail_loss(cfg.pu_prior, cfg.correction), _js_reward,
+                      reads=("pu_prior", "correction")),
     "wgail": Method("wgail", "Weighted GAIL: demonstrations weighted by [(1/D-1) pi(a|s)]^(1/(beta+1)), "
                     "frozen after 10% of training", "Wang, Xu, Du & Lee, ICML 2021",
-                    lambda cfg: fgan_loss("js"), _js_reward, update_weights=wgail_weights),
+                    lambda cfg: fgan_loss("js"), _js_reward,
+                    weights=WeightsSpec(update=wgail_weights, frozen=wgail_frozen),
+                    reads=("wgail_beta", "wgail_freeze")),
     "2iwil": Method("2iwil", "Importance-weighted GAIL: 20% of demonstrations labelled with confidence, a "
                     "semi-supervised classifier for the rest", "Wu et al., ICML 2019", lambda cfg: fgan_loss("js"),
-                    _js_reward, reads_quality=True, setup=setup_2iwil),
+                    _js_reward, reads_quality=True, weights=WeightsSpec(initial=iwil_weights),
+                    reads=("conf_fraction", "conf_steps")),
     "ic-gail": Method("ic-gail", "Imitation with confidence: discriminator against a mixture of the agent and the "
-                      "non-optimal demonstrations", "Wu et al., ICML 2019", lambda cfg: fgan_loss("js"), _js_reward,
-                      reads_quality=True, setup=setup_icgail),
+                      "non-optimal demonstrations", "Wu et al., ICML 2019", lambda cfg: icgail_logit_loss(), _js_reward,
+                      reads_quality=True, extra_inputs=icgail_inputs, reads=("conf_fraction",)),
     "t-rex": Method("t-rex", "Reward learned from demonstrations ranked by demonstrator quality (Bradley-Terry on "
-                    "snippet pairs), then RL", "Brown et al., ICML 2019", _no_loss, _js_reward,
-                    reads_quality=True, family="reward", prepare=_prepare("trex")),
+                    "snippet pairs), then RL", "Brown et al., ICML 2019", None, None, reads_quality=True,
+                    family="reward", prepare=_prepare("trex"), reads=("rex_pairs", "rex_snippet", "rex_iterations")),
     "rl": Method("rl", "Reinforcement learning on the environment's own reward (experts: 'uid expert train')",
-                 "Schulman et al. 2015 (TRPO), 2017 (PPO)", _no_loss, _js_reward, family="rl"),
+                 "Schulman et al. 2015 (TRPO), 2017 (PPO)", None, None, family="rl"),
     "bc": Method("bc", "Behavioural cloning: maximum likelihood of the demonstrated actions", "Pomerleau 1991",
-                 _no_loss, _js_reward, family="offline"),
+                 None, None, family="offline", reads=("bc_steps",)),
     "bcnd": Method("bcnd", "BC from noisy demonstrations: an ensemble reweighted by its own action likelihood, "
-                   "iterated", "Sasaki & Yamashina, ICLR 2021", _no_loss, _js_reward, family="offline"),
+                   "iterated", "Sasaki & Yamashina, ICLR 2021", None, None, family="offline", reads=("bc_steps",)),
     "d-rex": Method("d-rex", "Reward learned from BC rollouts ranked by their noise level, then RL",
-                    "Brown, Goo & Niekum, CoRL 2019", _no_loss, _js_reward, family="reward",
-                    prepare=_prepare("drex")),
+                    "Brown, Goo & Niekum, CoRL 2019", None, None, family="reward", prepare=_prepare("drex"),
+                    reads=("rex_pairs", "rex_snippet", "rex_iterations", "drex_episodes", "bc_steps")),
 }
 
 
@@ -186,19 +229,32 @@ def get_method(name: str) -> Method:
     return METHODS[name]
 
 
-def build_objective(cfg) -> Objective:
-    """The method's objective, wrapped with a gradient penalty when its weight is positive."""
+def grad_penalty_weight(cfg: TrainConfig) -> float:
+    """The gradient-penalty weight of ``cfg``'s run: ``--grad-penalty``, else the method's default."""
     method = get_method(cfg.method)
-    if cfg.wail_form not in WAIL_FORMS:
-        raise unknown_name("UID-WAIL form", cfg.wail_form, WAIL_FORMS)
-    obj = on_logits(method.loss(cfg))
     weight = method.default_grad_penalty if cfg.grad_penalty is None else cfg.grad_penalty
     if weight < 0:
         raise UidError(f"--grad-penalty must be >= 0, got {weight}")
+    return float(weight)
+
+
+def build_objective(cfg: TrainConfig) -> Objective | None:
+    """The method's objective: its logit loss lifted to the discriminator, wrapped with a gradient
+    penalty when the weight is positive (the one place the penalty is added). None for methods
+    without a discriminator. Unknown names and bad weights fail here."""
+    method = get_method(cfg.method)
+    if cfg.wail_form not in WAIL_FORMS:
+        raise unknown_name("UID-WAIL form", cfg.wail_form, WAIL_FORMS)
+    weight = grad_penalty_weight(cfg)
+    if method.loss is None:
+        return None
+    obj = on_logits(method.loss(cfg))
     if weight > 0:
         obj = with_gradient_penalty(obj, weight, cfg.gp_target)
     return obj
 
 
-def build_reward(cfg) -> RewardMap:
-    return get_method(cfg.method).reward(cfg)
+def build_reward(cfg: TrainConfig) -> RewardMap | None:
+    """The method's map from discriminator logits to the policy's reward (None without a discriminator)."""
+    method = get_method(cfg.method)
+    return None if method.reward is None else method.reward(cfg)

@@ -1,8 +1,8 @@
-"""Methods that learn from the demonstrations alone, without interacting: BC and BCND.
+"""The offline trainer: methods that learn from the demonstrations alone, without interacting (BC, BCND).
 
-They write the same run folder as the adversarial loop; ``step`` in their metrics counts gradient
-steps (they take no environment steps), and evaluation uses the same protocol (``eval_episodes``
-episodes with the mean action).
+They write the same run folder as the online loop (:mod:`uidil.algorithms.online`): ``step`` in
+their metrics counts gradient steps (they take no environment steps), and evaluation uses the same
+protocol (``eval_episodes`` episodes with the mean action), about ten times over the budget.
 """
 
 from __future__ import annotations
@@ -14,25 +14,29 @@ import numpy as np
 import torch
 
 from uidil.algorithms.bc import EnsemblePolicy, fit_bc, fit_bcnd
+from uidil.algorithms.progress import ProgressReporter
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import SerialVecEnv, run_episodes
 from uidil.nets import GaussianPolicy, NumpyActor
-from uidil.runs import RunDir, atomic_torch_save
+from uidil.runs import MetricsLog, RunDir, atomic_torch_save
 
 BCND_ROUNDS = 5
 BCND_ENSEMBLE = 5
 
 
-def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, progress: bool = True) -> dict[str, Any]:
-    """Fit BC or BCND on ``demos`` (already without labels) and evaluate; returns summary fields."""
+def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter: ProgressReporter
+                  ) -> dict[str, Any]:
+    """Fit BC or BCND on ``demos`` (already without labels) into ``run`` and evaluate; returns the
+    summary fields of the training itself."""
     spec = task_spec(cfg.task, cfg.env_kwargs)
     torch.manual_seed(cfg.seed)
     obs = demos.observations
     # the simulator receives clipped actions; the likelihood is fitted to those
     act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
     venv = SerialVecEnv(cfg.task, cfg.eval_episodes, cfg.env_kwargs)
+    log = MetricsLog(run)
     returns: list[float] = []
     started = time.perf_counter()
     eval_seconds = 0.0
@@ -43,18 +47,20 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, progress
         rets, lengths = run_episodes(venv, actor, cfg.seed + 10_000 + len(returns) * cfg.eval_episodes)
         eval_seconds += time.perf_counter() - t0
         returns.append(float(rets.mean()))
-        run.append_metrics({"step": step, "eval/return_mean": float(rets.mean()), "eval/return_std": float(rets.std()),
-                            "eval/length_mean": float(lengths.mean()),
-                            **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},
-                            "time": time.perf_counter() - started})
-        if progress:
-            print(f"{cfg.method} step {step}: return {rets.mean():.1f}", flush=True)
+        log.append({"step": step, "eval/return_mean": float(rets.mean()), "eval/return_std": float(rets.std()),
+                    "eval/length_mean": float(lengths.mean()),
+                    **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},
+                    "time": time.perf_counter() - started})
+        run.write_progress(step, cfg.bc_steps, returns[-1])
+        reporter.update(step, returns[-1])
 
     def make_policy() -> GaussianPolicy:
         return GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm)
 
     every = max(1, cfg.bc_steps // 10)
+    finished = False
     try:
+        reporter.start(0)
         if cfg.method == "bc":
             policy = make_policy()
             fit_bc(policy, obs, act, steps=cfg.bc_steps, seed=cfg.seed, eval_every=every,
@@ -68,11 +74,11 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, progress
             policy = members[0]
             state = {"policy": policy.state_dict(), "ensemble": [m.state_dict() for m in members]}
         atomic_torch_save({**state, "config": cfg.__dict__}, run.checkpoint_path)
+        finished = True
     finally:
+        reporter.stop(cfg.bc_steps if finished else 0, returns[-1] if returns else None, finished=finished)
         venv.close()
-    train_seconds = time.perf_counter() - started - eval_seconds
-    window = returns[-cfg.final_window:]
-    return {"steps": cfg.bc_steps, "env_steps": 0, "final_return": float(np.mean(window)) if window else None,
-            "final_window": len(window), "last_return": returns[-1] if returns else None,
-            "steps_per_second": None, "train_seconds": train_seconds, "eval_seconds": eval_seconds,
+        log.close()
+    return {"steps": cfg.bc_steps, "env_steps": 0, "eval_returns": returns, "steps_per_second": None,
+            "train_seconds": time.perf_counter() - started - eval_seconds, "eval_seconds": eval_seconds,
             "wall_seconds": time.perf_counter() - started}

@@ -36,7 +36,7 @@ def prepare_trex(cfg, labelled: Demonstrations, demos: Demonstrations):
     return _fit(cfg, trajectories, ranks)
 
 
-def prepare_drex(cfg, labelled: Demonstrations, demos: Demonstrations):
+def prepare_drex(cfg, labelled: Demonstrations | None, demos: Demonstrations):
     """D-REX: behavioural cloning on the unlabeled demonstrations, rollouts of the BC policy with
     epsilon-greedy noise, ranked by noise level; no labels are read."""
     from uidil.algorithms.bc import fit_bc

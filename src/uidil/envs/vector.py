@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from uidil.envs.fast import direct_stepper
 from uidil.envs.registry import make_env, task_spec
+from uidil.envs.snapshot import set_venv_state, venv_state
 
 
 @dataclass
@@ -38,16 +40,22 @@ class StepResult:
 
 
 class SerialVecEnv:
-    """``num_envs`` copies of a task, stepped one after another in this process."""
+    """``num_envs`` copies of a task, stepped one after another in this process.
+
+    Where :mod:`uidil.envs.fast` reproduces the task (HalfCheetah-v5, Walker2d-v5 with their usual
+    keyword arguments), the copies' MuJoCo models are stepped directly, with results bit-identical
+    to gymnasium's ``env.step``; otherwise (or with ``direct=False``) gymnasium steps them.
+    """
 
     def __init__(self, task: str, num_envs: int, env_kwargs: dict[str, Any] | None = None, seed: int = 0,
-                 index_offset: int = 0) -> None:
+                 index_offset: int = 0, direct: bool = True) -> None:
         self.spec = task_spec(task, env_kwargs)
         self.num_envs = num_envs
         self.envs = [make_env(task, env_kwargs) for _ in range(num_envs)]
         # Step the bare environments and apply the time limit here: gymnasium's wrappers cost
         # several microseconds a step, a sizeable share of a MuJoCo step (about 35 us).
         self._raw = [env.unwrapped for env in self.envs]
+        self._direct = direct_stepper(task, env_kwargs, self._raw) if direct and num_envs > 0 else None
         self._limit = self.spec.max_episode_steps
         self.low = np.asarray(self.spec.action_low, dtype=np.float64)
         self.high = np.asarray(self.spec.action_high, dtype=np.float64)
@@ -73,8 +81,15 @@ class SerialVecEnv:
             np.float32
         )
 
+    @property
+    def direct(self) -> bool:
+        """Whether the copies are stepped directly (:mod:`uidil.envs.fast`) rather than by gymnasium."""
+        return self._direct is not None
+
     def step(self, actions: np.ndarray) -> StepResult:
         actions = np.clip(np.asarray(actions, dtype=np.float64), self.low, self.high)
+        if self._direct is not None:
+            return self._step_direct(actions)
         n, d = self.num_envs, self.spec.obs_dim
         obs = np.empty((n, d), np.float32)
         final = np.empty((n, d), np.float32)
@@ -97,6 +112,26 @@ class SerialVecEnv:
                 o, _ = self.envs[i].reset()
             obs[i] = o
         return StepResult(obs, rew, term, trunc, final, episodes)
+
+    def _step_direct(self, actions: np.ndarray) -> StepResult:
+        """``step`` through :class:`~uidil.envs.fast.DirectStepper`: the same bookkeeping, vectorised."""
+        o, r, te = self._direct.step(actions)
+        final = o.astype(np.float32)
+        rew = r.astype(np.float32)
+        self._ret += r
+        self._len += 1
+        tr = self._len >= self._limit
+        done = te | tr
+        episodes: list[tuple[int, float, int]] = []
+        if not done.any():
+            return StepResult(final, rew, te, np.zeros(self.num_envs, bool), final.copy(), episodes)
+        obs = final.copy()
+        for i in np.flatnonzero(done):
+            episodes.append((self._offset + int(i), float(self._ret[i]), int(self._len[i])))
+            self._ret[i] = 0.0
+            self._len[i] = 0
+            obs[i] = self.envs[i].reset()[0]
+        return StepResult(obs, rew, te, tr & ~te, final, episodes)
 
     def close(self) -> None:
         for env in self.envs:
@@ -146,16 +181,17 @@ def run_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[np.ndarray, np.n
     return returns, lengths
 
 
-_COLLECT, _EVAL, _CLOSE = 0, 1, 2
+_COLLECT, _EVAL, _CLOSE, _GET_STATE, _SET_STATE = 0, 1, 2, 3, 4
 
 
-def _worker(conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes, seed, rng_seed
+def _worker(conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes, seed, rng_seed, direct=True
             ) -> None:  # pragma: no cover - runs in a subprocess
     blocks = {k: shared_memory.SharedMemory(name=v) for k, v in shm_names.items()}
     full = {k: np.ndarray(shapes[k][0], shapes[k][1], blocks[k].buf) for k in ROLLOUT_FIELDS}
     out = {k: v[:, lo:hi] for k, v in full.items()}
-    venv = SerialVecEnv(task, hi - lo, env_kwargs, seed=seed, index_offset=lo)
-    eval_venv = SerialVecEnv(task, eval_hi - eval_lo, env_kwargs, index_offset=eval_lo) if eval_hi > eval_lo else None
+    venv = SerialVecEnv(task, hi - lo, env_kwargs, seed=seed, index_offset=lo, direct=direct)
+    eval_venv = (SerialVecEnv(task, eval_hi - eval_lo, env_kwargs, index_offset=eval_lo, direct=direct)
+                 if eval_hi > eval_lo else None)
     rng = np.random.default_rng(rng_seed)
     obs = venv.reset()
     try:
@@ -167,6 +203,11 @@ def _worker(conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes,
             elif cmd == _EVAL:
                 actor, eval_seed = payload
                 conn.send(run_episodes(eval_venv, actor, eval_seed) if eval_venv else (np.zeros(0), np.zeros(0, int)))
+            elif cmd == _GET_STATE:
+                conn.send(venv_state(venv, obs, rng))
+            elif cmd == _SET_STATE:
+                obs = set_venv_state(venv, payload, rng)
+                conn.send(True)
             else:
                 break
     except (EOFError, KeyboardInterrupt):
@@ -185,11 +226,12 @@ class Collector:
     on ``num_workers`` processes. Copy ``i`` of the training environments is seeded ``seed + i``;
     evaluation ``k`` seeds its episodes from ``eval_seed + k * eval_episodes``; the policy's noise
     comes from one generator per worker seeded from ``(seed, worker)``, so runs are reproducible
-    for a given seed and worker count."""
+    for a given seed and worker count. ``direct=False`` makes gymnasium step every copy (see
+    :class:`SerialVecEnv`; the results are the same either way)."""
 
     def __init__(self, task: str, num_envs: int, horizon: int, eval_episodes: int = 0,
                  env_kwargs: dict[str, Any] | None = None, seed: int = 0, eval_seed: int = 10_000,
-                 num_workers: int = 0) -> None:
+                 num_workers: int = 0, direct: bool = True) -> None:
         self.spec = task_spec(task, env_kwargs)
         self.num_envs, self.horizon, self.eval_episodes = num_envs, horizon, eval_episodes
         self.eval_seed, self.eval_calls = eval_seed, 0
@@ -198,8 +240,8 @@ class Collector:
         self._closed = False
         if self.workers <= 0:
             self.buffers = {k: np.zeros(s, dt) for k, (s, dt) in shapes.items()}
-            self.venv = SerialVecEnv(task, num_envs, env_kwargs, seed=seed)
-            self.eval_venv = SerialVecEnv(task, eval_episodes, env_kwargs) if eval_episodes else None
+            self.venv = SerialVecEnv(task, num_envs, env_kwargs, seed=seed, direct=direct)
+            self.eval_venv = SerialVecEnv(task, eval_episodes, env_kwargs, direct=direct) if eval_episodes else None
             self.rng = np.random.default_rng([seed, 0])
             self.obs = self.venv.reset()
             return
@@ -215,7 +257,7 @@ class Collector:
             parent, child = ctx.Pipe()
             p = ctx.Process(target=_worker, daemon=True,
                             args=(child, task, env_kwargs, int(b[w]), int(b[w + 1]), int(eb[w]), int(eb[w + 1]),
-                                  names, shapes, seed, [seed, w]))
+                                  names, shapes, seed, [seed, w], direct))
             p.start()
             child.close()
             self._conns.append(parent)
@@ -242,6 +284,26 @@ class Collector:
             c.send((_EVAL, (actor, seed)))
         parts = [c.recv() for c in self._conns]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+    def get_state(self) -> list[dict[str, Any]]:
+        """Snapshots of the training environments mid-rollout (one per worker), for exact resume."""
+        if self.workers <= 0:
+            return [venv_state(self.venv, self.obs, self.rng)]
+        for c in self._conns:
+            c.send((_GET_STATE, None))
+        return [c.recv() for c in self._conns]
+
+    def set_state(self, states: list[dict[str, Any]]) -> None:
+        """Continue from :meth:`get_state`'s snapshots (same task, copies and worker count)."""
+        if len(states) != max(self.workers, 1):
+            raise ValueError(f"snapshot of {len(states)} worker(s), this collector has {max(self.workers, 1)}")
+        if self.workers <= 0:
+            self.obs = set_venv_state(self.venv, states[0], self.rng)
+            return
+        for c, st in zip(self._conns, states):
+            c.send((_SET_STATE, st))
+        for c in self._conns:
+            c.recv()
 
     def close(self) -> None:
         if self._closed:

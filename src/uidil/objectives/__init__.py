@@ -3,6 +3,8 @@
 from uidil.objectives.fdiv import DIVERGENCES, FDivergence, get_divergence
 from uidil.objectives.losses import (
     CORRECTIONS,
+    ExtraBatch,
+    ExtraInputs,
     fgan_loss,
     gail_loss,
     gradient_penalty,
@@ -11,5 +13,5 @@ from uidil.objectives.losses import (
     with_gradient_penalty,
 )
 
-__all__ = ["CORRECTIONS", "DIVERGENCES", "FDivergence", "fgan_loss", "gail_loss", "get_divergence", "gradient_penalty",
-           "on_logits", "uid_loss", "with_gradient_penalty"]
+__all__ = ["CORRECTIONS", "DIVERGENCES", "ExtraBatch", "ExtraInputs", "FDivergence", "fgan_loss", "gail_loss",
+           "get_divergence", "gradient_penalty", "on_logits", "uid_loss", "with_gradient_penalty"]

@@ -10,6 +10,8 @@ theirs with D replaced by 1 - D. Equations and deviations: ``docs/methods/2iwil.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import torch.nn.functional as F
 from torch import Tensor
@@ -108,6 +110,24 @@ def icgail_loss(logits_conf_demo: Tensor, confidence: Tensor, logits_demo_all: T
     return total, {"loss": float(total.detach()), "demo_term": float(demo_term.detach()),
                    "agent_term": float(agent_term.detach()), "conf_term": float(conf_term.detach()),
                    "conf_scale": scale}
+
+
+def icgail_logit_loss() -> Callable[..., tuple[Tensor, Metrics]]:
+    """:func:`icgail_loss` in the project's logit-loss form ``(logits_demo, logits_agent, w_demo, **extra)``.
+
+    The confidence-labelled pairs are the method's extra inputs
+    (:class:`uidil.objectives.losses.ExtraInputs`): the training loop samples a batch of them for
+    every update and the loss receives their logits as ``logits_extra`` [Bc] with their
+    ``confidence`` [Bc], and the constant ``prior`` (:func:`icgail_prior`). IC-GAIL takes no
+    demonstration weights."""
+
+    def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None, *, logits_extra: Tensor,
+             confidence: Tensor, prior: float) -> tuple[Tensor, Metrics]:
+        if w_demo is not None:
+            raise UidError("IC-GAIL's loss takes no demonstration weights")
+        return icgail_loss(logits_extra, confidence, logits_demo, logits_agent, prior)
+
+    return loss
 
 
 def icgail_prior(confidence: np.ndarray, lower_bound: float | None = None) -> float:

@@ -1,17 +1,26 @@
 """Discriminator losses as small pure functions.
 
-A *logit loss* maps ``(logits_demo [Bd], logits_agent [Ba])`` to ``(loss, metrics)``, where the
-loss is what the optimiser minimises and the logits follow the convention ``logits_demo_is_high``
-(D = sigmoid(logit) is the probability of "demonstration"). An *objective* takes the discriminator
-and the two input batches; ``on_logits`` lifts a logit loss to an objective, and
-``with_gradient_penalty`` wraps any objective.
+A *logit loss* maps ``(logits_demo [Bd], logits_agent [Ba], w_demo [Bd] | None)`` to
+``(loss, metrics)``, where the loss is what the optimiser minimises and the logits follow the
+convention ``logits_demo_is_high`` (D = sigmoid(logit) is the probability of "demonstration"). An
+*objective* takes the discriminator and the input batches; ``on_logits`` lifts a logit loss to an
+objective, and ``with_gradient_penalty`` wraps any objective.
+
+A method whose loss needs more than the two batches declares :class:`ExtraInputs` (built once before
+training, e.g. IC-GAIL's labelled confidence subset); the training loop samples an
+:class:`ExtraBatch` from them for every discriminator update and the objective hands it to the loss
+as keyword arguments: ``logits_extra`` (the discriminator's logits on the extra pairs) and the named
+per-row values and constants. A new loss is one function here and one row in
+:data:`uidil.algorithms.methods.METHODS`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -19,15 +28,56 @@ from uidil.errors import UidError, unknown_name
 from uidil.objectives.fdiv import get_divergence
 
 Metrics = dict[str, float]
-#: ``(logits_demo [Bd], logits_agent [Ba], w_demo [Bd] | None) -> (loss, metrics)``
+#: ``(logits_demo [Bd], logits_agent [Ba], w_demo [Bd] | None, **extra) -> (loss, metrics)``
 LogitLoss = Callable[..., tuple[Tensor, Metrics]]
 
 CORRECTIONS = ("none", "clip", "nnpu")
 
 
+@dataclass(frozen=True)
+class ExtraBatch:
+    """One discriminator update's method-specific inputs.
+
+    - ``x`` [Bx, d]: pairs the discriminator scores besides the demonstration and agent batches; the
+      loss receives their logits as ``logits_extra`` [Bx] (None: no extra pairs);
+    - ``kwargs``: further keyword arguments of the loss (per-row values [Bx] of the extra pairs, and
+      constants).
+    """
+
+    x: Tensor | None
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ExtraInputs:
+    """Method-specific inputs of a discriminator loss, built once before training by a pure function
+    of the labelled training set (IC-GAIL: the confidence-labelled subset and its prior).
+
+    - ``x`` [n, d]: pairs in the discriminator's input space, sampled with replacement for every update;
+    - ``per_row``: values [n] sampled with the same rows (IC-GAIL: ``confidence``);
+    - ``constants``: passed to the loss as they are (IC-GAIL: ``prior``);
+    - ``metrics``: logged with every evaluation (not fed to training).
+    """
+
+    x: Tensor
+    per_row: dict[str, Tensor] = field(default_factory=dict)
+    constants: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, v in self.per_row.items():
+            if v.shape[:1] != self.x.shape[:1]:
+                raise UidError(f"extra input {name!r} has {v.shape[0]} rows, x has {self.x.shape[0]}")
+
+    def sample(self, rng: np.random.Generator, n: int) -> ExtraBatch:
+        """``n`` rows drawn uniformly with replacement by ``rng`` (the loop's generator)."""
+        j = torch.as_tensor(rng.integers(0, len(self.x), n))
+        return ExtraBatch(self.x[j], {**{k: v[j] for k, v in self.per_row.items()}, **self.constants})
+
+
 class Objective(Protocol):
-    def __call__(self, disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None
-                 ) -> tuple[Tensor, Metrics]: ...
+    def __call__(self, disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
+                 extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]: ...
 
 
 def wmean(x: Tensor, w: Tensor | None = None) -> Tensor:
@@ -145,13 +195,20 @@ def check_alpha(alpha: float, name: str = "alpha",
 
 
 def on_logits(loss: LogitLoss) -> Objective:
-    """Lift a logit loss to an objective on (discriminator, demonstration inputs, agent inputs)."""
+    """Lift a logit loss to an objective on (discriminator, demonstration inputs, agent inputs, and
+    the method's extra batch). One forward pass scores ``[extra.x, x_demo, x_agent]``."""
 
-    def objective(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None
-                  ) -> tuple[Tensor, Metrics]:
-        logits = disc(torch.cat([x_demo, x_agent]))
+    def objective(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
+                  extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]:
+        kwargs: dict[str, Any] = {} if extra is None else dict(extra.kwargs)
+        if extra is not None and extra.x is not None:
+            n = len(extra.x)
+            logits = disc(torch.cat([extra.x, x_demo, x_agent]))
+            kwargs["logits_extra"], logits = logits[:n], logits[n:]
+        else:
+            logits = disc(torch.cat([x_demo, x_agent]))
         logits_demo, logits_agent = logits[: len(x_demo)], logits[len(x_demo):]
-        total, metrics = loss(logits_demo, logits_agent, w_demo)
+        total, metrics = loss(logits_demo, logits_agent, w_demo, **kwargs)
         with torch.no_grad():
             metrics["acc_demo"] = float((logits_demo > 0).float().mean())
             metrics["acc_agent"] = float((logits_agent < 0).float().mean())
@@ -177,9 +234,10 @@ def with_gradient_penalty(objective: Objective, weight: float = 10.0, target: fl
     if weight < 0:
         raise UidError(f"gradient penalty weight must be >= 0, got {weight}")
 
-    def wrapped(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None
-                ) -> tuple[Tensor, Metrics]:
-        total, metrics = objective(disc, x_demo, x_agent, w_demo)
+    def wrapped(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
+                extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]:
+        total, metrics = objective(disc, x_demo, x_agent, w_demo, extra)
+        # the penalty is on lines between demonstration and agent pairs (the extra pairs are not in it)
         gp = gradient_penalty(disc, x_demo, x_agent, target)
         metrics["grad_penalty"] = float(gp.detach())
         return total + weight * gp, metrics

@@ -1,87 +1,337 @@
-"""Learning curves from run folders: mean evaluation return per method, shaded +- std over seeds."""
+"""Figures from grouped runs (matplotlib, Agg backend; every image written atomically).
+
+Curves of a group are the mean over its seeds with a +- population-std band, drawn only over the
+steps that *every* run of the group reached; runs with different evaluation steps (the ``tail``
+schedule) are interpolated linearly onto the union of their steps inside that common range.
+Groups are independent: a short run in one group never shortens another group's curve.
+"""
 
 from __future__ import annotations
 
+import os
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from uidil.runs import RunDir
+from uidil.reports.groups import DEMO_FIELDS, P_DEMO, RETURN_KEY, Group, Grouping, Run, group_runs, load_run
 
 
-def plot_learning_curves(run_dirs: list[Path], out: str | Path, title: str = "", key: str = "eval/return_mean"
-                         ) -> Path:
+def _plt():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = defaultdict(list)
-    for d in run_dirs:
-        run = RunDir(d)
-        rows = [r for r in run.read_metrics() if r.get(key) is not None]
-        if not rows:
-            continue
-        label = run.read_config().get("method", Path(d).name)
-        curves[label].append((np.array([r["step"] for r in rows]), np.array([r[key] for r in rows])))
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for label, cs in sorted(curves.items()):
-        n = min(len(c[0]) for c in cs)
-        steps = cs[0][0][:n]
-        ys = np.stack([c[1][:n] for c in cs])
-        mean, std = ys.mean(0), ys.std(0)
-        ax.plot(steps, mean, label=f"{label} ({len(cs)} seed{'s' if len(cs) > 1 else ''})")
-        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
-    ax.set_xlabel("environment steps")
-    ax.set_ylabel("evaluation return (mean action)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
+    return plt
+
+
+def save_figure(fig: Any, out: str | Path, dpi: int = 120) -> Path:
+    """Save ``fig`` as PNG to a temporary name beside ``out``, then rename it over ``out``."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    tmp = out.with_name(f".{out.stem}.{os.getpid()}.tmp.png")
+    try:
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+        _plt().close(fig)
     return out
 
+
+# ----------------------------------------------------------------------------- alignment
+
+def align(series: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Put several (steps, values) series on one grid: the union of their steps between the latest
+    first step and the earliest last step (the range every series covers), values interpolated
+    linearly. Returns (grid, array of shape (series, grid)); empty arrays for no overlap."""
+    series = [(np.asarray(s, float), np.asarray(v, float)) for s, v in series if len(s)]
+    if not series:
+        return np.zeros(0), np.zeros((0, 0))
+    lo = max(s[0] for s, _ in series)
+    hi = min(s[-1] for s, _ in series)
+    if lo > hi:
+        return np.zeros(0), np.zeros((len(series), 0))
+    grid = np.unique(np.concatenate([s[(s >= lo) & (s <= hi)] for s, _ in series]))
+    return grid, np.stack([np.interp(grid, s, v) for s, v in series])
+
+
+def summarise(grid: np.ndarray, ys: np.ndarray) -> dict[str, Any]:
+    return {"steps": grid, "mean": ys.mean(0), "std": ys.std(0), "min": ys.min(0), "max": ys.max(0),
+            "n": int(ys.shape[0])}
+
+
+def group_curve(group: Group, key: str = RETURN_KEY) -> dict[str, Any] | None:
+    """Mean, population std, min and max over the group's seeds of metric ``key`` over steps."""
+    series = [r.series(key) if key != RETURN_KEY else r.evals for r in group.runs]
+    grid, ys = align(series)
+    if grid.size == 0:
+        return None
+    return summarise(grid, ys)
+
+
+def cell_curves(groups: list[Group], key: str = RETURN_KEY) -> dict[str, dict[str, Any]]:
+    """label -> :func:`group_curve` for the groups given (those without evaluations left out)."""
+    out = {}
+    for g in groups:
+        c = group_curve(g, key)
+        if c is not None:
+            out[g.label] = c
+    return out
+
+
+def _wrap(label: str, width: int = 60) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(label, width, subsequent_indent="  ")) or label
+
+
+def _legend(ax: Any) -> None:
+    """A legend outside the axes, on the right (long group labels wrapped)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+
+
+def _band(ax: Any, c: dict[str, Any], label: str) -> None:
+    (line,) = ax.plot(c["steps"], c["mean"], label=_wrap(label), marker="o" if len(c["steps"]) == 1 else None)
+    if c["n"] > 1:
+        ax.fill_between(c["steps"], c["mean"] - c["std"], c["mean"] + c["std"], alpha=0.2, color=line.get_color())
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed{'s' if n != 1 else ''}"
+
+
+def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str = "",
+                ylabel: str = "evaluation return (mean action)") -> Path:
+    """One line per curve (mean over seeds), shaded +- population std over seeds."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for label, c in curves.items():
+        _band(ax, c, f"{label} ({_seeds(c['n'])})")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title + ("\n" if title else "") + "mean over seeds, band: +- std (ddof=0)", fontsize=9)
+    ax.grid(alpha=0.3)
+    _legend(ax)
+    return save_figure(fig, out)
+
+
+def plot_learning_curves(run_dirs: list[Path], out: str | Path, title: str = "", key: str = RETURN_KEY) -> Path:
+    """Learning curves of the finished runs among ``run_dirs``: one line per group of seeds."""
+    grouping = group_runs([load_run(Path(d)) for d in run_dirs])
+    multi = len(grouping.cells()) > 1
+    curves = {}
+    for g in grouping.groups:
+        c = group_curve(g, key)
+        if c is not None:
+            curves[f"{g.label}, {g.task} {g.demos_name}" if multi else g.label] = c
+    return plot_curves(curves, out, title)
+
+
+# ----------------------------------------------------------------------------- Figure 3
+
+def verdict_series(run: Run) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None:
+    """(steps, accuracy on the optimal source = p_demo of it) and (steps, accuracy on the others =
+    1 - mean p_demo over them), or None when the run logs no verdicts or its optimal source is unknown."""
+    opt = run.optimal_source
+    sources = run.p_demo_sources()
+    if opt is None or opt not in sources:
+        return None
+    others = [s for s in sources if s != opt]
+    rows = sorted((r for r in run.metrics if r.get(P_DEMO + opt) is not None and r.get("step") is not None),
+                  key=lambda r: r["step"])
+    steps = np.array([float(r["step"]) for r in rows])
+    acc_opt = np.array([float(r[P_DEMO + opt]) for r in rows])
+    rows_n = [r for r in rows if others and all(r.get(P_DEMO + s) is not None for s in others)]
+    steps_n = np.array([float(r["step"]) for r in rows_n])
+    acc_non = np.array([1 - float(np.mean([r[P_DEMO + s] for s in others])) for r in rows_n])
+    return (steps, acc_opt), (steps_n, acc_non)
+
+
+def figure3_data(grouping: Grouping) -> tuple[dict[tuple[str, str], dict[str, dict[str, Any]]], list[str]]:
+    """cell -> label -> {"optimal": curve, "non_optimal": curve} for every group whose runs log
+    discriminator verdicts per source; and notes on what was left out."""
+    data: dict[tuple[str, str], dict[str, dict[str, Any]]] = defaultdict(dict)
+    notes, missing = [], 0
+    for g in grouping.groups:
+        if not any(r.p_demo_sources() for r in g.runs):
+            continue
+        got = [verdict_series(r) for r in g.runs]
+        ok = [x for x in got if x is not None]
+        missing += len(got) - len(ok)
+        if not ok:
+            continue
+        entry = {}
+        grid, ys = align([o for o, _ in ok])
+        if grid.size:
+            entry["optimal"] = summarise(grid, ys)
+        grid, ys = align([n for _, n in ok if len(n[0])])
+        if grid.size:
+            entry["non_optimal"] = summarise(grid, ys)
+        if entry:
+            data[g.cell][g.label] = entry
+    if missing:
+        notes.append(f"figure 3: {missing} run(s) that log discriminator verdicts were left out: their optimal "
+                     f"source is unknown (no demo_sources in summary.json and no readable demonstration file) or "
+                     f"not among the logged sources")
+    return dict(data), notes
+
+
+def plot_figure3(data: dict[tuple[str, str], dict[str, dict[str, Any]]], out: str | Path, title: str = "") -> Path:
+    """Rows = cells; left: share of the optimal source's pairs called "demonstration"; right: share of
+    the other sources' pairs called "agent"; mean over seeds, +- std band."""
+    plt = _plt()
+    cells = sorted(data)
+    fig, axes = plt.subplots(len(cells), 2, figsize=(11, 3.4 * len(cells)), squeeze=False)
+    for row, cell in zip(axes, cells):
+        for label, entry in data[cell].items():
+            for ax, part in zip(row, ("optimal", "non_optimal")):
+                if part in entry:
+                    _band(ax, entry[part], f"{label} ({_seeds(entry[part]['n'])})")
+        row[0].set_title(f"{cell[0]} {cell[1]}: optimal demonstrations, share called demonstration", fontsize=9)
+        row[1].set_title(f"{cell[0]} {cell[1]}: non-optimal demonstrations, share called agent", fontsize=9)
+        for ax in row:
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlabel("environment steps")
+            ax.grid(alpha=0.3)
+        _legend(row[1])
+        row[0].set_ylabel("discriminator accuracy")
+    fig.suptitle((title + ": " if title else "") + "discriminator verdicts (mean over seeds, band +- std)",
+                 fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
+# ----------------------------------------------------------------------------- Figure 1
+
+def figure1_data(grouping: Grouping) -> dict[str, dict[str, list[dict[str, Any]]]]:
+    """task -> line label -> points sorted by optimal share: {"share", "mean", "std", "n", "group"}.
+    A line is one method's variant (UID: one per alpha) whatever its demonstration set; each point is
+    one group (one training set). Only tasks whose runs span 2 or more optimal shares are kept."""
+    from uidil.reports import stats
+
+    out: dict[str, dict[str, list[dict[str, Any]]]] = {}
+    by_task: dict[str, list[Group]] = defaultdict(list)
+    for g in grouping.groups:
+        by_task[g.task].append(g)
+    for task, groups in by_task.items():
+        points = []
+        for g in groups:
+            shares = [r.optimal_share for r in g.runs if r.optimal_share is not None]
+            if not shares:
+                continue
+            ident = {k: v for k, v in g.settings.items() if k not in DEMO_FIELDS and k != "task"}
+            m, s, n = stats.mean_std(g.final_values())
+            points.append((ident, {"share": float(np.mean(shares)), "mean": m, "std": s, "n": n, "group": g.label}))
+        if len({round(p["share"], 4) for _, p in points}) < 2:
+            continue
+        lines: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for label, p in zip(_line_labels([i for i, _ in points]), (p for _, p in points)):
+            lines[label].append(p)
+        out[task] = {k: sorted(v, key=lambda p: p["share"]) for k, v in lines.items()}
+    return out
+
+
+def _line_labels(idents: list[dict[str, Any]]) -> list[str]:
+    """Method, alpha for UID methods, plus the settings that differ between lines of one method."""
+    from uidil.reports.groups import format_value, varying_fields
+
+    by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for i in idents:
+        by_method[i["method"]].append(i)
+    vary = {m: varying_fields(v, ignore={"method"}) for m, v in by_method.items()}
+    labels = []
+    for i in idents:
+        names = list(vary[i["method"]])
+        if i["method"].startswith("uid") and "alpha" in i and "alpha" not in names:
+            names = ["alpha"] + names
+        parts = [f"{n}={format_value(n, i.get(n, '-'))}" for n in names]
+        labels.append(i["method"] + (f" ({', '.join(parts)})" if parts else ""))
+    return labels
+
+
+def plot_figure1(data: dict[str, dict[str, list[dict[str, Any]]]], out: str | Path, title: str = "") -> Path:
+    """Return against the optimal share of the training set, one panel per task, one line per
+    method variant, error bars +- population std over seeds."""
+    plt = _plt()
+    tasks = sorted(data)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 4.2), squeeze=False)
+    for ax, task in zip(axes[0], tasks):
+        for label, pts in sorted(data[task].items()):
+            x = [100 * p["share"] for p in pts]
+            ax.errorbar(x, [p["mean"] for p in pts], yerr=[p["std"] for p in pts], marker="o", capsize=3,
+                        label=_wrap(label))
+        ax.set_xlabel("optimal share of the training set (%)")
+        ax.set_ylabel("final return (mean over seeds, +- std)")
+        ax.set_title(task, fontsize=10)
+        ax.grid(alpha=0.3)
+        _legend(ax)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
+# ----------------------------------------------------------------------------- IQM
+
+def plot_iqm(rows: list[dict[str, Any]], out: str | Path, title: str = "") -> Path:
+    """IQM of normalised returns per group with its 95% bootstrap interval."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 0.5 + 0.4 * max(len(rows), 1)))
+    ys = np.arange(len(rows))[::-1]
+    iqms = np.array([r["iqm"] for r in rows])
+    err = np.array([[r["iqm"] - r["ci_low"] for r in rows], [r["ci_high"] - r["iqm"] for r in rows]])
+    ax.errorbar(iqms, ys, xerr=err if rows else None, fmt="o", capsize=3)
+    ax.set_yticks(ys, [r["group"] for r in rows], fontsize=7)
+    ax.axvline(0, color="grey", lw=0.8)
+    ax.axvline(1, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("IQM of normalised return (0 random, 1 best demonstrator), 95% CI")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    return save_figure(fig, out)
+
+
+# ----------------------------------------------------------------------------- per-source verdicts
 
 def plot_source_verdicts(run_dirs: list[Path], out: str | Path, title: str = "", prefix: str = "disc/D_mean/"
                          ) -> Path | None:
     """The discriminator's mean output D(s, a) on each demonstration source during training, one panel
-    per method, averaged over seeds (the paper's Figure 3 signal: a UID discriminator should rate the
-    optimal source as "demonstration" and the others as "agent"). ``prefix="disc/p_demo/"`` plots
-    the share of pairs with D > 0.5 instead; note that UID's D settles at 1 - alpha everywhere once
-    the agent matches the demonstrations (Theorem 2), below 0.5 for alpha = 0.7."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    by_method: dict[str, list[list[dict]]] = defaultdict(list)
-    for d in run_dirs:
-        run = RunDir(d)
-        rows = [r for r in run.read_metrics() if any(k.startswith(prefix) for k in r)]
-        if rows:
-            by_method[run.read_config().get("method", Path(d).name)].append(rows)
-    if not by_method:
+    per group of seeds, averaged over seeds (the paper's Figure 3 signal: a UID discriminator should
+    rate the optimal source as "demonstration" and the others as "agent"). ``prefix="disc/p_demo/"``
+    plots the share of pairs with D > 0.5 instead; note that UID's D settles at 1 - alpha everywhere
+    once the agent matches the demonstrations (Theorem 2), below 0.5 for alpha = 0.7."""
+    plt = _plt()
+    grouping = group_runs([load_run(Path(d)) for d in run_dirs])
+    # unfinished runs get a panel each (any run folder with verdicts is plotted)
+    groups = list(grouping.groups) + [Group(r.settings, [r], label=f"{r.method} (unfinished)")
+                                      for r in grouping.unfinished]
+    panels = []
+    for g in groups:
+        sources: dict[str, None] = {}
+        for r in g.runs:
+            for row in r.metrics:
+                for k in row:
+                    if k.startswith(prefix):
+                        sources[k[len(prefix):]] = None
+        if sources:
+            panels.append((g, list(sources)))
+    if not panels:
         return None
-    fig, axes = plt.subplots(1, len(by_method), figsize=(5 * len(by_method), 3.6), squeeze=False, sharey=True)
-    for ax, (method, runs) in zip(axes[0], sorted(by_method.items())):
-        n = min(len(r) for r in runs)
-        steps = np.array([row["step"] for row in runs[0][:n]])
-        sources = sorted(k[len(prefix):] for k in runs[0][0] if k.startswith(prefix))
-        for src in sources:
-            ys = np.array([[row.get(prefix + src, np.nan) for row in r[:n]] for r in runs])
-            ax.plot(steps, np.nanmean(ys, 0), label=src)
-        ax.set_title(f"{method} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False, sharey=True)
+    for ax, (g, sources) in zip(axes[0], panels):
+        for src in sorted(sources):
+            grid, ys = align([r.series(prefix + src) for r in g.runs])
+            if grid.size:
+                ax.plot(grid, ys.mean(0), label=src)
+        ax.set_title(f"{g.label} ({_seeds(g.n_seeds)})", fontsize=8)
         ax.set_xlabel("environment steps")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("mean D(s, a)" if "D_mean" in prefix else 'share with D > 0.5')
+    axes[0][0].set_ylabel("mean D(s, a)" if "D_mean" in prefix else "share with D > 0.5")
     axes[0][-1].legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

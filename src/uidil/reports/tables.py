@@ -1,49 +1,352 @@
-"""Summary tables over run folders."""
+"""Tables from grouped runs: ``summary.csv`` rows, the paper's Table 2 and Table 3 (t-tests), the
+IQM table, each as data first and then as Markdown or LaTeX text."""
 
 from __future__ import annotations
 
 import csv
+import io
+import math
 from collections import defaultdict
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from uidil.reports import paper, stats
+from uidil.reports.groups import Group, Grouping, collect, method_order
+from uidil.reports.reference import random_return
 
-from uidil.runs import RunDir
+#: summary.csv columns, in order (a legacy row's other keys follow them).
+COLUMNS = ["task", "demos", "method", "seed", "steps", "final_return", "return_last100", "best_return", "last_return",
+           "evaluations", "group", "alpha", "correction", "grad_penalty", "divergence", "wail_form", "learner",
+           "mixing", "batch_size", "eval_schedule", "disc_actions", "optimal_share", "best_demo_return",
+           "normalised_return", "steps_per_second", "train_seconds", "wall_seconds", "run"]
+#: Settings copied into summary.csv (empty where the run's method does not read them).
+KEY_SETTINGS = ["alpha", "correction", "grad_penalty", "divergence", "wail_form", "learner", "mixing", "batch_size",
+                "eval_schedule", "disc_actions"]
 
-COLUMNS = ["method", "task", "seed", "steps", "final_return", "return_last100", "best_return", "last_return", "alpha",
-           "correction", "learner", "mixing", "steps_per_second", "train_seconds", "wall_seconds", "run"]
+PM = "±"
 
 
-def find_runs(root: str | Path) -> list[Path]:
-    """Every run folder (one holding a summary.json) under ``root``, sorted."""
-    return sorted(p.parent for p in Path(root).rglob("summary.json"))
+# ----------------------------------------------------------------------------- summary rows
 
-
-def collect_summaries(root: str | Path) -> list[dict[str, Any]]:
+def run_rows(grouping: Grouping) -> list[dict[str, Any]]:
+    """One row per counted finished run (see :data:`COLUMNS`)."""
     rows = []
-    for run in find_runs(root):
-        rd = RunDir(run)
-        s = rd.read_summary() or {}
-        evals = [r["eval/return_mean"] for r in rd.read_metrics() if r.get("eval/return_mean") is not None]
-        extra = {"return_last100": float(np.mean(evals[-100:])) if evals else None,  # the paper's protocol
-                 "best_return": float(max(evals)) if evals else None}
-        rows.append({**{k: s.get(k) for k in COLUMNS}, **extra, "run": str(run)})
+    for g in grouping.groups:
+        for r in g.runs:
+            s = r.summary or {}
+            final = g.final_value(r)
+            rows.append({
+                "task": r.task, "demos": r.demos_name, "method": r.method, "seed": r.seed,
+                "steps": s.get("steps", r.config.get("steps")), "final_return": r.final_return,
+                "return_last100": r.return_last100, "best_return": r.best_return,
+                "last_return": s.get("last_return"), "evaluations": r.n_evals, "group": g.label,
+                **{k: r.setting(k) for k in KEY_SETTINGS},
+                "optimal_share": r.optimal_share, "best_demo_return": r.best_demo_return,
+                "normalised_return": normalised(final, r.task, r.best_demo_return),
+                "steps_per_second": s.get("steps_per_second"), "train_seconds": s.get("train_seconds"),
+                "wall_seconds": s.get("wall_seconds"), "run": str(r.path)})
     return rows
 
 
+def normalised(value: float | None, task: str, best: float | None) -> float | None:
+    """Random policy 0, best demonstrator 1; None when either reference is unknown."""
+    rnd = random_return(task)
+    if value is None or rnd is None or best is None:
+        return None
+    v = stats.normalise(value, rnd, best)
+    return None if math.isnan(v) else v
+
+
+def csv_text(rows: list[dict[str, Any]]) -> str:
+    """CSV text of ``rows``: the :data:`COLUMNS` present (all of them for no rows), then other keys."""
+    present = {k for r in rows for k in r}
+    names = [c for c in COLUMNS if c in present or not rows] + sorted(present - set(COLUMNS))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=names, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: "" if r.get(k) is None else r.get(k) for k in names})
+    return buf.getvalue()
+
+
 def write_summary_csv(rows: list[dict[str, Any]], path: str | Path) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k) for k in COLUMNS})
+    """Write ``rows`` (from :func:`collect_summaries` or :func:`run_rows`) as CSV, atomically."""
+    from uidil.runs import atomic_write_text
+
+    atomic_write_text(Path(path), csv_text(rows))
+
+
+def collect_summaries(root: str | Path) -> list[dict[str, Any]]:
+    """One row per finished run under ``root`` (the summary.csv row)."""
+    return run_rows(collect(root))
 
 
 def method_means(rows: list[dict[str, Any]], key: str = "final_return") -> dict[str, tuple[float, float, int]]:
-    """method -> (mean, std, count) of a column (final returns by default)."""
+    """method -> (mean, population std, count) of a column (final returns by default)."""
     by: dict[str, list[float]] = defaultdict(list)
     for r in rows:
-        if r.get(key) is not None:
+        if r.get(key) is not None and r.get(key) != "":
             by[r["method"]].append(float(r[key]))
-    return {m: (float(np.mean(v)), float(np.std(v)), len(v)) for m, v in by.items()}
+    return {m: stats.mean_std(v) for m, v in by.items()}
+
+
+# ----------------------------------------------------------------------------- Table 2 and pairs
+
+def pairs(groups: list[Group]) -> list[tuple[Group, Group]]:
+    """(UID group, backbone group) pairs of one cell. A UID group is paired with the group of its
+    backbone (:data:`stats.BACKBONES`) whose settings agree with it on most shared fields."""
+    out = []
+    for g in groups:
+        back = stats.BACKBONES.get(g.method)
+        cands = [h for h in groups if h.method == back and h.cell == g.cell]
+        if not back or not cands:
+            continue
+
+        def agreement(h: Group) -> int:
+            shared = (set(g.settings) & set(h.settings)) - {"method"}
+            return sum(g.settings[k] == h.settings[k] for k in shared)
+
+        out.append((g, max(cands, key=agreement)))  # max keeps the first of equals
+    return out
+
+
+@dataclass
+class Entry:
+    """One Table 2 cell entry."""
+
+    mean: float
+    std: float
+    n: int
+    measure: str
+    paper: tuple[float, float] | None = None
+    bold: bool = False
+
+
+@dataclass
+class Table2:
+    rows: list[str]
+    cells: list[tuple[str, str]]
+    entries: dict[tuple[str, tuple[str, str]], Entry] = field(default_factory=dict)
+
+    @property
+    def mixed_measures(self) -> bool:
+        return len({e.measure for e in self.entries.values()}) > 1
+
+
+def table2(grouping: Grouping) -> Table2:
+    """Rows = group labels, columns = (task, demos) cells; mean +- std over seeds of each run's final
+    number; bold marks the better (higher mean) of each UID / backbone pair of a cell."""
+    groups = grouping.groups
+    method_of = {g.label: g.method for g in groups}
+    labels = sorted(method_of, key=lambda lb: (method_order(method_of[lb]), lb))
+    t = Table2(labels, grouping.cells())
+    for g in groups:
+        m, s, n = stats.mean_std(g.final_values())
+        t.entries[(g.label, g.cell)] = Entry(m, s, n, g.measure, paper.paper_result(g.task, g.demos_name, g.method))
+    for cell in t.cells:
+        for a, b in pairs([g for g in groups if g.cell == cell]):
+            ea, eb = t.entries[(a.label, cell)], t.entries[(b.label, cell)]
+            if math.isnan(ea.mean) or math.isnan(eb.mean):
+                continue
+            (ea if ea.mean >= eb.mean else eb).bold = True
+    return t
+
+
+def cell_name(cell: tuple[str, str]) -> str:
+    return f"{cell[0]} {cell[1]}"
+
+
+def _num(x: float) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.0f}"
+
+
+def table2_caption(t: Table2) -> str:
+    measures = {e.measure for e in t.entries.values()}
+    if measures == {"return_last100"}:
+        what = "the mean of the last 100 evaluations of each run (the paper's measure)"
+    elif measures == {"final_return"}:
+        what = ("final_return, the mean of the last 10 evaluations of each run (some run of every group has "
+                "fewer than 100 evaluations)")
+    else:
+        what = ("the mean of the last 100 evaluations of each run (the paper's measure); entries marked † use "
+                "final_return, the mean of the last 10 evaluations, because some run of that group has fewer "
+                "than 100")
+    return (f"Entries: mean {PM} std (population, ddof=0) over seeds of {what}; n = seeds. Bold: the better "
+            f"of each UID / backbone pair (uid-gail / gail, uid-wail / wail) in a column. In brackets: the "
+            f"paper's Table 2 ({paper.PAPER_MEASURE}) where it has the method and cell.")
+
+
+def table2_markdown(t: Table2) -> str:
+    if not t.entries:
+        return "No finished runs.\n"
+    head = "| group | " + " | ".join(cell_name(c) for c in t.cells) + " |\n"
+    head += "|---|" + "---|" * len(t.cells) + "\n"
+    body = ""
+    for label in t.rows:
+        cols = []
+        for c in t.cells:
+            e = t.entries.get((label, c))
+            if e is None:
+                cols.append("")
+                continue
+            txt = f"{_num(e.mean)} {PM} {_num(e.std)}"
+            txt = f"**{txt}**" if e.bold else txt
+            txt += "†" if e.measure == "final_return" and t.mixed_measures else ""
+            txt += f" (n={e.n})"
+            if e.paper:
+                txt += f" [paper {_num(e.paper[0])} {PM} {_num(e.paper[1])}]"
+            cols.append(txt)
+        body += f"| {label} | " + " | ".join(cols) + " |\n"
+    return head + body + "\n" + table2_caption(t) + "\n"
+
+
+def tex_escape(s: str) -> str:
+    for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("$", r"\$"), ("#", r"\#"),
+                 ("_", r"\_"), ("{", r"\{"), ("}", r"\}"), ("~", r"\textasciitilde{}"), ("^", r"\^{}")):
+        s = s.replace(a, b)
+    return s
+
+
+def table2_latex(t: Table2) -> str:
+    cols = "l" + "c" * len(t.cells)
+    lines = [r"\begin{table}[t]", r"\centering", r"\small", rf"\begin{{tabular}}{{{cols}}}", r"\toprule",
+             "group & " + " & ".join(tex_escape(cell_name(c)) for c in t.cells) + r" \\", r"\midrule"]
+    for label in t.rows:
+        cols_ = []
+        for c in t.cells:
+            e = t.entries.get((label, c))
+            if e is None:
+                cols_.append("")
+                continue
+            txt = f"{_num(e.mean)} $\\pm$ {_num(e.std)}"
+            txt = rf"\textbf{{{txt}}}" if e.bold else txt
+            txt += r"$^\dagger$" if e.measure == "final_return" and t.mixed_measures else ""
+            txt += f" ({e.n})"
+            if e.paper:
+                txt += f" [{_num(e.paper[0])} $\\pm$ {_num(e.paper[1])}]"
+            cols_.append(txt)
+        lines.append(tex_escape(label) + " & " + " & ".join(cols_) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{tex_escape(table2_caption(t))}}}",
+              r"\end{table}"]
+    return "\n".join(lines).replace(PM, r"$\pm$").replace("†", r"$^\dagger$") + "\n"
+
+
+# ----------------------------------------------------------------------------- t-tests (Table 3)
+
+def ttests(grouping: Grouping) -> list[dict[str, Any]]:
+    """Per cell and UID / backbone pair: means, Student's t-test (equal variances), the paper's p."""
+    out = []
+    for cell in grouping.cells():
+        for a, b in pairs([g for g in grouping.groups if g.cell == cell]):
+            va, vb = a.final_values(), b.final_values()
+            t, p = stats.ttest(va, vb)
+            ma, sa, na = stats.mean_std(va)
+            mb, sb, nb = stats.mean_std(vb)
+            out.append({"task": cell[0], "demos": cell[1], "uid": a.label, "uid_mean": ma, "uid_std": sa, "uid_n": na,
+                        "backbone": b.label, "backbone_mean": mb, "backbone_std": sb, "backbone_n": nb,
+                        "t": t, "p": p, "paper_p": paper.paper_pvalue(cell[0], cell[1], a.method, b.method),
+                        "measure": "return_last100" if a.has_last100 and b.has_last100 else "mixed"
+                        if a.has_last100 or b.has_last100 else "final_return"})
+    return out
+
+
+def _p(x: float | None) -> str:
+    """A p-value: 4 decimals, scientific below 0.0001."""
+    if x is None or math.isnan(x):
+        return "-"
+    return f"{x:.1e}" if x < 1e-4 else f"{x:.4f}"
+
+
+def _t(x: float | None) -> str:
+    return "-" if x is None or math.isnan(x) else f"{x:.2f}"
+
+
+TTEST_CAPTION = ("Student's two-sided t-test with equal variances (scipy.stats.ttest_ind) of each run's final "
+                 "number (as in Table 2), UID against its backbone in the same cell; '-' where a side has fewer "
+                 "than 2 seeds. Paper p: the paper's Table 3 (UID-GAIL vs GAIL only).")
+
+
+def ttests_markdown(rows: list[dict[str, Any]]) -> str:
+    if not rows:
+        return "No UID / backbone pair (uid-gail / gail, uid-wail / wail) in any cell.\n"
+    s = "| cell | UID | mean (n) | backbone | mean (n) | t | p | paper p |\n|---|---|---|---|---|---|---|---|\n"
+    for r in rows:
+        s += (f"| {r['task']} {r['demos']} | {r['uid']} | {_num(r['uid_mean'])} {PM} {_num(r['uid_std'])} "
+              f"({r['uid_n']}) | {r['backbone']} | {_num(r['backbone_mean'])} {PM} {_num(r['backbone_std'])} "
+              f"({r['backbone_n']}) | {_t(r['t'])} | {_p(r['p'])} | {_p(r['paper_p'])} |\n")
+    return s + "\n" + TTEST_CAPTION + "\n"
+
+
+def ttests_latex(rows: list[dict[str, Any]]) -> str:
+    lines = [r"\begin{table}[t]", r"\centering", r"\small", r"\begin{tabular}{llcclcc}", r"\toprule",
+             r"cell & UID & mean (n) & backbone & mean (n) & p & paper p \\", r"\midrule"]
+    for r in rows:
+        lines.append(f"{tex_escape(r['task'] + ' ' + r['demos'])} & {tex_escape(r['uid'])} & "
+                     f"{_num(r['uid_mean'])} $\\pm$ {_num(r['uid_std'])} ({r['uid_n']}) & {tex_escape(r['backbone'])} & "
+                     f"{_num(r['backbone_mean'])} $\\pm$ {_num(r['backbone_std'])} ({r['backbone_n']}) & "
+                     f"{_p(r['p'])} & {_p(r['paper_p'])} \\\\")
+    lines += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{tex_escape(TTEST_CAPTION)}}}", r"\end{table}"]
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- IQM
+
+def iqm_table(grouping: Grouping, reps: int = 2000, seed: int = 0) -> tuple[list[dict[str, Any]], list[str]]:
+    """IQM of normalised final returns with 95% stratified-bootstrap CIs: one row per group label,
+    pooled over the cells it appears in (the strata), and the notes on what was skipped."""
+    notes: list[str] = []
+    strata: dict[str, dict[tuple[str, str], list[float]]] = defaultdict(dict)
+    skipped_tasks: set[str] = set()
+    missing_runs, missing_groups = 0, []
+    for g in grouping.groups:
+        if random_return(g.task) is None:
+            skipped_tasks.add(g.task)
+            continue
+        vals, missing = [], 0
+        for r in g.runs:
+            nv = normalised(g.final_value(r), r.task, r.best_demo_return)
+            if nv is None:
+                missing += 1
+            else:
+                vals.append(nv)
+        if missing:
+            missing_runs += missing
+            missing_groups.append(f"{g.label} on {cell_name(g.cell)}")
+        if vals:
+            strata[g.label][g.cell] = vals
+    for task in sorted(skipped_tasks):
+        notes.append(f"{task}: no random-policy return in uidil.reports.reference, skipped by the IQM")
+    if missing_runs:
+        shown = "; ".join(missing_groups[:5]) + ("; ..." if len(missing_groups) > 5 else "")
+        notes.append(f"IQM: {missing_runs} run(s) in {len(missing_groups)} group(s) without the returns of their "
+                     f"demonstration sources (summary.json demo_sources, or a readable demonstration file) "
+                     f"skipped: {shown}")
+    rows = []
+    for label, by_cell in strata.items():
+        point, lo, hi = stats.stratified_bootstrap_ci(by_cell, reps=reps, seed=seed)
+        rows.append({"group": label, "cells": ", ".join(cell_name(c) for c in sorted(by_cell)),
+                     "runs": sum(len(v) for v in by_cell.values()), "iqm": point, "ci_low": lo, "ci_high": hi})
+    rows.sort(key=lambda r: -r["iqm"])
+    return rows, notes
+
+
+IQM_CAPTION = ("Interquartile mean (mean of the middle 50% of runs) of normalised final returns (random policy 0, "
+               "best demonstrator of the run's training set 1; final number as in Table 2), pooled over the cells "
+               "a group appears in, with a 95% percentile stratified-bootstrap interval (runs resampled with "
+               "replacement within each cell, 2,000 resamples, seed 0; rliable's method).")
+
+
+def iqm_markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
+    s = ""
+    if rows:
+        s = "| group | cells | runs | IQM | 95% CI |\n|---|---|---|---|---|\n"
+        for r in rows:
+            s += f"| {r['group']} | {r['cells']} | {r['runs']} | {r['iqm']:.3f} | [{r['ci_low']:.3f}, {r['ci_high']:.3f}] |\n"
+        s += "\n" + IQM_CAPTION + "\n"
+    else:
+        s = "No run could be normalised.\n"
+    if notes:
+        s += "\n" + "".join(f"- {n}\n" for n in notes)
+    return s
+

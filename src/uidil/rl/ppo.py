@@ -57,7 +57,7 @@ class PPO:
                 with torch.no_grad():
                     clip_frac = float(((ratio - 1).abs() > cfg.clip).float().mean())
                     kl = float(((ratio - 1) - logratio).mean())
-                pl, vl = float(policy_loss), float(value_loss)
+                pl, vl = float(policy_loss.detach()), float(value_loss.detach())
         return {"policy/loss": pl, "policy/kl": kl, "policy/clip_frac": clip_frac, "value/loss": vl,
                 "policy/std": float(torch.exp(self.policy.log_std.detach()).mean())}
 

@@ -1,0 +1,245 @@
+"""The one online loop: every method that trains a policy by interacting with the environment.
+
+Each iteration: collect a batch from the vectorised environments with the current policy; reward
+it; one generator update (TRPO or PPO). Where the reward comes from is the method family's:
+
+- ``adversarial`` (UID, GAIL, WAIL, PU-GAIL, 2IWIL, IC-GAIL, WGAIL): the discriminator of
+  :class:`uidil.algorithms.adversarial.AdversarialImitation`, updated on the batch first;
+- ``reward`` (T-REX, D-REX): a reward function learned once before training (``Method.prepare``);
+- ``rl`` (expert training): the environment's own reward.
+
+Evaluations (``eval_episodes`` episodes with the mean action) follow the schedule of
+:func:`uidil.config.next_eval_step`, and always happen at the end of training; each writes a row of
+``metrics.jsonl`` (mirrored to TensorBoard) and the ``progress.json`` heartbeat.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+from uidil.algorithms.adversarial import AdversarialImitation
+from uidil.algorithms.methods import get_method
+from uidil.algorithms.progress import ProgressReporter
+from uidil.config import TrainConfig, next_eval_step
+from uidil.data import Demonstrations
+from uidil.envs.registry import task_spec
+from uidil.envs.vector import Collector
+from uidil.nets import GaussianPolicy, NumpyActor, ValueNet
+from uidil.rl import PPO, TRPO, PPOConfig, Rollout, TRPOConfig
+from uidil.runs import MetricsLog, RunDir, atomic_torch_save, atomic_write_text
+
+
+class OnlineTrainer:
+    """Policy, value function, generator learner and the family's reward source, with every piece
+    of training state (step counters, the random generator, evaluation returns) for checkpoints.
+
+    ``labelled``: the training set with its hidden labels (analyses, and methods that declare
+    ``reads_quality``); ``demos``: the same rows without labels (None for ``rl``).
+    """
+
+    def __init__(self, cfg: TrainConfig, labelled: Demonstrations | None, demos: Demonstrations | None) -> None:
+        self.cfg = cfg
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.spec = task_spec(cfg.task, cfg.env_kwargs)
+        d, a = self.spec.obs_dim, self.spec.act_dim
+        self.method = get_method(cfg.method)
+        self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm)
+        self.value = ValueNet(d, cfg.hidden, norm=self.policy.norm)
+        self.low = np.asarray(self.spec.action_low, np.float32)
+        self.high = np.asarray(self.spec.action_high, np.float32)
+        #: adversarial methods: the discriminator and the method's pieces
+        self.imitation: AdversarialImitation | None = None
+        if self.method.family == "adversarial":
+            assert demos is not None
+            self.imitation = AdversarialImitation(cfg, self.method, labelled, demos, self.disc_input, self.rng)
+        if cfg.learner == "trpo":
+            self.learner: TRPO | PPO = TRPO(self.policy, self.value, TRPOConfig(
+                gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, max_kl=cfg.max_kl,
+                bootstrap_truncation=cfg.bootstrap_truncation), seed=cfg.seed)
+        else:
+            self.learner = PPO(self.policy, self.value, PPOConfig(
+                gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, bootstrap_truncation=cfg.bootstrap_truncation),
+                seed=cfg.seed)
+        #: reward-learning methods: the learned reward (obs, act) -> r, from ``prepare``
+        self.fixed_reward = None
+        self.prepare_metrics: dict[str, float] = {}
+        if self.method.prepare is not None:
+            # the labelled set only for methods that declare they read demonstration quality (T-REX)
+            quality = labelled if self.method.reads_quality else None
+            self.fixed_reward, self.prepare_metrics = self.method.prepare(cfg, quality, demos)
+        # With worker processes the cores are idle during updates, so torch may use them all;
+        # in-process runs (tests, the fast preset) stay on one thread.
+        self.update_threads = cfg.torch_threads or (max(1, os.cpu_count() or 1) if cfg.num_workers > 0 else 1)
+        self.horizon = max(1, math.ceil(cfg.batch_size / cfg.num_envs))
+        self.step = 0
+        self.iteration = 0
+        self.train_time = 0.0
+        #: wall seconds of earlier sessions of this run (resume adds them up)
+        self.wall_time = 0.0
+        self.eval_returns: list[float] = []
+        self.next_eval = next_eval_step(cfg, 0)
+        self.next_ckpt = cfg.checkpoint_every
+        self.train_episode_returns: list[float] = []
+        self.collector_state: list[dict[str, Any]] | None = None
+
+    # ------------------------------------------------------------------ pieces of one iteration
+    def disc_input(self, obs: np.ndarray, actions: np.ndarray) -> torch.Tensor:
+        """(s, a) pairs ``[B, obs_dim + act_dim]`` as the discriminator sees them."""
+        if self.cfg.disc_actions == "clip":
+            actions = np.clip(actions, self.low, self.high)
+        return torch.as_tensor(np.concatenate([obs, actions], 1), dtype=torch.float32)
+
+    def collect(self, collector: Collector) -> Rollout:
+        arrays, episodes = collector.collect(NumpyActor(self.policy))
+        self.train_episode_returns.extend(r for _, r, _ in episodes)
+        return Rollout(**arrays)
+
+    def reward(self, buf: Rollout) -> dict[str, float]:
+        """Set ``buf.rewards`` from the family's reward source (updating the discriminator first)."""
+        shape = buf.env_rewards.shape
+        if self.imitation is not None:
+            agent_x = self.disc_input(buf.flat("obs"), buf.flat("actions"))
+            metrics = self.imitation.update(agent_x, self.policy, self.step)
+            buf.rewards = self.imitation.reward(agent_x).reshape(shape)
+            return metrics
+        if self.fixed_reward is not None:
+            buf.rewards = self.fixed_reward(buf.flat("obs"), buf.flat("actions")).reshape(shape)
+        else:
+            buf.rewards = buf.env_rewards
+        return {}
+
+    def iterate(self, collector: Collector) -> dict[str, float]:
+        torch.set_num_threads(1)
+        buf = self.collect(collector)
+        # The environment workers are idle during the updates: let torch use every core.
+        torch.set_num_threads(self.update_threads)
+        metrics = self.reward(buf)
+        metrics.update(self.learner.update(buf))
+        if self.cfg.obs_norm:
+            self.policy.norm.update(buf.flat("obs"))
+        metrics["reward/mean"] = float(buf.rewards.mean())
+        self.step += buf.num_steps
+        self.iteration += 1
+        return metrics
+
+    def evaluation_metrics(self) -> dict[str, float]:
+        """What every evaluation row adds besides the returns: analyses and setup metrics."""
+        out = self.imitation.evaluation_metrics() if self.imitation is not None else {}
+        return {**out, **self.prepare_metrics}
+
+    @property
+    def steps_per_second(self) -> float:
+        return self.step / max(self.train_time, 1e-9)
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        s = {"policy": self.policy.state_dict(), "value": self.value.state_dict(), "learner": self.learner.state_dict(),
+             "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+             "step": self.step, "iteration": self.iteration, "train_time": self.train_time,
+             "wall_time": self.wall_time, "eval_returns": self.eval_returns,
+             "next_eval": self.next_eval, "next_ckpt": self.next_ckpt, "config": dataclasses.asdict(self.cfg),
+             "train_episode_returns": self.train_episode_returns[-20:]}
+        if self.imitation is not None:
+            s.update(self.imitation.state_dict())
+        return s
+
+    def load_state_dict(self, s: dict[str, Any]) -> None:
+        self.policy.load_state_dict(s["policy"])
+        self.value.load_state_dict(s["value"])
+        self.learner.load_state_dict(s["learner"])
+        if self.imitation is not None:
+            self.imitation.load_state_dict(s)
+        self.rng.bit_generator.state = s["rng"]
+        torch.set_rng_state(s["torch_rng"])
+        self.wall_time = s.get("wall_time", 0.0)
+        for k in ("step", "iteration", "train_time", "eval_returns", "next_ckpt"):
+            setattr(self, k, s[k])
+        self.train_episode_returns = list(s.get("train_episode_returns", []))
+        #: the environments' snapshot (``Collector.get_state``), restored by the loop
+        self.collector_state = s.get("collector")
+        # the schedule may depend on the budget, which a resumed run may extend
+        self.next_eval = next_eval_step(self.cfg, self.step)
+
+
+def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter, resumed: bool = False
+                 ) -> dict[str, Any]:
+    """The loop: train ``trainer`` (fresh, or ``resumed`` from its checkpoint) up to its budget into
+    the run folder ``run``; returns the summary fields of the training itself."""
+    cfg = trainer.cfg
+    log = MetricsLog(run, resume_step=trainer.step if resumed else None)
+    collector = Collector(cfg.task, cfg.num_envs, trainer.horizon, cfg.eval_episodes, cfg.env_kwargs,
+                          seed=cfg.seed + 1000 * trainer.iteration, eval_seed=cfg.seed + 10_000,
+                          num_workers=cfg.num_workers)
+    collector.eval_calls = len(trainer.eval_returns)
+    if resumed and trainer.collector_state is not None:
+        # continue the environments mid-episode, exactly where the checkpoint left them
+        collector.set_state(trainer.collector_state)
+    started = time.perf_counter()
+    wall_before = trainer.wall_time
+    eval_time = 0.0
+
+    def last_return() -> float | None:
+        return trainer.eval_returns[-1] if trainer.eval_returns else None
+
+    finished = False
+    try:
+        reporter.start(trainer.step)
+        while trainer.step < cfg.steps:
+            t0 = time.perf_counter()
+            metrics = trainer.iterate(collector)
+            trainer.train_time += time.perf_counter() - t0
+            if trainer.step >= trainer.next_eval or trainer.step >= cfg.steps:
+                t1 = time.perf_counter()
+                returns, lengths = collector.evaluate(NumpyActor(trainer.policy))
+                trainer.eval_returns.append(float(returns.mean()))
+                log.append({"step": trainer.step, "iteration": trainer.iteration,
+                            "eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std()),
+                            "eval/length_mean": float(lengths.mean()),
+                            "train/episode_return": float(np.mean(trainer.train_episode_returns[-20:]))
+                            if trainer.train_episode_returns else None,
+                            "train/steps_per_second": trainer.steps_per_second, **metrics,
+                            **trainer.evaluation_metrics(), "time": time.perf_counter() - started})
+                run.write_progress(trainer.step, cfg.steps, last_return())
+                trainer.next_eval = next_eval_step(cfg, trainer.step)
+                eval_time += time.perf_counter() - t1
+            if trainer.step >= trainer.next_ckpt or trainer.step >= cfg.steps:
+                while trainer.next_ckpt <= trainer.step:
+                    trainer.next_ckpt += cfg.checkpoint_every
+                trainer.wall_time = wall_before + time.perf_counter() - started
+                atomic_torch_save({**trainer.state_dict(), "collector": collector.get_state()}, run.checkpoint_path)
+                if trainer.method.family == "rl":
+                    _expert_snapshot(run, trainer)
+            reporter.update(trainer.step, last_return(), trainer.steps_per_second)
+        finished = True
+    finally:
+        reporter.stop(trainer.step, last_return(), trainer.steps_per_second, finished=finished)
+        collector.close()
+        log.close()
+    return {"steps": trainer.step, "eval_returns": list(trainer.eval_returns),
+            "steps_per_second": trainer.steps_per_second, "train_seconds": trainer.train_time,
+            "wall_seconds": wall_before + time.perf_counter() - started, "eval_seconds": eval_time}
+
+
+def _expert_snapshot(run: RunDir, trainer: OnlineTrainer) -> None:
+    """Expert training keeps every checkpoint's policy with its evaluation return (for D1) and
+    ``expert.json`` listing them; the last one is the expert."""
+    import json
+
+    ret = trainer.eval_returns[-1] if trainer.eval_returns else None
+    rel = f"checkpoints/step_{trainer.step}.pt"
+    atomic_torch_save({"policy": trainer.policy.state_dict(), "step": trainer.step, "eval_return": ret},
+                      run.path / rel)
+    index = run.path / "expert.json"
+    info = json.loads(index.read_text()) if index.exists() else {"checkpoints": []}
+    info["checkpoints"] = [c for c in info["checkpoints"] if c["step"] < trainer.step]
+    info["checkpoints"].append({"path": rel, "step": trainer.step, "eval_return": ret})
+    info.update(task=trainer.cfg.task, env_kwargs=trainer.cfg.env_kwargs, final=rel)
+    atomic_write_text(index, json.dumps(info, indent=2) + "\n")

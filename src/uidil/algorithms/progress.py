@@ -1,0 +1,112 @@
+"""Progress of one run on stderr.
+
+On a terminal, a rich progress bar. Anywhere else (``nohup``, a batch scheduler, a sweep worker
+writing to a log file) one plain line every ``UIDIL_LOG_SECONDS`` seconds (default 30), and one at
+the start and at the end, e.g.::
+
+    uid-gail HalfCheetah-v5 seed 0: step 250,000/1,000,000, return 1523.4, 15,812 steps/s, 31 s
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from typing import IO
+
+from uidil.errors import UidError
+
+LOG_SECONDS_ENV = "UIDIL_LOG_SECONDS"
+DEFAULT_LOG_SECONDS = 30.0
+
+
+def log_seconds() -> float:
+    """Seconds between plain progress lines: ``$UIDIL_LOG_SECONDS``, default 30."""
+    raw = os.environ.get(LOG_SECONDS_ENV, "").strip()
+    if not raw:
+        return DEFAULT_LOG_SECONDS
+    try:
+        value = float(raw)
+    except ValueError:
+        raise UidError(f"{LOG_SECONDS_ENV} must be a number of seconds, got {raw!r}") from None
+    if not value >= 0:
+        raise UidError(f"{LOG_SECONDS_ENV} must be >= 0, got {raw!r}")
+    return value
+
+
+def _fmt_return(ret: float | None) -> str:
+    return "-" if ret is None else f"{ret:.1f}"
+
+
+class ProgressReporter:
+    """``start``, ``update`` (as often as you like; it rate-limits itself) and ``stop``.
+
+    ``label``: who is training (method, task, seed); ``total``: the step budget; ``unit``: what a
+    step is ("step": environment steps; "gradient step" for offline methods). ``enabled=False`` prints
+    nothing. ``stream`` (default stderr) and ``tty`` (default: whether the stream is a terminal)
+    choose between the bar and plain lines.
+    """
+
+    def __init__(self, enabled: bool, label: str, total: int, unit: str = "step", stream: IO[str] | None = None,
+                 tty: bool | None = None) -> None:
+        self.enabled, self.label, self.total, self.unit = enabled, label, total, unit
+        self.stream = stream if stream is not None else sys.stderr
+        if tty is None:
+            isatty = getattr(self.stream, "isatty", None)
+            tty = bool(isatty and isatty())
+        self.tty = tty
+        self.every = log_seconds() if enabled and not tty else 0.0
+        self._bar = None
+        self._task = None
+        self._last_line = 0.0
+        self._started = time.monotonic()
+
+    def start(self, step: int = 0) -> None:
+        if not self.enabled:
+            return
+        self._started = time.monotonic()
+        if self.tty:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._bar = Progress(TextColumn(f"[bold]{self.label}[/]"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("{task.fields[sps]} " + self.unit + "s/s"),
+                                 TextColumn("return {task.fields[ret]}"), TimeRemainingColumn(),
+                                 console=Console(file=self.stream), transient=False)
+            self._bar.start()
+            self._task = self._bar.add_task("train", total=self.total, completed=step, ret="-", sps="-")
+            return
+        self._line(f"start at {self.unit} {step:,}/{self.total:,}")
+        self._last_line = time.monotonic()
+
+    def update(self, step: int, last_return: float | None, per_second: float | None = None) -> None:
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.update(self._task, completed=min(step, self.total), ret=_fmt_return(last_return),
+                             sps="-" if per_second is None else f"{per_second:,.0f}")
+            return
+        now = time.monotonic()
+        if now - self._last_line >= self.every:
+            self._last_line = now
+            self._line(self._status(step, last_return, per_second))
+
+    def stop(self, step: int, last_return: float | None, per_second: float | None = None,
+             finished: bool = True) -> None:
+        """The end line (``finished=False``: training stopped early, e.g. on an error or Ctrl-C)."""
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self.update(step, last_return, per_second)
+            self._bar.stop()
+            self._bar = None
+            return
+        self._line(("done, " if finished else "stopped, ") + self._status(step, last_return, per_second))
+
+    def _status(self, step: int, last_return: float | None, per_second: float | None) -> str:
+        speed = "" if per_second is None else f", {per_second:,.0f} {self.unit}s/s"
+        return (f"{self.unit} {step:,}/{self.total:,}, return {_fmt_return(last_return)}{speed}, "
+                f"{time.monotonic() - self._started:,.0f} s")
+
+    def _line(self, text: str) -> None:
+        print(f"{self.label}: {text}", file=self.stream, flush=True)

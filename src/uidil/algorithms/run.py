@@ -1,0 +1,176 @@
+"""One training run, start to end: :func:`train_run` checks the configuration, writes the run
+folder and hands the run to the trainer of its method's family.
+
+- online methods (adversarial, reward-learning, RL): :func:`uidil.algorithms.online.train_online`;
+- offline methods (BC, BCND): :func:`uidil.algorithms.offline.train_offline`.
+
+Every check that can fail on bad input happens in :func:`validate`, before anything is written.
+The run folder ends with ``summary.json``: the reported numbers, the settings the method read
+(:func:`uidil.config.settings_read`) and the demonstration sources of the training set.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from uidil.algorithms.methods import build_objective, get_method
+from uidil.algorithms.progress import ProgressReporter, log_seconds
+from uidil.config import EVAL_SCHEDULES, TrainConfig, settings_read
+from uidil.data import Demonstrations, build_training_set, load
+from uidil.envs.registry import check_fits, task_spec
+from uidil.errors import UidError, unknown_name
+from uidil.objectives.losses import CORRECTIONS, check_alpha
+from uidil.rl import LEARNERS
+from uidil.runs import RunDir
+
+DISC_ACTIONS = ("clip", "raw")
+#: fields that must be positive integers / positive numbers
+POSITIVE = ("steps", "batch_size", "num_envs", "disc_batch", "eval_episodes", "eval_every", "eval_window",
+            "eval_sparse_every", "final_window", "checkpoint_every")
+
+
+def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | None]:
+    """Every check that can fail on bad input, before anything is built or written.
+
+    Returns (training set with its hidden labels, for analyses; the same, unlabeled, for learners),
+    both None for RL on the environment's reward.
+    """
+    method = get_method(cfg.method)
+    check_alpha(cfg.alpha)
+    if cfg.correction not in CORRECTIONS:
+        raise unknown_name("correction", cfg.correction, CORRECTIONS)
+    if cfg.disc_actions not in DISC_ACTIONS:
+        raise unknown_name("disc-actions option", cfg.disc_actions, DISC_ACTIONS)
+    if cfg.learner not in LEARNERS:
+        raise unknown_name("learner", cfg.learner, LEARNERS)
+    if cfg.eval_schedule not in EVAL_SCHEDULES:
+        raise unknown_name("evaluation schedule", cfg.eval_schedule, EVAL_SCHEDULES)
+    for name in POSITIVE:
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise UidError(f"{name.replace('_', '-')} must be a positive integer, got {value!r}")
+    # only the tail schedule spaces evaluations by eval_sparse_every (a run that evaluates once at the
+    # end, eval_every > steps, stays valid under the paper schedule)
+    if cfg.eval_schedule == "tail" and cfg.eval_sparse_every < cfg.eval_every:
+        raise UidError(f"eval-sparse-every ({cfg.eval_sparse_every}) must be >= eval-every ({cfg.eval_every}): "
+                       "the tail schedule evaluates sparsely before its final window")
+    if cfg.disc_updates < 0 or cfg.num_workers < 0:
+        raise UidError("disc-updates and num-workers must be >= 0")
+    check_alpha(cfg.pu_prior, "pu-prior", "PU-GAIL's share of expert-like pairs among the demonstrations")
+    if not 0.0 <= cfg.wgail_freeze <= 1.0 or cfg.wgail_beta < 0:
+        raise UidError("wgail-freeze must be in [0, 1] and wgail-beta >= 0")
+    build_objective(cfg)  # unknown divergence, UID-WAIL form or a negative penalty fail here
+    log_seconds()  # a bad UIDIL_LOG_SECONDS fails here, not after the run folder exists
+    spec = task_spec(cfg.task, cfg.env_kwargs)
+    if method.family == "rl":
+        return None, None  # the environment's reward: no demonstrations
+    if not cfg.demos:
+        raise UidError("--demos is required: a demonstration file made by 'uid demos import' or 'uid demos collect'")
+    demos = load(cfg.demos)
+    check_fits(spec, demos.obs_dim, demos.act_dim, what=f"demonstration set {cfg.demos}")
+    train = build_training_set(demos, cfg.mixing, cfg.per_source)
+    return train, train.without_labels()
+
+
+def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, progress: bool = True
+              ) -> dict[str, Any]:
+    """Train one run into ``cfg.out`` and return its summary (also written to ``summary.json``).
+
+    ``overwrite`` replaces a run already there; ``resume`` continues it from
+    ``checkpoints/latest.pt`` (online methods); ``progress`` shows progress on stderr (a bar on a
+    terminal, plain lines elsewhere). All input checks happen before any file is written.
+    """
+    if not cfg.out:
+        raise UidError("--out is required: the run folder to create")
+    run = RunDir(cfg.out)
+    method = get_method(cfg.method)
+    if resume:
+        if method.family == "offline":
+            raise UidError(f"{cfg.method} trains offline in one go and cannot be resumed; rerun it with --overwrite")
+        if not run.checkpoint_path.exists():
+            raise UidError(f"nothing to resume in {run.path}: no checkpoints/latest.pt")
+    else:
+        run.check_new(overwrite)
+    labelled, demos = validate(cfg)
+    torch.set_num_threads(1)
+    if method.family == "offline":
+        from uidil.algorithms.offline import train_offline
+
+        assert demos is not None
+        run.create(cfg.to_json(), overwrite)
+        reporter = ProgressReporter(progress, _label(cfg), cfg.bc_steps, unit="gradient step")
+        body = train_offline(cfg, demos, run, reporter)
+    else:
+        from uidil.algorithms.online import OnlineTrainer, train_online
+
+        # built before the folder is written: a method's setup (2IWIL's classifier, T-REX's reward)
+        # can still refuse the demonstrations
+        trainer = OnlineTrainer(cfg, labelled, demos)
+        if resume:
+            trainer.load_state_dict(torch.load(run.checkpoint_path, weights_only=False))
+            run.truncate_metrics(trainer.step)
+        else:
+            run.create(cfg.to_json(), overwrite)
+        reporter = ProgressReporter(progress, _label(cfg), cfg.steps)
+        body = train_online(trainer, run, reporter, resumed=resume)
+    summary = make_summary(cfg, body, labelled)
+    run.write_summary(summary)
+    return summary
+
+
+def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstrations | None) -> dict[str, Any]:
+    """``summary.json`` from the trainer's fields (``body``: steps, eval_returns, timings, ...).
+
+    - ``final_return``: mean of the last ``final_window`` evaluations;
+    - ``return_last100``: mean of the last ``eval_window`` evaluations (all of them if fewer; the
+      paper's number with the default window of 100); ``evaluations``: how many there were;
+    - ``settings``: exactly the fields the method read; ``demo_sources``: the training set's sources
+      with their transitions and mean episode return (from the hidden labels; never fed to training).
+    """
+    body = dict(body)
+    returns = body.pop("eval_returns")
+    online = get_method(cfg.method).family != "offline"
+    final = returns[-cfg.final_window:]
+    # offline methods do not read eval_window: their handful of evaluations all count
+    last = returns[-cfg.eval_window:] if online else returns
+    summary: dict[str, Any] = {
+        "method": cfg.method, "task": cfg.task, "seed": cfg.seed, "steps": body.pop("steps"),
+        "final_return": float(np.mean(final)) if final else None, "final_window": len(final),
+        "return_last100": float(np.mean(last)) if last else None, "evaluations": len(returns),
+        "eval_schedule": cfg.eval_schedule if online else None,
+        "last_return": returns[-1] if returns else None,
+        **body,
+        "learner": cfg.learner if online else None,
+        "demos": str(Path(cfg.demos)) if cfg.demos else None,
+        "demos_name": (cfg.demos_name or Path(cfg.demos).stem) if cfg.demos else None,
+        "mixing": cfg.mixing, "env_kwargs": cfg.env_kwargs,
+        "settings": settings_read(cfg),
+        "demo_sources": demo_sources(labelled) if labelled is not None else None,
+        "versions": _versions(), "host_cpus": os.cpu_count(),
+    }
+    return summary
+
+
+def demo_sources(labelled: Demonstrations) -> list[dict[str, Any]]:
+    """Per source of the training set: name, transitions, mean episode return (None where unknown).
+    An analysis of the hidden labels, for reports; training never sees it."""
+    return [{"name": r["name"], "transitions": r["transitions"], "mean_return": r["mean_return"]}
+            for r in labelled.source_table()]
+
+
+def _label(cfg: TrainConfig) -> str:
+    return f"{cfg.method} {cfg.task} seed {cfg.seed}"
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import mujoco
+
+    return {"python": platform.python_version(), "torch": torch.__version__, "gymnasium": gymnasium.__version__,
+            "mujoco": mujoco.__version__, "numpy": np.__version__}

@@ -1,0 +1,126 @@
+"""Command-line options generated from :class:`~uidil.config.TrainConfig`.
+
+Each field becomes one option with the field's type, default and help (``hidden`` is written
+``64,64``; ``env_kwargs`` is the repeatable ``--env-kwarg KEY=VALUE``), so a setting is declared
+once and ``uid train``, a sweep spec and ``config.json`` all use the same names.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import typing
+from collections.abc import Callable
+from typing import Annotated, Any, Optional
+
+import typer
+
+from uidil.config import FIELDS, TrainConfig, apply_preset, check_reads, resume_changes
+from uidil.errors import UidError
+
+#: the option name of a field whose name would read badly as a flag
+OPTION_NAMES = {"env_kwargs": "env_kwarg"}
+_HINTS = typing.get_type_hints(TrainConfig)
+
+
+def option_name(field: str) -> str:
+    return "--" + OPTION_NAMES.get(field, field).replace("_", "-")
+
+
+def _param(field: dataclasses.Field) -> inspect.Parameter:
+    hint = _HINTS[field.name]
+    help_ = field.metadata.get("help", "")
+    default: Any = field.default
+    name = OPTION_NAMES.get(field.name, field.name)
+    if field.name == "hidden":
+        hint, default = str, ",".join(str(h) for h in field.default)
+    elif field.name == "env_kwargs":
+        hint, default = Optional[list[str]], None
+    elif hint in (Optional[float], Optional[int]):
+        pass
+    elif hint not in (str, int, float, bool):  # pragma: no cover - a new field type needs a parser here
+        raise TypeError(f"no command-line type for TrainConfig.{field.name}: {hint}")
+    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
+                             annotation=Annotated[hint, typer.Option(option_name(field.name), help=help_)])
+
+
+def parse_hidden(text: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(x) for x in str(text).replace(" ", "").split(",") if x)
+    except ValueError:
+        raise UidError(f"--hidden expects layer sizes such as 100,100, got {text!r}") from None
+    if not sizes or min(sizes) <= 0:
+        raise UidError(f"--hidden expects positive layer sizes such as 100,100, got {text!r}")
+    return sizes
+
+
+def values_from_options(params: dict[str, Any]) -> dict[str, Any]:
+    """TrainConfig field values from the generated options' values."""
+    from uidil.envs.registry import parse_env_kwargs
+
+    out = {}
+    for name in FIELDS:
+        opt = OPTION_NAMES.get(name, name)
+        if opt not in params:
+            continue
+        v = params[opt]
+        if name == "hidden":
+            v = parse_hidden(v)
+        elif name == "env_kwargs":
+            v = parse_env_kwargs(v)
+        out[name] = v
+    return out
+
+
+def explicit_options(ctx: typer.Context) -> set[str]:
+    """Options the user gave on the command line (a preset does not override those)."""
+    explicit = set()
+    for k in ctx.params:
+        src = ctx.get_parameter_source(k)
+        if src is not None and getattr(src, "name", str(src)).upper() not in ("DEFAULT", "DEFAULT_MAP"):
+            explicit.add(k)
+    return explicit
+
+
+def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume: bool) -> TrainConfig:
+    """The run's configuration: read back from ``--out`` when resuming (only ``--steps`` and
+    ``--torch-threads`` may change), else built from the options with the preset applied to every
+    field not given explicitly. A field the method does not read is refused, naming the methods that do."""
+    from uidil.runs import RunDir
+
+    given = values_from_options(params)
+    reverse = {v: k for k, v in OPTION_NAMES.items()}
+    explicit = {reverse.get(k, k) for k in explicit_options(ctx)} & set(FIELDS)
+    if resume:
+        if not given.get("out"):
+            raise UidError("--resume needs --out: the run folder to continue")
+        stored = TrainConfig.from_dict(RunDir(given["out"]).read_config())
+        changed = resume_changes(stored, {k: given[k] for k in explicit})
+        if changed:
+            raise UidError(f"cannot resume {given['out']} with a changed setting: {'; '.join(changed)}. Only --steps "
+                           f"and --torch-threads may change on --resume; start a new run with another --out")
+        updates = {k: given[k] for k in explicit & {"steps", "torch_threads"}}
+        return dataclasses.replace(stored, out=str(given["out"]), **updates)
+    cfg = apply_preset(TrainConfig(**given), given.get("preset", "paper"), explicit)
+    check_reads(cfg, explicit)
+    return cfg
+
+
+def with_config_options(extra: list[inspect.Parameter], skip: tuple[str, ...] = ()
+                        ) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """Give a command ``fn(ctx, **params)`` one option per TrainConfig field, then ``extra``."""
+
+    def wrap(fn: Callable[..., Any]) -> Callable[..., Any]:
+        params = [inspect.Parameter("ctx", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=typer.Context)]
+        params += [_param(f) for f in FIELDS.values() if f.metadata.get("cli", True) and f.name not in skip]
+        params += extra
+        fn.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
+        fn.__annotations__ = {p.name: p.annotation for p in params}
+        return fn
+
+    return wrap
+
+
+def flag(name: str, help_: str, default: bool = False) -> inspect.Parameter:
+    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
+                             annotation=Annotated[bool, typer.Option(help=help_)])

@@ -1,0 +1,113 @@
+"""``uid sweep``: run a spec's grid locally or on Ray; ``uid sweep status DIR``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from uidil.cli_demos import friendly
+from uidil.errors import UidError, unknown_name
+
+console = Console()
+BACKENDS = ("local", "ray")
+
+
+@friendly
+def sweep_command(
+    spec: Annotated[str, typer.Argument(help="Spec file (TOML, see experiments/), or 'status' to show a sweep folder.")],
+    folder: Annotated[Optional[Path], typer.Argument(help="With 'status': the sweep folder.")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Sweep folder: one run folder per run, resumable.")] = None,
+    backend: Annotated[str, typer.Option(help="local (subprocesses of this machine) or ray (a Ray cluster).")
+                       ] = "local",
+    workers: Annotated[Optional[int], typer.Option(help="Runs at once (local default 1; ray default: the cluster's "
+                                                   "CPUs / --cpus-per-run).")] = None,
+    address: Annotated[Optional[str], typer.Option(help="ray: address of a running cluster (default: start a local "
+                                                   "Ray).")] = None,
+    cpus_per_run: Annotated[float, typer.Option(help="ray: CPUs each run holds (size it to the run's "
+                                                "--num-workers).")] = 2.0,
+    retries: Annotated[int, typer.Option(help="Attempts after the first for a failed run.")] = 2,
+    preset: Annotated[Optional[str], typer.Option(help="fast: every run at the fast preset's tiny budget (a smoke "
+                                                  "test of a spec).")] = None,
+    dry_run: Annotated[bool, typer.Option(help="List the runs and the projected hours; run nothing.")] = False,
+) -> None:
+    """Run every run of a spec, each in its own folder under --out named from its settings.
+
+    Finished runs are skipped, interrupted ones resume from their last checkpoint, a failed run is
+    retried up to --retries times and then recorded with its error while the others go on.
+    'uid sweep status DIR' shows done / running / failed / pending runs with their steps.
+    """
+    from uidil.experiments.spec import load_spec
+
+    if spec == "status":
+        if folder is None:
+            raise UidError("'uid sweep status' needs the sweep folder: uid sweep status DIR")
+        show_status(folder, retries)
+        return
+    if folder is not None:
+        raise UidError(f"unexpected argument {str(folder)!r}: give the sweep folder with --out")
+    if backend not in BACKENDS:
+        raise unknown_name("backend", backend, BACKENDS)
+    s = load_spec(spec, preset)
+    if dry_run:
+        show_plan(s, out)
+        return
+    if out is None:
+        raise UidError("--out is required: the sweep folder (e.g. --out sweeps/table2)")
+    from uidil.experiments.sweep import LocalBackend, RayBackend, run_sweep
+
+    be = LocalBackend(workers or 1) if backend == "local" else RayBackend(address, cpus_per_run, workers)
+    console.print(f"{len(s.runs)} runs of {spec} -> {out} ({backend}, {be.workers} at a time)")
+
+    def event(kind: str, state) -> None:
+        extra = f": {state.error}" if kind in ("retry", "failed") and state.error else ""
+        ret = f", final return {state.final_return:.1f}" if kind == "done" and state.final_return is not None else ""
+        console.print(f"[{kind}] {state.name}{ret}{extra}", highlight=False)
+
+    try:
+        states = run_sweep(s, out, be, retries=retries, on_event=event)
+    except KeyboardInterrupt:
+        console.print(f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}")
+        raise typer.Exit(130) from None
+    counts = {k: sum(st.state == k for st in states) for k in ("done", "failed", "pending", "interrupted")}
+    console.print(", ".join(f"{v} {k}" for k, v in counts.items() if v) + f" -> uid sweep status {out}")
+    if counts["failed"]:
+        raise typer.Exit(1)
+
+
+def show_plan(spec, out: Path | None) -> None:
+    from uidil.experiments.cost import measured_throughput, run_seconds, throughput
+    from uidil.experiments.sweep import run_state
+
+    measured = measured_throughput(out) if out is not None and out.exists() else None
+    table = Table("run", "method", "task", "demos", "seed", "steps", "state", "hours", title=f"{spec.path}: "
+                  f"{len(spec.runs)} runs")
+    total = 0.0
+    for r in spec.runs:
+        c = r.config
+        secs = run_seconds(c, measured)
+        state = run_state(out, r.name, c).state if out is not None and (out / "sweep.json").exists() else "-"
+        if state != "done":
+            total += secs
+        budget = f"{c.bc_steps:,} grad" if c.method in ("bc", "bcnd") else f"{c.steps:,}"
+        table.add_row(r.name, c.method, c.task, r.demo_set, str(c.seed), budget, state, f"{secs / 3600:.2f}")
+    console.print(table)
+    for task in spec.tasks:
+        tr, ev, src = throughput(task, measured)
+        console.print(f"{task}: {tr:,.0f} training steps/s, {ev:,.0f} evaluation steps/s ({src})")
+    console.print(f"{len(spec.runs)} runs, projected {total / 3600:.1f} hours on this machine, one run at a time")
+
+
+def show_status(folder: Path, retries: int) -> None:
+    from uidil.experiments.sweep import STATES, sweep_status
+
+    states = sweep_status(folder, retries)
+    table = Table("run", "state", "step", "of", "final return", "error", title=str(folder))
+    for st in sorted(states, key=lambda s: (STATES.index(s.state), s.name)):
+        table.add_row(st.name, st.state, f"{st.step:,}", f"{st.steps:,}",
+                      "" if st.final_return is None else f"{st.final_return:.1f}", st.error[:80])
+    console.print(table)
+    console.print(", ".join(f"{sum(s.state == k for s in states)} {k}" for k in STATES))

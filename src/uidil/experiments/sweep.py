@@ -1,0 +1,412 @@
+"""``uid sweep``: run every run of a spec, each in its own folder, locally or on Ray, with resume.
+
+The sweep folder holds ``sweep.json`` (the plan: every run's name and configuration), ``demos/``
+(the demonstration files the spec names, imported or mixed once) and one run folder per run.
+A run folder's state is read from its files, so any number of sweep processes, on one machine or
+a cluster sharing the folder, agree on it:
+
+- ``done``: ``summary.json`` for the planned budget;
+- ``running``: ``sweep-lock.json`` of a live process (its ``progress.json`` says the step);
+- ``failed``: ``sweep-status.json`` records as many failed attempts as the retry limit allows;
+- ``interrupted``: a checkpoint but none of the above (it resumes from the checkpoint);
+- ``pending``: nothing yet.
+
+Every run executes in its own process (``python -m uidil.experiments.worker``), so a crash, an
+out-of-memory kill or a ``kill -9`` costs only that attempt: the driver records it, retries up to
+``retries`` times, and goes on with the others.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig
+from uidil.errors import UidError
+from uidil.experiments.spec import Run, Spec, family, safe
+from uidil.runs import atomic_write_text
+
+PLAN = "sweep.json"
+STATUS = "sweep-status.json"
+LOCK = "sweep-lock.json"
+LOG = "log.txt"
+STATES = ("done", "running", "failed", "interrupted", "pending")
+
+
+# ----------------------------------------------------------------------------- demonstration files
+def demos_file(root: Path, set_name: str, task: str) -> Path:
+    return Path(root) / "demos" / f"{safe(set_name)}-{task}.h5"
+
+
+def _resolve(spec: Spec, pattern: str, task: str) -> Path:
+    text = pattern.format(task=task, family=family(task))
+    p = Path(text).expanduser()
+    return p if p.is_absolute() else (spec.path.parent / p)
+
+
+def prepare_demos(spec: Spec, root: Path, runs: list[Run]) -> dict[tuple[str, str], Path]:
+    """Make (once) the demonstration file of every (set, task) the runs use; returns their paths."""
+    from uidil.data import import_uid_h5, load, save
+    from uidil.data.mixing import ratio_mix
+
+    made: dict[tuple[str, str], Path] = {}
+
+    def make(name: str, task: str) -> Path:
+        if (name, task) in made:
+            return made[(name, task)]
+        out = demos_file(root, name, task)
+        ds = spec.demo_sets[name]
+        if not out.exists():
+            if ds.source is not None:
+                base = load(make(ds.source, task))
+                optimal = (ds.optimal or "").format(task=task, family=family(task))
+                demos = ratio_mix(base, optimal, ds.ratio, **ds.options)
+            else:
+                src = _resolve(spec, ds.path or "", task)
+                files = sorted(src.glob("*.h5")) if src.is_dir() else sorted(src.parent.glob(src.name))
+                if not files:
+                    raise UidError(f"[demo_sets.{name}] path {ds.path!r} gives no .h5 file for {task} (looked in {src})")
+                fmt = ds.format
+                if fmt == "auto":
+                    fmt = "uidil" if len(files) == 1 and _is_uidil(files[0]) else "uid-h5"
+                demos = load(files[0]) if fmt == "uidil" else import_uid_h5([str(f) for f in files], task=task)
+            save(demos, out, overwrite=True)
+        made[(name, task)] = out
+        return out
+
+    for run in runs:
+        if run.config.method != "rl":
+            make(run.demo_set, run.config.task)
+    return made
+
+
+def _is_uidil(path: Path) -> bool:
+    import h5py
+
+    from uidil.data import SCHEMA
+
+    try:
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("schema") == SCHEMA
+    except OSError:
+        return False
+
+
+# ----------------------------------------------------------------------------- plan and state
+@dataclass
+class RunState:
+    name: str
+    state: str
+    step: int
+    steps: int
+    attempts: int = 0
+    error: str = ""
+    final_return: float | None = None
+
+
+def write_plan(root: Path, spec: Spec, configs: dict[str, TrainConfig]) -> None:
+    """Record the plan; runs already planned in ``root`` with other settings are refused."""
+    path = Path(root) / PLAN
+    old = json.loads(path.read_text()).get("runs", {}) if path.exists() else {}
+    for name, cfg in configs.items():
+        if name in old:
+            diff = config_differences(TrainConfig.from_dict(old[name]), cfg)
+            if diff:
+                raise UidError(f"{root} already planned run {name} with other settings ({'; '.join(diff)}); use "
+                               f"another --out for the changed spec, or move that run away")
+    runs = {**old, **{n: dataclasses.asdict(c) for n, c in configs.items()}}
+    atomic_write_text(path, json.dumps({"spec": str(spec.path), "description": spec.description, "runs": runs},
+                                       indent=1, default=list) + "\n")
+
+
+def read_plan(root: Path) -> dict[str, TrainConfig]:
+    path = Path(root) / PLAN
+    if not path.exists():
+        raise UidError(f"{root} is not a sweep folder (no {PLAN}); run 'uid sweep SPEC --out {root}' first")
+    return {n: TrainConfig.from_dict(c) for n, c in json.loads(path.read_text())["runs"].items()}
+
+
+def config_differences(stored: TrainConfig, planned: TrainConfig) -> list[str]:
+    a, b = dataclasses.asdict(stored), dataclasses.asdict(planned)
+    skip = NOT_RESULT_FIELDS | RESUMABLE_CHANGES | {"demos"}
+    return [f"{k}: {a[k]!r} -> {b[k]!r}" for k in sorted(a) if k not in skip and a.get(k) != b.get(k)
+            and not (k == "hidden" and tuple(a[k]) == tuple(b[k]))]
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def _alive(lock: dict[str, Any]) -> bool:
+    if lock.get("host") != socket.gethostname():
+        return time.time() - float(lock.get("time", 0)) < 3600  # another node: trust a recent lock
+    try:
+        pid = int(lock["pid"])
+        os.kill(pid, 0)
+    except (OSError, ValueError, KeyError):
+        return False
+    try:  # a killed process not yet reaped is a zombie: not running
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2) -> RunState:
+    d = Path(root) / name
+    summary = _read_json(d / "summary.json")
+    status = _read_json(d / STATUS) or {}
+    progress = _read_json(d / "progress.json") or {}
+    lock = _read_json(d / LOCK)
+    attempts = int(status.get("attempts", 0))
+    target = cfg.steps if cfg.method not in ("bc", "bcnd") else cfg.bc_steps
+    if summary is not None and int(summary.get("steps") or 0) >= target:
+        return RunState(name, "done", int(summary["steps"]), target, attempts, final_return=summary.get("final_return"))
+    step = int(progress.get("step", 0))
+    if lock is not None and _alive(lock):
+        return RunState(name, "running", step, target, attempts)
+    if status.get("state") == "failed" and attempts > retries:
+        return RunState(name, "failed", step, target, attempts, status.get("error", ""))
+    if (d / "checkpoints" / "latest.pt").exists():
+        return RunState(name, "interrupted", step, target, attempts, status.get("error", ""))
+    return RunState(name, "pending", 0, target, attempts, status.get("error", ""))
+
+
+def sweep_status(root: Path, retries: int = 2) -> list[RunState]:
+    return [run_state(root, n, c, retries) for n, c in read_plan(root).items()]
+
+
+def _relative(path: str, root: Path) -> str:
+    if not path:
+        return path
+    try:
+        return str(Path(path).resolve().relative_to(Path(root).resolve()))
+    except ValueError:
+        return str(Path(path).resolve())
+
+
+# ----------------------------------------------------------------------------- one run (worker side)
+def execute(root: Path, name: str) -> dict[str, Any]:
+    """Train (or resume) run ``name`` of the sweep in ``root`` in this process; returns its summary."""
+    from uidil.algorithms.run import train_run
+    from uidil.runs import RunDir
+
+    cfg = read_plan(root)[name]
+    demos = cfg.demos
+    if demos and not Path(demos).is_absolute():
+        demos = str(Path(root) / demos)
+    cfg = dataclasses.replace(cfg, out=str(Path(root) / name), demos=demos)
+    run = RunDir(cfg.out)
+    resume = run.checkpoint_path.exists() and run.config_path.exists()
+    if run.config_path.exists():
+        stored = TrainConfig.from_dict(run.read_config())
+        diff = config_differences(stored, cfg)
+        if diff:
+            raise UidError(f"run folder {run.path} holds a run with other settings ({'; '.join(diff)})")
+    return train_run(cfg, overwrite=not resume, resume=resume, progress=True)
+
+
+# ----------------------------------------------------------------------------- the driver
+@dataclass
+class Attempt:
+    name: str
+    handle: Any
+    started: float
+
+
+class LocalBackend:
+    """Runs as subprocesses of this process, ``workers`` at a time."""
+
+    def __init__(self, workers: int = 1) -> None:
+        if workers < 1:
+            raise UidError(f"--workers must be at least 1, got {workers}")
+        self.workers = workers
+
+    def submit(self, root: Path, name: str) -> Any:
+        d = Path(root) / name
+        d.mkdir(parents=True, exist_ok=True)
+        log = open(d / LOG, "a")
+        log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} attempt on {socket.gethostname()}\n")
+        log.flush()
+        proc = subprocess.Popen([sys.executable, "-m", "uidil.experiments.worker", str(root), name],
+                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        log.close()
+        return proc
+
+    def poll(self, handle: Any) -> tuple[bool, str | None]:
+        """(finished, error or None)."""
+        rc = handle.poll()
+        if rc is None:
+            return False, None
+        return True, None if rc == 0 else (f"exit code {rc}" if rc > 0 else f"killed by signal {-rc}")
+
+    def stop(self, handle: Any) -> None:
+        if handle.poll() is None:
+            handle.terminate()
+            try:
+                handle.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                handle.kill()
+
+    def close(self) -> None:
+        pass
+
+
+def _last_lines(path: Path, n: int = 3) -> str:
+    try:
+        lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return ""
+    errors = [ln for ln in lines if ln.startswith("error:") or "Error" in ln]
+    return (errors[-1] if errors else " | ".join(lines[-n:]))[:500]
+
+
+def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_seconds: float = 0.2,
+              on_event: Callable[[str, RunState | None], None] | None = None) -> list[RunState]:
+    """Run every run of ``spec`` not yet done into ``root``; returns the final states."""
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    files = prepare_demos(spec, root, spec.runs)
+    configs = {r.name: (r.config if r.config.method == "rl" else
+                        r.with_root(root, str(files[(r.demo_set, r.config.task)]))) for r in spec.runs}
+    configs = {n: dataclasses.replace(c, out=str(root / n)) for n, c in configs.items()}
+    # every run's settings and demonstrations are checked, and a run folder from an earlier sweep with
+    # other settings refused, before anything trains
+    from uidil.algorithms.run import validate
+
+    for name, cfg in configs.items():
+        try:
+            validate(cfg)
+        except UidError as exc:
+            raise UidError(f"run {name}: {exc}") from None
+        stored = _read_json(root / name / "config.json")
+        if stored is not None:
+            diff = config_differences(TrainConfig.from_dict(stored), cfg)
+            if diff:
+                raise UidError(f"{root / name} holds a run with other settings ({'; '.join(diff)}); use another --out")
+    # the plan names paths relative to the sweep folder, so that the folder can be moved or mounted
+    # elsewhere (a Ray node) and still resume
+    write_plan(root, spec, {n: dataclasses.replace(c, out=n, demos=_relative(c.demos, root))
+                            for n, c in configs.items()})
+    emit = on_event or (lambda *_: None)
+    queue = [n for n in configs if run_state(root, n, configs[n], retries).state in ("pending", "interrupted")]
+    active: dict[str, Attempt] = {}
+    try:
+        while queue or active:
+            while queue and len(active) < backend.workers:
+                name = queue.pop(0)
+                if run_state(root, name, configs[name], retries).state == "running":
+                    continue  # another sweep process has it
+                active[name] = Attempt(name, backend.submit(root, name), time.time())
+                emit("start", run_state(root, name, configs[name], retries))
+            time.sleep(poll_seconds)
+            for name in list(active):
+                finished, error = backend.poll(active[name].handle)
+                if not finished:
+                    continue
+                del active[name]
+                state = run_state(root, name, configs[name], retries)
+                if error is None and state.state == "done":
+                    atomic_write_text(root / name / STATUS, json.dumps({"state": "done", "attempts": state.attempts}))
+                    emit("done", state)
+                    continue
+                status = _read_json(root / name / STATUS) or {}
+                attempts = int(status.get("attempts", 0)) + 1
+                msg = error or "finished without a summary"
+                detail = _last_lines(root / name / LOG)
+                atomic_write_text(root / name / STATUS, json.dumps(
+                    {"state": "failed", "attempts": attempts, "error": f"{msg}: {detail}" if detail else msg}))
+                state = run_state(root, name, configs[name], retries)
+                if attempts <= retries:
+                    queue.append(name)
+                    emit("retry", state)
+                else:
+                    emit("failed", state)
+    except BaseException:
+        for att in active.values():
+            backend.stop(att.handle)
+        raise
+    finally:
+        backend.close()
+    return [run_state(root, n, c, retries) for n, c in configs.items()]
+
+
+def lock(d: Path) -> None:
+    """Mark run folder ``d`` as being trained by this process (the worker)."""
+    d.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(d / LOCK, json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "time": time.time()}))
+
+
+def unlock(d: Path) -> None:
+    (d / LOCK).unlink(missing_ok=True)
+
+
+class RayBackend:
+    """One Ray task per run, each holding ``cpus_per_run`` CPUs of the cluster (a bundle the user
+    sizes); the task starts the same worker process as the local backend, on whichever node Ray
+    chooses, so the sweep folder must be on a file system every node sees. Without ``address``
+    a local Ray instance is started (``num_cpus`` of this machine)."""
+
+    def __init__(self, address: str | None = None, cpus_per_run: float = 2.0, workers: int | None = None,
+                 num_cpus: int | None = None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise UidError("the ray backend needs Ray: pip install 'uidil[ray]'") from None
+        self.ray = ray
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            if address:
+                ray.init(address=address, **kwargs)
+            else:
+                ray.init(num_cpus=num_cpus or os.cpu_count(), **kwargs)
+        total = float(ray.cluster_resources().get("CPU", 1))
+        if cpus_per_run > total:
+            raise UidError(f"--cpus-per-run {cpus_per_run} is more than the cluster's {total:g} CPUs")
+        self.workers = workers or max(1, int(total // cpus_per_run))
+        self._task = ray.remote(num_cpus=cpus_per_run, max_retries=0)(_ray_run)
+        self._started_here = not address
+
+    def submit(self, root: Path, name: str) -> Any:
+        return self._task.remote(str(Path(root).resolve()), name)
+
+    def poll(self, handle: Any) -> tuple[bool, str | None]:
+        ready, _ = self.ray.wait([handle], timeout=0)
+        if not ready:
+            return False, None
+        try:
+            rc = self.ray.get(handle)
+        except Exception as exc:  # the task's node or process died
+            return True, f"Ray task failed: {type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
+        return True, None if rc == 0 else (f"exit code {rc}" if rc > 0 else f"killed by signal {-rc}")
+
+    def stop(self, handle: Any) -> None:
+        self.ray.cancel(handle, force=True)
+
+    def close(self) -> None:
+        if self._started_here:
+            self.ray.shutdown()
+
+
+def _ray_run(root: str, name: str) -> int:  # pragma: no cover - runs inside a Ray worker
+    backend = LocalBackend(1)
+    proc = backend.submit(Path(root), name)
+    return proc.wait()
+
+
+def projected_seconds(cfgs: list[TrainConfig], measured: dict[str, float] | None = None) -> float:
+    """Projected wall seconds of ``cfgs`` run one after another on this machine (see cost.py)."""
+    from uidil.experiments.cost import run_seconds
+
+    return sum(run_seconds(c, measured) for c in cfgs)

@@ -1,0 +1,68 @@
+"""The ``uid report`` command: run folders -> tables and figures (see :mod:`uidil.reports.report`).
+
+Registered by the main command line as ``app.command("report")(report_command)``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from uidil.cli_demos import friendly
+from uidil.errors import UidError
+
+
+def _pm(ms: tuple[float, float, int] | list | None) -> str:
+    if not ms:
+        return "-"
+    m, s = ms[0], ms[1]
+    return "-" if m != m else f"{m:,.1f} +- {s:,.1f}"
+
+
+@friendly
+def report_command(
+    roots: Annotated[list[Path], typer.Argument(help="Folders holding run folders (searched recursively; a run "
+                                                     "folder holds config.json).")],
+    out: Annotated[Path, typer.Option("--out", help="Folder for the report (summary.csv, table2.md, curves/, ...).")
+                   ] = Path("report"),
+    title: Annotated[str, typer.Option("--title", help="Title of the report and its figures.")] = "",
+) -> None:
+    """Group runs by every setting but the seed and write the paper's tables and figures: summary.csv,
+    Table 2 (mean +- std over seeds, with the paper's numbers), UID-vs-backbone t-tests, learning curves
+    per task and demonstration set, Figure 1 (return vs optimal share), Figure 3 (discriminator
+    verdicts), IQM with bootstrap intervals, and a README.md holding them."""
+    from uidil.reports.report import make_report
+
+    for root in roots:
+        if not root.exists():
+            raise UidError(f"{root} does not exist (pass folders that hold run folders)")
+    result = make_report(list(roots), out, title=title)
+    console = Console()
+    groups = result["groups"]
+    last100 = any(g["return_last100"] for g in groups)
+    table = Table(title=f"{title or 'runs'}: mean +- std over seeds (population)")
+    width = min(48, max([len(g["label"]) for g in groups] + [5]))
+    table.add_column("group", overflow="fold", min_width=width)
+    table.add_column("cell", overflow="fold")
+    table.add_column("seeds", justify="right")
+    table.add_column("final return (last 10 evaluations)", justify="right")
+    if last100:
+        table.add_column("last 100 evaluations (paper)", justify="right")
+    for g in groups:
+        row = [g["label"], f"{g['task']} {g['demos']}", str(g["n_seeds"]), _pm(g["final_return"])]
+        if last100:
+            row.append(_pm(g["return_last100"]))
+        table.add_row(*row)
+    console.print(table)
+    if result["unfinished"] or result["failed"]:
+        console.print(f"{len(result['unfinished'])} unfinished and {len(result['failed'])} failed run(s) left out "
+                      f"(listed in {Path(result['out']) / 'README.md'})")
+    for w in result["warnings"]:
+        console.print(f"warning: {w}", style="yellow")
+    console.print(f"wrote {len(result['files'])} files to {result['out']}:")
+    for f in result["files"]:
+        console.print(f"  {f}", soft_wrap=True)

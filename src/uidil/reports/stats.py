@@ -1,0 +1,90 @@
+"""Statistics over seeds, as pure functions on numbers.
+
+- :func:`mean_std`: mean and *population* standard deviation (``ddof=0``, NumPy's default, as the
+  rest of uidil's reports use) over seeds.
+- :func:`ttest`: Student's two-sided t-test with equal variances (``scipy.stats.ttest_ind``), the
+  paper's Table 3 test of UID against its backbone (:data:`BACKBONES`).
+- :func:`iqm` and :func:`stratified_bootstrap_ci`: the interquartile mean and its percentile
+  stratified-bootstrap confidence interval (Agarwal et al. 2021, rliable's method: resample runs
+  with replacement within each task, recompute the IQM of the pooled sample).
+- :func:`normalise`: random policy 0, best demonstrator 1.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+from scipy import stats as _st
+
+#: UID method -> its backbone, the pairs of the t-tests and of the bold marks.
+BACKBONES: dict[str, str] = {"uid-gail": "gail", "uid-wail": "wail"}
+
+
+def mean_std(values: Iterable[float]) -> tuple[float, float, int]:
+    """(mean, population std with ddof=0, count) of ``values``; NaN mean/std for no values."""
+    x = np.asarray([float(v) for v in values], dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan, 0
+    return float(x.mean()), float(x.std()), int(x.size)
+
+
+def ttest(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
+    """(t, two-sided p) of Student's t-test of ``a`` against ``b`` with equal variances
+    (``scipy.stats.ttest_ind(a, b, equal_var=True)``); NaN when either side has fewer than 2 values
+    or both have zero variance."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.size < 2 or b.size < 2:
+        return math.nan, math.nan
+    if np.ptp(a) == 0 and np.ptp(b) == 0:
+        return math.nan, math.nan
+    with warnings.catch_warnings():  # nearly equal values: scipy warns about precision, the p-value stands
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = _st.ttest_ind(a, b, equal_var=True)
+    return float(res.statistic), float(res.pvalue)
+
+
+def iqm(values: Sequence[float] | np.ndarray, axis: int | None = None) -> float | np.ndarray:
+    """Interquartile mean: the mean of the middle 50% (``scipy.stats.trim_mean(x, 0.25)``, which
+    cuts ``floor(n / 4)`` values from each end; 8 values -> the mean of the middle 4)."""
+    x = np.asarray(values, dtype=float)
+    if axis is None:
+        x = x.ravel()
+        if x.size == 0:
+            return math.nan
+        return float(_st.trim_mean(x, 0.25))
+    return _st.trim_mean(x, 0.25, axis=axis)
+
+
+def stratified_bootstrap_ci(strata: Mapping[str, Sequence[float]] | Sequence[Sequence[float]],
+                            statistic: Callable[..., np.ndarray] | None = None, reps: int = 2000,
+                            confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+    """(point estimate, low, high): the statistic (IQM by default) of all values pooled, and its
+    percentile confidence interval from ``reps`` stratified bootstrap samples: each stratum (a task,
+    a cell) is resampled with replacement to its own size, the strata are pooled, the statistic is
+    recomputed. Deterministic for a fixed ``seed``. ``statistic(x, axis=1)`` reduces each row of a
+    (reps, n) array."""
+    groups = list(strata.values()) if isinstance(strata, Mapping) else list(strata)
+    groups = [np.asarray(g, dtype=float).ravel() for g in groups]
+    groups = [g for g in groups if g.size]
+    if not groups:
+        return math.nan, math.nan, math.nan
+    stat = statistic or (lambda x, axis=1: iqm(x, axis=axis))
+    pooled = np.concatenate(groups)
+    point = float(np.asarray(stat(pooled[None, :], axis=1))[0])
+    rng = np.random.default_rng(seed)
+    samples = np.concatenate([g[rng.integers(0, g.size, size=(reps, g.size))] for g in groups], axis=1)
+    boot = np.asarray(stat(samples, axis=1), dtype=float)
+    tail = (1 - confidence) / 2 * 100
+    lo, hi = np.percentile(boot, [tail, 100 - tail])
+    return point, float(lo), float(hi)
+
+
+def normalise(value: float, random_return: float, best_return: float) -> float:
+    """(value - random) / (best - random): the random policy scores 0, the best demonstrator 1."""
+    span = best_return - random_return
+    if span == 0:
+        return math.nan
+    return (value - random_return) / span

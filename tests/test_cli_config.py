@@ -1,0 +1,82 @@
+"""`uid train`'s options are generated from TrainConfig: every field settable, unread ones refused."""
+
+import dataclasses
+import json
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from uidil.cli import app
+from uidil.cli_config import option_name
+from uidil.config import FIELDS, TrainConfig, fields_read, settings_read
+
+runner = CliRunner()
+
+
+def train_options() -> set[str]:
+    cmd = typer.main.get_command(app).commands["train"]
+    return {o for p in cmd.params for o in p.opts}
+
+
+def test_every_field_is_an_option_with_its_help():
+    opts = train_options()
+    for name, f in FIELDS.items():
+        assert option_name(name) in opts, name
+        assert f.metadata["help"], name
+    res = runner.invoke(app, ["train", "--help"], terminal_width=200)
+    assert "--disc-lr" in res.output and "--gae-lambda" in res.output and "--wgail-beta" in res.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--method", "gail", "--divergence", "kl"], "uid-f"),
+    (["--method", "gail", "--alpha", "0.5"], "uid-gail"),
+    (["--method", "bc", "--disc-lr", "0.1"], "gail"),
+    (["--method", "gail", "--learner", "ppo", "--max-kl", "0.02"], "trpo"),
+    (["--method", "uid-gail", "--wgail-beta", "2"], "wgail"),
+])
+def test_a_setting_the_method_does_not_read_is_an_error(tmp_path, args, message):
+    res = runner.invoke(app, ["train", "--out", str(tmp_path / "r"), *args])
+    assert res.exit_code == 2, res.output
+    assert "does not read it" in res.output and message in res.output
+    assert not (tmp_path / "r").exists()
+
+
+def test_resume_with_a_changed_setting_is_refused(tmp_path):
+    run = tmp_path / "r"
+    run.mkdir()
+    (run / "config.json").write_text(TrainConfig(out=str(run), demos="x.h5").to_json())
+    res = runner.invoke(app, ["train", "--out", str(run), "--resume", "--alpha", "0.5"])
+    assert res.exit_code == 2 and "alpha" in res.output and "0.7" in res.output
+    res = runner.invoke(app, ["train", "--out", str(run), "--resume", "--hidden", "64,64"])
+    assert res.exit_code == 2 and "hidden" in res.output
+
+
+def test_settings_record_exactly_what_the_method_reads():
+    s = settings_read(TrainConfig(method="pu-gail", correction="clip"))
+    assert s["correction"] == "clip" and s["pu_prior"] == 0.5  # recorded, not guessed by a name prefix
+    assert "alpha" not in s and "divergence" not in s
+    assert "alpha" in fields_read("uid-gail") and "alpha" not in fields_read("gail")
+    assert "disc_lr" not in fields_read("bc") and "steps" not in fields_read("bc")
+    assert set(settings_read(TrainConfig(method="gail"))) <= set(FIELDS)
+
+
+def test_hidden_and_env_kwargs_parse(tmp_path, monkeypatch):
+    seen = {}
+
+    def fake_train_run(cfg, **kw):
+        seen["cfg"] = cfg
+        return {"method": cfg.method, "task": cfg.task, "seed": cfg.seed, "final_return": 0.0, "final_window": 1}
+
+    import uidil.algorithms.run as run_mod
+
+    monkeypatch.setattr(run_mod, "train_run", fake_train_run)
+    res = runner.invoke(app, ["train", "--out", str(tmp_path / "r"), "--demos", "d.h5", "--hidden", "64,32",
+                              "--env-kwarg", "max_episode_steps=300", "--disc-lr", "0.001", "--preset", "fast",
+                              "--quiet"])
+    assert res.exit_code == 0, res.output
+    cfg = seen["cfg"]
+    assert cfg.hidden == (64, 32) and cfg.disc_lr == 0.001
+    assert cfg.env_kwargs == {"max_episode_steps": 300}
+    assert cfg.steps == 2000  # the preset applies where nothing was given
+    assert json.loads(TrainConfig(**dataclasses.asdict(cfg)).to_json())["hidden"] == [64, 32]

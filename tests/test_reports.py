@@ -1,0 +1,330 @@
+"""``uid report``: fake run folders (written by hand, no training) -> groups, statistics, tables, figures."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.stats
+import typer
+from typer.testing import CliRunner
+
+from uidil.reports import collect_summaries, make_report, plot_learning_curves, write_summary_csv
+from uidil.reports import paper, stats
+from uidil.reports.cli import report_command
+from uidil.reports.groups import collect
+from uidil.reports.plots import cell_curves, figure1_data, figure3_data, plot_source_verdicts
+from uidil.reports.reference import RANDOM_RETURNS
+from uidil.reports.tables import method_means, table2, ttests
+
+SOURCES = [{"name": "optimal", "transitions": 1000, "mean_return": 5000.0},
+           {"name": "xi0.25", "transitions": 1000, "mean_return": 2000.0},
+           {"name": "xi0.4", "transitions": 1000, "mean_return": 800.0},
+           {"name": "xi0.6", "transitions": 1000, "mean_return": 100.0}]
+
+
+def make_run(root: Path, name: str, *, method: str = "uid-gail", task: str = "HalfCheetah-v5", demos_name: str = "D2",
+             seed: int = 0, steps: int = 1_000_000, alpha: float = 0.7, returns: list[float] | None = None,
+             eval_steps: list[int] | None = None, finished: bool = True, with_settings: bool = True,
+             sources: list[dict] | None = None, p_demo: dict[str, float] | None = None, **extra) -> Path:
+    """A run folder as ``uid train`` writes it: config.json, metrics.jsonl, summary.json."""
+    d = root / name
+    d.mkdir(parents=True)
+    returns = list(returns if returns is not None else [100.0 * (i + 1) for i in range(20)])
+    eval_steps = eval_steps or [5000 * (i + 1) for i in range(len(returns))]
+    config = {"method": method, "task": task, "demos": f"/nowhere/{demos_name or 'set'}.h5", "demos_name": demos_name,
+              "steps": steps, "seed": seed, "out": str(d), "alpha": alpha, "correction": "nnpu", "grad_penalty": None,
+              "num_workers": 2, "torch_threads": 1, "checkpoint_every": 250000, "preset": "paper",
+              "eval_schedule": "paper", "batch_size": 5000, **extra}
+    (d / "config.json").write_text(json.dumps(config))
+    with open(d / "metrics.jsonl", "w") as f:
+        for s, r in zip(eval_steps, returns):
+            row = {"step": s, "eval/return_mean": r}
+            for src, p in (p_demo or {}).items():
+                row[f"disc/p_demo/{src}"] = p
+            f.write(json.dumps(row) + "\n")
+    if finished:
+        settings = dict(config)  # as uidil.config.settings_read: seed, out, num_workers, ... included
+        if not method.startswith("uid"):
+            settings.pop("alpha")
+            settings.pop("correction")
+        summary = {"method": method, "task": task, "seed": seed, "steps": eval_steps[-1],
+                   "final_return": float(np.mean(returns[-10:])), "steps_per_second": 1000.0, "wall_seconds": 10.0,
+                   "demo_sources": sources if sources is not None else SOURCES}
+        if with_settings:
+            summary["settings"] = settings
+        (d / "summary.json").write_text(json.dumps(summary))
+    return d
+
+
+def flat(value: float, n: int = 20) -> list[float]:
+    return [value] * n
+
+
+# ----------------------------------------------------------------------------- grouping
+
+def test_grouping_never_mixes_settings_other_than_the_seed(tmp_path: Path) -> None:
+    variants = ([{"task": t} for t in ("HalfCheetah-v5", "Walker2d-v5", "Ant-v5", "Hopper-v5")]
+                + [{"alpha": a} for a in (0.3, 0.5, 0.6, 0.8, 0.9)]
+                + [{"steps": s} for s in (500, 2000, 3_000_000, 5_000_000)]
+                + [{"demos_name": n} for n in ("D1", "1:3", "1:5")]
+                + [{"correction": c} for c in ("clip", "none")]
+                + [{"grad_penalty": 10.0}])
+    for i, v in enumerate(variants):
+        make_run(tmp_path, f"run{i}", seed=0, **v)
+    assert len(variants) == 19
+    g = collect(tmp_path)
+    assert len(g.groups) == 19 and all(grp.n_seeds == 1 for grp in g.groups)
+    by_cell: dict = {}
+    for grp in g.groups:
+        by_cell.setdefault(grp.cell, []).append(grp.label)
+    for labels in by_cell.values():  # labels tell the groups of a cell apart
+        assert len(set(labels)) == len(labels)
+    assert any("alpha=0.3" in lb for lb in by_cell[("HalfCheetah-v5", "D2")])
+    # one variant, one label (one Table 2 row) in every cell: Walker2d's only group is the base run's row
+    (walker,) = by_cell[("Walker2d-v5", "D2")]
+    assert walker in by_cell[("HalfCheetah-v5", "D2")] and "alpha=0.7" in walker and "steps=1000000" in walker
+
+
+def test_seeds_are_counted_and_settings_that_do_not_change_results_are_ignored(tmp_path: Path) -> None:
+    for seed in (0, 2, 10):
+        make_run(tmp_path / "a", f"s{seed}", seed=seed, num_workers=seed, torch_threads=seed + 1)
+    make_run(tmp_path / "b", "s0", seed=0, batch_size=1000)  # a result-changing setting: another group
+    g = collect([tmp_path / "a", tmp_path / "b"])
+    assert sorted(grp.n_seeds for grp in g.groups) == [1, 3]
+    assert [0, 2, 10] in [grp.seeds for grp in g.groups]
+
+
+def test_same_group_and_seed_twice_is_a_warning_naming_both_not_two_seeds(tmp_path: Path) -> None:
+    a = make_run(tmp_path, "first", seed=4)
+    b = make_run(tmp_path, "second", seed=4)
+    g = collect(tmp_path)
+    assert len(g.groups) == 1 and g.groups[0].n_seeds == 1 and len(g.groups[0].runs) == 1
+    assert len(g.warnings) == 1 and str(a) in g.warnings[0] and str(b) in g.warnings[0]
+    from uidil.errors import UidError
+
+    with pytest.raises(UidError, match="same seed"):
+        collect(tmp_path, strict=True)
+
+
+def test_runs_without_settings_group_by_config(tmp_path: Path) -> None:
+    for seed in range(2):
+        make_run(tmp_path, f"old{seed}", seed=seed, with_settings=False)
+    make_run(tmp_path, "old-alpha", seed=0, alpha=0.3, with_settings=False)
+    g = collect(tmp_path)
+    assert sorted(grp.n_seeds for grp in g.groups) == [1, 2]
+
+
+# ----------------------------------------------------------------------------- curves
+
+def test_a_short_run_in_one_group_does_not_cut_another_groups_curve(tmp_path: Path) -> None:
+    # group A: two seeds, one on the paper schedule (to 95,000), one on a tail-like schedule (other steps,
+    # to 100,000)
+    make_run(tmp_path, "a0", seed=0, returns=[float(i) for i in range(19)])  # evaluations to step 95,000
+    tail_steps = [50_000, 100_000] + [100_000 - 5000 * 10 + 5000 * i for i in range(11, 21)]
+    tail_steps = sorted(set(s for s in tail_steps if s <= 100_000))
+    make_run(tmp_path, "a1", seed=1, returns=[float(i) for i in range(len(tail_steps))], eval_steps=tail_steps)
+    # group B: one 500-step run (another budget)
+    make_run(tmp_path, "b0", seed=0, steps=500, returns=[1.0], eval_steps=[500])
+    g = collect(tmp_path)
+    curves = cell_curves(g.groups)
+    (la,) = [g_.label for g_ in g.groups if "1000000" in g_.label]
+    (lb,) = [g_.label for g_ in g.groups if "=500" in g_.label]
+    assert curves[la]["steps"][-1] == 95_000 and curves[la]["n"] == 2  # the steps both runs reached
+    assert curves[la]["steps"][0] == 50_000  # from where both runs have evaluations
+    assert curves[lb]["steps"][-1] == 500
+    # union grid, values interpolated: run a0 is linear in steps, run a1 too
+    assert len(curves[la]["steps"]) == len(set(curves[la]["steps"]))
+
+
+# ----------------------------------------------------------------------------- statistics
+
+def test_mean_std_is_population_std() -> None:
+    m, s, n = stats.mean_std([1.0, 2.0, 3.0, 4.0])
+    assert (m, n) == (2.5, 4) and s == pytest.approx(np.std([1, 2, 3, 4]))
+
+
+def test_iqm_of_eight_values_is_the_mean_of_the_middle_four() -> None:
+    x = [10.0, -5.0, 3.0, 7.0, 100.0, 1.0, 4.0, 6.0]  # sorted: -5 1 3 4 6 7 10 100
+    assert stats.iqm(x) == pytest.approx((3 + 4 + 6 + 7) / 4)
+
+
+def test_stratified_bootstrap_ci_contains_the_estimate_and_is_deterministic() -> None:
+    rng = np.random.default_rng(1)
+    strata = {"a": rng.normal(0.5, 0.2, 10), "b": rng.normal(0.8, 0.1, 10)}
+    p1, lo1, hi1 = stats.stratified_bootstrap_ci(strata, reps=500, seed=3)
+    p2, lo2, hi2 = stats.stratified_bootstrap_ci(strata, reps=500, seed=3)
+    assert (p1, lo1, hi1) == (p2, lo2, hi2)
+    assert lo1 < p1 < hi1 and p1 == pytest.approx(stats.iqm(np.concatenate(list(strata.values()))))
+    assert stats.stratified_bootstrap_ci(strata, reps=500, seed=4)[1:] != (lo1, hi1)
+
+
+def test_normalise() -> None:
+    assert stats.normalise(50.0, random_return=-50.0, best_return=150.0) == pytest.approx(0.5)
+    assert set(RANDOM_RETURNS) >= {f"{t}-v{v}" for t in ("HalfCheetah", "Walker2d", "Hopper", "Ant") for v in (4, 5)}
+
+
+def test_paper_data() -> None:
+    assert paper.task_family("HalfCheetah-v5") == "HalfCheetah"
+    assert paper.paper_result("HalfCheetah-v5", "D2", "uid-gail") == (3983.0, 179.0)
+    assert paper.paper_result("Ant-v4", "D1", "d-rex") == (-1751.0, 194.0)
+    assert paper.paper_pvalue("Walker2d-v5", "D2", "uid-gail", "gail") == 0.1556
+    assert paper.paper_pvalue("Walker2d-v5", "D2", "uid-wail", "wail") is None
+
+
+# ----------------------------------------------------------------------------- tables
+
+def _pairs_fixture(root: Path) -> dict[str, list[float]]:
+    vals = {"uid-gail": [3000.0, 3400.0, 3900.0], "gail": [2500.0, 2600.0, 3100.0],
+            "uid-wail": [1000.0, 1200.0], "wail": [1500.0, 1700.0]}
+    for method, vs in vals.items():
+        for seed, v in enumerate(vs):
+            make_run(root, f"{method}-{seed}", method=method, seed=seed, returns=flat(v))
+    return vals
+
+
+def test_ttest_matches_scipy_and_bold_marks_the_better_of_each_pair(tmp_path: Path) -> None:
+    vals = _pairs_fixture(tmp_path)
+    g = collect(tmp_path)
+    rows = {r["uid"]: r for r in ttests(g)}
+    want = scipy.stats.ttest_ind(vals["uid-gail"], vals["gail"], equal_var=True).pvalue
+    assert rows["uid-gail"]["p"] == pytest.approx(want, rel=1e-12)
+    assert rows["uid-gail"]["paper_p"] == 0.0038
+    assert rows["uid-wail"]["p"] == pytest.approx(scipy.stats.ttest_ind(vals["uid-wail"], vals["wail"]).pvalue)
+    t = table2(g)
+    cell = ("HalfCheetah-v5", "D2")
+    assert t.entries[("uid-gail", cell)].bold and not t.entries[("gail", cell)].bold
+    assert t.entries[("wail", cell)].bold and not t.entries[("uid-wail", cell)].bold
+    res = make_report([tmp_path], tmp_path / "report")
+    md = (tmp_path / "report" / "table2.md").read_text()
+    line = {ln.split("|")[1].strip(): ln for ln in md.splitlines() if ln.startswith("| ")}
+    assert "**3433 ± 368**" in line["uid-gail"] and "**" not in line["gail"]
+    assert "**1600 ± 100**" in line["wail"] and "**" not in line["uid-wail"]
+    assert "[paper 3983 ± 179]" in line["uid-gail"] and "[paper 2758 ± 205]" in line["gail"]  # the paper's numbers
+    assert r"\textbf{3433 $\pm$ 368}" in (tmp_path / "report" / "table2.tex").read_text()
+    tt = (tmp_path / "report" / "ttests.md").read_text()
+    assert f"{want:.4f}" in tt and "0.0038" in tt and (tmp_path / "report" / "ttests.tex").exists()
+    assert res["ttests"][0]["p"] == pytest.approx(want) or res["ttests"][1]["p"] == pytest.approx(want)
+
+
+def test_return_last100_only_with_100_evaluations(tmp_path: Path) -> None:
+    make_run(tmp_path, "long", seed=0, returns=[0.0] * 20 + [10.0] * 100)
+    make_run(tmp_path, "short", seed=1, returns=[10.0] * 99)
+    make_run(tmp_path, "gail-long", method="gail", seed=0, returns=[0.0] * 20 + [7.0] * 100)
+    make_report([tmp_path], tmp_path / "out")
+    with open(tmp_path / "out" / "summary.csv") as f:
+        rows = {Path(r["run"]).name: r for r in csv.DictReader(f)}
+    assert float(rows["long"]["return_last100"]) == 10.0 and rows["short"]["return_last100"] == ""
+    assert rows["long"]["demos"] == "D2" and rows["long"]["group"] == "uid-gail" and rows["long"]["alpha"] == "0.7"
+    assert rows["gail-long"]["alpha"] == ""  # GAIL does not read alpha
+    for col in ("task", "method", "seed", "steps", "final_return", "best_return", "steps_per_second",
+                "wall_seconds", "run"):
+        assert col in rows["long"]
+    g = collect(tmp_path)
+    by = {grp.method: grp for grp in g.groups}
+    assert by["gail"].has_last100 and not by["uid-gail"].has_last100  # one uid-gail seed has 99
+    md = (tmp_path / "out" / "table2.md").read_text()
+    assert "†" in md and "last 10 evaluations" in md
+
+
+# ----------------------------------------------------------------------------- figures
+
+def test_figure1_with_two_shares_and_skipped_with_one(tmp_path: Path) -> None:
+    one_to_three = [dict(SOURCES[0], transitions=1000)] + [dict(s, transitions=1000) for s in SOURCES[1:]]
+    one_to_one = [dict(SOURCES[0], transitions=3000)] + [dict(s, transitions=1000) for s in SOURCES[1:]]
+    for seed in range(2):
+        make_run(tmp_path / "a", f"u{seed}", seed=seed, demos_name="1:3", sources=one_to_three,
+                 returns=flat(1000.0 + seed))
+        make_run(tmp_path / "a", f"g{seed}", method="gail", seed=seed, demos_name="1:3", sources=one_to_three)
+    res = make_report([tmp_path / "a"], tmp_path / "r1")
+    assert res["figure1"] is None and not (tmp_path / "r1" / "figure1.png").exists()
+    assert any("figure 1 skipped" in n for n in res["notes"])
+    for seed in range(2):
+        make_run(tmp_path / "b", f"u{seed}", seed=seed, demos_name="1:1", sources=one_to_one, returns=flat(3000.0))
+    data = figure1_data(collect([tmp_path / "a", tmp_path / "b"]))
+    lines = data["HalfCheetah-v5"]
+    assert [p["share"] for p in lines["uid-gail (alpha=0.7)"]] == [0.25, 0.5]
+    assert lines["uid-gail (alpha=0.7)"][0]["mean"] == pytest.approx(1000.5)
+    res = make_report([tmp_path / "a", tmp_path / "b"], tmp_path / "r2")
+    assert res["figure1"] and (tmp_path / "r2" / "figure1.png").stat().st_size > 0
+    assert "50.0%" in (tmp_path / "r2" / "figure1.md").read_text()
+
+
+def test_figure3_accuracy_on_optimal_and_non_optimal_sources(tmp_path: Path) -> None:
+    p = {"optimal": 0.9, "xi0.25": 0.3, "xi0.4": 0.2, "xi0.6": 0.1}
+    for seed in range(2):
+        make_run(tmp_path, f"u{seed}", seed=seed, p_demo=p)
+    make_run(tmp_path, "bc", method="bc", seed=0)  # no verdicts: not in the figure
+    data, _ = figure3_data(collect(tmp_path))
+    entry = data[("HalfCheetah-v5", "D2")]["uid-gail"]
+    assert np.allclose(entry["optimal"]["mean"], 0.9) and np.allclose(entry["non_optimal"]["mean"], 0.8)
+    assert list(data[("HalfCheetah-v5", "D2")]) == ["uid-gail"]
+
+
+# ----------------------------------------------------------------------------- the whole report and the CLI
+
+def test_report_files_unfinished_runs_and_iqm(tmp_path: Path) -> None:
+    _pairs_fixture(tmp_path / "runs")
+    running = make_run(tmp_path / "runs", "running", seed=9, finished=False)
+    (running / "progress.json").write_text(json.dumps({"step": 40000, "steps": 1000000, "time": 0.0}))
+    make_run(tmp_path / "runs", "odd-task", task="Pendulum-v1", seed=0)
+    res = make_report([tmp_path / "runs"], tmp_path / "rep", title="test")
+    out = tmp_path / "rep"
+    for name in ("summary.csv", "table2.md", "table2.tex", "ttests.md", "ttests.tex", "iqm.md", "iqm.png",
+                 "README.md", "curves/HalfCheetah-v5-D2.png", "curves/Pendulum-v1-D2.png"):
+        assert (out / name).is_file(), name
+    assert not list(out.rglob("*.tmp*"))  # atomic writes leave nothing behind
+    readme = (out / "README.md").read_text()
+    assert "unfinished: `" in readme and "running` " in readme and "step 40,000 of 1,000,000" in readme and "](curves/HalfCheetah-v5-D2.png)" in readme
+    assert "| uid-gail | HalfCheetah-v5 | D2 | 3 (0, 1, 2) | 3 |" in readme
+    assert res["unfinished"] == [str((tmp_path / "runs" / "running").resolve())] and res["runs"] == 11
+    assert all("running" not in r for g in res["groups"] for r in g["runs"])
+    iqm = {r["group"]: r for r in res["iqm"]}
+    # normalised: (3000 - (-246)) / (5000 - (-246)) etc.; the IQM of 3 values cuts none
+    want = np.mean([(v + 246.0) / 5246.0 for v in (3000.0, 3400.0, 3900.0)])
+    assert iqm["uid-gail"]["iqm"] == pytest.approx(want)
+    assert iqm["uid-gail"]["ci_low"] <= want <= iqm["uid-gail"]["ci_high"]
+    assert any("Pendulum-v1" in n for n in res["notes"])  # no random-policy return: skipped with a note
+
+
+def cli_app() -> typer.Typer:
+    app = typer.Typer()
+    app.command("report")(report_command)
+
+    @app.command("other")
+    def other() -> None:  # a second command, so that "report" is a subcommand as in uid
+        pass
+
+    return app
+
+
+def test_cli_writes_the_report_and_fails_cleanly(tmp_path: Path) -> None:
+    _pairs_fixture(tmp_path / "runs")
+    runner = CliRunner()
+    res = runner.invoke(cli_app(), ["report", str(tmp_path / "runs"), "--out", str(tmp_path / "rep"),
+                                    "--title", "t"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "rep" / "table2.md").is_file() and (tmp_path / "rep" / "README.md").is_file()
+    assert "uid-gail" in res.stdout and "3 " in res.stdout and "wrote" in res.stdout
+    (tmp_path / "empty").mkdir()
+    res = runner.invoke(cli_app(), ["report", str(tmp_path / "empty"), "--out", str(tmp_path / "rep2")])
+    assert res.exit_code == 2 and res.stderr.startswith("error: no run folders")
+    assert len(res.stderr.strip().splitlines()) == 1
+    res = runner.invoke(cli_app(), ["report", str(tmp_path / "missing")])
+    assert res.exit_code == 2 and "does not exist" in res.stderr
+
+
+def test_legacy_functions(tmp_path: Path) -> None:
+    _pairs_fixture(tmp_path)
+    rows = collect_summaries(tmp_path)
+    assert len(rows) == 10 and {"method", "final_return", "return_last100", "run"} <= set(rows[0])
+    write_summary_csv(rows, tmp_path / "s.csv")
+    assert (tmp_path / "s.csv").read_text().startswith("task,demos,method,seed")
+    means = method_means(rows)
+    assert means["wail"][0] == pytest.approx(1600.0) and means["wail"][2] == 2
+    dirs = [Path(r["run"]) for r in rows]
+    assert plot_learning_curves(dirs, tmp_path / "lc.png", title="x").is_file()
+    assert plot_source_verdicts(dirs, tmp_path / "v.png") is None  # no verdicts logged

@@ -1,0 +1,188 @@
+"""`uid sweep`: local and Ray backends, skip / resume / retry, and a killed sweep that resumes to
+the same results as an uninterrupted one. Runs use the toy task, so nothing here needs ../shared."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from uidil.cli import app
+from uidil.data import Demonstrations, save
+from uidil.envs.toy import TASK_ID, scripted_demos
+from uidil.experiments.spec import load_spec
+from uidil.experiments.sweep import read_plan, run_sweep, sweep_status
+
+runner = CliRunner()
+
+
+@pytest.fixture
+def toy_demos(tmp_path) -> Path:
+    demos = Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
+                                        scripted_demos(4, 1.0, seed=2, name="noisy")])
+    return save(demos, tmp_path / "toy.h5")
+
+
+def write_spec(tmp_path, body: str, name: str = "spec.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(f'tasks = ["{TASK_ID}"]\n' + textwrap.dedent(body) + '\n[demo_sets.toy]\npath = "toy.h5"\n')
+    return p
+
+
+SMALL = """
+methods = ["gail", "uid-gail"]
+seeds = [0, 1]
+"""
+
+#: a budget that takes a few seconds, with a checkpoint at every evaluation (for the kill test)
+RESUMABLE = """
+methods = ["uid-gail"]
+seeds = [0]
+steps = 16000
+[settings]
+batch_size = 500
+num_envs = 2
+num_workers = 0
+eval_every = 1000
+eval_episodes = 2
+checkpoint_every = 1000
+hidden = [16, 16]
+disc_updates = 2
+"""
+
+
+def evals(run: Path) -> list[float]:
+    return [json.loads(x)["eval/return_mean"] for x in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_local_sweep_runs_skips_and_reports_status(tmp_path, toy_demos):
+    spec = write_spec(tmp_path, SMALL)
+    out = tmp_path / "sweep"
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast"])
+    assert res.exit_code == 0, res.output
+    plan = read_plan(out)
+    assert len(plan) == 4
+    states = sweep_status(out)
+    assert [s.state for s in states] == ["done"] * 4
+    for name in plan:
+        assert (out / name / "summary.json").exists()
+    stamp = {n: (out / n / "summary.json").stat().st_mtime_ns for n in plan}
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast"])
+    assert res.exit_code == 0 and "4 done" in res.output
+    assert stamp == {n: (out / n / "summary.json").stat().st_mtime_ns for n in plan}  # finished runs skipped
+    res = runner.invoke(app, ["sweep", "status", str(out)], terminal_width=200)
+    assert res.exit_code == 0 and "4 done" in res.output and "0 failed" in res.output
+
+
+def test_a_changed_spec_never_overwrites_finished_runs(tmp_path, toy_demos):
+    spec = write_spec(tmp_path, SMALL)
+    out = tmp_path / "sweep"
+    assert runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast"]).exit_code == 0
+    before = {p: p.read_bytes() for p in out.rglob("summary.json")}
+    # same run names, other settings: refused before anything runs
+    changed = write_spec(tmp_path, SMALL + "[settings]\ndisc_lr = 0.001\n", "changed.toml")
+    res = runner.invoke(app, ["sweep", str(changed), "--out", str(out), "--preset", "fast"])
+    assert res.exit_code == 2 and "disc_lr" in res.output
+    assert before == {p: p.read_bytes() for p in out.rglob("summary.json")}
+
+
+class FlakyBackend:
+    """Fails every attempt of runs whose name contains ``bad``, runs the rest in this process."""
+
+    workers = 1
+
+    def __init__(self):
+        self.attempts: dict[str, int] = {}
+
+    def submit(self, root, name):
+        self.attempts[name] = self.attempts.get(name, 0) + 1
+        if "uid-gail" in name:
+            return "failed"
+        from uidil.experiments.sweep import execute
+
+        execute(root, name)
+        return "ok"
+
+    def poll(self, handle):
+        return True, None if handle == "ok" else "exit code 1"
+
+    def stop(self, handle):
+        pass
+
+    def close(self):
+        pass
+
+
+def test_a_failing_run_is_retried_then_recorded_while_the_others_finish(tmp_path, toy_demos):
+    spec = load_spec(write_spec(tmp_path, SMALL), preset="fast")
+    backend = FlakyBackend()
+    states = {s.name: s for s in run_sweep(spec, tmp_path / "sweep", backend, retries=2, poll_seconds=0)}
+    for name, st in states.items():
+        if "uid-gail" in name:
+            assert st.state == "failed" and st.attempts == 3 and "exit code 1" in st.error
+            assert backend.attempts[name] == 3
+        else:
+            assert st.state == "done" and backend.attempts[name] == 1
+
+
+def _sweep_process(spec: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(spec), "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def test_killed_sweep_resumes_to_the_same_results(tmp_path, toy_demos):
+    """kill -9 of the sweep and its worker mid-run; the next sweep resumes the run from its
+    checkpoint, and the finished runs equal those of a sweep that was never interrupted."""
+    from uidil.reports.report import make_report
+
+    spec = write_spec(tmp_path, RESUMABLE)
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert runner.invoke(app, ["sweep", str(spec), "--out", str(whole)]).exit_code == 0
+    name = next(iter(read_plan(whole)))
+    proc = _sweep_process(spec, killed)
+    deadline = time.time() + 120
+    progress = killed / name / "progress.json"
+    while time.time() < deadline:
+        try:
+            step = json.loads(progress.read_text())["step"]
+        except (OSError, ValueError, KeyError):
+            step = 0
+        if 4000 <= step < 16000:
+            break
+        assert proc.poll() is None, "the sweep ended before it could be killed"
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (killed / name / "summary.json").exists()
+    deadline = time.time() + 30
+    while sweep_status(killed)[0].state == "running" and time.time() < deadline:
+        time.sleep(0.1)  # the killed worker is gone once it has been reaped
+    assert [s.state for s in sweep_status(killed)] == ["interrupted"]
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(killed)])
+    assert res.exit_code == 0, res.output
+    assert evals(killed / name) == evals(whole / name)
+    reports = []
+    for root in (whole, killed):
+        make_report([root], tmp_path / f"report-{root.name}")
+        rows = (tmp_path / f"report-{root.name}" / "summary.csv").read_text().splitlines()
+        header = rows[0].split(",")
+        keep = [i for i, h in enumerate(header) if h in ("task", "demos", "method", "seed", "steps", "final_return",
+                                                           "return_last100", "best_return")]
+        reports.append([[r.split(",")[i] for i in keep] for r in rows])
+    assert reports[0] == reports[1]
+
+
+def test_ray_backend_runs_a_spec(tmp_path, toy_demos):
+    pytest.importorskip("ray", reason="the ray extra is not installed: pip install 'uidil[ray]'")
+    spec = write_spec(tmp_path, SMALL)
+    out = tmp_path / "sweep"
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--backend", "ray",
+                              "--cpus-per-run", "1"])
+    assert res.exit_code == 0, res.output
+    assert [s.state for s in sweep_status(out)] == ["done"] * 4
