@@ -185,3 +185,19 @@ def test_extra_inputs_are_scored_with_the_batches_and_reach_the_wrapped_loss():
     wrapped, m = with_gradient_penalty(on_logits(loss), weight=1.0)(disc, xd, xa, None, extra)
     assert float(wrapped.detach()) == pytest.approx(-8.0 + (math.sqrt(5.0) - 1.0) ** 2, rel=1e-6)
     assert m["grad_penalty"] == pytest.approx((math.sqrt(5.0) - 1.0) ** 2, rel=1e-6)
+
+
+def test_gradient_penalty_draws_agent_rows_at_random_each_update():
+    """Rollouts are time-major: the first 256 agent rows are the first time steps of every environment.
+    The penalty must interpolate with agent rows drawn anew at each update, from the whole batch."""
+    from uidil.objectives.losses import penalty_pairs
+
+    torch.manual_seed(0)
+    x_demo = torch.zeros(256, 3)
+    x_agent = torch.arange(5000, dtype=torch.float32)[:, None].repeat(1, 3)  # row i holds the value i
+    _, a1 = penalty_pairs(x_demo, x_agent)
+    _, a2 = penalty_pairs(x_demo, x_agent)
+    rows1, rows2 = a1[:, 0].long(), a2[:, 0].long()
+    assert len(rows1) == 256 and len(set(rows1.tolist())) == 256  # without replacement
+    assert rows1.max() > 1000  # from the whole batch, not its first rows
+    assert not torch.equal(rows1, rows2)  # anew at each update

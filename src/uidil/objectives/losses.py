@@ -217,13 +217,23 @@ def on_logits(loss: LogitLoss) -> Objective:
     return objective
 
 
+def penalty_pairs(x_demo: Tensor, x_agent: Tensor, generator: torch.Generator | None = None
+                  ) -> tuple[Tensor, Tensor]:
+    """The pairs whose connecting lines the gradient penalty samples: every demonstration row with an
+    agent row drawn at random without replacement, anew at each call (as the UID authors do). The
+    agent batch is time-major, so its first rows would be the same first time steps in every update."""
+    n = min(len(x_demo), len(x_agent))
+    rows = torch.randperm(len(x_agent), generator=generator)[:n]
+    return x_demo[:n], x_agent[rows]
+
+
 def gradient_penalty(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, target: float = 1.0,
                      generator: torch.Generator | None = None) -> Tensor:
     """E_xhat[(||grad_x disc(xhat)|| - target)^2], xhat uniform on lines between paired samples
     (Gulrajani et al. 2017)."""
-    n = min(len(x_demo), len(x_agent))
-    u = torch.rand(n, 1, generator=generator)
-    xhat = (u * x_demo[:n] + (1 - u) * x_agent[:n]).requires_grad_(True)
+    x_demo, x_agent = penalty_pairs(x_demo, x_agent, generator)
+    u = torch.rand(len(x_demo), 1, generator=generator)
+    xhat = (u * x_demo + (1 - u) * x_agent).requires_grad_(True)
     out = disc(xhat)
     (grad,) = torch.autograd.grad(out.sum(), xhat, create_graph=True)
     return (grad.norm(dim=1) - target).pow(2).mean()
