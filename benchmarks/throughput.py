@@ -93,12 +93,12 @@ def import_demos(data: Path, out: Path) -> tuple[Path, str]:
 
 
 def run_uid(demos: Path, out: Path, steps: int, seed: int, eval_every: int, eval_episodes: int) -> dict:
-    from uidil.algorithms.adversarial import train
+    from uidil.algorithms.run import train_run
     from uidil.config import TrainConfig
 
     cfg = TrainConfig(method="uid-gail", task=TASK, demos=str(demos), steps=steps, seed=seed, out=str(out),
                       eval_every=eval_every, eval_episodes=eval_episodes)
-    summary = train(cfg, overwrite=False, resume=False, progress=False)
+    summary = train_run(cfg, overwrite=False, resume=False, progress=False)
     summary["config"] = dataclasses.asdict(cfg)
     return summary
 

@@ -78,6 +78,12 @@ def test_local_sweep_runs_skips_and_reports_status(tmp_path, toy_demos):
     assert stamp == {n: (out / n / "summary.json").stat().st_mtime_ns for n in plan}  # finished runs skipped
     res = runner.invoke(app, ["sweep", "status", str(out)], terminal_width=200)
     assert res.exit_code == 0 and "4 done" in res.output and "0 failed" in res.output
+    # the report of the sweep, with the runs' small files kept beside it
+    rep = tmp_path / "report"
+    res = runner.invoke(app, ["report", str(out), "--out", str(rep), "--keep-runs"])
+    assert res.exit_code == 0, res.output
+    assert (rep / "table2.md").exists() and len(list((rep / "runs").rglob("summary.json"))) == 4
+    assert not list((rep / "runs").rglob("*.pt"))
 
 
 def test_a_changed_spec_never_overwrites_finished_runs(tmp_path, toy_demos):

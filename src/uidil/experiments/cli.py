@@ -65,7 +65,7 @@ def sweep_command(
     def event(kind: str, state) -> None:
         extra = f": {state.error}" if kind in ("retry", "failed") and state.error else ""
         ret = f", final return {state.final_return:.1f}" if kind == "done" and state.final_return is not None else ""
-        console.print(f"[{kind}] {state.name}{ret}{extra}", highlight=False)
+        console.print(f"[{kind}] {state.name}{ret}{extra}", highlight=False, markup=False, soft_wrap=True)
 
     try:
         states = run_sweep(s, out, be, retries=retries, on_event=event)

@@ -201,8 +201,6 @@ def load_spec(path: str | Path, preset: str | None = None) -> Spec:
 def parse_spec(raw: dict[str, Any], path: Path, preset: str | None = None) -> Spec:
     _check_keys(raw, TOP_KEYS, f"spec {path.name}")
     demo_sets = _parse_demo_sets(raw.get("demo_sets", {}))
-    if not demo_sets:
-        raise UidError(f"spec {path.name} names no demonstration sets: add a [demo_sets.NAME] table with 'path'")
     arms = raw.get("arms", [{}])
     if not isinstance(arms, list) or not all(isinstance(a, dict) for a in arms):
         raise UidError("'arms' must be an array of tables: [[arms]]")
@@ -239,8 +237,14 @@ def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dic
         get_method(m)
     for t in tasks:
         check_task_name(t)
-    demos = _list(pick("demos", list(demo_sets)), f"'demos' of {where}", str)
-    for d in demos:
+    only_rl = all(get_method(m).family == "rl" for m in methods)
+    if only_rl and not demo_sets:
+        demos = [""]  # RL on the environment's reward (experts) takes no demonstrations
+    else:
+        demos = _list(pick("demos", list(demo_sets)), f"'demos' of {where}", str)
+    if not demo_sets and not only_rl:
+        raise UidError(f"{where} has methods that learn from demonstrations; add a [demo_sets.NAME] table with 'path'")
+    for d in demos if demo_sets else []:
         if d not in demo_sets:
             raise unknown_name(f"demonstration set in 'demos' of {where}", d, demo_sets)
     seeds = _list(pick("seeds", [0]), f"'seeds' of {where}", int)
@@ -278,6 +282,6 @@ def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dic
         if preset:  # the preset wins over the spec (``--preset fast`` runs any spec in seconds)
             cfg = apply_preset(cfg, preset, explicit=set())
         suffix = "".join(f"-{k}={_fmt(v)}" for k, v in sorted(values.items()) if k in own)
-        name = f"{safe(task)}/{safe(dset)}/{method}{suffix}/seed{seed}"
+        name = "/".join(p for p in (safe(task), safe(dset), f"{method}{suffix}", f"seed{seed}") if p)
         out.append(Run(name=name, config=cfg, demo_set=dset))
     return out

@@ -30,6 +30,10 @@ def report_command(
     out: Annotated[Path, typer.Option("--out", help="Folder for the report (summary.csv, table2.md, curves/, ...).")
                    ] = Path("report"),
     title: Annotated[str, typer.Option("--title", help="Title of the report and its figures.")] = "",
+    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics.jsonl and summary.json "
+                                            "into OUT/runs/ (small files: the report can be remade from OUT "
+                                            "alone; checkpoints and TensorBoard files stay where they are).")
+                         ] = False,
 ) -> None:
     """Group runs by every setting but the seed and write the paper's tables and figures: summary.csv,
     Table 2 (mean +- std over seeds, with the paper's numbers), UID-vs-backbone t-tests, learning curves
@@ -41,6 +45,9 @@ def report_command(
         if not root.exists():
             raise UidError(f"{root} does not exist (pass folders that hold run folders)")
     result = make_report(list(roots), out, title=title)
+    if keep_runs:
+        n = copy_run_files(list(roots), out / "runs")
+        result["files"].append(f"{out / 'runs'}/ ({n} run folders)")
     console = Console()
     groups = result["groups"]
     last100 = any(g["return_last100"] for g in groups)
@@ -66,3 +73,25 @@ def report_command(
     console.print(f"wrote {len(result['files'])} files to {result['out']}:")
     for f in result["files"]:
         console.print(f"  {f}", soft_wrap=True)
+
+
+RUN_FILES = ("config.json", "metrics.jsonl", "summary.json")
+
+
+def copy_run_files(roots: list[Path], dest: Path) -> int:
+    """Copy the small files of every run folder under ``roots`` to ``dest``, keeping their relative paths."""
+    from uidil.fileio import atomic_path
+
+    count = 0
+    for root in roots:
+        for cfg in sorted(Path(root).rglob("config.json")):
+            run = cfg.parent
+            if dest.resolve() in run.resolve().parents:
+                continue
+            rel = run.relative_to(root) if len(roots) == 1 else Path(root.name) / run.relative_to(root)
+            for name in RUN_FILES:
+                if (run / name).exists():
+                    with atomic_path(dest / rel / name) as tmp:
+                        tmp.write_bytes((run / name).read_bytes())
+            count += 1
+    return count
