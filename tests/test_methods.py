@@ -139,19 +139,30 @@ def test_wgail_weights_by_hand_and_freeze():
     from uidil.config import TrainConfig
 
     cfg = TrainConfig(method="wgail", steps=100, wgail_beta=1.0, wgail_freeze=0.1)
-    logits = torch.tensor([0.0, math.log(3.0)])  # D = 1/2 and 3/4
+    logits = torch.tensor([0.0, math.log(3.0)])  # sigmoid(z) = P(demonstration) = 1/2 and 3/4
     logp = torch.tensor([-1.0, -2.0])  # log pi(a|s) of the two demonstrations
     w, m = wgail_weights(logits, logp, cfg)
-    # w = [(1/D - 1) pi(a|s)]^(1/2): (1 * e^-1)^0.5 and (1/3 * e^-2)^0.5, normalised to mean 1
-    raw = np.array([(1.0 * math.exp(-1.0)) ** 0.5, (1 / 3 * math.exp(-2.0)) ** 0.5])
+    # WGAIL's D is P(agent) = 1/2 and 1/4, so 1/D - 1 = rho_e / rho_theta = 1 and 3:
+    # w = [(1/D - 1) pi(a|s)]^(1/2) = (1 * e^-1)^0.5 and (3 * e^-2)^0.5, normalised to mean 1
+    raw = np.array([(1.0 * math.exp(-1.0)) ** 0.5, (3.0 * math.exp(-2.0)) ** 0.5])
     assert w.numpy() == pytest.approx(raw / raw.mean(), rel=1e-5)
     assert m["wgail/w_max"] == pytest.approx(float(w.max()))
     # beta -> 0: w proportional to (1/D - 1) pi itself
     w0, _ = wgail_weights(logits, logp, TrainConfig(method="wgail", wgail_beta=0.0))
-    raw0 = np.array([math.exp(-1.0), math.exp(-2.0) / 3])
+    raw0 = np.array([math.exp(-1.0), 3.0 * math.exp(-2.0)])
     assert w0.numpy() == pytest.approx(raw0 / raw0.mean(), rel=1e-5)
     # frozen from 10% of the 100-step budget on
     assert not wgail_frozen(cfg, 9) and wgail_frozen(cfg, 10) and wgail_frozen(cfg, 50)
+
+
+def test_wgail_weights_favour_what_the_discriminator_calls_demonstration():
+    """On a fixed discriminator and an indifferent policy, the demonstrations that look least like the
+    agent (high rho_e / rho_theta, i.e. high demonstration logit) get the largest weights."""
+    from uidil.config import TrainConfig
+
+    logits = torch.tensor([-3.0, -1.0, 0.0, 2.0, 5.0])
+    w, _ = wgail_weights(logits, torch.zeros(5), TrainConfig(method="wgail"))
+    assert torch.all(w[1:] > w[:-1])
 
 
 def test_wgail_weights_held_by_the_loop_freeze():
@@ -250,19 +261,15 @@ def test_a_new_loss_is_one_function_and_one_registry_row(tmp_path, monkeypatch):
 #: Evaluation returns of fast-preset runs (4,000 steps, an evaluation every 500) on the UID authors'
 #: D2 HalfCheetah files, recorded with the code before the methods became declared pieces (when
 #: IC-GAIL's setup replaced the trainer's objective and WGAIL's and 2IWIL's hooks wrote its weights).
+#: WGAIL's and the gradient-penalty runs were dropped when their numbers changed on purpose (WGAIL's
+#: density ratio sign; the penalty's agent rows drawn at random).
 RECORDED = {
-    "wgail": ({"method": "wgail"}, [
-        -0.8363290900991625, -0.4962645726131664, -1.2949180866710506, -0.8944379564740328,
-        -1.8521003494212502, -1.9559058513801388, -1.850376108969193, -1.5094880190072015]),
     "2iwil": ({"method": "2iwil"}, [
         -0.8357866680409509, -0.5679810567886154, -1.2745116482712238, -1.213512290240678,
         -2.438578555137644, -1.8850498888188296, -1.8651536377449136, -1.9501751798674452]),
     "ic-gail": ({"method": "ic-gail"}, [
         -0.836413023001099, -0.3229320167464291, -0.9972936109532254, -0.731759831524406,
         -1.7160172680480215, -1.6175995118454152, -1.4556081589248806, -0.831111414672574]),
-    "ic-gail-gp": ({"method": "ic-gail", "grad_penalty": 10.0}, [
-        -0.8362759224469956, -0.43074489205462463, -1.1876266592474545, -0.8230594358991915,
-        -2.2636388601430797, -1.5729215947742838, -1.444326916914492, -1.0231380680512892]),
 }
 
 

@@ -135,10 +135,14 @@ def wgail_weights(logits_demo: Tensor, logp_demo: Tensor, cfg: TrainConfig) -> t
     demonstrations, from the discriminator's logits ``logits_demo`` [N] and the policy's
     ``logp_demo`` = log pi(a|s) [N].
 
-    With D = sigmoid(z), 1/D - 1 = exp(-z), so log w = (-z + log pi(a|s)) / (beta + 1); the weights
+    WGAIL's D is the probability of "agent": at its optimum D = rho_theta / (rho_theta + rho_e), so
+    1/D - 1 = rho_e / rho_theta, the density ratio that up-weights pairs the agent does not produce.
+    This project's logits are high for demonstrations (sigmoid(z) = rho_e / (rho_e + rho_theta)), so
+    WGAIL's D = sigmoid(-z) and 1/D - 1 = exp(+z): log w = (z + log pi(a|s)) / (beta + 1). The weights
     are normalised to mean 1 (only their ratios matter in the weighted discriminator loss).
     """
-    log_w = (-logits_demo + logp_demo) / (cfg.wgail_beta + 1.0)
+    # log[(1/D_agent - 1) pi(a|s)]^(1/(beta+1)), with 1/D_agent - 1 = exp(z)
+    log_w = (logits_demo + logp_demo) / (cfg.wgail_beta + 1.0)
     w = torch.softmax(log_w, 0) * len(log_w)
     return w, {"wgail/w_max": float(w.max()), "wgail/w_min": float(w.min())}
 
