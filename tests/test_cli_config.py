@@ -80,3 +80,25 @@ def test_hidden_and_env_kwargs_parse(tmp_path, monkeypatch):
     assert cfg.env_kwargs == {"max_episode_steps": 300}
     assert cfg.steps == 2000  # the preset applies where nothing was given
     assert json.loads(TrainConfig(**dataclasses.asdict(cfg)).to_json())["hidden"] == [64, 32]
+
+
+def test_the_task_comes_from_the_demonstration_file(tmp_path):
+    """A Walker2d file must not silently train HalfCheetah-v5 (both are 17/6-dimensional)."""
+    import numpy as np
+
+    from uidil.data import Demonstrations, save
+
+    n = 20
+    demos = Demonstrations(observations=np.zeros((n, 17), np.float32), actions=np.zeros((n, 6), np.float32),
+                           next_observations=np.zeros((n, 17), np.float32), next_known=np.ones(n, bool),
+                           terminated=np.zeros(n, bool), truncated=np.eye(1, n, n - 1, dtype=bool)[0],
+                           task="Walker2d-v5")
+    path = save(demos, tmp_path / "walker.h5")
+    res = runner.invoke(app, ["train", "--demos", str(path), "--task", "HalfCheetah-v5", "--preset", "fast",
+                              "--out", str(tmp_path / "r"), "--quiet"])
+    assert res.exit_code == 2 and "Walker2d-v5" in res.output and "HalfCheetah-v5" in res.output
+    assert not (tmp_path / "r").exists()
+    res = runner.invoke(app, ["train", "--demos", str(path), "--preset", "fast", "--mixing", "all",
+                              "--out", str(tmp_path / "r"), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "r" / "config.json").read_text())["task"] == "Walker2d-v5"

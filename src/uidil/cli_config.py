@@ -101,6 +101,12 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
                            f"and --torch-threads may change on --resume; start a new run with another --out")
         updates = {k: given[k] for k in explicit & {"steps", "torch_threads"}}
         return dataclasses.replace(stored, out=str(given["out"]), **updates)
+    if "task" not in explicit and given.get("demos"):
+        from uidil.data.formats import read_task
+
+        recorded = read_task(given["demos"])
+        if recorded:  # the demonstration file says which task it was recorded on
+            given["task"] = recorded
     cfg = apply_preset(TrainConfig(**given), given.get("preset", "paper"), explicit)
     check_reads(cfg, explicit)
     return cfg

@@ -65,6 +65,18 @@ def _open(path: Path) -> h5py.File:
         raise UidError(f"{path} is not an HDF5 file or is corrupt ({exc})") from exc
 
 
+def read_task(path: PathLike) -> str | None:
+    """The task a uidil demonstration file was recorded on (None when it does not say, or is not one)."""
+    try:
+        with h5py.File(Path(path), "r") as f:
+            if f.attrs.get("schema") != SCHEMA:
+                return None
+            task = f.attrs.get("task")
+    except OSError:
+        return None
+    return None if task is None else str(task)
+
+
 def load(path: PathLike) -> Demonstrations:
     """Read a file written by :func:`save`."""
     path = Path(path)
