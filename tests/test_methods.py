@@ -28,12 +28,64 @@ def test_wail_loss_by_hand():
 
 
 def test_uid_wail_paper_form_by_hand():
-    # eq. 10 without the penalty: max min{0, E_e[r] - a E_th[r]} - a E_th[r]
+    # eq. 10 without the penalty, with the default critic r = 5 sigmoid(f) >= 0, so the bracket
+    # B = E_e[r] - a E_th[r] estimates (1 - a) E_eps[r] >= 0: max max{0, B} - a E_th[r]
+    from uidil.config import TrainConfig
+
     demo, agent, a = torch.tensor([-1.0, 0.0]), torch.tensor([1.0, 2.0]), 0.7
-    bracket = -0.5 - a * 1.5
-    loss, m = uid_loss(a, "nnpu", "wasserstein")(demo, agent)
-    assert m["bracket"] == pytest.approx(bracket)
-    assert float(loss) == pytest.approx(-(bracket - a * 1.5), rel=1e-6)
+    r_d, r_a = [5 * sig(v) for v in (-1.0, 0.0)], [5 * sig(v) for v in (1.0, 2.0)]
+    bracket = np.mean(r_d) - a * np.mean(r_a)
+    loss, m = METHODS["uid-wail"].loss(TrainConfig(method="uid-wail", alpha=a, correction="clip"))(demo, agent)
+    assert m["bracket"] == pytest.approx(bracket, rel=1e-6)
+    assert bracket < 0 and float(loss) == pytest.approx(a * np.mean(r_a), rel=1e-6)  # clipped: max{0, B} = 0
+    # nnpu with the wrong sign (B < 0): a step on the bracket alone, upwards
+    loss, m = METHODS["uid-wail"].loss(TrainConfig(method="uid-wail", alpha=a, correction="nnpu"))(demo, agent)
+    assert m["bracket_wrong_sign"] == 1.0 and float(loss) == pytest.approx(-bracket, rel=1e-6)
+    # the unbounded critic of a literal reading (critic_bound 0): r = f
+    cfg = TrainConfig(method="uid-wail", alpha=a, correction="none", critic_bound=0.0)
+    loss, m = METHODS["uid-wail"].loss(cfg)(demo, agent)
+    assert float(loss) == pytest.approx(-(-0.5 - a * 1.5) + a * 1.5, rel=1e-6)
+
+
+def test_clip_and_nnpu_need_a_signed_divergence():
+    from uidil.errors import UidError
+
+    for name in ("kl", "pearson", "squared-hellinger", "tv", "wasserstein"):
+        with pytest.raises(UidError, match="no fixed sign"):
+            uid_loss(0.7, "nnpu", name)
+        uid_loss(0.7, "none", name)
+    for name in ("js", "reverse-kl"):
+        uid_loss(0.7, "clip", name)
+
+
+def test_uid_wail_critic_offset_stays_bounded():
+    """Shifting an unbounded critic by c changes eq. 10 by (1 - 2 alpha) c and the gradient penalty
+    does not resist a shift, so for alpha = 0.7 the critic runs off to minus infinity; the default
+    bounded critic must not. Adam on a fixed toy batch, demonstrations N(2, 1) vs agent N(0, 1)."""
+    from uidil.algorithms.methods import build_objective
+    from uidil.config import TrainConfig
+    from uidil.nets import Discriminator
+
+    torch.manual_seed(0)
+    x_demo, x_agent = torch.randn(256, 3) + 2.0, torch.randn(256, 3)
+
+    def critic_mean_after(critic_bound):
+        torch.manual_seed(1)
+        cfg = TrainConfig(method="uid-wail", alpha=0.7, correction="none", critic_bound=critic_bound,
+                          hidden=(32, 32))
+        disc = Discriminator(2, 1, (32, 32))
+        opt = torch.optim.Adam(disc.parameters(), lr=3e-3)
+        objective = build_objective(cfg)
+        for _ in range(600):
+            loss, _ = objective(disc, x_demo, x_agent)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        with torch.no_grad():
+            return float(disc(torch.cat([x_demo, x_agent])).mean())
+
+    assert critic_mean_after(0.0) < -30  # the literal unbounded form drifts
+    assert abs(critic_mean_after(None)) < 15  # the default (bounded) critic keeps its offset
 
 
 def test_uid_wail_authors_form_by_hand():
@@ -74,7 +126,8 @@ def test_pu_gail_loss_by_hand():
 
 @pytest.mark.parametrize("name", sorted(DIVERGENCES))
 def test_uid_f_rows_by_hand(name):
-    """Every row: loss = -(min{0, E_e[T] - a E_th[T]} - a E_th[f*(T)]) with the row's g and f*."""
+    """Every row: loss = -(min{0, E_e[T] - a E_th[T]} - a E_th[f*(T)]) with the row's g and f*
+    (clipped for the rows whose T <= 0; the plain risk for the others, which clip refuses)."""
     g = {"js": lambda v: -sp(-v), "kl": lambda v: v, "reverse-kl": lambda v: -math.exp(-v),
          "pearson": lambda v: v, "squared-hellinger": lambda v: 1 - math.exp(-v), "tv": lambda v: 0.5 * math.tanh(v),
          "wasserstein": lambda v: v}[name]
@@ -83,10 +136,11 @@ def test_uid_f_rows_by_hand(name):
              "squared-hellinger": lambda t: t / (1 - t), "tv": lambda t: t, "wasserstein": lambda t: t}[name]
     demo, agent, a = [-0.5, 0.3], [0.2, -0.1, 0.4], 0.6
     B = np.mean([g(v) for v in demo]) - a * np.mean([g(v) for v in agent])
-    expected = -(min(0.0, B) - a * np.mean([fstar(g(v)) for v in agent]))
-    loss, m = uid_loss(a, "clip", name)(torch.tensor(demo), torch.tensor(agent))
+    signed = DIVERGENCES[name].sign != 0
+    expected = -((min(0.0, B) if signed else B) - a * np.mean([fstar(g(v)) for v in agent]))
+    loss, m = uid_loss(a, "clip" if signed else "none", name)(torch.tensor(demo), torch.tensor(agent))
     assert m["bracket"] == pytest.approx(B, rel=1e-5, abs=1e-7)
-    assert m["loss"] == pytest.approx(expected, rel=1e-5)
+    assert float(loss) == pytest.approx(expected, rel=1e-5)
     # the policy's reward is f*(T)
     assert float(DIVERGENCES[name].reward(torch.tensor([0.2]))) == pytest.approx(fstar(g(0.2)), rel=1e-5)
 

@@ -58,6 +58,9 @@ class TrainConfig:
                               "method")
     wail_form: str = setting("paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
                              "method")
+    critic_bound: float | None = setting(None, "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
+                                         "when 0 (default: 5 for uid-wail, whose eq. 10 drifts without a bound for "
+                                         "alpha != 0.5; 0 for wail; the UID authors bound both by 5).", "method")
     pu_prior: float = setting(0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
                               "method")
     wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method")

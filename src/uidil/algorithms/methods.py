@@ -27,6 +27,7 @@ from torch import Tensor
 
 from uidil.errors import UidError, unknown_name
 from uidil.objectives import get_divergence, on_logits, uid_loss, with_gradient_penalty
+from uidil.objectives.fdiv import bounded_critic
 from uidil.objectives.icgail import icgail_logit_loss
 from uidil.objectives.losses import (
     ExtraInputs,
@@ -114,16 +115,38 @@ def _js_reward(cfg) -> RewardMap:
     return get_divergence("js").reward
 
 
-def _critic_reward(cfg) -> RewardMap:
+#: the critic's bound when ``critic_bound`` is not given: UID-WAIL's eq. 10 needs one (see bounded_critic)
+DEFAULT_CRITIC_BOUND = {"wail": 0.0, "uid-wail": 5.0}
+
+
+def critic_bound(cfg) -> float:
+    """The WAIL-type critic's bound: ``cfg.critic_bound``, or the method's default (0: unbounded)."""
+    bound = DEFAULT_CRITIC_BOUND.get(cfg.method, 0.0) if cfg.critic_bound is None else float(cfg.critic_bound)
+    if bound < 0 or bound != bound:
+        raise UidError(f"--critic-bound must be >= 0 (0: an unbounded critic), got {cfg.critic_bound}")
+    return bound
+
+
+def _critic(cfg):
+    """The Wasserstein critic: T = bound * sigmoid(f), or T = f when unbounded; the reward is T."""
     if cfg.method == "uid-wail" and cfg.wail_form == "authors":
-        return lambda z: 5.0 * torch.sigmoid(z)
-    return get_divergence("wasserstein").reward
+        return bounded_critic(critic_bound(cfg) or 5.0)
+    bound = critic_bound(cfg)
+    return bounded_critic(bound) if bound > 0 else get_divergence("wasserstein")
+
+
+def _critic_reward(cfg) -> RewardMap:
+    return _critic(cfg).reward
+
+
+def _wail_loss(cfg):
+    return fgan_loss(_critic(cfg))
 
 
 def _uid_wail_loss(cfg):
     if cfg.wail_form == "authors":
-        return uid_wail_authors_loss(cfg.alpha)
-    return uid_loss(cfg.alpha, cfg.correction, "wasserstein")
+        return uid_wail_authors_loss(cfg.alpha, critic_bound(cfg) or 5.0)
+    return uid_loss(cfg.alpha, cfg.correction, _critic(cfg))
 
 
 # ---------------------------------------------------------------------------- WGAIL
@@ -192,10 +215,10 @@ METHODS: dict[str, Method] = {
                     lambda cfg: get_divergence(cfg.divergence).reward, reads=("alpha", "correction", "divergence")),
     "wail": Method("wail", "Wasserstein adversarial imitation: 1-Lipschitz critic (gradient penalty), reward r(s,a)",
                    "Xiao et al., arXiv 2019 (WGAN-GP critic: Gulrajani et al. 2017)",
-                   lambda cfg: fgan_loss("wasserstein"), _critic_reward, default_grad_penalty=10.0),
+                   _wail_loss, _critic_reward, default_grad_penalty=10.0, reads=("critic_bound",)),
     "uid-wail": Method("uid-wail", "UID, Wasserstein / total variation (eq. 10): PU critic with gradient penalty, "
                        "reward r(s,a)", "Wang, Du & Xu, AAAI 2023", _uid_wail_loss, _critic_reward,
-                       default_grad_penalty=10.0, reads=("alpha", "correction", "wail_form")),
+                       default_grad_penalty=10.0, reads=("alpha", "correction", "wail_form", "critic_bound")),
     "pu-gail": Method("pu-gail", "Positive-unlabeled GAIL: demonstrations positive (prior eta), agent unlabeled, "
                       "non-negative risk", "Xu & Denil, arXiv 2019 / CoRL 2020",
                       lambda cfg: pu_gail_loss(cfg.pu_prior, cfg.correction), _js_reward,

@@ -73,10 +73,10 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     if not cfg.demos:
         raise UidError("--demos is required: a demonstration file made by 'uid demos import' or 'uid demos collect'")
     demos = load(cfg.demos)
+    check_fits(spec, demos.obs_dim, demos.act_dim, what=f"demonstration set {cfg.demos}")
     if demos.task and demos.task != cfg.task:
         raise UidError(f"demonstration set {cfg.demos} was recorded on {demos.task}, but this run's task is "
                        f"{cfg.task}: pass --task {demos.task}, or leave --task out to use the file's task")
-    check_fits(spec, demos.obs_dim, demos.act_dim, what=f"demonstration set {cfg.demos}")
     train = build_training_set(demos, cfg.mixing, cfg.per_source)
     return train, train.without_labels()
 

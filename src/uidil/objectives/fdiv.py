@@ -29,6 +29,10 @@ class FDivergence:
     #: convex conjugate f*(T), written in terms of the logit v for numerical stability.
     conjugate_of_logit: Callable[[Tensor], Tensor]
     description: str
+    #: the sign T always has: -1 (T <= 0: js, reverse-kl), +1 (T >= 0: a bounded critic) or 0 (either).
+    #: UID's bracket E_e[T] - alpha E_theta[T] estimates (1 - alpha) E_eps[T], so it has this sign too,
+    #: and the non-negative corrections (clip, nnpu) enforce it; with sign 0 they have nothing to enforce.
+    sign: int = 0
 
     def T(self, v: Tensor) -> Tensor:
         return self.activation(v)
@@ -45,11 +49,12 @@ class FDivergence:
 DIVERGENCES: dict[str, FDivergence] = {
     # T = log D = -softplus(-v);  f*(T) = -log(1 - e^T) = -log(1 - D) = softplus(v)
     "js": FDivergence("js", lambda v: -F.softplus(-v), lambda v: F.softplus(v),
-                      "Jensen-Shannon, GAN form (GAIL, UID-GAIL)"),
+                      "Jensen-Shannon, GAN form (GAIL, UID-GAIL)", sign=-1),
     # T = v;  f*(T) = exp(T - 1)
     "kl": FDivergence("kl", lambda v: v, lambda v: torch.exp(v - 1.0), "Kullback-Leibler"),
     # T = -exp(-v);  f*(T) = -1 - log(-T) = -1 + v
-    "reverse-kl": FDivergence("reverse-kl", lambda v: -torch.exp(-v), lambda v: v - 1.0, "reverse Kullback-Leibler"),
+    "reverse-kl": FDivergence("reverse-kl", lambda v: -torch.exp(-v), lambda v: v - 1.0, "reverse Kullback-Leibler",
+                              sign=-1),
     # T = v;  f*(T) = T^2 / 4 + T
     "pearson": FDivergence("pearson", lambda v: v, lambda v: 0.25 * v * v + v, "Pearson chi-squared"),
     # T = 1 - exp(-v);  f*(T) = T / (1 - T) = exp(v) - 1
@@ -64,7 +69,20 @@ DIVERGENCES: dict[str, FDivergence] = {
 }
 
 
-def get_divergence(name: str) -> FDivergence:
+def bounded_critic(bound: float = 5.0) -> FDivergence:
+    """A Wasserstein / total-variation critic bounded to (0, bound): T = bound * sigmoid(v), f*(T) = T,
+    reward T (the UID authors' r = 5 sigmoid(f)). UID's eq. 10 with an unbounded critic changes by
+    (1 - 2 alpha) c when the critic is shifted by c, and the gradient penalty does not resist a shift,
+    so for alpha != 0.5 the critic runs off to minus infinity; a bounded critic cannot."""
+    if not bound > 0:
+        raise ValueError(f"the critic's bound must be positive, got {bound}")
+    return FDivergence("wasserstein-bounded", lambda v: bound * torch.sigmoid(v), lambda v: bound * torch.sigmoid(v),
+                       f"Wasserstein / total variation with a critic bounded to (0, {bound:g})", sign=+1)
+
+
+def get_divergence(name: str | FDivergence) -> FDivergence:
+    if isinstance(name, FDivergence):
+        return name
     if name not in DIVERGENCES:
         raise unknown_name("divergence", name, DIVERGENCES)
     return DIVERGENCES[name]

@@ -25,7 +25,7 @@ import torch
 from torch import Tensor, nn
 
 from uidil.errors import UidError, unknown_name
-from uidil.objectives.fdiv import get_divergence
+from uidil.objectives.fdiv import FDivergence, get_divergence
 
 Metrics = dict[str, float]
 #: ``(logits_demo [Bd], logits_agent [Ba], w_demo [Bd] | None, **extra) -> (loss, metrics)``
@@ -85,7 +85,7 @@ def wmean(x: Tensor, w: Tensor | None = None) -> Tensor:
     return x.mean() if w is None else (w * x).sum() / w.sum()
 
 
-def fgan_loss(divergence: str = "js") -> LogitLoss:
+def fgan_loss(divergence: str | FDivergence = "js") -> LogitLoss:
     """The f-GAN / f-GAIL discriminator loss: minimise -(E_e[T] - E_theta[f*(T)]), T = g_f(logit)."""
     f = get_divergence(divergence)
 
@@ -106,24 +106,34 @@ def gail_loss() -> LogitLoss:
     return fgan_loss("js")
 
 
-def uid_loss(alpha: float, correction: str = "nnpu", divergence: str = "js") -> LogitLoss:
+def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergence = "js") -> LogitLoss:
     """UID for an f-divergence (paper Theorem 1; eq. 8 for ``js``), as a loss to minimise.
 
     The discriminator maximises  min{0, E_e[T] - alpha E_theta[T]} - alpha E_theta[f*(T)],
     with T = g_f(logit). Call B = E_e[T] - alpha E_theta[T] the *bracket*; it estimates
-    (1 - alpha) E_eps[T], the residual (good) part of the demonstrations, and should be <= 0 for js.
+    (1 - alpha) E_eps[T], the residual (good) part of the demonstrations, so it has the sign of T:
+    <= 0 for js and reverse-kl (min{0, B} as printed), >= 0 for a bounded critic (max{0, B}).
 
     ``correction`` says what to do with the bracket:
       - ``none``: the plain unbiased PU risk, -B + alpha E_theta[f*(T)] (the UID authors' default);
-      - ``clip``: the paper's literal min{0, B}; when B > 0 only the agent term has a gradient;
-      - ``nnpu``: Kiryo et al. (2017) non-negative PU: when B > 0 (the risk estimate has the wrong
-        sign), the step is a gradient step on the bracket alone (minimise B), otherwise as ``none``.
+      - ``clip``: the bracket clipped to its sign (eq. 8's min{0, B} for js); when B has the wrong sign
+        only the agent term has a gradient;
+      - ``nnpu``: Kiryo et al. (2017) non-negative PU: when B has the wrong sign, the step is a gradient
+        step on the bracket alone, towards its sign (for js: minimise B), otherwise as ``none``. For a
+        bounded critic this is exactly the branch order of the UID authors' UID-WAIL.
+    ``clip`` and ``nnpu`` need a divergence whose T has a known sign (``FDivergence.sign``); for the
+    others (kl, pearson, squared-hellinger, tv, an unbounded critic) they are refused.
     The reported ``loss`` metric is always the clipped value.
     """
     check_alpha(alpha)
     if correction not in CORRECTIONS:
         raise unknown_name("correction", correction, CORRECTIONS)
     f = get_divergence(divergence)
+    sign = f.sign
+    if correction != "none" and sign == 0:
+        raise UidError(f"--correction {correction} enforces the sign of UID's bracket, but T of the {f.name!r} "
+                       f"divergence has no fixed sign; use --correction none (or a divergence with a signed T: "
+                       f"js, reverse-kl, or a bounded critic)")
 
     def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None) -> tuple[Tensor, Metrics]:
         t_demo, t_agent = f.T(logits_demo), f.T(logits_agent)
@@ -131,17 +141,19 @@ def uid_loss(alpha: float, correction: str = "nnpu", divergence: str = "js") -> 
         bracket = wmean(t_demo, w_demo) - alpha * t_agent.mean()
         # alpha E_theta[f*(T)]   (for js: -alpha E_theta[log(1 - D)])
         agent_term = alpha * f.f_star_T(logits_agent).mean()
-        clipped = -torch.clamp(bracket, max=0.0) + agent_term
-        wrong_sign = bool(bracket.detach() > 0)
+        s = float(sign or -1)
+        # the bracket clipped to its sign: min{0, B} for js (s = -1), max{0, B} for a bounded critic
+        clipped = -s * torch.clamp(s * bracket, min=0.0) + agent_term
+        wrong_sign = bool(s * bracket.detach() < 0)
         if correction == "none":
             total = -bracket + agent_term
         elif correction == "clip":
             total = clipped
-        else:  # nnpu
-            total = bracket if wrong_sign else -bracket + agent_term
+        else:  # nnpu: a step on the bracket alone, towards its sign
+            total = -s * bracket if wrong_sign else -bracket + agent_term
         return total, {"loss": float(clipped.detach()), "bracket": float(bracket.detach()),
-                       "agent_term": float(agent_term.detach()),
-                       "bracket_positive": float(wrong_sign)}
+                       "agent_term": float(agent_term.detach()), "bracket_positive": float(bracket.detach() > 0),
+                       "bracket_wrong_sign": float(wrong_sign)}
 
     return loss
 
