@@ -33,6 +33,8 @@ def sweep_command(
     preset: Annotated[Optional[str], typer.Option(help="fast: every run at the fast preset's tiny budget (a smoke "
                                                   "test of a spec).")] = None,
     dry_run: Annotated[bool, typer.Option(help="List the runs and the projected hours; run nothing.")] = False,
+    only: Annotated[Optional[list[str]], typer.Option(help="Only the runs whose folder name matches this glob, e.g. "
+                                                      "'HalfCheetah-v5/*' (repeatable).")] = None,
 ) -> None:
     """Run every run of a spec, each in its own folder under --out named from its settings.
 
@@ -52,6 +54,15 @@ def sweep_command(
     if backend not in BACKENDS:
         raise unknown_name("backend", backend, BACKENDS)
     s = load_spec(spec, preset)
+    if only:
+        import dataclasses
+        import fnmatch
+
+        runs = [r for r in s.runs if any(fnmatch.fnmatchcase(r.name, pat) for pat in only)]
+        if not runs:
+            raise UidError(f"no run of {spec} matches --only {' '.join(only)}; 'uid sweep {spec} --dry-run' lists "
+                           f"their names")
+        s = dataclasses.replace(s, runs=runs)
     if dry_run:
         show_plan(s, out)
         return

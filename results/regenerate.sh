@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Regenerate the results folders from their specs: uid sweep (resumable: run it again after an
+# interruption and it continues where it stopped), then uid report. From the repository root, with
+# ../shared/data present. Sweep folders (checkpoints, TensorBoard files) go to sweeps/ (not committed);
+# each report keeps its runs' config.json / metrics.jsonl / summary.json under results/<name>/runs/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
+ --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
+step=${1:-all}
+if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
+  uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke
+  uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
+fi
+if [ "$step" = all ] || [ "$step" = halfcheetah-d2 ]; then
+  # the HalfCheetah part of the discriminator ablation that the two HalfCheetah-D2 folders report
+  set -f  # the --only patterns are globs for uid, not for the shell
+  # shellcheck disable=SC2086
+  uid sweep experiments/ablation-discriminator.toml --out sweeps/ablation-discriminator $only_hc
+  set +f
+  a=sweeps/ablation-discriminator/HalfCheetah-v5/D2
+  uid report $a/uid-gail-correction=nnpu-grad_penalty=0 $a/gail-grad_penalty=0 --out results/halfcheetah-d2 --keep-runs \
+    --title "HalfCheetah-v5, authors' D2, 2M steps: this project's defaults (nnpu, no gradient penalty)"
+  uid report $a/uid-gail-correction=none-grad_penalty=10 $a/gail-grad_penalty=10 --out results/halfcheetah-d2-authors-disc \
+    --keep-runs --title "HalfCheetah-v5, authors' D2, 2M steps: the authors' discriminator (gradient penalty 10, correction none)"
+fi
+if [ "$step" = all ] || [ "$step" = experts ]; then
+  uid sweep experiments/experts.toml --out sweeps/experts
+  uid report sweeps/experts --out results/experts --keep-runs --title "TRPO experts (v5), seed 0"
+fi
