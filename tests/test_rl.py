@@ -95,3 +95,24 @@ def test_learners_improve_a_bandit(learner):
     end = float(bandit_rollout(pol, rng).env_rewards.mean())
     assert end > start + 0.2, (start, end)
     assert math.isfinite(metrics["value/loss"])
+
+
+def test_tanh_mean_policy_and_its_numpy_copy_agree():
+    """--policy-mean tanh (the UID authors' tanh_mean=1): the mean is squashed into [-1, 1], and the
+    NumPy copy that steps the environments computes the same mean."""
+    import numpy as np
+    import torch
+
+    from uidil.nets import GaussianPolicy, NumpyActor
+
+    torch.manual_seed(0)
+    policy = GaussianPolicy(5, 3, (16,), tanh_mean=True)
+    with torch.no_grad():
+        policy.mu[-1].weight.mul_(1000.0)  # a large pre-activation, so the squash matters
+    obs = np.random.default_rng(0).standard_normal((64, 5)).astype(np.float32) * 3
+    mean, _ = policy(torch.as_tensor(obs))
+    assert float(mean.abs().max()) <= 1.0 and float(mean.abs().max()) > 0.9
+    np.testing.assert_allclose(NumpyActor(policy).mean_action(obs), mean.detach().numpy(), rtol=1e-5, atol=1e-6)
+    linear = GaussianPolicy(5, 3, (16,))
+    linear.load_state_dict(policy.state_dict())
+    assert float(linear(torch.as_tensor(obs))[0].abs().max()) > 1.5

@@ -98,6 +98,8 @@ class TrainConfig:
     max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo")
     log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.")
     obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
+    policy_mean: str = setting("linear", "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the "
+                               "UID authors' code).")
     bootstrap_truncation: bool = setting(True, "Bootstrap the value at time limits (--no-...: the authors' "
                                          "behaviour).", "online")
     # ---------------------------------------------------------------- evaluation (paper: 10 episodes every 5,000 steps)

@@ -28,7 +28,8 @@ def load_policy(run_dir: str | Path):
     spec = task_spec(cfg.task, cfg.env_kwargs)
 
     def build(sd) -> GaussianPolicy:
-        policy = GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm)
+        policy = GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
+                                cfg.policy_mean == "tanh")
         policy.load_state_dict(sd)
         return policy
 

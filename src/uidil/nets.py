@@ -79,18 +79,24 @@ class FixedNorm(nn.Module):
 
 
 class GaussianPolicy(nn.Module):
-    """a ~ N(mu(s), diag(exp(log_std))^2), with a state-independent log std (as in TRPO)."""
+    """a ~ N(mu(s), diag(exp(log_std))^2), with a state-independent log std (as in TRPO).
+
+    ``tanh_mean``: mu(s) = tanh(MLP(s)), the mean squashed into [-1, 1] (the UID authors' default,
+    ``tanh_mean=1``); otherwise the MLP's output itself (the paper's appendix says nothing of a squash).
+    """
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (100, 100),
-                 log_std_init: float = 0.0, obs_norm: bool = True) -> None:
+                 log_std_init: float = 0.0, obs_norm: bool = True, tanh_mean: bool = False) -> None:
         super().__init__()
+        self.tanh_mean = bool(tanh_mean)
         self.norm = RunningNorm(obs_dim) if obs_norm else nn.Identity()
         self.mu = mlp(obs_dim, act_dim, hidden, out_gain=0.01)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Returns (mean ``[B, A]``, log std ``[A]``)."""
-        return self.mu(self.norm(obs)), self.log_std
+        mean = self.mu(self.norm(obs))
+        return (torch.tanh(mean) if self.tanh_mean else mean), self.log_std
 
     def log_prob(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         """log pi(a|s), shape ``[B]``."""
@@ -172,6 +178,7 @@ class NumpyActor:
             lins = [m for m in policy.mu if isinstance(m, nn.Linear)]
             self.layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()) for m in lins]
             self.log_std = policy.log_std.detach().numpy().copy()
+        self.tanh_mean = policy.tanh_mean
         self.std_a = np.exp(self.log_std)
         self.log_norm = float(-self.log_std.sum() - 0.5 * len(self.log_std) * math.log(2 * math.pi))
 
@@ -181,7 +188,7 @@ class NumpyActor:
             x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
         for k, (w, b) in enumerate(self.layers):
             x = x @ w + b
-            if k < len(self.layers) - 1:
+            if k < len(self.layers) - 1 or self.tanh_mean:
                 x = np.tanh(x)
         return x
 

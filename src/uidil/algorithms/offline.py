@@ -55,7 +55,8 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
         reporter.update(step, returns[-1])
 
     def make_policy() -> GaussianPolicy:
-        return GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm)
+        return GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
+                              cfg.policy_mean == "tanh")
 
     every = max(1, cfg.bc_steps // 10)
     finished = False

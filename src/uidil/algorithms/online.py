@@ -51,7 +51,7 @@ class OnlineTrainer:
         self.spec = task_spec(cfg.task, cfg.env_kwargs)
         d, a = self.spec.obs_dim, self.spec.act_dim
         self.method = get_method(cfg.method)
-        self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm)
+        self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm, cfg.policy_mean == "tanh")
         self.value = ValueNet(d, cfg.hidden, norm=self.policy.norm)
         self.low = np.asarray(self.spec.action_low, np.float32)
         self.high = np.asarray(self.spec.action_high, np.float32)

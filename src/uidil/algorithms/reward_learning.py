@@ -45,7 +45,8 @@ def prepare_drex(cfg, labelled: Demonstrations | None, demos: Demonstrations):
 
     spec = task_spec(cfg.task, cfg.env_kwargs)
     torch.manual_seed(cfg.seed)
-    policy = GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm)
+    policy = GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
+                            cfg.policy_mean == "tanh")
     act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
     bc_metrics = fit_bc(policy, demos.observations, act, steps=cfg.bc_steps, seed=cfg.seed)
     rollouts = drex_rollouts(NumpyActor(policy), cfg.task, episodes_per_level=cfg.drex_episodes,

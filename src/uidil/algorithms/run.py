@@ -30,6 +30,7 @@ from uidil.rl import LEARNERS
 from uidil.runs import RunDir
 
 DISC_ACTIONS = ("clip", "raw")
+POLICY_MEANS = ("linear", "tanh")
 #: fields that must be positive integers / positive numbers
 POSITIVE = ("steps", "batch_size", "num_envs", "disc_batch", "eval_episodes", "eval_every", "eval_window",
             "eval_sparse_every", "final_window", "checkpoint_every")
@@ -49,6 +50,8 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
         raise unknown_name("disc-actions option", cfg.disc_actions, DISC_ACTIONS)
     if cfg.learner not in LEARNERS:
         raise unknown_name("learner", cfg.learner, LEARNERS)
+    if cfg.policy_mean not in POLICY_MEANS:
+        raise unknown_name("policy mean", cfg.policy_mean, POLICY_MEANS)
     if cfg.eval_schedule not in EVAL_SCHEDULES:
         raise unknown_name("evaluation schedule", cfg.eval_schedule, EVAL_SCHEDULES)
     for name in POSITIVE:

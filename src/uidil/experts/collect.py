@@ -103,6 +103,7 @@ class ExpertFolder:
     hidden: tuple[int, ...] = (100, 100)
     log_std_init: float = 0.0
     obs_norm: bool = True
+    tanh_mean: bool = False
     config: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -137,7 +138,8 @@ class ExpertFolder:
         """The GaussianPolicy of a checkpoint (sizes from the task, layers from config.json)."""
         ckpt = self.find(which)
         spec = self.spec
-        policy = GaussianPolicy(spec.obs_dim, spec.act_dim, self.hidden, self.log_std_init, self.obs_norm)
+        policy = GaussianPolicy(spec.obs_dim, spec.act_dim, self.hidden, self.log_std_init, self.obs_norm,
+                                self.tanh_mean)
         state = _torch_load(ckpt.path)
         try:
             policy.load_state_dict(state["policy"])
@@ -241,7 +243,7 @@ def load_expert(path: PathLike) -> ExpertFolder:
         path=root, task=task, env_kwargs=dict(env_kwargs),
         checkpoints=tuple(sorted(ckpts.values(), key=lambda c: (c.step, c.name))), final=ckpts[final_name],
         hidden=tuple(hidden), log_std_init=float(cfg.get("log_std_init", defaults.log_std_init)),
-        obs_norm=bool(cfg.get("obs_norm", defaults.obs_norm)), config=cfg,
+        obs_norm=bool(cfg.get("obs_norm", defaults.obs_norm)), tanh_mean=cfg.get("policy_mean") == "tanh", config=cfg,
     )  # fmt: skip
 
 
@@ -287,7 +289,7 @@ def write_expert_folder(
     defaults = TrainConfig()
     hidden = tuple(cfg.get("hidden", defaults.hidden))
     check = GaussianPolicy(spec.obs_dim, spec.act_dim, hidden, float(cfg.get("log_std_init", defaults.log_std_init)),
-                           bool(cfg.get("obs_norm", defaults.obs_norm)))
+                           bool(cfg.get("obs_norm", defaults.obs_norm)), cfg.get("policy_mean") == "tanh")
     for policy, step, _ in policies:
         try:
             check.load_state_dict(policy.state_dict())
