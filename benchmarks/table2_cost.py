@@ -25,10 +25,15 @@ imported into a temporary file):
 3. Evaluation throughput: ``Collector(...).evaluate(actor)`` (10 episodes split over the 2 worker
    processes, as in training) with the policy trained in 2. The rate counts the steps actually
    simulated: a worker steps all its copies until its last episode ends, so it simulates
-   (longest episode of the worker) x (its copies) steps; the median of ``--evals`` evaluations. Where an episode ended before 1,000 steps
-   (Walker2d falls early under a briefly trained policy), the same policy is timed again with
-   termination off (``terminate_when_unhealthy=False``: every episode runs 1,000 steps, the
-   physics of each step unchanged), and that rate is the one the projection uses.
+   (longest episode of the worker) x (its copies) steps; the median of ``--evals`` evaluations.
+   Where an episode ended before 1,000 steps (Walker2d falls early under a briefly trained
+   policy), the same policy is timed again with termination off (``terminate_when_unhealthy=False``:
+   every episode runs 1,000 steps of the same simulation, a fallen walker's steps included, which
+   cost somewhat more than a walking one's), and that rate is the one the projection uses.
+4. With ``--concurrent``: two runs at the same time (seeds s and s + 1), each on one core
+   (``num_workers 0``: collection in the training process; one torch thread), for each method;
+   printed as an extra projection of the grid run two at a time. Such runs draw other random
+   streams than 2-worker runs (as reproducible, not the same numbers).
 
 The projection assumes full 1,000-step evaluation episodes (an upper bound: Walker2d episodes that
 fall end early), the same throughput for D1 as for D2 (same networks and batch; only the
@@ -42,6 +47,7 @@ Run (about 2.5 minutes on 2 idle cores, each repeat adds as much)::
 
     python benchmarks/table2_cost.py
     python benchmarks/table2_cost.py --repeats 2  # on a machine shared with other work
+    python benchmarks/table2_cost.py --concurrent # also: two one-core runs at a time
     UIDIL_DIRECT_STEP=0 python benchmarks/table2_cost.py   # gymnasium steps MuJoCo (the old path)
     python benchmarks/table2_cost.py --quick      # smoke run, seconds; numbers meaningless
 
@@ -132,9 +138,9 @@ def config_evaluations(steps: int, schedule: str) -> int | None:
 def train_function():
     """uidil's training entry point: ``train(cfg, overwrite, resume, progress) -> summary``."""
     try:
-        from uidil.algorithms.adversarial import train
-    except ImportError:  # the entry point moved to uidil.algorithms.run
         from uidil.algorithms.run import train_run as train
+    except ImportError:  # older trees: uidil.algorithms.adversarial.train
+        from uidil.algorithms.adversarial import train
     return train
 
 
@@ -153,6 +159,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     p.add_argument("--data", type=Path, default=REPO_ROOT.parent / "shared" / "data",
                    help="data folder holding uid-official/TRAJ_h5_D2/<Task>-v2/*.h5")
+    p.add_argument("--concurrent", action="store_true",
+                   help="also time two runs at once, each on one core (num_workers 0, torch threads 1), and "
+                        "project the grid run two at a time (printed before the last line, which stays the "
+                        "default settings one after another)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     if args.quick:
@@ -194,16 +204,47 @@ def reference_env_steps(task: str, steps: int, seed: int) -> float:
     return steps / seconds
 
 
-def train_once(task: str, method: str, demos: Path, out: Path, steps: int, seed: int) -> dict:
+def train_once(task: str, method: str, demos: Path, out: Path, steps: int, seed: int, **overrides) -> dict:
     from uidil.config import TrainConfig
 
     train = train_function()
     cfg = TrainConfig(method=method, task=task, demos=str(demos), steps=steps, seed=seed, out=str(out),
-                      eval_every=steps + 1, eval_episodes=1, checkpoint_every=10 * steps)
+                      eval_every=steps + 1, eval_episodes=1, checkpoint_every=10 * steps, **overrides)
     t0 = time.perf_counter()
     summary = train(cfg, overwrite=False, resume=False, progress=False)
     summary["outer_seconds"] = time.perf_counter() - t0  # wall time of the call, start-up included
     return summary
+
+
+#: ``--concurrent``: each of two simultaneous runs on one core (collection in-process, one torch thread)
+CONCURRENT_SETTINGS = {"num_workers": 0, "torch_threads": 1}
+
+
+def _concurrent_child(barrier, queue, task, method, demos, out, steps, seed) -> None:  # pragma: no cover
+    import uidil.algorithms  # noqa: F401  (imports done before the start line)
+
+    train_function()
+    barrier.wait()
+    s = train_once(task, method, demos, out, steps, seed, **CONCURRENT_SETTINGS)
+    queue.put({k: s[k] for k in ("steps", "steps_per_second", "train_seconds", "outer_seconds", "eval_seconds")})
+
+
+def train_pair(task: str, method: str, demos: Path, out: Path, steps: int, seed: int) -> list[dict]:
+    """Two runs (seeds ``seed``, ``seed + 1``) at the same time, each with :data:`CONCURRENT_SETTINGS`."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    barrier, queue = ctx.Barrier(2), ctx.Queue()
+    procs = [ctx.Process(target=_concurrent_child, args=(barrier, queue, task, method, demos, out / f"pair{k}",
+                                                         steps, seed + k)) for k in range(2)]
+    for p in procs:
+        p.start()
+    results = [queue.get() for _ in procs]
+    for p in procs:
+        p.join()
+        if p.exitcode:
+            raise SystemExit(f"error: a concurrent run of {method} on {task} failed (exit code {p.exitcode})")
+    return results
 
 
 def eval_throughput(task: str, run_dir: Path, evals: int, seed: int, env_kwargs: dict | None = None) -> dict:
@@ -247,7 +288,8 @@ def stepping() -> str:
         return "gymnasium env.step (no uidil.envs.fast)"
     if not fast.enabled():
         return "gymnasium env.step (UIDIL_DIRECT_STEP=0)"
-    return "direct MuJoCo stepping for " + ", ".join(fast.SUPPORTED_KWARGS) + " (uidil.envs.fast; UIDIL_DIRECT_STEP=0: gymnasium)"
+    return ("direct MuJoCo stepping for " + ", ".join(fast.SUPPORTED_KWARGS)
+            + " (uidil.envs.fast; UIDIL_DIRECT_STEP=0: gymnasium)")
 
 
 def versions() -> str:
@@ -275,10 +317,12 @@ def main(argv: list[str] | None = None) -> int:
     out(f"  stepping     {stepping()}")
     out(f"  grid         {len(TASKS)} tasks x {len(DEMO_SETS)} demo sets x {len(METHODS)} methods x {SEEDS} seeds "
         f"x {RUN_STEPS:,} steps = {len(TASKS) * len(DEMO_SETS) * len(METHODS) * SEEDS} runs; evaluations per run: "
-        + ", ".join(f"{s} {n:,}" for s, n in n_eval.items()) + f" (x {EVAL_EPISODES} episodes x {EPISODE_STEPS:,} steps)")
+        + ", ".join(f"{s} {n:,}" for s, n in n_eval.items())
+        + f" (x {EVAL_EPISODES} episodes x {EPISODE_STEPS:,} steps)")
 
     ref: dict[str, float] = {}
     runs: dict[tuple[str, str], dict] = {}
+    pairs: dict[tuple[str, str], list[dict]] = {}
     evals: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="uidil-table2-") as tmp:
         tmp = Path(tmp)
@@ -299,6 +343,13 @@ def main(argv: list[str] | None = None) -> int:
                 if args.repeats > 1:
                     out(f"  train {method:<9}{runs[task, method]['steps_per_second']:>8,.0f} steps/s  kept (fastest of "
                         f"{args.repeats})")
+                if args.concurrent:
+                    pair = train_pair(task, method, demos, tmp / f"{task}-{method}-pair", args.steps, args.seed)
+                    pairs[task, method] = pair
+                    out(f"  2 at once {method:<9}" + " + ".join(f"{x['steps_per_second']:,.0f}" for x in pair)
+                        + f" = {sum(x['steps_per_second'] for x in pair):,.0f} steps/s  (each: "
+                        + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in CONCURRENT_SETTINGS.items())
+                        + f"; {load()})", flush=True)
             trained = tmp / f"{task}-{args.methods[-1]}-0"
             e = eval_throughput(task, trained, args.evals, args.seed)
             out(f"  evaluation   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
@@ -354,6 +405,23 @@ def main(argv: list[str] | None = None) -> int:
         out(f"  {sched:<6} training {train_total:6.1f} h + evaluation {eval_total[sched]:6.1f} h "
             f"({n_eval[sched]:,} evaluations per run) + overhead = {total[sched]:6.1f} h")
     out(f"  target: tail <= 8 h on this 2-core machine: {'met' if total['tail'] <= 8 else 'MISSED'}")
+    if pairs:
+        # two at a time: each run's training at its concurrent rate, two runs per slot; evaluation on
+        # one core each while the other core evaluates or trains the other run: the same core-seconds
+        # as the 2-worker evaluation measured above, so the same hours in total
+        conc = {s: 0.0 for s in SCHEDULES}
+        conc_train = 0.0
+        for (task, method), pair in pairs.items():
+            sps = float(np.mean([x["steps_per_second"] for x in pair]))
+            t_h = per_run * RUN_STEPS / sps / 3600 / 2
+            over_h = per_run * float(np.mean([x["outer_seconds"] - x["train_seconds"] - x["eval_seconds"]
+                                              for x in pair])) / 3600 / 2
+            conc_train += t_h
+            for sched in SCHEDULES:
+                conc[sched] += t_h + over_h + per_run * eval_steps[sched] / evals[task]["steps_per_second"] / 3600
+        out(f"  two runs at a time ({', '.join(f'{k} {v}' for k, v in CONCURRENT_SETTINGS.items())} each; other "
+            f"random streams than 2 workers, as reproducible): training {conc_train:.1f} h; "
+            + ", ".join(f"{sched} {conc[sched]:.1f} h" for sched in SCHEDULES))
     out(f"  {load()} at end; other work on the CPUs skews every number")
     out(f"table2 80x5M: paper {total['paper']:.1f} h, tail {total['tail']:.1f} h")
     return 0

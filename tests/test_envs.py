@@ -216,3 +216,26 @@ def test_collector_direct_equals_gymnasium_in_workers():
         assert np.array_equal(a0[k], a1[k]) and np.array_equal(b0[k], b1[k]), k
     assert np.array_equal(ev0[0], ev1[0]) and np.array_equal(ev0[1], ev1[1])
     assert ep0 == ep1 and len(ep0) == 4
+
+
+def test_direct_stepping_resumes_from_a_snapshot():
+    """A snapshot (uidil.envs.snapshot) restored into fresh, directly stepped copies continues exactly."""
+    from uidil.envs.snapshot import set_venv_state, venv_state
+
+    rng = np.random.default_rng(4)
+    acts = np.clip(0.5 * rng.standard_normal((260, 3, 6)), -1, 1)
+    a = SerialVecEnv("Walker2d-v5", 3, {"max_episode_steps": 60}, seed=9)
+    a.reset()
+    for t in range(130):
+        a.step(acts[t])
+    noise = np.random.default_rng(0)
+    state = venv_state(a, np.zeros((3, 17), np.float32), noise)
+    b = SerialVecEnv("Walker2d-v5", 3, {"max_episode_steps": 60}, seed=123)  # other seeds: overwritten
+    b.reset()
+    b.step(acts[0])
+    set_venv_state(b, state, np.random.default_rng(1))
+    assert a.direct and b.direct
+    for t in range(130, 260):
+        x, y = a.step(acts[t]), b.step(acts[t])
+        assert np.array_equal(x.obs, y.obs) and np.array_equal(x.rewards, y.rewards), t
+        assert x.episodes == y.episodes and np.array_equal(x.terminated, y.terminated), t

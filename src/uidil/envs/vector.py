@@ -6,6 +6,9 @@ with the mean action. With ``num_workers > 0`` the copies are split over worker 
 each run the policy themselves and write their slice of the rollout into shared memory: one
 message per rollout instead of one per step, so that two cores simulate nearly twice as fast.
 
+HalfCheetah-v5 and Walker2d-v5 are stepped without gymnasium's per-step Python where that gives the
+same results bit for bit (:mod:`uidil.envs.fast`; ``UIDIL_DIRECT_STEP=0`` turns it off).
+
 Copies auto-reset: when an episode ends, the rollout's ``next_obs`` holds its last observation
 (needed to bootstrap the value at a time-limit truncation) and the next step starts the next
 episode. Actions are clipped to the action space before stepping, since gymnasium's MuJoCo tasks
@@ -55,7 +58,7 @@ class SerialVecEnv:
         # Step the bare environments and apply the time limit here: gymnasium's wrappers cost
         # several microseconds a step, a sizeable share of a MuJoCo step (about 35 us).
         self._raw = [env.unwrapped for env in self.envs]
-        self._direct = direct_stepper(task, env_kwargs, self._raw) if direct and num_envs > 0 else None
+        self._direct = direct_stepper(task, self.spec.kwargs, self._raw) if direct and num_envs > 0 else None
         self._limit = self.spec.max_episode_steps
         self.low = np.asarray(self.spec.action_low, dtype=np.float64)
         self.high = np.asarray(self.spec.action_high, dtype=np.float64)

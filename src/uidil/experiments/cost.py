@@ -12,8 +12,15 @@ from pathlib import Path
 
 from uidil.config import TrainConfig, evaluations
 
-#: task -> (training steps/s, evaluation steps/s), measured by benchmarks/table2_cost.py
-REFERENCE: dict[str, tuple[float, float]] = {}
+#: task -> (training steps/s, evaluation steps/s), measured by ``python benchmarks/table2_cost.py --repeats 2``
+#: on this project's 2-core machine on 2026-12-13 (22:52-23:01 UTC, load average about 1.8 from other
+#: work; code of the commit that added direct MuJoCo stepping): training is the mean over gail,
+#: uid-gail, wail and uid-wail (HalfCheetah 13,215 / 13,235 / 11,479 / 12,194; Walker2d 8,768 / 8,324 /
+#: 9,382 / 8,883), evaluation with full 1,000-step episodes (Walker2d without early termination).
+REFERENCE: dict[str, tuple[float, float]] = {
+    "HalfCheetah-v5": (12_531.0, 32_875.0),
+    "Walker2d-v5": (8_839.0, 12_382.0),
+}
 #: when a task is not in the table: HalfCheetah-v5's numbers scaled by this (a guess, said so in the output)
 UNKNOWN_TASK = (10_000.0, 25_000.0)
 #: offline methods (BC, BCND): gradient steps per second and evaluation episodes (rough; small next to RL runs)
