@@ -135,7 +135,9 @@ FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Tr
 
 #: Fields that do not change what a run computes (where it is written, how many cores it uses, what
 #: started it): reports group runs by every other field read by the method, except the seed.
-NOT_RESULT_FIELDS = frozenset({"out", "seed", "num_workers", "torch_threads", "checkpoint_every", "preset"})
+#: (``num_workers`` is not one of them: the policy's action noise comes from one generator per worker
+#: process, so the same seed gives other numbers with another worker count.)
+NOT_RESULT_FIELDS = frozenset({"out", "seed", "torch_threads", "checkpoint_every", "preset"})
 
 #: Fields a resumed run may change (everything else must equal what the run was started with).
 RESUMABLE_CHANGES = frozenset({"steps", "torch_threads", "out", "preset"})

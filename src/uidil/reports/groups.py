@@ -32,7 +32,7 @@ from uidil.errors import UidError
 try:
     from uidil.config import NOT_RESULT_FIELDS
 except ImportError:  # older uidil.config: the same names
-    NOT_RESULT_FIELDS = frozenset({"out", "seed", "num_workers", "torch_threads", "checkpoint_every", "preset"})
+    NOT_RESULT_FIELDS = frozenset({"out", "seed", "torch_threads", "checkpoint_every", "preset"})
 
 RETURN_KEY = "eval/return_mean"
 P_DEMO = "disc/p_demo/"
