@@ -91,7 +91,7 @@ def test_grouping_never_mixes_settings_other_than_the_seed(tmp_path: Path) -> No
 
 def test_seeds_are_counted_and_settings_that_do_not_change_results_are_ignored(tmp_path: Path) -> None:
     for seed in (0, 2, 10):
-        make_run(tmp_path / "a", f"s{seed}", seed=seed, num_workers=seed, torch_threads=seed + 1)
+        make_run(tmp_path / "a", f"s{seed}", seed=seed, checkpoint_every=1000 * (seed + 1), torch_threads=seed + 1)
     make_run(tmp_path / "b", "s0", seed=0, batch_size=1000)  # a result-changing setting: another group
     g = collect([tmp_path / "a", tmp_path / "b"])
     assert sorted(grp.n_seeds for grp in g.groups) == [1, 3]
