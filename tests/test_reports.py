@@ -274,10 +274,10 @@ def test_report_files_unfinished_runs_and_iqm(tmp_path: Path) -> None:
     res = make_report([tmp_path / "runs"], tmp_path / "rep", title="test")
     out = tmp_path / "rep"
     for name in ("summary.csv", "table2.md", "table2.tex", "ttests.md", "ttests.tex", "iqm.md", "iqm.png",
-                 "README.md", "curves/HalfCheetah-v5-D2.png", "curves/Pendulum-v1-D2.png"):
+                 "report.md", "curves/HalfCheetah-v5-D2.png", "curves/Pendulum-v1-D2.png"):
         assert (out / name).is_file(), name
     assert not list(out.rglob("*.tmp*"))  # atomic writes leave nothing behind
-    readme = (out / "README.md").read_text()
+    readme = (out / "report.md").read_text()
     assert "unfinished: `" in readme and "running` " in readme and "step 40,000 of 1,000,000" in readme and "](curves/HalfCheetah-v5-D2.png)" in readme
     assert "| uid-gail | HalfCheetah-v5 | D2 | 3 (0, 1, 2) | 3 |" in readme
     assert res["unfinished"] == [str((tmp_path / "runs" / "running").resolve())] and res["runs"] == 11
@@ -307,7 +307,7 @@ def test_cli_writes_the_report_and_fails_cleanly(tmp_path: Path) -> None:
     res = runner.invoke(cli_app(), ["report", str(tmp_path / "runs"), "--out", str(tmp_path / "rep"),
                                     "--title", "t"])
     assert res.exit_code == 0, res.output
-    assert (tmp_path / "rep" / "table2.md").is_file() and (tmp_path / "rep" / "README.md").is_file()
+    assert (tmp_path / "rep" / "table2.md").is_file() and (tmp_path / "rep" / "report.md").is_file()
     assert "uid-gail" in res.stdout and "3 " in res.stdout and "wrote" in res.stdout
     (tmp_path / "empty").mkdir()
     res = runner.invoke(cli_app(), ["report", str(tmp_path / "empty"), "--out", str(tmp_path / "rep2")])

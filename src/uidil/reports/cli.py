@@ -38,7 +38,7 @@ def report_command(
     """Group runs by every setting but the seed and write the paper's tables and figures: summary.csv,
     Table 2 (mean +- std over seeds, with the paper's numbers), UID-vs-backbone t-tests, learning curves
     per task and demonstration set, Figure 1 (return vs optimal share), Figure 3 (discriminator
-    verdicts), IQM with bootstrap intervals, and a README.md holding them."""
+    verdicts), IQM with bootstrap intervals, and a report.md holding them."""
     from uidil.reports.report import make_report
 
     for root in roots:
@@ -67,7 +67,7 @@ def report_command(
     console.print(table)
     if result["unfinished"] or result["failed"]:
         console.print(f"{len(result['unfinished'])} unfinished and {len(result['failed'])} failed run(s) left out "
-                      f"(listed in {Path(result['out']) / 'README.md'})")
+                      f"(listed in {Path(result['out']) / 'report.md'})")
     for w in result["warnings"]:
         console.print(f"warning: {w}", style="yellow")
     console.print(f"wrote {len(result['files'])} files to {result['out']}:")

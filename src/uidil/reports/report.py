@@ -4,7 +4,7 @@
 setting but the seed (:mod:`uidil.reports.groups`) and writes ``summary.csv``, ``table2.md`` /
 ``.tex``, ``ttests.md`` / ``.tex``, ``curves/<task>-<demos>.png``, ``figure1.png`` / ``.md`` (when
 the runs span 2+ optimal shares), ``figure3.png`` (when runs log per-source verdicts),
-``iqm.md`` / ``.png`` and a ``README.md`` holding it all. Every file is written atomically.
+``iqm.md`` / ``.png`` and a ``report.md`` holding it all (a README.md of the folder, if any, is left alone). Every file is written atomically.
 """
 
 from __future__ import annotations
@@ -141,7 +141,7 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
                             "runs": [str(r.path) for r in g.runs], "settings": g.settings})
     readme = _readme(title, grouping, t2_md, tt_md, iqm_md, iqm_png is not None, curve_files, f1_md, figure3 is not None,
                      notes)
-    write("README.md", readme)
+    write("report.md", readme)
     return {"out": str(out), "files": [str(p) for p in files], "runs": len(grouping.runs),
             "groups": groups_info, "unfinished": [str(r.path) for r in grouping.unfinished],
             "failed": [{"run": str(r.path), "error": r.error} for r in grouping.failed],
