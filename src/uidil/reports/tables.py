@@ -177,6 +177,23 @@ def table2_caption(t: Table2) -> str:
             f"paper's Table 2 ({paper.PAPER_MEASURE}) where it has the method and cell.")
 
 
+#: how a Table 2 entry is written: +-, bold, the dagger, the seed count, the paper's number
+MARKDOWN = {"pm": PM, "bold": "**{}**", "dagger": "†", "n": " (n={})", "paper": " [paper {} {} {}]"}
+LATEX = {"pm": "$\\pm$", "bold": "\\textbf{{{}}}", "dagger": "$^\\dagger$", "n": " ({})", "paper": " [{} {} {}]"}
+
+
+def _entry(t: Table2, e, style: dict[str, str]) -> str:
+    if e is None:
+        return ""
+    txt = f"{_num(e.mean)} {style['pm']} {_num(e.std)}"
+    txt = style["bold"].format(txt) if e.bold else txt
+    txt += style["dagger"] if e.measure == "final_return" and t.mixed_measures else ""
+    txt += style["n"].format(e.n)
+    if e.paper:
+        txt += style["paper"].format(_num(e.paper[0]), style["pm"], _num(e.paper[1]))
+    return txt
+
+
 def table2_markdown(t: Table2) -> str:
     if not t.entries:
         return "No finished runs.\n"
@@ -184,19 +201,7 @@ def table2_markdown(t: Table2) -> str:
     head += "|---|" + "---|" * len(t.cells) + "\n"
     body = ""
     for label in t.rows:
-        cols = []
-        for c in t.cells:
-            e = t.entries.get((label, c))
-            if e is None:
-                cols.append("")
-                continue
-            txt = f"{_num(e.mean)} {PM} {_num(e.std)}"
-            txt = f"**{txt}**" if e.bold else txt
-            txt += "†" if e.measure == "final_return" and t.mixed_measures else ""
-            txt += f" (n={e.n})"
-            if e.paper:
-                txt += f" [paper {_num(e.paper[0])} {PM} {_num(e.paper[1])}]"
-            cols.append(txt)
+        cols = [_entry(t, t.entries.get((label, c)), MARKDOWN) for c in t.cells]
         body += f"| {label} | " + " | ".join(cols) + " |\n"
     return head + body + "\n" + table2_caption(t) + "\n"
 
@@ -213,19 +218,7 @@ def table2_latex(t: Table2) -> str:
     lines = [r"\begin{table}[t]", r"\centering", r"\small", rf"\begin{{tabular}}{{{cols}}}", r"\toprule",
              "group & " + " & ".join(tex_escape(cell_name(c)) for c in t.cells) + r" \\", r"\midrule"]
     for label in t.rows:
-        cols_ = []
-        for c in t.cells:
-            e = t.entries.get((label, c))
-            if e is None:
-                cols_.append("")
-                continue
-            txt = f"{_num(e.mean)} $\\pm$ {_num(e.std)}"
-            txt = rf"\textbf{{{txt}}}" if e.bold else txt
-            txt += r"$^\dagger$" if e.measure == "final_return" and t.mixed_measures else ""
-            txt += f" ({e.n})"
-            if e.paper:
-                txt += f" [{_num(e.paper[0])} $\\pm$ {_num(e.paper[1])}]"
-            cols_.append(txt)
+        cols_ = [_entry(t, t.entries.get((label, c)), LATEX) for c in t.cells]
         lines.append(tex_escape(label) + " & " + " & ".join(cols_) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{tex_escape(table2_caption(t))}}}",
               r"\end{table}"]
