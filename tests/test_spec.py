@@ -103,3 +103,10 @@ def test_mixture_sets_need_their_source(tmp_path):
         load_spec(spec(tmp_path, BASE + '[demo_sets.m]\nfrom = "D2"\nratio = 3\n'))
     with pytest.raises(UidError, match="D2"):
         load_spec(spec(tmp_path, BASE + '[demo_sets.m]\nfrom = "D3"\noptimal = "x"\nratio = 3\n'))
+
+
+def test_sweeps_default_to_the_tail_schedule(tmp_path):
+    s = load_spec(spec(tmp_path, BASE))
+    assert {r.config.eval_schedule for r in s.runs} == {"tail"}
+    s = load_spec(spec(tmp_path, BASE + '[settings]\neval_schedule = "paper"\n'))
+    assert {r.config.eval_schedule for r in s.runs} == {"paper"}

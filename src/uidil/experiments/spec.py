@@ -28,7 +28,8 @@ methods = ["uid-gail"]              # seeds, steps, settings and grid
 grid = { alpha = [0.3, 0.5, 0.7] }
 ```
 
-Paths are relative to the spec file's folder; ``{task}`` (``HalfCheetah-v5``) and ``{family}``
+Runs evaluate on the ``tail`` schedule unless the spec sets ``eval_schedule``. Paths are relative to
+the spec file's folder; ``{task}`` (``HalfCheetah-v5``) and ``{family}``
 (``HalfCheetah``) are replaced per task. A key that is not known is an error naming the closest
 valid keys; so is an override that no method of its arm reads.
 """
@@ -51,6 +52,8 @@ TOP_KEYS = ("description", "tasks", "methods", "demos", "seeds", "steps", "setti
             "paper")
 ARM_KEYS = ("name", "methods", "tasks", "demos", "seeds", "steps", "settings", "grid")
 DEMO_KEYS = ("path", "format", "from", "optimal", "ratio", "per_optimal", "total", "non_optimal", "seed")
+#: sweeps evaluate densely only in the final window that gives the reported number (a spec may say otherwise)
+SWEEP_EVAL_SCHEDULE = "tail"
 #: fields a spec sets through its own keys (axes), never through [settings]
 AXES = {"method": "methods", "task": "tasks", "demos": "demos", "demos_name": "demos", "seed": "seeds",
         "steps": "steps", "out": "the sweep's --out"}
@@ -274,6 +277,8 @@ def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dic
         learner = values.get("learner", "trpo")
         read = fields_read(method, learner)
         values = {k: v for k, v in values.items() if k in read}
+        if "eval_schedule" in read and "eval_schedule" not in values:
+            values["eval_schedule"] = SWEEP_EVAL_SCHEDULE  # the same reported number for less evaluation
         if steps is not None and "steps" in read:
             values["steps"] = steps
         m = get_method(method)
