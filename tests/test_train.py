@@ -360,3 +360,78 @@ def test_bad_schedule_fails_before_anything_is_written(tmp_path, monkeypatch, fi
     with pytest.raises(UidError, match=message):
         train_run(cfg, progress=False)
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--seed", "-1"], "seed"),
+    (["--torch-threads", "-3"], "torch-threads"),
+    (["--env-kwarg", "forward_reward_weight=abc"], "fails to step"),
+    (["--env-kwarg", "max_episode_steps=-1"], "max_episode_steps"),
+    (["--disc-updates", "0"], "untrained"),
+])
+def test_more_bad_input_fails_before_anything_is_written(d2_demos, tmp_path, args, message):
+    res = fast(d2_demos, tmp_path / "r", *args)
+    assert res.exit_code == 2 and message in res.output and res.output.startswith("error:"), res.output
+    assert not (tmp_path / "r").exists()
+
+
+def test_an_out_that_cannot_be_made_is_a_clean_error(d2_demos, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    res = fast(d2_demos, blocker / "run")
+    assert res.exit_code == 2 and "cannot make the run folder" in res.output
+
+
+def test_resume_extends_the_budget_in_config_and_refuses_a_finished_run(d2_demos, tmp_path):
+    out = tmp_path / "r"
+    assert fast(d2_demos, out).exit_code == 0
+    res = uid("train", "--out", out, "--resume", "--quiet")
+    assert res.exit_code == 2 and "already finished" in res.output
+    res = uid("train", "--out", out, "--resume", "--steps", "3000", "--quiet")
+    assert res.exit_code == 0, res.output
+    assert json.loads((out / "config.json").read_text())["steps"] == 3000
+
+
+def test_a_copied_run_folder_resumes_itself_from_another_directory(d2_demos, tmp_path, monkeypatch):
+    """Run folders are relocatable: --resume continues the folder --out names, wherever it was made."""
+    import shutil
+
+    out = tmp_path / "a" / "run"
+    assert fast(d2_demos, out, "--steps", "1000").exit_code == 0
+    copy = tmp_path / "b" / "copy"
+    shutil.copytree(out, copy)
+    monkeypatch.chdir(tmp_path / "b")
+    res = uid("train", "--out", "copy", "--resume", "--steps", "2000", "--quiet")
+    assert res.exit_code == 0, res.output
+    assert json.loads((copy / "summary.json").read_text())["steps"] >= 2000
+    assert json.loads((out / "summary.json").read_text())["steps"] == 1000  # the original is untouched
+
+
+def test_ctrl_c_checkpoints_and_resumes_to_the_same_evaluations(d2_demos, tmp_path):
+    """SIGINT to the whole process group: the run stops at the end of an iteration with a checkpoint
+    (environments included) and says how to resume; resuming gives an uninterrupted run's numbers."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = ["--demos", str(d2_demos), "--steps", "60000", "--batch-size", "1000", "--num-envs", "4",
+            "--num-workers", "2", "--torch-threads", "1", "--eval-every", "5000", "--eval-episodes", "1",
+            "--hidden", "32,32", "--disc-updates", "2", "--checkpoint-every", "1000000"]
+    base = [sys.executable, "-m", "uidil.cli", "train", *args]
+    subprocess.run([*base, "--out", str(tmp_path / "whole"), "--quiet"], check=True, capture_output=True)
+    proc = subprocess.Popen([*base, "--out", str(tmp_path / "cut")], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, start_new_session=True, text=True)
+    progress = tmp_path / "cut" / "progress.json"
+    deadline = time.time() + 120
+    while time.time() < deadline and not progress.exists():
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    output = proc.communicate(timeout=120)[0]
+    assert proc.returncode == 130, output
+    assert "checkpoint saved" in output and "--resume" in output
+    assert not (tmp_path / "cut" / "summary.json").exists()
+    subprocess.run([sys.executable, "-m", "uidil.cli", "train", "--out", str(tmp_path / "cut"), "--resume", "--quiet"],
+                   check=True, capture_output=True)
+    assert returns(tmp_path / "cut") == returns(tmp_path / "whole")

@@ -36,6 +36,10 @@ def train(ctx: typer.Context, **params) -> None:
     from uidil.cli_config import config_from_command_line
 
     cfg = config_from_command_line(ctx, params, params["resume"])
+    batch = -(-cfg.batch_size // cfg.num_envs) * cfg.num_envs  # whole rollouts of every environment
+    if cfg.method not in ("bc", "bcnd") and cfg.steps % batch:
+        console.print(f"note: training goes in batches of {batch:,} steps, so --steps {cfg.steps:,} trains "
+                      f"{-(-cfg.steps // batch) * batch:,}", highlight=False)
     from uidil.algorithms.run import train_run
 
     summary = train_run(cfg, overwrite=params["overwrite"], resume=params["resume"], progress=not params["quiet"])

@@ -11,6 +11,7 @@ import dataclasses
 import inspect
 import typing
 from collections.abc import Callable
+from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
@@ -101,6 +102,8 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
                            f"and --torch-threads may change on --resume; start a new run with another --out")
         updates = {k: given[k] for k in explicit & {"steps", "torch_threads"}}
         return dataclasses.replace(stored, out=str(given["out"]), **updates)
+    if given.get("demos"):  # stored absolute: the run folder can be resumed from any directory
+        given["demos"] = str(Path(given["demos"]).expanduser().resolve())
     if "task" not in explicit and given.get("demos"):
         from uidil.data.formats import read_task
 

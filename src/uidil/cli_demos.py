@@ -16,7 +16,7 @@ from rich.table import Table
 from uidil.data.demos import Demonstrations
 from uidil.data.formats import import_uid_h5, load, save
 from uidil.envs.registry import parse_env_kwargs
-from uidil.errors import UidError, unknown_name
+from uidil.errors import RunInterrupted, UidError, unknown_name
 
 app = typer.Typer(
     name="demos",
@@ -40,6 +40,9 @@ def friendly(fn: F) -> F:
         except UidError as exc:
             typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
             raise typer.Exit(2) from exc
+        except RunInterrupted as exc:
+            typer.echo(str(exc), err=True)
+            raise typer.Exit(exc.exit_code) from exc
 
     return wrapper  # type: ignore[return-value]
 

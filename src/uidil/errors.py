@@ -20,3 +20,11 @@ def unknown_name(kind: str, name: str, valid: Iterable[str]) -> UidError:
     close = difflib.get_close_matches(name, valid, n=3, cutoff=0.4)
     hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     return UidError(f"unknown {kind} {name!r}.{hint} Valid: {', '.join(valid)}.")
+
+
+class RunInterrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM after saving its checkpoint; ``exit_code`` is 128 + the signal."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code

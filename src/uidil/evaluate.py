@@ -44,6 +44,8 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = 12345) -> 
     """Returns of ``episodes`` episodes of the saved policy's mean action."""
     if episodes <= 0:
         raise UidError(f"episodes must be positive, got {episodes}")
+    if seed < 0:
+        raise UidError(f"seed must be a non-negative integer, got {seed}")
     cfg, actor = load_policy(run_dir)
     venv = SerialVecEnv(cfg.task, episodes, cfg.env_kwargs)
     try:

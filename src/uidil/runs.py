@@ -70,7 +70,10 @@ class RunDir:
 
     def create(self, config_json: str, overwrite: bool = False) -> None:
         self.check_new(overwrite)
-        self.path.mkdir(parents=True, exist_ok=True)
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UidError(f"cannot make the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
         if overwrite:
             for p in (self.metrics_path, self.summary_path, self.checkpoint_path, self.progress_path):
                 p.unlink(missing_ok=True)

@@ -18,6 +18,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import signal
+import threading
 import time
 from typing import Any
 
@@ -31,6 +33,7 @@ from uidil.config import TrainConfig, next_eval_step
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import Collector
+from uidil.errors import RunInterrupted
 from uidil.nets import GaussianPolicy, NumpyActor, ValueNet
 from uidil.rl import PPO, TRPO, PPOConfig, Rollout, TRPOConfig
 from uidil.runs import MetricsLog, RunDir, atomic_torch_save, atomic_write_text
@@ -190,9 +193,12 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
         return trainer.eval_returns[-1] if trainer.eval_returns else None
 
     finished = False
+    stop = _StopSignals()
     try:
         reporter.start(trainer.step)
         while trainer.step < cfg.steps:
+            if stop.signum is not None:
+                _stop_with_checkpoint(trainer, collector, run, wall_before + time.perf_counter() - started, stop.signum)
             t0 = time.perf_counter()
             metrics = trainer.iterate(collector)
             trainer.train_time += time.perf_counter() - t0
@@ -220,12 +226,52 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
             reporter.update(trainer.step, last_return(), trainer.steps_per_second)
         finished = True
     finally:
+        stop.restore()
         reporter.stop(trainer.step, last_return(), trainer.steps_per_second, finished=finished)
         collector.close()
         log.close()
     return {"steps": trainer.step, "eval_returns": list(trainer.eval_returns),
             "steps_per_second": trainer.steps_per_second, "train_seconds": trainer.train_time,
             "wall_seconds": wall_before + time.perf_counter() - started, "eval_seconds": eval_time}
+
+
+class _StopSignals:
+    """SIGINT / SIGTERM during training ask the loop to stop at the end of the current iteration, where
+    the state is whole, and to checkpoint first; a second signal stops at once."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._old: dict[int, Any] = {}
+        if threading.current_thread() is not threading.main_thread():
+            return  # signal handlers can only be set in the main thread
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.signum is not None:
+            self.restore()
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old = {}
+
+
+def _stop_with_checkpoint(trainer: OnlineTrainer, collector: Collector, run: RunDir, wall: float, signum: int
+                          ) -> None:
+    name = signal.Signals(signum).name
+    resume = f"uid train --out {run.path} --resume"
+    try:
+        state = collector.get_state()
+    except (OSError, EOFError, ValueError):  # the environment workers got the signal too and are gone
+        raise RunInterrupted(f"stopped by {name} at step {trainer.step:,}; the environment workers had stopped, so the "
+                             f"last periodic checkpoint is kept; continue with: {resume}", 128 + signum) from None
+    trainer.wall_time = wall
+    atomic_torch_save({**trainer.state_dict(), "collector": state}, run.checkpoint_path)
+    raise RunInterrupted(f"stopped by {name} at step {trainer.step:,}, checkpoint saved; continue with: {resume}",
+                         128 + signum)
 
 
 def _expert_snapshot(run: RunDir, trainer: OnlineTrainer) -> None:

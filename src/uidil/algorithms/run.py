@@ -23,11 +23,11 @@ from uidil.algorithms.methods import build_objective, get_method
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.config import EVAL_SCHEDULES, TrainConfig, settings_read
 from uidil.data import Demonstrations, build_training_set, load
-from uidil.envs.registry import check_fits, task_spec
+from uidil.envs.registry import check_fits, check_steps, task_spec
 from uidil.errors import UidError, unknown_name
 from uidil.objectives.losses import CORRECTIONS, check_alpha
 from uidil.rl import LEARNERS
-from uidil.runs import RunDir
+from uidil.runs import RunDir, atomic_write_text
 
 DISC_ACTIONS = ("clip", "raw")
 POLICY_MEANS = ("linear", "tanh")
@@ -65,12 +65,21 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
                        "the tail schedule evaluates sparsely before its final window")
     if cfg.disc_updates < 0 or cfg.num_workers < 0:
         raise UidError("disc-updates and num-workers must be >= 0")
+    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or cfg.seed < 0:
+        raise UidError(f"seed must be a non-negative integer, got {cfg.seed!r}")
+    if cfg.torch_threads < 0:
+        raise UidError(f"torch-threads must be >= 0 (0: every core when environments run in worker processes), "
+                       f"got {cfg.torch_threads}")
+    if method.family == "adversarial" and cfg.disc_updates == 0:
+        raise UidError(f"disc-updates 0 would leave {cfg.method}'s discriminator untrained; give at least 1 "
+                       f"(the paper: 5)")
     check_alpha(cfg.pu_prior, "pu-prior", "PU-GAIL's share of expert-like pairs among the demonstrations")
     if not 0.0 <= cfg.wgail_freeze <= 1.0 or cfg.wgail_beta < 0:
         raise UidError("wgail-freeze must be in [0, 1] and wgail-beta >= 0")
     build_objective(cfg)  # unknown divergence, UID-WAIL form or a negative penalty fail here
     log_seconds()  # a bad UIDIL_LOG_SECONDS fails here, not after the run folder exists
     spec = task_spec(cfg.task, cfg.env_kwargs)
+    check_steps(cfg.task, cfg.env_kwargs)
     if method.family == "rl":
         return None, None  # the environment's reward: no demonstrations
     if not cfg.demos:
@@ -120,7 +129,12 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
         trainer = OnlineTrainer(cfg, labelled, demos)
         if resume:
             trainer.load_state_dict(torch.load(run.checkpoint_path, weights_only=False))
+            if trainer.step >= cfg.steps and run.summary_path.exists():
+                raise UidError(f"{run.path} already finished ({trainer.step:,} steps); pass a larger --steps with "
+                               f"--resume to train it longer")
             run.truncate_metrics(trainer.step)
+            if run.read_config().get("steps") != cfg.steps:  # --resume --steps N: the folder says N
+                atomic_write_text(run.config_path, cfg.to_json() + "\n")
         else:
             run.create(cfg.to_json(), overwrite)
         reporter = ProgressReporter(progress, _label(cfg), cfg.steps)

@@ -49,8 +49,11 @@ def save(demos: Demonstrations, path: PathLike, overwrite: bool = False) -> Path
         raise UidError(f"{path} already exists; pass overwrite=True (--overwrite) to replace it")
     if path.is_dir():
         raise UidError(f"{path} is a folder, not a file")
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        _write(f, demos)
+    try:
+        with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+            _write(f, demos)
+    except OSError as exc:
+        raise UidError(f"cannot write {path}: {exc.strerror or exc}; choose another --out") from None
     return path
 
 

@@ -74,7 +74,30 @@ def check_task_name(name: str) -> str:
 
 def task_kwargs(name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     check_task_name(name)
-    return {**TASKS[name], **(overrides or {})}
+    kw = {**TASKS[name], **(overrides or {})}
+    limit = kw.get("max_episode_steps")
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit <= 0):
+        raise UidError(f"max_episode_steps must be a positive integer, got {limit!r} "
+                       f"(e.g. --env-kwarg max_episode_steps=500)")
+    return kw
+
+
+def check_steps(name: str, kwargs: dict[str, Any] | None = None) -> None:
+    """Build the task and take one step, so that a keyword argument it accepts at construction but
+    cannot use (``forward_reward_weight=abc``) fails here, before anything is written."""
+    import numpy as np
+
+    env = make_env(name, kwargs)
+    try:
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape, dtype=env.action_space.dtype))
+    except UidError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - whatever the task raises, said in one line
+        raise UidError(f"task {name} fails to step with keyword arguments {kwargs or {}}: "
+                       f"{type(exc).__name__}: {exc}") from None
+    finally:
+        env.close()
 
 
 def make_env(name: str, kwargs: dict[str, Any] | None = None, **make_kwargs: Any):

@@ -18,6 +18,7 @@ charge their control cost on the action they are given; the rollout keeps the sa
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 from dataclasses import dataclass
 from multiprocessing import shared_memory
 from typing import Any
@@ -189,6 +190,9 @@ _COLLECT, _EVAL, _CLOSE, _GET_STATE, _SET_STATE = 0, 1, 2, 3, 4
 
 def _worker(conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes, seed, rng_seed, direct=True
             ) -> None:  # pragma: no cover - runs in a subprocess
+    # Ctrl-C reaches the whole process group: the main process stops the run at an iteration's end
+    # and still needs its workers to snapshot the environments for the checkpoint
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     blocks = {k: shared_memory.SharedMemory(name=v) for k, v in shm_names.items()}
     full = {k: np.ndarray(shapes[k][0], shapes[k][1], blocks[k].buf) for k in ROLLOUT_FIELDS}
     out = {k: v[:, lo:hi] for k, v in full.items()}

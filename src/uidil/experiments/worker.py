@@ -21,7 +21,7 @@ def _die_with_parent() -> None:
 
 
 def main(argv: list[str]) -> int:
-    from uidil.errors import UidError
+    from uidil.errors import RunInterrupted, UidError
     from uidil.experiments.sweep import execute, lock, unlock
 
     root, name = Path(argv[0]), argv[1]
@@ -33,6 +33,9 @@ def main(argv: list[str]) -> int:
     except UidError as exc:
         print(f"error: {' '.join(str(exc).split())}", flush=True)
         return 2
+    except RunInterrupted as exc:
+        print(str(exc), flush=True)
+        return exc.exit_code
     finally:
         unlock(root / name)
     print(f"done: {name} final return {summary.get('final_return')}", flush=True)
