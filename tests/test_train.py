@@ -435,3 +435,33 @@ def test_ctrl_c_checkpoints_and_resumes_to_the_same_evaluations(d2_demos, tmp_pa
     subprocess.run([sys.executable, "-m", "uidil.cli", "train", "--out", str(tmp_path / "cut"), "--resume", "--quiet"],
                    check=True, capture_output=True)
     assert returns(tmp_path / "cut") == returns(tmp_path / "whole")
+
+
+def test_a_nan_stops_the_run_naming_step_and_quantity_and_keeps_the_checkpoint(d2_demos, tmp_path, monkeypatch):
+    """Divergence guard: a NaN in a loss (here the discriminator's, injected at the 3rd iteration)
+    stops the run with the step and the quantity; the checkpoint written before it is untouched."""
+    import math
+
+    from uidil.algorithms.online import OnlineTrainer
+    from uidil.algorithms.run import train_run
+    from uidil.config import apply_preset
+    from uidil.errors import TrainingDiverged
+
+    real = OnlineTrainer.iterate
+
+    def iterate(self, collector):
+        metrics = real(self, collector)
+        if self.iteration == 3:
+            metrics["disc/loss"] = math.nan
+        return metrics
+
+    monkeypatch.setattr(OnlineTrainer, "iterate", iterate)
+    cfg = apply_preset(TrainConfig(demos=str(d2_demos), out=str(tmp_path / "r"), checkpoint_every=1000), "fast",
+                       explicit={"demos", "out", "checkpoint_every"})
+    with pytest.raises(TrainingDiverged, match=r"step 1,500.*disc/loss is nan"):
+        train_run(cfg, progress=False)
+    import torch
+
+    ckpt = torch.load(tmp_path / "r" / "checkpoints" / "latest.pt", weights_only=False)
+    assert ckpt["step"] == 1000
+    assert not (tmp_path / "r" / "summary.json").exists()

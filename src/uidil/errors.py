@@ -28,3 +28,7 @@ class RunInterrupted(Exception):
     def __init__(self, message: str, exit_code: int) -> None:
         super().__init__(message)
         self.exit_code = exit_code
+
+
+class TrainingDiverged(UidError):
+    """A loss, the reward or a network's parameters became NaN or infinite during training."""

@@ -33,7 +33,7 @@ from uidil.config import TrainConfig, next_eval_step
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import Collector
-from uidil.errors import RunInterrupted
+from uidil.errors import RunInterrupted, TrainingDiverged
 from uidil.nets import GaussianPolicy, NumpyActor, ValueNet
 from uidil.rl import PPO, TRPO, PPOConfig, Rollout, TRPOConfig
 from uidil.runs import MetricsLog, RunDir, atomic_torch_save, atomic_write_text
@@ -202,6 +202,7 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
             t0 = time.perf_counter()
             metrics = trainer.iterate(collector)
             trainer.train_time += time.perf_counter() - t0
+            check_finite(trainer, metrics, run)
             if trainer.step >= trainer.next_eval or trainer.step >= cfg.steps:
                 t1 = time.perf_counter()
                 returns, lengths = collector.evaluate(NumpyActor(trainer.policy))
@@ -233,6 +234,26 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
     return {"steps": trainer.step, "eval_returns": list(trainer.eval_returns),
             "steps_per_second": trainer.steps_per_second, "train_seconds": trainer.train_time,
             "wall_seconds": wall_before + time.perf_counter() - started, "eval_seconds": eval_time}
+
+
+def check_finite(trainer: OnlineTrainer, metrics: dict[str, Any], run: RunDir) -> None:
+    """Divergence guard: a NaN or infinity in a loss, the reward or the networks' parameters stops the
+    run, naming the step and the quantity; the last checkpoint (from before) is kept as it was."""
+    bad = next(((k, v) for k, v in metrics.items() if isinstance(v, float) and not math.isfinite(v)), None)
+    if bad is None:
+        for name, net in (("policy", trainer.policy), ("value", trainer.value)):
+            for pname, p in net.named_parameters():
+                if not torch.isfinite(p).all():
+                    bad = (f"{name} parameter {pname}", float("nan"))
+                    break
+            if bad:
+                break
+    if bad is None:
+        return
+    kept = (f"the last good checkpoint ({run.checkpoint_path}) is kept" if run.checkpoint_path.exists()
+            else "no checkpoint had been written yet")
+    raise TrainingDiverged(f"training diverged at step {trainer.step:,} (iteration {trainer.iteration}): {bad[0]} is "
+                           f"{bad[1]}; {kept}. Try a smaller learning rate or step size, or a gradient penalty")
 
 
 class _StopSignals:
