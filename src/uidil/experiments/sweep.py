@@ -252,12 +252,17 @@ class LocalBackend:
         return True, None if rc == 0 else (f"exit code {rc}" if rc > 0 else f"killed by signal {-rc}")
 
     def stop(self, handle: Any) -> None:
-        if handle.poll() is None:
-            handle.terminate()
+        """Stop a run: a Ctrl-C on the terminal already reached it (one process group), and it stops at
+        the end of its iteration with a checkpoint; otherwise SIGTERM asks the same; kill as a last resort."""
+        for action, wait in ((None, 10), (handle.terminate, 60), (handle.kill, 10)):
+            if handle.poll() is not None:
+                return
+            if action is not None:
+                action()
             try:
-                handle.wait(timeout=30)
+                handle.wait(timeout=wait)
             except subprocess.TimeoutExpired:
-                handle.kill()
+                continue
 
     def close(self) -> None:
         pass
