@@ -30,7 +30,7 @@ def report_command(
     out: Annotated[Path, typer.Option("--out", help="Folder for the report (summary.csv, table2.md, curves/, ...).")
                    ] = Path("report"),
     title: Annotated[str, typer.Option("--title", help="Title of the report and its figures.")] = "",
-    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics.jsonl and summary.json "
+    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics.jsonl, summary.json (and an expert's expert.json) "
                                             "into OUT/runs/ (small files: the report can be remade from OUT "
                                             "alone; checkpoints and TensorBoard files stay where they are).")
                          ] = False,
@@ -75,7 +75,7 @@ def report_command(
         console.print(f"  {f}", soft_wrap=True)
 
 
-RUN_FILES = ("config.json", "metrics.jsonl", "summary.json")
+RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json")
 
 
 def copy_run_files(roots: list[Path], dest: Path) -> int:
