@@ -30,7 +30,8 @@ def report_command(
     out: Annotated[Path, typer.Option("--out", help="Folder for the report (summary.csv, table2.md, curves/, ...).")
                    ] = Path("report"),
     title: Annotated[str, typer.Option("--title", help="Title of the report and its figures.")] = "",
-    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics.jsonl, summary.json (and an expert's expert.json) "
+    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics.jsonl, summary.json "
+                                            "(and an expert's expert.json) "
                                             "into OUT/runs/ (small files: the report can be remade from OUT "
                                             "alone; checkpoints and TensorBoard files stay where they are).")
                          ] = False,
