@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from uidil.config import FIELDS, TrainConfig, apply_preset, fields_read
+from uidil.config import FIELDS, TrainConfig, apply_preset, fields_read, readers_of
 from uidil.errors import UidError, unknown_name
 
 TOP_KEYS = ("description", "tasks", "methods", "demos", "seeds", "steps", "settings", "grid", "demo_sets", "arms",
@@ -263,8 +263,6 @@ def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dic
     read_any = set().union(*(fields_read(m, lr) for m in methods for lr in learners))
     for name in list(settings) + list(grid):
         if name not in read_any:
-            from uidil.config import readers_of
-
             users = readers_of(name)
             raise UidError(f"{name!r} in {where} is read by none of its methods ({', '.join(methods)}); it is read by "
                            f"{', '.join(users) if users else 'no method'}")

@@ -218,13 +218,6 @@ def execute(root: Path, name: str) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------------------- the driver
-@dataclass
-class Attempt:
-    name: str
-    handle: Any
-    started: float
-
-
 class LocalBackend:
     """Runs as subprocesses of this process, ``workers`` at a time."""
 
@@ -306,18 +299,18 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
                             for n, c in configs.items()})
     emit = on_event or (lambda *_: None)
     queue = [n for n in configs if run_state(root, n, configs[n], retries).state in ("pending", "interrupted")]
-    active: dict[str, Attempt] = {}
+    active: dict[str, Any] = {}  # run name -> backend handle
     try:
         while queue or active:
             while queue and len(active) < backend.workers:
                 name = queue.pop(0)
                 if run_state(root, name, configs[name], retries).state == "running":
                     continue  # another sweep process has it
-                active[name] = Attempt(name, backend.submit(root, name), time.time())
+                active[name] = backend.submit(root, name)
                 emit("start", run_state(root, name, configs[name], retries))
             time.sleep(poll_seconds)
             for name in list(active):
-                finished, error = backend.poll(active[name].handle)
+                finished, error = backend.poll(active[name])
                 if not finished:
                     continue
                 del active[name]
@@ -339,8 +332,8 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
                 else:
                     emit("failed", state)
     except BaseException:
-        for att in active.values():
-            backend.stop(att.handle)
+        for handle in active.values():
+            backend.stop(handle)
         raise
     finally:
         backend.close()
@@ -408,10 +401,3 @@ def _ray_run(root: str, name: str) -> int:  # pragma: no cover - runs inside a R
     backend = LocalBackend(1)
     proc = backend.submit(Path(root), name)
     return proc.wait()
-
-
-def projected_seconds(cfgs: list[TrainConfig], measured: dict[str, float] | None = None) -> float:
-    """Projected wall seconds of ``cfgs`` run one after another on this machine (see cost.py)."""
-    from uidil.experiments.cost import run_seconds
-
-    return sum(run_seconds(c, measured) for c in cfgs)
