@@ -1,23 +1,33 @@
 #!/usr/bin/env bash
 # The demonstration sets shipped inside the package (src/uidil/datasets/), made by the project itself:
-# a TRPO expert on HalfCheetah-v5, then D2 (the expert with Gaussian action noise xi = 0.25/0.4/0.6,
+# TRPO experts on HalfCheetah-v5, seeds 0-2 (experiments/shipped-demos.toml, run by uid sweep: resumable,
+# run this script again after an interruption; TRPO on HalfCheetah gets stuck in a poor gait on some
+# seeds), the one with the best final return chosen, then D2 (the expert with Gaussian action noise xi = 0.25/0.4/0.6,
 # the paper's noise model a ~ N(mean action, xi^2)) and D1 (three checkpoints of increasing quality
 # plus the expert), 5,000 transitions (five episodes) per demonstrator.
-# The expert run resumes if interrupted. Usage: bash results/shipped-demos/run.sh [expert-folder]
+# From the repository root: bash results/shipped-demos/run.sh
 set -euo pipefail
-here=$(cd "$(dirname "$0")" && pwd)
-expert=${1:-$here/expert-halfcheetah-v5}
-datasets=$here/../../src/uidil/datasets
-steps=${STEPS:-5000000}
-if [ -f "$expert/checkpoints/latest.pt" ] && [ ! -f "$expert/summary.json" ]; then
-  uid expert train --out "$expert" --resume --steps "$steps" --quiet
-elif [ ! -f "$expert/summary.json" ]; then
-  uid expert train --task HalfCheetah-v5 --algo trpo --steps "$steps" --checkpoint-every 250000 --eval-every 50000 \
-    --seed 0 --out "$expert" --torch-threads 1 --quiet
-fi
+cd "$(dirname "$0")/../.."
+here=results/shipped-demos
+datasets=src/uidil/datasets
+sweep=sweeps/shipped-demos
+uid sweep experiments/shipped-demos.toml --out "$sweep"
+expert=$(python - "$sweep/HalfCheetah-v5/rl" <<'PY'
+import json, sys
+from pathlib import Path
+runs = {d: json.loads((d / "summary.json").read_text())["final_return"] for d in Path(sys.argv[1]).glob("seed*")}
+for d, r in sorted(runs.items()):
+    print(f"{d.name}: final return {r:.1f}", file=sys.stderr)
+print(max(runs, key=runs.get))
+PY
+)
+echo "expert: $expert"
 uid demos collect "$expert" --kind d2 --noise 0.25 --noise 0.4 --noise 0.6 --noise-model paper --transitions 5000 \
   --seed 0 --out "$datasets/halfcheetah-v5-d2.h5" --overwrite --quiet
 uid demos collect "$expert" --kind d1 --transitions 5000 --seed 0 --out "$datasets/halfcheetah-v5-d1.h5" \
   --overwrite --quiet
-uid demos info "$datasets/halfcheetah-v5-d2.h5"
-uid demos info "$datasets/halfcheetah-v5-d1.h5"
+# keep the expert's small files (checkpoint list with returns, metrics, config, summary) beside this script
+rm -rf "$here/expert-halfcheetah-v5" && mkdir -p "$here/expert-halfcheetah-v5"
+cp "$expert"/{config.json,expert.json,metrics.jsonl,summary.json} "$here/expert-halfcheetah-v5/"
+{ uid demos info "$datasets/halfcheetah-v5-d2.h5"; uid demos info "$datasets/halfcheetah-v5-d1.h5"; } > "$here/info.txt"
+cat "$here/info.txt"

@@ -17,6 +17,7 @@ from uidil.data.demos import Demonstrations
 from uidil.data.formats import import_uid_h5, load, save
 from uidil.envs.registry import parse_env_kwargs
 from uidil.errors import RunInterrupted, UidError, unknown_name
+from uidil.fileio import disk_full, disk_full_message
 
 app = typer.Typer(
     name="demos",
@@ -43,6 +44,11 @@ def friendly(fn: F) -> F:
         except RunInterrupted as exc:
             typer.echo(str(exc), err=True)
             raise typer.Exit(exc.exit_code) from exc
+        except OSError as exc:
+            if not disk_full(exc):
+                raise
+            typer.echo(f"error: {disk_full_message(exc)}", err=True)
+            raise typer.Exit(2) from exc
 
     return wrapper  # type: ignore[return-value]
 

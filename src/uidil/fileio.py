@@ -3,7 +3,9 @@ so an interrupted or failed write never leaves a corrupt or half-written file be
 
 from __future__ import annotations
 
+import errno
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -28,6 +30,41 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
+        full = no_space(exc, path.parent)
         Path(tmp).unlink(missing_ok=True)
+        if full:
+            from uidil.errors import UidError
+
+            raise UidError(f"no space left on the device of {path.parent} while writing {path.name}: "
+                           f"free some space, then run the same command again (a run resumes with --resume, "
+                           f"a sweep where it stopped); nothing already written was changed") from exc
         raise
+
+
+#: below this many free bytes a failed write is taken to be a full disk (torch.save reports one as a
+#: RuntimeError about the write position, h5py as a bare OSError)
+LOW_SPACE = 1 << 20
+
+
+def no_space(exc: BaseException, folder: Path) -> bool:
+    """Whether ``exc``, raised while writing into ``folder``, means that its device is full."""
+    if disk_full(exc):
+        return True
+    if not isinstance(exc, (OSError, RuntimeError)):
+        return False
+    try:
+        return shutil.disk_usage(folder).free < LOW_SPACE
+    except OSError:
+        return False
+
+
+def disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` is the operating system saying that a device (or a quota) is full."""
+    return isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT)
+
+
+def disk_full_message(exc: OSError) -> str:
+    where = f" while writing {exc.filename}" if exc.filename else ""
+    return (f"no space left on the device{where}: free some space, then run the same command again "
+            f"(a run resumes with --resume, a sweep where it stopped); nothing already written was changed")

@@ -30,6 +30,8 @@ def sweep_command(
     cpus_per_run: Annotated[float, typer.Option(help="ray: CPUs each run holds (size it to the run's "
                                                 "--num-workers).")] = 2.0,
     retries: Annotated[int, typer.Option(help="Attempts after the first for a failed run.")] = 2,
+    retry_failed: Annotated[bool, typer.Option(help="Give runs recorded as failed a fresh round of attempts (once "
+                                               "the cause, e.g. a full disk, is fixed).")] = False,
     preset: Annotated[Optional[str], typer.Option(help="fast: every run at the fast preset's tiny budget (a smoke "
                                                   "test of a spec).")] = None,
     dry_run: Annotated[bool, typer.Option(help="List the runs and the projected hours; run nothing.")] = False,
@@ -71,7 +73,7 @@ def sweep_command(
     from uidil.experiments.sweep import LocalBackend, RayBackend, run_sweep
 
     be = LocalBackend(workers or 1) if backend == "local" else RayBackend(address, cpus_per_run, workers)
-    console.print(f"{len(s.runs)} runs of {spec} -> {out} ({backend}, {be.workers} at a time)")
+    console.print(f"{len(s.runs)} runs of {spec} -> {out} ({backend}, {be.workers} at a time)", soft_wrap=True)
 
     def event(kind: str, state) -> None:
         extra = f": {state.error}" if kind in ("retry", "failed") and state.error else ""
@@ -79,13 +81,17 @@ def sweep_command(
         console.print(f"[{kind}] {state.name}{ret}{extra}", highlight=False, markup=False, soft_wrap=True)
 
     try:
-        states = run_sweep(s, out, be, retries=retries, on_event=event)
+        states = run_sweep(s, out, be, retries=retries, on_event=event, retry_failed=retry_failed)
     except KeyboardInterrupt:
-        console.print(f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}")
+        console.print(f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}",
+                      soft_wrap=True)
         raise typer.Exit(130) from None
     counts = {k: sum(st.state == k for st in states) for k in ("done", "failed", "pending", "interrupted")}
-    console.print(", ".join(f"{v} {k}" for k, v in counts.items() if v) + f" -> uid sweep status {out}")
+    console.print(", ".join(f"{v} {k}" for k, v in counts.items() if v) + f" -> uid sweep status {out}", soft_wrap=True)
     if counts["failed"]:
+        console.print(f"{counts['failed']} failed (their errors: uid sweep status {out}); once the cause is fixed, "
+                      f"run them again with: uid sweep {spec} --out {out} --retry-failed",
+                      soft_wrap=True)
         raise typer.Exit(1)
 
 

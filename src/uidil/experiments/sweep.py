@@ -124,8 +124,10 @@ def write_plan(root: Path, spec: Spec, configs: dict[str, TrainConfig]) -> None:
                 raise UidError(f"{root} already planned run {name} with other settings ({'; '.join(diff)}); use "
                                f"another --out for the changed spec, or move that run away")
     runs = {**old, **{n: dataclasses.asdict(c) for n, c in configs.items()}}
-    atomic_write_text(path, json.dumps({"spec": str(spec.path), "description": spec.description, "runs": runs},
-                                       indent=1, default=list) + "\n")
+    text = json.dumps({"spec": str(spec.path), "description": spec.description, "runs": runs},
+                      indent=1, default=list) + "\n"
+    if not path.exists() or path.read_text() != text:
+        atomic_write_text(path, text)
 
 
 def read_plan(root: Path) -> dict[str, TrainConfig]:
@@ -163,10 +165,13 @@ def _alive(lock: dict[str, Any]) -> bool:
         return True
 
 
-def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2) -> RunState:
+def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
+              status: dict[str, Any] | None = None) -> RunState:
+    """The state of one run, read from its folder (``status`` stands in for its status file where
+    the sweep could not write one, e.g. on a full disk)."""
     d = Path(root) / name
     summary = _read_json(d / "summary.json")
-    status = _read_json(d / STATUS) or {}
+    status = status or _read_json(d / STATUS) or {}
     progress = _read_json(d / "progress.json") or {}
     lock = _read_json(d / LOCK)
     attempts = int(status.get("attempts", 0))
@@ -271,8 +276,14 @@ def _last_lines(path: Path, n: int = 3) -> str:
 
 
 def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_seconds: float = 0.2,
-              on_event: Callable[[str, RunState | None], None] | None = None) -> list[RunState]:
-    """Run every run of ``spec`` not yet done into ``root``; returns the final states."""
+              on_event: Callable[[str, RunState | None], None] | None = None,
+              retry_failed: bool = False) -> list[RunState]:
+    """Run every run of ``spec`` not yet done into ``root``; returns the final states.
+
+    A run recorded as failed (its retries used up) is left alone unless ``retry_failed``, which gives
+    it a fresh round of attempts (after the cause, a full disk say, has been fixed). When a run's
+    status file cannot be written (the disk is full), its status is kept in memory for the rest of
+    the sweep: the run is retried and recorded as failed like any other, and no other file is touched."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     files = prepare_demos(spec, root, spec.runs)
@@ -298,34 +309,49 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
     write_plan(root, spec, {n: dataclasses.replace(c, out=n, demos=_relative(c.demos, root))
                             for n, c in configs.items()})
     emit = on_event or (lambda *_: None)
-    queue = [n for n in configs if run_state(root, n, configs[n], retries).state in ("pending", "interrupted")]
+    memo: dict[str, dict[str, Any]] = {}  # status of runs whose status file could not be written
+
+    def state_of(name: str) -> RunState:
+        return run_state(root, name, configs[name], retries, memo.get(name))
+
+    def record(name: str, status: dict[str, Any]) -> None:
+        try:
+            atomic_write_text(root / name / STATUS, json.dumps(status))
+            memo.pop(name, None)
+        except (OSError, UidError):
+            memo[name] = status
+
+    if retry_failed:
+        for n in configs:
+            if state_of(n).state == "failed":
+                (root / n / STATUS).unlink(missing_ok=True)
+    queue = [n for n in configs if state_of(n).state in ("pending", "interrupted")]
     active: dict[str, Any] = {}  # run name -> backend handle
     try:
         while queue or active:
             while queue and len(active) < backend.workers:
                 name = queue.pop(0)
-                if run_state(root, name, configs[name], retries).state == "running":
+                if state_of(name).state == "running":
                     continue  # another sweep process has it
                 active[name] = backend.submit(root, name)
-                emit("start", run_state(root, name, configs[name], retries))
+                emit("start", state_of(name))
             time.sleep(poll_seconds)
             for name in list(active):
                 finished, error = backend.poll(active[name])
                 if not finished:
                     continue
                 del active[name]
-                state = run_state(root, name, configs[name], retries)
+                state = state_of(name)
                 if error is None and state.state == "done":
-                    atomic_write_text(root / name / STATUS, json.dumps({"state": "done", "attempts": state.attempts}))
+                    record(name, {"state": "done", "attempts": state.attempts})
                     emit("done", state)
                     continue
-                status = _read_json(root / name / STATUS) or {}
+                status = memo.get(name) or _read_json(root / name / STATUS) or {}
                 attempts = int(status.get("attempts", 0)) + 1
                 msg = error or "finished without a summary"
                 detail = _last_lines(root / name / LOG)
-                atomic_write_text(root / name / STATUS, json.dumps(
-                    {"state": "failed", "attempts": attempts, "error": f"{msg}: {detail}" if detail else msg}))
-                state = run_state(root, name, configs[name], retries)
+                record(name, {"state": "failed", "attempts": attempts, "error": f"{msg}: {detail}" if detail else msg})
+                state = state_of(name)
                 if attempts <= retries:
                     queue.append(name)
                     emit("retry", state)
@@ -337,7 +363,7 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
         raise
     finally:
         backend.close()
-    return [run_state(root, n, c, retries) for n, c in configs.items()]
+    return [state_of(n) for n in configs]
 
 
 def lock(d: Path) -> None:

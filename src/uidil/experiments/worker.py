@@ -23,15 +23,21 @@ def _die_with_parent() -> None:
 def main(argv: list[str]) -> int:
     from uidil.errors import RunInterrupted, UidError
     from uidil.experiments.sweep import execute, lock, unlock
+    from uidil.fileio import disk_full, disk_full_message
 
     root, name = Path(argv[0]), argv[1]
     _die_with_parent()
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
-    lock(root / name)
     try:
+        lock(root / name)
         summary = execute(root, name)
     except UidError as exc:
         print(f"error: {' '.join(str(exc).split())}", flush=True)
+        return 2
+    except OSError as exc:
+        if not disk_full(exc):
+            raise
+        print(f"error: {disk_full_message(exc)}", flush=True)
         return 2
     except RunInterrupted as exc:
         print(str(exc), flush=True)

@@ -1,0 +1,317 @@
+"""Faults outside the program: writers killed mid-write, a full disk under a sweep. Each test is
+built so that it fails when the protection it checks is taken away (a plain write instead of the
+atomic one, a status write that raises on a full disk)."""
+
+import errno
+import hashlib
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from uidil.cli import app
+from uidil.data import Demonstrations, save
+from uidil.envs.toy import TASK_ID, scripted_demos
+
+runner = CliRunner()
+
+#: A child that rewrites every kind of file the tool writes, as fast as it can, each version
+#: self-checking (a checksum or a known constant), until it is killed.
+WRITER = textwrap.dedent("""
+    import json, sys
+    from pathlib import Path
+    import numpy as np, torch
+    from uidil.data import Demonstrations, save
+    from uidil.runs import RunDir, atomic_torch_save, atomic_write_text
+    from uidil.reports.tables import write_summary_csv
+    from uidil.reports.plots import _plt, save_figure
+
+    d = Path(sys.argv[1]); v = int(sys.argv[2])
+    run = RunDir(d)
+    plt = _plt()
+    while True:
+        v += 1
+        x = torch.full((1_500_000,), float(v))  # 6 MB: a write takes long enough to be cut
+        atomic_torch_save({"v": v, "x": x}, d / "latest.pt")
+        pad = "x" * (200_000 + v % 1000)
+        atomic_write_text(d / "summary.json", json.dumps({"v": v, "pad": pad, "n": len(pad)}))
+        n = 20_000
+        demos = Demonstrations(observations=np.full((n, 3), v, np.float32), actions=np.full((n, 2), v, np.float32),
+                               next_observations=np.full((n, 3), v, np.float32), next_known=np.ones(n, bool),
+                               terminated=np.zeros(n, bool), truncated=np.r_[np.zeros(n - 1, bool), True])
+        save(demos, d / "demos.h5", overwrite=True)
+        write_summary_csv([{"task": "t", "seed": i, "final_return": v} for i in range(2000)], d / "summary.csv")
+        fig, ax = plt.subplots(figsize=(8, 6)); ax.plot(np.arange(5000) * v); save_figure(fig, d / "curve.png")
+        run.append_metrics({"step": v, "pad": "y" * 50_000, "check": v * 7})
+        print(v, flush=True)
+""")
+
+
+def _check_all(d: Path) -> int:
+    """Read back every file as the tool would; each must be absent or whole. Returns how many exist."""
+    import torch
+    from matplotlib import image
+
+    from uidil.data.formats import load
+    from uidil.runs import RunDir
+
+    found = 0
+    if (d / "latest.pt").exists():
+        ck = torch.load(d / "latest.pt", weights_only=False)
+        assert ck["x"].shape == (1_500_000,) and bool((ck["x"] == ck["v"]).all())
+        found += 1
+    if (d / "summary.json").exists():
+        s = json.loads((d / "summary.json").read_text())
+        assert len(s["pad"]) == s["n"]
+        found += 1
+    if (d / "demos.h5").exists():
+        demos = load(d / "demos.h5")
+        assert demos.n == 20_000 and np.all(demos.observations == demos.observations[0, 0])
+        found += 1
+    if (d / "summary.csv").exists():
+        lines = (d / "summary.csv").read_text().splitlines()
+        assert len(lines) == 2001 and lines[-1].split(",")[1] == "1999"
+        found += 1
+    if (d / "curve.png").exists():
+        assert image.imread(d / "curve.png").ndim == 3
+        found += 1
+    for row in RunDir(d).read_metrics():  # a line cut by the kill is skipped, never read half
+        assert row["check"] == row["step"] * 7 and len(row["pad"]) == 50_000
+    return found
+
+
+def test_writers_killed_mid_write_never_leave_a_file_that_reads_back_wrong(tmp_path):
+    rng = random.Random(0)
+    version, cut = 0, 0
+    for _ in range(8):
+        proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path), str(version)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        first = proc.stdout.readline()  # one whole round written, so every file exists from then on
+        assert first.strip(), proc.stderr.read()
+        time.sleep(rng.uniform(0.0, 0.6))
+        proc.send_signal(signal.SIGKILL)
+        out, _ = proc.communicate()
+        version = int((first + out).split()[-1]) + 1000  # later versions are told apart from earlier ones
+        cut += any(p.name.endswith((".tmp", ".tmp.png")) for p in tmp_path.iterdir())
+        assert _check_all(tmp_path) == 5
+        for p in tmp_path.iterdir():  # what a kill leaves behind is hidden and never taken for a result
+            if p.name.startswith("."):
+                p.unlink()
+    assert cut >= 1, "no kill landed inside a write; the test checked nothing"
+
+
+def test_a_write_that_fills_the_disk_says_so_and_leaves_the_old_file(tmp_path, monkeypatch):
+    from uidil import fileio
+    from uidil.errors import UidError
+    from uidil.runs import atomic_write_text
+
+    target = tmp_path / "summary.json"
+    atomic_write_text(target, '{"old": true}')
+
+    def full(*_a, **_k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full)
+    with pytest.raises(UidError, match="no space left on the device"):
+        atomic_write_text(target, '{"new": true}')
+    monkeypatch.undo()
+    assert json.loads(target.read_text()) == {"old": True}
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+    assert fileio.no_space(RuntimeError("unexpected pos"), tmp_path) is False  # a roomy disk: not a full one
+
+
+@pytest.fixture
+def toy_demos(tmp_path) -> Path:
+    demos = Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
+                                        scripted_demos(4, 1.0, seed=2, name="noisy")])
+    return save(demos, tmp_path / "toy.h5")
+
+
+def _spec(folder: Path, seeds: list[int], demos: Path) -> Path:
+    p = folder / f"spec{len(seeds)}.toml"
+    p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = {seeds}\n'
+                 f'[demo_sets.toy]\npath = "{demos}"\n')
+    return p
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.md5(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_full_disk_fails_the_new_run_cleanly_and_touches_no_finished_run(tmp_path, toy_demos):
+    """A real full disk: the sweep folder on a 4 MiB tmpfs (needs root; skipped otherwise), one run
+    finished, the rest of the space filled, one more seed added to the spec."""
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a small tmpfs here (needs root): the full-disk test needs one")
+    try:
+        out = mnt / "sweep"
+        res = runner.invoke(app, ["sweep", str(_spec(tmp_path, [0], toy_demos)), "--out", str(out), "--preset", "fast"])
+        assert res.exit_code == 0, res.output
+        finished = out / f"{TASK_ID.replace('/', '-')}/toy/gail/seed0"
+        assert (finished / "summary.json").exists()
+        before = _digest(finished)
+        free = os.statvfs(mnt).f_bavail * os.statvfs(mnt).f_frsize
+        (mnt / "filler").write_bytes(b"\0" * (free - 40_000))
+        spec2 = _spec(tmp_path, [0, 1], toy_demos)
+        res = runner.invoke(app, ["sweep", str(spec2), "--out", str(out), "--preset", "fast", "--retries", "0"])
+        assert res.exit_code == 1, res.output
+        assert "[failed]" in res.output and "no space left on the device" in res.output
+        assert "Traceback" not in res.output and "--retry-failed" in res.output
+        assert _digest(finished) == before
+        # space freed: the failed run runs again, the finished one is still untouched
+        (mnt / "filler").unlink()
+        res = runner.invoke(app, ["sweep", str(spec2), "--out", str(out), "--preset", "fast", "--retry-failed"])
+        assert res.exit_code == 0, res.output
+        assert (out / f"{TASK_ID.replace('/', '-')}/toy/gail/seed1/summary.json").exists()
+        assert _digest(finished) == before
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_sweep_whose_status_file_cannot_be_written_keeps_going(tmp_path, toy_demos, monkeypatch):
+    """Without root: the status writes of the sweep driver fail as on a full disk; the failing run is
+    retried and recorded in memory, the other run finishes, and nothing raises."""
+    from uidil.experiments import sweep as sweep_mod
+    from uidil.experiments.spec import load_spec
+
+    spec = load_spec(_spec(tmp_path, [0, 1], toy_demos), preset="fast")
+    real = sweep_mod.atomic_write_text
+
+    def write(path, text):
+        if path.name == sweep_mod.STATUS:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        real(path, text)
+
+    monkeypatch.setattr(sweep_mod, "atomic_write_text", write)
+
+    class Backend:
+        workers = 1
+        attempts: dict[str, int] = {}
+
+        def submit(self, root, name):
+            self.attempts[name] = self.attempts.get(name, 0) + 1
+            if name.endswith("seed1"):
+                return "failed"
+            sweep_mod.execute(root, name)
+            return "ok"
+
+        def poll(self, handle):
+            return True, None if handle == "ok" else "exit code 2: error: no space left on the device"
+
+        def stop(self, handle):
+            pass
+
+        def close(self):
+            pass
+
+    be = Backend()
+    states = {s.name.rsplit("/", 1)[1]: s for s in sweep_mod.run_sweep(spec, tmp_path / "sw", be, retries=1,
+                                                                         poll_seconds=0)}
+    assert states["seed0"].state == "done"
+    assert states["seed1"].state == "failed" and "no space" in states["seed1"].error
+    assert sorted(be.attempts.values()) == [1, 2]
+
+
+RESUMABLE = """
+[settings]
+batch_size = 500
+num_envs = 2
+num_workers = 0
+eval_every = 1000
+eval_episodes = 2
+checkpoint_every = 1000
+hidden = [16, 16]
+disc_updates = 2
+"""
+
+
+def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, toy_demos):
+    """SIGKILL of one run's worker process only (what the out-of-memory killer does): the sweep sees
+    it, records it, retries the run from its checkpoint, and finishes the other run; the killed run's
+    evaluations equal those of a run that was never killed."""
+    from uidil.experiments.sweep import LOCK, read_plan, sweep_status
+
+    def spec(seeds: list[int], name: str) -> Path:
+        p = tmp_path / name
+        p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = {seeds}\nsteps = 16000\n'
+                     f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE)
+        return p
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    assert runner.invoke(app, ["sweep", str(spec([0], "one.toml")), "--out", str(whole)]).exit_code == 0
+    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(spec([0, 1], "two.toml")), "--out",
+                             str(killed)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        name = next(n for n in read_plan(whole))
+        run = killed / name
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            try:
+                step = json.loads((run / "progress.json").read_text())["step"]
+                pid = json.loads((run / LOCK).read_text())["pid"]
+            except (OSError, ValueError, KeyError):
+                step = pid = 0
+            if 4000 <= step < 16000 and pid:
+                break
+            assert proc.poll() is None, "the sweep ended before its worker could be killed"
+            time.sleep(0.02)
+        os.kill(pid, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 0, out
+    assert "killed by signal 9" in out and "[retry]" in out
+    assert [s.state for s in sweep_status(killed)] == ["done", "done"]
+    rows = lambda d: [json.loads(x)["eval/return_mean"] for x in (d / "metrics.jsonl").read_text().splitlines()]
+    assert rows(run) == rows(whole / name)
+
+
+def test_ctrl_c_of_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(tmp_path, toy_demos):
+    """SIGINT to the sweep's process group (a Ctrl-C in its terminal): exit 130 with the command
+    that resumes, the run stopped at a checkpoint, and the resumed run equals an uninterrupted one."""
+    from uidil.experiments.sweep import read_plan, sweep_status
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = [0]\nsteps = 16000\n'
+                    f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE)
+    whole, stopped = tmp_path / "whole", tmp_path / "stopped"
+    assert runner.invoke(app, ["sweep", str(spec), "--out", str(whole)]).exit_code == 0
+    name = next(iter(read_plan(whole)))
+    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(spec), "--out", str(stopped)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            try:
+                step = json.loads((stopped / name / "progress.json").read_text())["step"]
+            except (OSError, ValueError, KeyError):
+                step = 0
+            if 4000 <= step < 14000:
+                break
+            assert proc.poll() is None, "the sweep ended before it could be stopped"
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, out
+    assert f"uid sweep {spec} --out {stopped}" in out and "Traceback" not in out
+    assert [s.state for s in sweep_status(stopped)] == ["interrupted"]
+    assert runner.invoke(app, ["sweep", str(spec), "--out", str(stopped)]).exit_code == 0
+    rows = lambda d: [json.loads(x)["eval/return_mean"] for x in (d / "metrics.jsonl").read_text().splitlines()]
+    assert rows(stopped / name) == rows(whole / name)
