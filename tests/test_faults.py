@@ -238,9 +238,9 @@ disc_updates = 2
 
 
 def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, toy_demos):
-    """SIGKILL of one run's worker process only (what the out-of-memory killer does): the sweep sees
-    it, records it, retries the run from its checkpoint, and finishes the other run; the killed run's
-    evaluations equal those of a run that was never killed."""
+    """SIGKILL of one run's worker process only (what the out-of-memory killer does), twice at
+    different points: the sweep sees it, records it, retries the run from its checkpoint, and
+    finishes the other run; the killed run's evaluations equal those of a run that was never killed."""
     from uidil.experiments.sweep import LOCK, read_plan, sweep_status
 
     def spec(seeds: list[int], name: str) -> Path:
@@ -257,24 +257,27 @@ def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, t
     try:
         name = next(n for n in read_plan(whole))
         run = killed / name
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            try:
-                step = json.loads((run / "progress.json").read_text())["step"]
-                pid = json.loads((run / LOCK).read_text())["pid"]
-            except (OSError, ValueError, KeyError):
-                step = pid = 0
-            if 4000 <= step < 16000 and pid:
-                break
-            assert proc.poll() is None, "the sweep ended before its worker could be killed"
-            time.sleep(0.02)
-        os.kill(pid, signal.SIGKILL)
+        killed_pids: list[int] = []
+        for at in (3000, 9000):  # killed at two points: the first attempt and its retry
+            deadline = time.time() + 120
+            while time.time() < deadline:
+                try:
+                    step = json.loads((run / "progress.json").read_text())["step"]
+                    pid = json.loads((run / LOCK).read_text())["pid"]
+                except (OSError, ValueError, KeyError):
+                    step = pid = 0
+                if at <= step < 16000 and pid and pid not in killed_pids:
+                    break
+                assert proc.poll() is None, "the sweep ended before its worker could be killed"
+                time.sleep(0.02)
+            os.kill(pid, signal.SIGKILL)
+            killed_pids.append(pid)
         out, _ = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 0, out
-    assert "killed by signal 9" in out and "[retry]" in out
+    assert out.count("killed by signal 9") == 2 and out.count("[retry]") == 2
     assert [s.state for s in sweep_status(killed)] == ["done", "done"]
     rows = lambda d: [json.loads(x)["eval/return_mean"] for x in (d / "metrics.jsonl").read_text().splitlines()]
     assert rows(run) == rows(whole / name)

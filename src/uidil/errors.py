@@ -17,7 +17,9 @@ class UidError(ValueError):
 def unknown_name(kind: str, name: str, valid: Iterable[str]) -> UidError:
     """An error for a name that does not exist, listing the closest valid names."""
     valid = sorted(valid)
-    close = difflib.get_close_matches(name, valid, n=3, cutoff=0.4)
+    lower = {v.lower(): v for v in valid}
+    # case-insensitive: 'GAIL' suggests 'gail' first, 'halfcheetah-v5' 'HalfCheetah-v5'
+    close = [lower[c] for c in difflib.get_close_matches(name.lower(), list(lower), n=3, cutoff=0.4)]
     hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     return UidError(f"unknown {kind} {name!r}.{hint} Valid: {', '.join(valid)}.")
 
