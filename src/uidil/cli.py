@@ -15,8 +15,42 @@ from uidil.cli_demos import friendly
 from uidil.errors import UidError
 
 app = typer.Typer(name="uid", help="Imitation learning from imperfect, unlabeled demonstrations (UID, AAAI 2023).",
-                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  context_settings={"help_option_names": ["-h", "--help"]})
 console = Console()
+
+
+def _flags_without_type() -> None:
+    """typer 0.2x prints ``<bool>`` beside every on/off flag (``--resume <bool>``), which reads as if the
+    flag took a value: show no type for flags."""
+    import typer.core
+
+    show = typer.core.TyperOption.display_type_rich
+    if getattr(show, "_uidil", False):
+        return
+
+    def display_type_rich(self, ctx):  # type: ignore[no-untyped-def]
+        return None if self.is_flag else show(self, ctx)
+
+    display_type_rich._uidil = True  # type: ignore[attr-defined]
+    typer.core.TyperOption.display_type_rich = display_type_rich
+
+
+_flags_without_type()
+
+
+def _version(value: bool) -> None:
+    if value:
+        from uidil import __version__
+
+        typer.echo(f"uid (uidil) {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                                help="Print the version and exit.")] = False) -> None:
+    """Imitation learning from imperfect, unlabeled demonstrations (UID, AAAI 2023)."""
 
 TRAIN_FLAGS = [flag("overwrite", "Replace a run already in --out."),
                flag("resume", "Continue the run in --out from its last checkpoint (only --steps and --torch-threads "
@@ -55,13 +89,34 @@ def evaluate(
     run_dir: Annotated[Path, typer.Argument(help="Run folder written by 'uid train'.")],
     episodes: Annotated[int, typer.Option(help="Evaluation episodes (mean action).")] = 10,
     seed: Annotated[int, typer.Option(help="Seed of the evaluation episodes.")] = 12345,
+    checkpoint: Annotated[str, typer.Option(help="latest (the end of training) or best (the best evaluation "
+                                            "during training).")] = "latest",
+    video: Annotated[Optional[Path], typer.Option(help="Render --video-episodes episodes into this .mp4 instead "
+                                                  "(offscreen MuJoCo: pip install 'uidil[video]', and EGL or OSMesa: "
+                                                  "see docs/formats.md).")] = None,
+    video_episodes: Annotated[int, typer.Option(help="Episodes in the video.")] = 1,
+    size: Annotated[str, typer.Option(help="Video frame size WIDTHxHEIGHT.")] = "480x480",
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --video file.", show_default=False)] = False,
 ) -> None:
-    """Re-evaluate the policy saved in a run folder."""
+    """Re-evaluate the policy saved in a run folder, or render its episodes into a video."""
     from uidil.evaluate import evaluate_run
 
-    returns = evaluate_run(run_dir, episodes, seed)
-    console.print(f"{run_dir}: return {returns.mean():.1f} +- {returns.std():.1f} over {episodes} episodes "
-                  f"(min {returns.min():.1f}, max {returns.max():.1f})")
+    if video is not None:
+        from uidil.video import record_video
+
+        try:
+            width, height = (int(x) for x in size.lower().split("x"))
+        except ValueError:
+            raise UidError(f"--size expects WIDTHxHEIGHT such as 480x480, got {size!r}") from None
+        info = record_video(run_dir, video, episodes=video_episodes, seed=seed, width=width, height=height,
+                            overwrite=overwrite, checkpoint=checkpoint)
+        rets = ", ".join(f"{r:.1f}" for r in info["returns"])
+        console.print(f"{info['path']}: {info['frames']} frames at {info['fps']} fps ({info['backend']}), episode "
+                      f"returns {rets}", highlight=False)
+        return
+    returns = evaluate_run(run_dir, episodes, seed, checkpoint)
+    console.print(f"{run_dir} ({checkpoint}): return {returns.mean():.1f} +- {returns.std():.1f} over {episodes} "
+                  f"episodes (min {returns.min():.1f}, max {returns.max():.1f})")
 
 
 @app.command()
@@ -104,7 +159,7 @@ def expert_train(
     algo: Annotated[str, typer.Option(help="trpo (the paper's) or ppo.")] = "trpo",
     steps: Annotated[int, typer.Option(help="Environment steps.")] = 5_000_000,
     checkpoint_every: Annotated[int, typer.Option(help="Keep the policy every this many steps (for D1).")] = 250_000,
-    out: Annotated[str, typer.Option(help="Expert folder to create.")] = "",
+    out: Annotated[str, typer.Option(help="Expert folder to create (or to continue, with --resume).")] = ...,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     batch_size: Annotated[int, typer.Option(help="Transitions per update.")] = 5000,
     eval_every: Annotated[int, typer.Option(help="Evaluate every this many steps.")] = 25_000,

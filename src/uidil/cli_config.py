@@ -28,21 +28,46 @@ def option_name(field: str) -> str:
     return "--" + OPTION_NAMES.get(field, field).replace("_", "-")
 
 
+#: ``uid train --help`` groups its options by topic
+PANELS: dict[str, tuple[str, ...]] = {
+    "What is trained": ("method", "task", "demos", "demos_name", "steps", "seed", "out"),
+    "Demonstrations": ("mixing", "per_source"),
+    "Generator (RL)": ("learner", "batch_size", "num_envs", "gamma", "gae_lambda", "max_kl", "hidden", "log_std_init",
+                       "obs_norm", "policy_mean", "bootstrap_truncation"),
+    "Evaluation": ("eval_every", "eval_episodes", "eval_schedule", "eval_window", "eval_sparse_every", "final_window"),
+    "Run": ("num_workers", "torch_threads", "checkpoint_every", "env_kwargs", "preset"),
+}
+_PANEL_OF = {f: panel for panel, fields in PANELS.items() for f in fields}
+_PANEL_OF_READER = {"method": "Objective (method-specific)", "disc": "Discriminator"}
+#: shown as required in the help; checked by the command (--demos is not needed to --resume or for RL)
+REQUIRED_NOTE = {"demos": " Required (but with --resume: the run's own).", "out": " Required."}
+
+
+def panel_of(field: str) -> str:
+    return _PANEL_OF.get(field) or _PANEL_OF_READER.get(FIELDS[field].metadata.get("reader", ""), "Run")
+
+
 def _param(field: dataclasses.Field) -> inspect.Parameter:
     hint = _HINTS[field.name]
-    help_ = field.metadata.get("help", "")
+    help_ = field.metadata.get("help", "") + REQUIRED_NOTE.get(field.name, "")
     default: Any = field.default
     name = OPTION_NAMES.get(field.name, field.name)
+    decls = [option_name(field.name)]
+    extra: dict[str, Any] = {}
     if field.name == "hidden":
         hint, default = str, ",".join(str(h) for h in field.default)
     elif field.name == "env_kwargs":
         hint, default = Optional[list[str]], None
+        extra["metavar"] = "KEY=VALUE"
+    elif hint is bool:  # an on/off pair: --obs-norm / --no-obs-norm
+        decls = [f"{option_name(field.name)}/--no-{option_name(field.name)[2:]}"]
+        extra["metavar"] = ""
     elif hint in (Optional[float], Optional[int]):
         pass
-    elif hint not in (str, int, float, bool):  # pragma: no cover - a new field type needs a parser here
+    elif hint not in (str, int, float):  # pragma: no cover - a new field type needs a parser here
         raise TypeError(f"no command-line type for TrainConfig.{field.name}: {hint}")
-    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
-                             annotation=Annotated[hint, typer.Option(option_name(field.name), help=help_)])
+    option = typer.Option(*decls, help=help_, rich_help_panel=panel_of(field.name), **extra)
+    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=Annotated[hint, option])
 
 
 def parse_hidden(text: str) -> tuple[int, ...]:
@@ -130,6 +155,7 @@ def with_config_options(extra: list[inspect.Parameter], skip: tuple[str, ...] = 
     return wrap
 
 
-def flag(name: str, help_: str, default: bool = False) -> inspect.Parameter:
+def flag(name: str, help_: str, default: bool = False, panel: str = "Run") -> inspect.Parameter:
     return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
-                             annotation=Annotated[bool, typer.Option(help=help_)])
+                             annotation=Annotated[bool, typer.Option(help=help_, rich_help_panel=panel,
+                                                                     show_default=False)])

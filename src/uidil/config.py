@@ -130,6 +130,12 @@ class TrainConfig:
             d["hidden"] = tuple(d["hidden"])
         return cls(**d)
 
+    @classmethod
+    def from_preset(cls, preset: str, **fields: Any) -> TrainConfig:
+        """A configuration with a preset's values (``fast``: a tiny budget that runs in seconds;
+        ``paper``: the defaults) for every field not given; the fields given win."""
+        return apply_preset(cls.from_dict(fields), preset, set(fields))
+
 
 FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
 

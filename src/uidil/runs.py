@@ -53,6 +53,18 @@ class RunDir:
         return self.path / "checkpoints" / "latest.pt"
 
     @property
+    def best_path(self) -> Path:
+        """The policy of the best evaluation so far (``{"policy", "step", "eval_return"}``; BCND adds
+        ``"ensemble"``), rewritten whenever an evaluation beats every earlier one."""
+        return self.path / "checkpoints" / "best.pt"
+
+    def save_best(self, state: dict[str, Any], step: int, eval_return: float, returns_before: list[float]
+                  ) -> None:
+        """Keep ``state`` as ``best.pt`` when ``eval_return`` beats every return in ``returns_before``."""
+        if not returns_before or eval_return > max(returns_before) or not self.best_path.exists():
+            atomic_torch_save({**state, "step": int(step), "eval_return": float(eval_return)}, self.best_path)
+
+    @property
     def progress_path(self) -> Path:
         return self.path / "progress.json"
 
@@ -75,7 +87,7 @@ class RunDir:
         except OSError as exc:
             raise UidError(f"cannot make the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
         if overwrite:
-            for p in (self.metrics_path, self.summary_path, self.checkpoint_path, self.progress_path):
+            for p in (self.metrics_path, self.summary_path, self.checkpoint_path, self.best_path, self.progress_path):
                 p.unlink(missing_ok=True)
             shutil.rmtree(self.tensorboard_path, ignore_errors=True)
         atomic_write_text(self.config_path, config_json + "\n")

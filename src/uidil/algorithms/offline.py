@@ -41,11 +41,12 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     started = time.perf_counter()
     eval_seconds = 0.0
 
-    def evaluate(step: int, actor, metrics: dict[str, Any]) -> None:
+    def evaluate(step: int, actor, metrics: dict[str, Any], state: dict[str, Any]) -> None:
         nonlocal eval_seconds
         t0 = time.perf_counter()
         rets, lengths = run_episodes(venv, actor, cfg.seed + 10_000 + len(returns) * cfg.eval_episodes)
         eval_seconds += time.perf_counter() - t0
+        run.save_best(state, step, float(rets.mean()), returns)
         returns.append(float(rets.mean()))
         log.append({"step": step, "eval/return_mean": float(rets.mean()), "eval/return_std": float(rets.std()),
                     "eval/length_mean": float(lengths.mean()),
@@ -65,13 +66,14 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
         if cfg.method == "bc":
             policy = make_policy()
             fit_bc(policy, obs, act, steps=cfg.bc_steps, seed=cfg.seed, eval_every=every,
-                   callback=lambda step, m: evaluate(step, NumpyActor(policy), m))
+                   callback=lambda step, m: evaluate(step, NumpyActor(policy), m, {"policy": policy.state_dict()}))
             state = {"policy": policy.state_dict()}
         else:
             per_round = max(1, cfg.bc_steps // BCND_ROUNDS)
             members, _ = fit_bcnd(make_policy, obs, act, ensemble=BCND_ENSEMBLE, iterations=BCND_ROUNDS,
                                   steps_per_iteration=per_round, seed=cfg.seed,
-                                  callback=lambda r, ms, m: evaluate(r * per_round, EnsemblePolicy(ms), m))
+                                  callback=lambda r, ms, m: evaluate(r * per_round, EnsemblePolicy(ms), m, {
+                                      "policy": ms[0].state_dict(), "ensemble": [x.state_dict() for x in ms]}))
             policy = members[0]
             state = {"policy": policy.state_dict(), "ensemble": [m.state_dict() for m in members]}
         atomic_torch_save({**state, "config": cfg.__dict__}, run.checkpoint_path)

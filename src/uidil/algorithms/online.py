@@ -206,6 +206,8 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
             if trainer.step >= trainer.next_eval or trainer.step >= cfg.steps:
                 t1 = time.perf_counter()
                 returns, lengths = collector.evaluate(NumpyActor(trainer.policy))
+                run.save_best({"policy": trainer.policy.state_dict()}, trainer.step, float(returns.mean()),
+                              trainer.eval_returns)
                 trainer.eval_returns.append(float(returns.mean()))
                 log.append({"step": trainer.step, "iteration": trainer.iteration,
                             "eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std()),

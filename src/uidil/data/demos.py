@@ -117,6 +117,59 @@ class Demonstrations:
         except (TypeError, ValueError) as exc:
             raise UidError(f"metadata must be JSON-serialisable: {exc}") from exc
 
+    @classmethod
+    def from_arrays(cls, observations: Any, actions: Any, *, task: str | None,
+                    sources: Sequence[Any] | np.ndarray | None = None,
+                    episode_ends: Sequence[int] | np.ndarray | None = None,
+                    rewards: Any = None, terminated: Sequence[bool] | np.ndarray | None = None,
+                    metadata: dict[str, Any] | None = None) -> Demonstrations:
+        """A set from plain arrays, rows in episode order.
+
+        - ``observations`` [N, obs_dim], ``actions`` [N, act_dim];
+        - ``episode_ends``: the row index of the last transition of each episode (default: one
+          episode of all N rows); the next observation of a row is the following row inside its
+          episode and unknown at an episode's end;
+        - ``sources``: one label per row (any hashable: names or numbers), which demonstrator made
+          it; a hidden label, for analyses only (default: one unlabeled source);
+        - ``rewards`` [N] (optional, hidden); ``terminated``: one flag per episode, True where it
+          truly ended (default: every episode was cut by a time limit);
+        - ``task``: the task the demonstrations were recorded on (checked against a run's task).
+        """
+        obs = _floats("observations", observations, 2)
+        n = obs.shape[0]
+        if n == 0:
+            raise UidError("a demonstration set needs at least one transition, got 0")
+        ends = np.asarray([n - 1] if episode_ends is None else episode_ends)
+        if ends.ndim != 1 or ends.size == 0 or not np.issubdtype(ends.dtype, np.integer):
+            raise UidError(f"episode_ends must be a non-empty list of row indices, got {ends!r}")
+        if np.any(np.diff(ends) <= 0) or ends[0] < 0 or ends[-1] != n - 1:
+            raise UidError(f"episode_ends must increase strictly and end with the last row ({n - 1}), got "
+                           f"{ends.tolist()[:5]}{'...' if ends.size > 5 else ''} ending at {int(ends[-1])}")
+        end = np.zeros(n, bool)
+        end[ends] = True
+        term_ep = np.zeros(ends.size, bool) if terminated is None else np.asarray(terminated, dtype=bool)
+        if term_ep.shape != (ends.size,):
+            raise UidError(f"terminated must have one flag per episode ({ends.size}), got shape {term_ep.shape}")
+        term = np.zeros(n, bool)
+        term[ends] = term_ep
+        nxt = obs.copy()
+        nxt[:-1][~end[:-1]] = obs[1:][~end[:-1]]
+        names: tuple[str, ...] = (UNLABELED,)
+        src = None
+        if sources is not None:
+            labels = np.asarray(sources)
+            if labels.shape != (n,):
+                raise UidError(f"sources must have one label per row ({n}), got shape {labels.shape}")
+            uniq, first, src = np.unique(labels, return_index=True, return_inverse=True)
+            order = np.argsort(first)  # sources numbered in order of first appearance
+            rank = np.empty_like(order)
+            rank[order] = np.arange(order.size)
+            names = tuple(str(u) for u in uniq[order])
+            src = rank[src.reshape(-1)].astype(np.int64)
+        return cls(observations=obs, actions=actions, next_observations=nxt, next_known=~end, terminated=term,
+                   truncated=end & ~term, rewards=rewards, source=src, source_names=names, task=task,
+                   metadata=dict(metadata or {}))
+
     # --- sizes and episodes -------------------------------------------------------------------
 
     @property

@@ -8,13 +8,15 @@ observation size in some cases (Ant's contact forces), so sizes are read off a b
 from __future__ import annotations
 
 import ast
+import difflib
 import functools
+import importlib
 import json
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
-from uidil.errors import UidError, unknown_name
+from uidil.errors import UidError
 
 #: Tasks and the keyword arguments uidil passes by default.
 #: ``Ant-v4`` is built with contact forces so that its 111-dim observation matches the UID
@@ -66,15 +68,43 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def gym_id(name: str) -> str:
+    """The gymnasium id of a task name; ``module:EnvId`` imports ``module`` first (which registers
+    its environments, like rl-zoo's ``--gym-packages``) and gives ``EnvId``."""
+    if ":" not in name:
+        return name
+    module, _, env_id = name.partition(":")
+    if not module or not env_id:
+        raise UidError(f"task {name!r}: expected module:EnvId, e.g. my_package.envs:MyEnv-v0")
+    try:
+        importlib.import_module(module)
+    except ImportError as exc:
+        raise UidError(f"task {name}: cannot import module {module!r} ({exc}); install it, or check the name") from None
+    return env_id
+
+
 def check_task_name(name: str) -> str:
-    if name not in TASKS:
-        raise unknown_name("task", name, TASKS)
-    return name
+    """Accept uidil's tasks (:data:`TASKS`, with their defaults), any id registered with gymnasium
+    (``Humanoid-v5``) and ``module:EnvId``; anything else is refused with the closest names."""
+    if name in TASKS:
+        return name
+    import gymnasium as gym
+
+    env_id = gym_id(name)
+    if env_id in gym.registry:
+        return name
+    known = sorted(set(TASKS) | {i for i in gym.registry if "/" not in i or i.startswith("uidil/")})
+    lower = {k.lower(): k for k in known}
+    close = [lower[c] for c in difflib.get_close_matches(env_id.lower(), list(lower), n=3, cutoff=0.5)]
+    hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+    where = f" (module {name.partition(':')[0]} was imported but registers no {env_id!r})" if ":" in name else ""
+    raise UidError(f"unknown task {name!r}{where}.{hint} uidil's tasks: {', '.join(sorted(TASKS))}; any id registered "
+                   f"with gymnasium (e.g. Humanoid-v5) or module:EnvId (the module registers it) works too.")
 
 
 def task_kwargs(name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     check_task_name(name)
-    kw = {**TASKS[name], **(overrides or {})}
+    kw = {**TASKS.get(name, {}), **(overrides or {})}
     limit = kw.get("max_episode_steps")
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit <= 0):
         raise UidError(f"max_episode_steps must be a positive integer, got {limit!r} "
@@ -109,10 +139,11 @@ def make_env(name: str, kwargs: dict[str, Any] | None = None, **make_kwargs: Any
         from uidil.envs import toy
 
         toy.register()
+    env_id = gym_id(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            return gym.make(name, disable_env_checker=True, **kw, **make_kwargs)
+            return gym.make(env_id, disable_env_checker=True, **kw, **make_kwargs)
         except TypeError as exc:
             raise UidError(f"task {name} does not accept these keyword arguments {kw}: {exc}") from exc
 

@@ -20,7 +20,8 @@ BACKENDS = ("local", "ray")
 def sweep_command(
     spec: Annotated[str, typer.Argument(help="Spec file (TOML, see experiments/), or 'status' to show a sweep folder.")],
     folder: Annotated[Optional[Path], typer.Argument(help="With 'status': the sweep folder.")] = None,
-    out: Annotated[Optional[Path], typer.Option(help="Sweep folder: one run folder per run, resumable.")] = None,
+    out: Annotated[Optional[Path], typer.Option(help="Sweep folder: one run folder per run, resumable. Required "
+                                                "to run a spec (not with --dry-run or status).")] = None,
     backend: Annotated[str, typer.Option(help="local (subprocesses of this machine) or ray (a Ray cluster).")
                        ] = "local",
     workers: Annotated[Optional[int], typer.Option(help="Runs at once (local default 1; ray default: the cluster's "

@@ -1,0 +1,227 @@
+"""The Python API: train from a :class:`TrainConfig`, load and use a trained policy.
+
+```python
+import uidil
+
+demos = uidil.load_demonstrations("d2.h5")           # or uidil.Demonstrations.from_arrays(...)
+cfg = uidil.TrainConfig(method="uid-gail", task="HalfCheetah-v5", steps=1_000_000, out="runs/uid0")
+summary = uidil.train(cfg, demos)                    # the run folder is summary["run_dir"]
+policy = uidil.load_policy(summary["run_dir"])       # checkpoint="best" for the best evaluation
+action, _ = policy.predict(obs)                      # one observation or a batch, as in SB3
+policy.save("uid0-policy.pt")                        # weights with the observation normaliser
+```
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from uidil.config import TrainConfig
+from uidil.data.demos import Demonstrations
+from uidil.data.formats import load as _load_file
+from uidil.data.formats import save as _save_file
+from uidil.errors import UidError
+from uidil.fileio import atomic_path
+from uidil.nets import GaussianPolicy, NumpyActor
+
+#: ``format`` key of a policy file written by :meth:`Policy.save`
+POLICY_FORMAT = "uidil-policy"
+CHECKPOINTS = ("latest", "best")
+
+
+def load_demonstrations(path: str | Path) -> Demonstrations:
+    """A demonstration set from a uidil file (``uid demos import`` / ``collect`` / ``mix`` make them),
+    or one shipped with the package by name: ``halfcheetah-v5-d2``, ``halfcheetah-v5-d1``."""
+    from uidil.quickstart import shipped_dataset
+
+    if not Path(path).exists() and Path(str(path)).suffix == "":
+        shipped = shipped_dataset(f"{path}.h5")
+        if shipped is not None:
+            return _load_file(shipped)
+    return _load_file(path)
+
+
+def train(config: TrainConfig, demos: Demonstrations | str | Path | None = None, *, overwrite: bool = False,
+          resume: bool = False, progress: bool = False) -> dict[str, Any]:
+    """Train one run into ``config.out`` (a run folder, as ``uid train`` writes it).
+
+    ``demos``: a :class:`Demonstrations` object (saved into the run folder as ``demos.h5``, so that
+    the run can be resumed), a path to a demonstration file, or None to use ``config.demos``
+    (RL on the environment's reward needs none). Every check happens before training. Returns the
+    summary (``summary.json``) with ``run_dir``, the run folder.
+    """
+    from uidil.algorithms.run import train_run
+
+    if not isinstance(config, TrainConfig):
+        raise UidError(f"config must be a uidil.TrainConfig, got {type(config).__name__}")
+    if not config.out:
+        raise UidError("config.out is required: the run folder to create, e.g. TrainConfig(..., out='runs/uid0')")
+    out = Path(config.out).expanduser().resolve()
+    made: Path | None = None
+    if isinstance(demos, Demonstrations):
+        if resume:
+            raise UidError("resume continues the run folder's own demonstrations: pass demos=None with resume=True")
+        from uidil.runs import RunDir
+
+        RunDir(out).check_new(overwrite)
+        existed = out.exists()
+        made = _save_file(demos, out / "demos.h5", overwrite=True)
+        cfg = dataclasses.replace(config, out=str(out), demos=str(made))
+    elif demos is not None:
+        cfg = dataclasses.replace(config, out=str(out), demos=str(Path(demos).expanduser().resolve()))
+    else:
+        demos_path = str(Path(config.demos).expanduser().resolve()) if config.demos else ""
+        cfg = dataclasses.replace(config, out=str(out), demos=demos_path)
+    try:
+        summary = train_run(cfg, overwrite=overwrite, resume=resume, progress=progress)
+    except UidError:
+        if made is not None and not (out / "config.json").exists():  # refused before training: leave nothing
+            made.unlink(missing_ok=True)
+            if not existed:
+                shutil.rmtree(out, ignore_errors=True)
+        raise
+    return {**summary, "run_dir": str(out)}
+
+
+class Policy:
+    """A trained policy: its network(s) with the observation normaliser, and its task's action bounds.
+
+    ``predict(observation, deterministic=True)`` takes one observation ``[obs_dim]`` or a batch
+    ``[B, obs_dim]`` and returns ``(action, None)`` like Stable-Baselines3's ``predict`` (the second
+    item is the recurrent state, which these policies do not have): the mean action, or a sample
+    with ``deterministic=False``, clipped to the action space as the simulator receives it. A BCND
+    policy is its ensemble: the members' mean, or one member's sample per row.
+    """
+
+    def __init__(self, networks: list[GaussianPolicy], *, task: str, env_kwargs: dict[str, Any] | None,
+                 action_low: np.ndarray, action_high: np.ndarray, info: dict[str, Any] | None = None,
+                 seed: int | None = None) -> None:
+        if not networks:
+            raise UidError("a policy needs at least one network")
+        self.networks = networks
+        self.task = task
+        self.env_kwargs = dict(env_kwargs or {})
+        self.action_low = np.asarray(action_low, np.float32)
+        self.action_high = np.asarray(action_high, np.float32)
+        self.info = dict(info or {})
+        self._actors = [NumpyActor(net) for net in networks]
+        self._rng = np.random.default_rng(seed)
+        first = networks[0]
+        self.obs_dim = int(first.mu[0].in_features)
+        self.act_dim = int(first.log_std.shape[0])
+
+    def __repr__(self) -> str:
+        members = f", ensemble of {len(self.networks)}" if len(self.networks) > 1 else ""
+        return f"Policy(task={self.task!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}{members})"
+
+    def mean_action(self, obs: np.ndarray) -> np.ndarray:
+        """The mean action of a batch (the members' mean for an ensemble), not clipped."""
+        return np.mean([a.mean_action(obs) for a in self._actors], axis=0)
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+                ) -> tuple[np.ndarray, None]:
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
+            raise UidError(f"predict expects an observation of size {self.obs_dim} or a batch [B, {self.obs_dim}] "
+                           f"({self.task}), got shape {obs.shape}")
+        if not np.isfinite(batch).all():
+            raise UidError("predict got an observation with NaN or infinite values")
+        if deterministic:
+            act = self.mean_action(batch)
+        else:
+            pick = self._rng.integers(len(self._actors), size=batch.shape[0])
+            act = np.empty((batch.shape[0], self.act_dim), np.float32)
+            for k, actor in enumerate(self._actors):
+                rows = pick == k
+                if rows.any():
+                    act[rows] = actor.act(batch[rows], self._rng)[0]
+        act = np.clip(act, self.action_low, self.action_high).astype(np.float32)
+        return (act[0] if single else act), None
+
+    def save(self, path: str | Path) -> Path:
+        """Write the policy to one file (atomically): weights, observation normaliser, sizes and bounds;
+        :func:`load_policy` reads it back without the run folder or the environment."""
+        path = Path(path)
+        first = self.networks[0]
+        hidden = tuple(int(m.out_features) for m in first.mu if isinstance(m, torch.nn.Linear))[:-1]
+        blob = {"format": POLICY_FORMAT, "version": 1, "task": self.task, "env_kwargs": self.env_kwargs,
+                "obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": hidden,
+                "obs_norm": not isinstance(first.norm, torch.nn.Identity), "tanh_mean": first.tanh_mean,
+                "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
+                "networks": [net.state_dict() for net in self.networks], "info": self.info}
+        try:
+            with atomic_path(path) as tmp:
+                torch.save(blob, tmp)
+        except OSError as exc:
+            raise UidError(f"cannot write {path}: {exc.strerror or exc}") from None
+        return path
+
+
+def load_policy(path: str | Path, checkpoint: str = "latest", seed: int | None = None) -> Policy:
+    """A trained policy from a run folder (``checkpoint``: ``latest``, the end of training, or
+    ``best``, the best evaluation), or from a file written by :meth:`Policy.save`."""
+    path = Path(path)
+    if path.is_dir():
+        return _from_run(path, checkpoint, seed)
+    if not path.exists():
+        raise UidError(f"{path} does not exist: not a run folder or a policy file")
+    blob = _torch_load(path)
+    if not isinstance(blob, dict) or blob.get("format") != POLICY_FORMAT:
+        raise UidError(f"{path} is not a policy file written by Policy.save (for a run folder, pass the folder)")
+    nets = [_network(blob["obs_dim"], blob["act_dim"], tuple(blob["hidden"]), blob["obs_norm"], blob["tanh_mean"],
+                     sd, path) for sd in blob["networks"]]
+    return Policy(nets, task=blob["task"], env_kwargs=blob.get("env_kwargs"), action_low=blob["action_low"],
+                  action_high=blob["action_high"], info=blob.get("info"), seed=seed)
+
+
+def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
+    from uidil.envs.registry import task_spec
+    from uidil.errors import unknown_name
+    from uidil.runs import RunDir
+
+    if checkpoint not in CHECKPOINTS:
+        raise unknown_name("checkpoint", checkpoint, CHECKPOINTS)
+    run = RunDir(run_dir)
+    if not run.config_path.exists():
+        raise UidError(f"{run_dir} is not a run folder (no config.json)")
+    cfg = TrainConfig.from_dict(run.read_config())
+    file = run.checkpoint_path if checkpoint == "latest" else run.best_path
+    if not file.exists():
+        raise UidError(f"{run_dir} has no checkpoints/{file.name} yet" +
+                       (" (best.pt is written at each evaluation that beats the earlier ones)"
+                        if checkpoint == "best" else ""))
+    state = _torch_load(file)
+    spec = task_spec(cfg.task, cfg.env_kwargs)
+    sds = state["ensemble"] if "ensemble" in state else [state["policy"]]
+    nets = [_network(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.obs_norm, cfg.policy_mean == "tanh", sd, file)
+            for sd in sds]
+    info = {"run_dir": str(run_dir), "checkpoint": checkpoint, "method": cfg.method, "seed": cfg.seed,
+            "step": state.get("step"), "eval_return": state.get("eval_return")}
+    return Policy(nets, task=cfg.task, env_kwargs=cfg.env_kwargs, action_low=np.asarray(spec.action_low),
+                  action_high=np.asarray(spec.action_high), info=info, seed=seed)
+
+
+def _torch_load(path: Path) -> Any:
+    try:
+        return torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as exc:  # noqa: BLE001 - a corrupt or foreign file, said in one line
+        raise UidError(f"cannot read {path}: {type(exc).__name__}: {exc}") from None
+
+
+def _network(obs_dim: int, act_dim: int, hidden: tuple[int, ...], obs_norm: bool, tanh_mean: bool,
+             state_dict: dict[str, Any], where: Path) -> GaussianPolicy:
+    net = GaussianPolicy(obs_dim, act_dim, hidden, 0.0, obs_norm, tanh_mean)
+    try:
+        net.load_state_dict(state_dict)
+    except RuntimeError as exc:
+        raise UidError(f"{where}: the weights do not fit a policy of sizes {obs_dim} -> {hidden} -> {act_dim}: "
+                       f"{str(exc).splitlines()[0]}") from None
+    return net.eval()
