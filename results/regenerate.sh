@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
-step=${1:-all}
+step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts or shipped-demos
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
   uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
@@ -27,4 +27,7 @@ fi
 if [ "$step" = all ] || [ "$step" = experts ]; then
   uid sweep experiments/experts.toml --out sweeps/experts
   uid report sweeps/experts --out results/experts --keep-runs --title "TRPO experts (v5), seed 0"
+fi
+if [ "$step" = all ] || [ "$step" = shipped-demos ]; then
+  bash results/shipped-demos/run.sh  # the expert sweep, then uid demos collect into src/uidil/datasets/
 fi
