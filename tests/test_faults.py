@@ -283,19 +283,30 @@ def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, t
     assert rows(run) == rows(whole / name)
 
 
-def test_ctrl_c_of_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(tmp_path, toy_demos):
-    """SIGINT to the sweep's process group (a Ctrl-C in its terminal): exit 130 with the command
-    that resumes, the run stopped at a checkpoint, and the resumed run equals an uninterrupted one."""
+@pytest.mark.parametrize("how", ["SIGINT, driver in the background", "SIGTERM"])
+def test_a_signal_to_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(tmp_path, toy_demos, how):
+    """SIGINT to the sweep's process group (a Ctrl-C in its terminal, or kill -INT of a job started
+    with ``&``, where SIGINT is ignored by the driver unless it says otherwise) or SIGTERM (a batch
+    scheduler): exit 130 with the command that resumes, the run stopped at a checkpoint, no
+    further run started, and the resumed sweep equal to an uninterrupted one."""
     from uidil.experiments.sweep import read_plan, sweep_status
 
-    spec = tmp_path / "spec.toml"
-    spec.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = [0]\nsteps = 16000\n'
-                    f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE)
+    def spec(seeds: list[int], name: str) -> Path:
+        p = tmp_path / name
+        p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = {seeds}\nsteps = 16000\n'
+                     f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE)
+        return p
+
+    background = how.startswith("SIGINT")
+    sig = signal.SIGINT if background else signal.SIGTERM
     whole, stopped = tmp_path / "whole", tmp_path / "stopped"
-    assert runner.invoke(app, ["sweep", str(spec), "--out", str(whole)]).exit_code == 0
+    assert runner.invoke(app, ["sweep", str(spec([0], "one.toml")), "--out", str(whole)]).exit_code == 0
     name = next(iter(read_plan(whole)))
-    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(spec), "--out", str(stopped)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    two = spec([0, 1], "two.toml")
+    ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if background else None
+    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(two), "--out", str(stopped)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                            preexec_fn=ignore)
     try:
         deadline = time.time() + 120
         while time.time() < deadline:
@@ -307,14 +318,15 @@ def test_ctrl_c_of_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(tmp
                 break
             assert proc.poll() is None, "the sweep ended before it could be stopped"
             time.sleep(0.02)
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, sig)
         out, _ = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, out
-    assert f"uid sweep {spec} --out {stopped}" in out and "Traceback" not in out
-    assert [s.state for s in sweep_status(stopped)] == ["interrupted"]
-    assert runner.invoke(app, ["sweep", str(spec), "--out", str(stopped)]).exit_code == 0
+    flat = " ".join(out.split())
+    assert f"uid sweep {two} --out {stopped}" in flat and "Traceback" not in out and "[retry]" not in out
+    assert [s.state for s in sweep_status(stopped)] == ["interrupted", "pending"]
+    assert runner.invoke(app, ["sweep", str(two), "--out", str(stopped)]).exit_code == 0
     rows = lambda d: [json.loads(x)["eval/return_mean"] for x in (d / "metrics.jsonl").read_text().splitlines()]
     assert rows(stopped / name) == rows(whole / name)

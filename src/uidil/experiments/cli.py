@@ -77,10 +77,11 @@ def sweep_command(
     console.print(f"{len(s.runs)} runs of {spec} -> {out} ({backend}, {be.workers} at a time)", soft_wrap=True)
 
     def event(kind: str, state) -> None:
-        extra = f": {state.error}" if kind in ("retry", "failed") and state.error else ""
+        extra = f": {state.error}" if kind in ("retry", "failed", "interrupted") and state.error else ""
         ret = f", final return {state.final_return:.1f}" if kind == "done" and state.final_return is not None else ""
         console.print(f"[{kind}] {state.name}{ret}{extra}", highlight=False, markup=False, soft_wrap=True)
 
+    _stop_on_signals()
     try:
         states = run_sweep(s, out, be, retries=retries, on_event=event, retry_failed=retry_failed)
     except KeyboardInterrupt:
@@ -94,6 +95,24 @@ def sweep_command(
                       f"run them again with: uid sweep {spec} --out {out} --retry-failed",
                       soft_wrap=True)
         raise typer.Exit(1)
+
+
+def _stop_on_signals() -> None:
+    """SIGINT and SIGTERM stop the sweep the way Ctrl-C does (its runs checkpoint, the command that
+    resumes is printed), also when SIGINT was ignored (a job started in the background with ``&``,
+    whose runs still stop on it) and for SIGTERM (a scheduler's stop), which would otherwise kill the
+    driver at once and leave its runs to die by the parent-death signal without a checkpoint."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def stop(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
 
 
 def show_plan(spec, out: Path | None) -> None:

@@ -275,6 +275,10 @@ def _last_lines(path: Path, n: int = 3) -> str:
     return (errors[-1] if errors else " | ".join(lines[-n:]))[:500]
 
 
+#: a run's exit after SIGINT / SIGTERM with its checkpoint saved (128 + the signal)
+INTERRUPTED_EXITS = ("exit code 130", "exit code 143")
+
+
 def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_seconds: float = 0.2,
               on_event: Callable[[str, RunState | None], None] | None = None,
               retry_failed: bool = False) -> list[RunState]:
@@ -350,13 +354,18 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
                 attempts = int(status.get("attempts", 0)) + 1
                 msg = error or "finished without a summary"
                 detail = _last_lines(root / name / LOG)
-                record(name, {"state": "failed", "attempts": attempts, "error": f"{msg}: {detail}" if detail else msg})
+                if error in INTERRUPTED_EXITS:  # stopped by a signal sent to it alone, after a checkpoint
+                    record(name, {"state": "interrupted", "attempts": attempts,
+                                  "error": f"{msg} (stopped by a signal; resumes from its checkpoint)"})
+                else:
+                    record(name, {"state": "failed", "attempts": attempts,
+                                  "error": f"{msg}: {detail}" if detail else msg})
                 state = state_of(name)
                 if attempts <= retries:
                     queue.append(name)
                     emit("retry", state)
                 else:
-                    emit("failed", state)
+                    emit("interrupted" if error in INTERRUPTED_EXITS else "failed", state)
     except BaseException:
         for handle in active.values():
             backend.stop(handle)
