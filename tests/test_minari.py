@@ -203,3 +203,21 @@ def test_a_clear_error_without_minari(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "minari", None)  # import minari now raises ImportError
     with pytest.raises(UidError, match=r'need the minari package: pip install -e "\.\[minari\]"'):
         import_minari("anything-v0")
+
+
+def test_the_command_line_exports_and_imports_minari(minari_root: Path, tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from uidil.cli import app
+    from uidil.data import load, save
+
+    runner = CliRunner()
+    src = save(small("Pendulum-v1"), tmp_path / "s.h5")
+    res = runner.invoke(app, ["demos", "export", str(src), "--format", "minari", "--out", "uidil/cli-v0"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["demos", "export", str(src), "--format", "minari", "--out", "uidil/cli-v0"])
+    assert res.exit_code == 2 and "overwrite" in res.output
+    res = runner.invoke(app, ["demos", "import", "uidil/cli-v0", "--format", "minari", "--task", "Pendulum-v1",
+                              "--out", str(tmp_path / "back.h5")])
+    assert res.exit_code == 0, res.output
+    assert_same(load(src), load(tmp_path / "back.h5"))

@@ -148,3 +148,25 @@ def test_export_refuses_a_folder_and_leaves_no_temporary_file(tmp_path: Path) ->
         export_npz(small(), tmp_path)
     export_npz(small(), tmp_path / "sub" / "d.npz")
     assert sorted(p.name for p in (tmp_path / "sub").iterdir()) == ["d.npz"]
+
+
+def test_the_command_line_exports_and_imports_npz(tmp_path):
+    from typer.testing import CliRunner
+
+    from uidil.cli import app
+    from uidil.data import load, save
+    from uidil.quickstart import shipped_dataset
+
+    runner = CliRunner()
+    src = shipped_dataset("halfcheetah-v5-d2.h5")
+    res = runner.invoke(app, ["demos", "export", str(src), "--format", "npz", "--out", str(tmp_path / "d.npz")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["demos", "import", str(tmp_path / "d.npz"), "--format", "npz", "--task",
+                              "HalfCheetah-v5", "--out", str(tmp_path / "back.h5")])
+    assert res.exit_code == 0, res.output
+    a, b = load(src), load(tmp_path / "back.h5")
+    assert a.n == b.n and a.source_names == b.source_names
+    assert np.array_equal(a.observations, b.observations) and np.array_equal(a.source, b.source)
+    assert np.array_equal(a.terminated, b.terminated) and np.array_equal(a.truncated, b.truncated)
+    res = runner.invoke(app, ["demos", "export", str(src), "--format", "parquet", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "Valid: minari, npz" in res.output

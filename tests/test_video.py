@@ -110,3 +110,18 @@ def test_no_backend_says_what_to_install(monkeypatch: pytest.MonkeyPatch) -> Non
 def test_the_probe_reports_a_missing_library() -> None:
     error = video._probe("no-such-backend")
     assert error is not None and error  # mujoco refuses an unknown MUJOCO_GL in the subprocess
+
+
+def test_uid_eval_video(backend: str, run_dir: Path, tmp_path: Path) -> None:
+    from uidil.cli import app
+
+    out = tmp_path / "v.mp4"
+    args = ["eval", str(run_dir), "--video", str(out), "--video-steps", "4", "--size", "64x48"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "5 frames" in res.output and out.exists()
+    assert decode(out)[0]["size"] == (64, 48)
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2 and "overwrite" in res.output
+    res = CliRunner().invoke(app, ["eval", str(run_dir), "--video", str(out), "--size", "64by48"])
+    assert res.exit_code == 2 and "WIDTHxHEIGHT" in res.output

@@ -95,6 +95,8 @@ def evaluate(
                                                   "(offscreen MuJoCo: pip install 'uidil[video]', and EGL or OSMesa: "
                                                   "see docs/formats.md).")] = None,
     video_episodes: Annotated[int, typer.Option(help="Episodes in the video.")] = 1,
+    video_steps: Annotated[Optional[int], typer.Option(help="Stop each video episode after this many steps "
+                                                       "(default: the task's limit).")] = None,
     size: Annotated[str, typer.Option(help="Video frame size WIDTHxHEIGHT.")] = "480x480",
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --video file.", show_default=False)] = False,
 ) -> None:
@@ -109,7 +111,7 @@ def evaluate(
         except ValueError:
             raise UidError(f"--size expects WIDTHxHEIGHT such as 480x480, got {size!r}") from None
         info = record_video(run_dir, video, episodes=video_episodes, seed=seed, width=width, height=height,
-                            overwrite=overwrite, checkpoint=checkpoint)
+                            max_episode_steps=video_steps, overwrite=overwrite, checkpoint=checkpoint)
         rets = ", ".join(f"{r:.1f}" for r in info["returns"])
         console.print(f"{info['path']}: {info['frames']} frames at {info['fps']} fps ({info['backend']}), episode "
                       f"returns {rets}", highlight=False)

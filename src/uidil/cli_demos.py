@@ -15,6 +15,7 @@ from rich.table import Table
 
 from uidil.data.demos import Demonstrations
 from uidil.data.formats import import_uid_h5, load, save
+from uidil.data.robomimic import import_robomimic
 from uidil.envs.registry import parse_env_kwargs
 from uidil.errors import RunInterrupted, UidError, unknown_name
 from uidil.fileio import disk_full, disk_full_message
@@ -25,8 +26,34 @@ app = typer.Typer(
     no_args_is_help=True,
 )
 
+def _each(read: Callable[..., Demonstrations]) -> Callable[..., Demonstrations]:
+    """An importer of several inputs from one of a single input: their sets concatenated."""
+
+    def many(paths: Any, task: str | None = None, env_kwargs: dict[str, Any] | None = None) -> Demonstrations:
+        items = [paths] if isinstance(paths, (str, Path)) else list(paths)
+        return Demonstrations.concatenate([read(str(p), task=task) for p in items])
+
+    return many
+
+
+def _import_npz(paths: Any, task: str | None = None, env_kwargs: dict[str, Any] | None = None) -> Demonstrations:
+    from uidil.data.npz_io import import_npz
+
+    return _each(import_npz)(paths, task, env_kwargs)
+
+
+def _import_minari(paths: Any, task: str | None = None, env_kwargs: dict[str, Any] | None = None) -> Demonstrations:
+    from uidil.data.minari_io import import_minari
+
+    return _each(import_minari)(paths, task, env_kwargs)
+
+
 #: Importers by --format name.
-FORMATS: dict[str, Callable[..., Demonstrations]] = {"uid-h5": import_uid_h5}
+FORMATS: dict[str, Callable[..., Demonstrations]] = {"uid-h5": import_uid_h5, "robomimic": import_robomimic,
+                                                     "npz": _import_npz, "minari": _import_minari}
+EXPORTS = ("npz", "minari")
+#: options only some formats read
+FORMAT_OPTIONS = {"--obs-keys": ("robomimic",), "--masks": ("robomimic",)}
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -120,27 +147,76 @@ def _print_info(demos: Demonstrations, path: Path) -> None:
 @app.command("import")
 @friendly
 def import_(
-    paths: Annotated[list[Path], typer.Argument(help="Demonstration files; each becomes one source.")],
+    paths: Annotated[list[Path], typer.Argument(help="Demonstration files (uid-h5: each becomes one source; minari: "
+                                                "dataset ids or folders).")],
     task: Annotated[str, typer.Option("--task", help="Task the demonstrations are for, e.g. HalfCheetah-v5.")],
     out: Annotated[Path, typer.Option("--out", help="uidil demonstration file (.h5) to write.")],
-    format: Annotated[str, typer.Option("--format", help="Format of the input files: uid-h5.")] = "uid-h5",
+    format: Annotated[str, typer.Option("--format", help="Format of the input: uid-h5 (the UID authors' files), "
+                                        "robomimic (robomimic / robosuite datasets), npz or minari (local Minari "
+                                        "datasets); see docs/formats.md.")] = "uid-h5",
     env_kwarg: Annotated[
         list[str] | None, typer.Option("--env-kwarg", help="Task keyword argument KEY=VALUE (repeatable).")
     ] = None,
+    obs_keys: Annotated[list[str] | None, typer.Option(
+        "--obs-keys", help="robomimic: observation keys to concatenate, in this order (comma-separated or "
+                           "repeated; default: every low-dimensional key, sorted by name).")] = None,
+    masks: Annotated[list[str] | None, typer.Option(
+        "--masks", help="robomimic: masks (mask/<name>) that become the sources, comma-separated or repeated "
+                        "(default: worse, okay, better where the file has them, else one source per file).")
+    ] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
-    """Import demonstration files (one source per file) into one uidil demonstration file."""
+    """Import demonstration files into one uidil demonstration file: uid-h5 gives one source per
+    file, robomimic one per mask (or per file)."""
     if format not in FORMATS:
         raise unknown_name("format", format, FORMATS)
+    extra = {"obs_keys": _split(obs_keys), "masks": _split(masks)}
+    for (option, formats), value in zip(FORMAT_OPTIONS.items(), extra.values()):
+        if value and format not in formats:
+            raise UidError(f"{option} is for --format {' or '.join(formats)}, not {format}")
     if out.exists() and not overwrite:
         raise UidError(f"{out} already exists; pass --overwrite to replace it")
-    demos = FORMATS[format](paths, task=task, env_kwargs=parse_env_kwargs(env_kwarg))
+    kwargs = {k: v for k, v in extra.items() if v}
+    demos = FORMATS[format](paths, task=task, env_kwargs=parse_env_kwargs(env_kwarg), **kwargs)
     save(demos, out, overwrite=overwrite)
     typer.echo(
         f"wrote {out}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
         f"{len(demos.source_names)} sources, task {task}"
     )
     _print_info(demos, out)
+
+
+def _split(items: list[str] | None) -> list[str] | None:
+    """The values of a repeatable option, each split at commas, in order (None when empty)."""
+    out = [part.strip() for item in items or [] for part in item.split(",") if part.strip()]
+    return out or None
+
+
+@app.command("export")
+@friendly
+def export(
+    path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
+    format: Annotated[str, typer.Option("--format", help="npz (a NumPy archive) or minari (a local Minari "
+                                        "dataset).")],
+    out: Annotated[str, typer.Option("--out", help="npz: the .npz file to write; minari: the dataset id, e.g. "
+                                     "uidil/halfcheetah-d2-v0 (written under Minari's local root, "
+                                     "MINARI_DATASETS_PATH).")],
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
+) -> None:
+    """Export a uidil demonstration file with every transition and its source, as .npz or Minari."""
+    if format not in EXPORTS:
+        raise unknown_name("export format", format, EXPORTS)
+    demos = load(path)
+    if format == "npz":
+        from uidil.data.npz_io import export_npz
+
+        where = export_npz(demos, out, overwrite=overwrite)
+    else:
+        from uidil.data.minari_io import export_minari
+
+        where = export_minari(demos, out, overwrite=overwrite)
+    typer.echo(f"wrote {where}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
+               f"{len(demos.source_names)} sources ({format})")
 
 
 @app.command("info")

@@ -1,8 +1,10 @@
 """The task registry: which gymnasium environments uidil knows, and how their sizes are read.
 
-A task name is a gymnasium id such as ``HalfCheetah-v5``. Keyword arguments that gymnasium's
-constructor accepts can be set from the command line (``--env-kwarg KEY=VALUE``); they change the
-observation size in some cases (Ant's contact forces), so sizes are read off a built environment.
+A task name is a gymnasium id such as ``HalfCheetah-v5``; ``uidil/...`` tasks are this package's
+own, ``robosuite/...`` ones are built by :mod:`uidil.envs.robosuite_nut` (the robosuite extra).
+Keyword arguments that gymnasium's constructor accepts can be set from the command line
+(``--env-kwarg KEY=VALUE``); they change the observation size in some cases (Ant's contact
+forces), so sizes are read off a built environment.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ TASKS: dict[str, dict[str, Any]] = {
     # Not paper tasks: small enough for learning tests that run in seconds.
     "Pendulum-v1": {},
     "uidil/PointGoal-v0": {},
+    # RoboSuite Nut Assembly laid out like the VILD/UID human demonstrations (needs the
+    # robosuite extra; see uidil.envs.robosuite_nut and docs/tasks/nutassembly.md).
+    "robosuite/NutAssemblyRound": {},
 }
 
 
@@ -139,6 +144,11 @@ def make_env(name: str, kwargs: dict[str, Any] | None = None, **make_kwargs: Any
         from uidil.envs import toy
 
         toy.register()
+    if name.startswith("robosuite/"):
+        from uidil.envs import robosuite_nut
+
+        robosuite_nut.require_robosuite()  # without robosuite: one line saying how to install it
+        robosuite_nut.register()
     env_id = gym_id(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
