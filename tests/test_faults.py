@@ -22,6 +22,8 @@ from uidil.cli import app
 from uidil.data import Demonstrations, save
 from uidil.envs.toy import TASK_ID, scripted_demos
 
+from helpers import RESUMABLE_SETTINGS, ScriptedBackend
+
 runner = CliRunner()
 
 #: A child that rewrites every kind of file the tool writes, as fast as it can, each version
@@ -196,27 +198,7 @@ def test_a_sweep_whose_status_file_cannot_be_written_keeps_going(tmp_path, toy_d
 
     monkeypatch.setattr(sweep_mod, "atomic_write_text", write)
 
-    class Backend:
-        workers = 1
-        attempts: dict[str, int] = {}
-
-        def submit(self, root, name):
-            self.attempts[name] = self.attempts.get(name, 0) + 1
-            if name.endswith("seed1"):
-                return "failed"
-            sweep_mod.execute(root, name)
-            return "ok"
-
-        def poll(self, handle):
-            return True, None if handle == "ok" else "exit code 2: error: no space left on the device"
-
-        def stop(self, handle):
-            pass
-
-        def close(self):
-            pass
-
-    be = Backend()
+    be = ScriptedBackend(lambda name: name.endswith("seed1"), "exit code 2: error: no space left on the device")
     states = {s.name.rsplit("/", 1)[1]: s for s in sweep_mod.run_sweep(spec, tmp_path / "sw", be, retries=1,
                                                                          poll_seconds=0)}
     assert states["seed0"].state == "done"
@@ -224,17 +206,7 @@ def test_a_sweep_whose_status_file_cannot_be_written_keeps_going(tmp_path, toy_d
     assert sorted(be.attempts.values()) == [1, 2]
 
 
-RESUMABLE = """
-[settings]
-batch_size = 500
-num_envs = 2
-num_workers = 0
-eval_every = 1000
-eval_episodes = 2
-checkpoint_every = 1000
-hidden = [16, 16]
-disc_updates = 2
-"""
+RESUMABLE = RESUMABLE_SETTINGS
 
 
 def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, toy_demos):

@@ -19,6 +19,8 @@ minari = pytest.importorskip("minari", reason='Minari is not installed: pip inst
 
 from uidil.data.minari_io import export_minari, import_minari  # noqa: E402
 
+from helpers import assert_same_demos  # noqa: E402
+
 
 @pytest.fixture(autouse=True)
 def minari_root(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
@@ -59,15 +61,7 @@ def pendulum_dataset(dataset_id: str, lengths=(12, 5), info_labels=None, dict_ob
     return ds, buffers
 
 
-def assert_same(a: Demonstrations, b: Demonstrations) -> None:
-    for name in ("observations", "actions", "next_known", "terminated", "truncated", "source"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    np.testing.assert_array_equal(a.next_observations[a.next_known], b.next_observations[b.next_known])
-    assert (a.rewards is None) == (b.rewards is None)
-    if a.rewards is not None:
-        np.testing.assert_array_equal(a.rewards, b.rewards)
-    assert a.source_names == b.source_names
-    assert a.task == b.task
+assert_same = assert_same_demos
 
 
 def test_import_a_dataset_made_by_minari(minari_root: Path) -> None:

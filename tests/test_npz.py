@@ -12,6 +12,8 @@ from uidil.data import Demonstrations, import_uid_h5
 from uidil.data.npz_io import export_npz, import_npz
 from uidil.errors import UidError
 
+from helpers import assert_same_demos  # noqa: E402
+
 
 def small(rewards: bool = True) -> Demonstrations:
     """Two sources, three episodes (5 rows): terminated, truncated, terminated with an unknown next."""
@@ -26,15 +28,7 @@ def small(rewards: bool = True) -> Demonstrations:
         metadata={"note": "x"})
 
 
-def assert_same(a: Demonstrations, b: Demonstrations) -> None:
-    for name in ("observations", "actions", "next_known", "terminated", "truncated", "source"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    np.testing.assert_array_equal(a.next_observations[a.next_known], b.next_observations[b.next_known])
-    assert (a.rewards is None) == (b.rewards is None)
-    if a.rewards is not None:
-        np.testing.assert_array_equal(a.rewards, b.rewards)
-    assert a.source_names == b.source_names
-    assert a.task == b.task
+assert_same = assert_same_demos
 
 
 @pytest.mark.parametrize("rewards", [True, False])

@@ -19,6 +19,8 @@ from uidil.envs.toy import TASK_ID, scripted_demos
 from uidil.experiments.spec import load_spec
 from uidil.experiments.sweep import read_plan, run_sweep, sweep_status
 
+from helpers import RESUMABLE_SETTINGS, ScriptedBackend
+
 runner = CliRunner()
 
 
@@ -45,16 +47,7 @@ RESUMABLE = """
 methods = ["uid-gail"]
 seeds = [0]
 steps = 16000
-[settings]
-batch_size = 500
-num_envs = 2
-num_workers = 0
-eval_every = 1000
-eval_episodes = 2
-checkpoint_every = 1000
-hidden = [16, 16]
-disc_updates = 2
-"""
+""" + RESUMABLE_SETTINGS
 
 
 def evals(run: Path) -> list[float]:
@@ -98,36 +91,9 @@ def test_a_changed_spec_never_overwrites_finished_runs(tmp_path, toy_demos):
     assert before == {p: p.read_bytes() for p in out.rglob("summary.json")}
 
 
-class FlakyBackend:
-    """Fails every attempt of runs whose name contains ``bad``, runs the rest in this process."""
-
-    workers = 1
-
-    def __init__(self):
-        self.attempts: dict[str, int] = {}
-
-    def submit(self, root, name):
-        self.attempts[name] = self.attempts.get(name, 0) + 1
-        if "uid-gail" in name:
-            return "failed"
-        from uidil.experiments.sweep import execute
-
-        execute(root, name)
-        return "ok"
-
-    def poll(self, handle):
-        return True, None if handle == "ok" else "exit code 1"
-
-    def stop(self, handle):
-        pass
-
-    def close(self):
-        pass
-
-
 def test_a_failing_run_is_retried_then_recorded_while_the_others_finish(tmp_path, toy_demos):
     spec = load_spec(write_spec(tmp_path, SMALL), preset="fast")
-    backend = FlakyBackend()
+    backend = ScriptedBackend(lambda name: "uid-gail" in name)
     states = {s.name: s for s in run_sweep(spec, tmp_path / "sweep", backend, retries=2, poll_seconds=0)}
     for name, st in states.items():
         if "uid-gail" in name:

@@ -57,11 +57,12 @@ def save(demos: Demonstrations, path: PathLike, overwrite: bool = False) -> Path
     return path
 
 
-def _open(path: Path) -> h5py.File:
+def _open(path: Path, what: str = "demonstration file") -> h5py.File:
+    """Open an HDF5 input for reading, with one clear error for a missing, folder or corrupt one."""
     if not path.exists():
-        raise UidError(f"demonstration file {path} does not exist")
+        raise UidError(f"{what} {path} does not exist")
     if path.is_dir():
-        raise UidError(f"{path} is a folder, not a demonstration file")
+        raise UidError(f"{path} is a folder, not a {what}")
     try:
         return h5py.File(path, "r")
     except OSError as exc:

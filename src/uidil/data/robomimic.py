@@ -33,6 +33,7 @@ import h5py
 import numpy as np
 
 from uidil.data.demos import Demonstrations
+from uidil.data.formats import _open
 from uidil.envs.registry import check_fits, task_spec
 from uidil.errors import UidError
 
@@ -50,17 +51,6 @@ def _demo_order(name: str) -> tuple[int, str]:
 
 def _names(values: Any) -> list[str]:
     return [v.decode() if isinstance(v, bytes) else str(v) for v in np.asarray(values).reshape(-1)]
-
-
-def _open(path: Path) -> h5py.File:
-    if not path.exists():
-        raise UidError(f"robomimic dataset {path} does not exist")
-    if path.is_dir():
-        raise UidError(f"{path} is a folder, not a robomimic dataset (.hdf5)")
-    try:
-        return h5py.File(path, "r")
-    except OSError as exc:
-        raise UidError(f"{path} is not an HDF5 file or is corrupt ({exc})") from None
 
 
 def low_dim_keys(demo: h5py.Group) -> list[str]:
@@ -153,7 +143,7 @@ def read_robomimic(path: PathLike, obs_keys: Sequence[str] | None = None, masks:
                    max_steps: int = DEFAULT_MAX_EPISODE_STEPS, prefix: str | None = None) -> Demonstrations:
     """One robomimic file as demonstrations, one source per mask (or one for the file)."""
     path = Path(path)
-    with _open(path) as f:
+    with _open(path, "robomimic dataset (.hdf5)") as f:
         if "data" not in f or not isinstance(f["data"], h5py.Group):
             raise UidError(f"{path} is not a robomimic dataset: it has no 'data' group (found: "
                            f"{', '.join(sorted(f.keys())) or 'nothing'})")

@@ -1,0 +1,59 @@
+"""Helpers shared by the tests: a scripted sweep backend, and a check that two demonstration sets hold the same transitions."""
+
+from collections.abc import Callable
+
+#: spec settings of a run that takes a few seconds, with a checkpoint at every evaluation (kill tests)
+RESUMABLE_SETTINGS = """
+[settings]
+batch_size = 500
+num_envs = 2
+num_workers = 0
+eval_every = 1000
+eval_episodes = 2
+checkpoint_every = 1000
+hidden = [16, 16]
+disc_updates = 2
+"""
+
+
+class ScriptedBackend:
+    """Fails every attempt of the runs ``fails(name)`` picks (reporting ``error``), trains the rest in
+    this process; counts the attempts of each run."""
+
+    workers = 1
+
+    def __init__(self, fails: Callable[[str], bool], error: str = "exit code 1") -> None:
+        self.fails, self.error = fails, error
+        self.attempts: dict[str, int] = {}
+
+    def submit(self, root, name):
+        from uidil.experiments.sweep import execute
+
+        self.attempts[name] = self.attempts.get(name, 0) + 1
+        if self.fails(name):
+            return "failed"
+        execute(root, name)
+        return "ok"
+
+    def poll(self, handle):
+        return True, None if handle == "ok" else self.error
+
+    def stop(self, handle):
+        pass
+
+    def close(self):
+        pass
+
+
+def assert_same_demos(a, b) -> None:
+    """Every transition, flag, reward and source of ``a`` equals ``b``'s (next observations where known)."""
+    import numpy as np
+
+    for name in ("observations", "actions", "next_known", "terminated", "truncated", "source"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_array_equal(a.next_observations[a.next_known], b.next_observations[b.next_known])
+    assert (a.rewards is None) == (b.rewards is None)
+    if a.rewards is not None:
+        np.testing.assert_array_equal(a.rewards, b.rewards)
+    assert a.source_names == b.source_names
+    assert a.task == b.task
