@@ -21,6 +21,11 @@ REFERENCE: dict[str, tuple[float, float]] = {
     "HalfCheetah-v5": (12_531.0, 32_875.0),
     "Walker2d-v5": (8_839.0, 12_382.0),
 }
+#: tasks measured otherwise: robosuite/NutAssemblyRound by a 20,000-step ``uid train --method uid-gail``
+#: (784 training steps/s, evaluation 20,000 steps in 16.2 s; docs/tasks/nutassembly.md), 2026-12-14
+MEASURED_ELSEWHERE: dict[str, tuple[float, float, str]] = {
+    "robosuite/NutAssemblyRound": (784.0, 1_235.0, "docs/tasks/nutassembly.md"),
+}
 #: when a task is not in the table: HalfCheetah-v5's numbers scaled by this (a guess, said so in the output)
 UNKNOWN_TASK = (10_000.0, 25_000.0)
 #: offline methods (BC, BCND): gradient steps per second and evaluation episodes (rough; small next to RL runs)
@@ -33,6 +38,8 @@ def throughput(task: str, measured: dict[str, tuple[float, float]] | None = None
         return (*measured[task], "finished runs")
     if task in REFERENCE:
         return (*REFERENCE[task], "benchmarks/table2_cost.py")
+    if task in MEASURED_ELSEWHERE:
+        return MEASURED_ELSEWHERE[task]
     return (*UNKNOWN_TASK, "a guess: no measurement for this task")
 
 
