@@ -53,8 +53,8 @@ def _main(version: Annotated[bool, typer.Option("--version", callback=_version, 
     """Imitation learning from imperfect, unlabeled demonstrations (UID, AAAI 2023)."""
 
 TRAIN_FLAGS = [flag("overwrite", "Replace a run already in --out."),
-               flag("resume", "Continue the run in --out from its last checkpoint (only --steps and --torch-threads "
-                    "may change)."),
+               flag("resume", "Continue the run in --out from its last checkpoint (only --steps, --device and "
+                    "--torch-threads may change)."),
                flag("quiet", "No progress output.")]
 
 

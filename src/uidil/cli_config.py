@@ -35,7 +35,7 @@ PANELS: dict[str, tuple[str, ...]] = {
     "Generator (RL)": ("learner", "batch_size", "num_envs", "gamma", "gae_lambda", "max_kl", "hidden", "log_std_init",
                        "obs_norm", "policy_mean", "bootstrap_truncation"),
     "Evaluation": ("eval_every", "eval_episodes", "eval_schedule", "eval_window", "eval_sparse_every", "final_window"),
-    "Run": ("num_workers", "torch_threads", "checkpoint_every", "env_kwargs", "preset"),
+    "Run": ("num_workers", "device", "torch_threads", "checkpoint_every", "env_kwargs", "preset"),
 }
 _PANEL_OF = {f: panel for panel, fields in PANELS.items() for f in fields}
 _PANEL_OF_READER = {"method": "Objective (method-specific)", "disc": "Discriminator"}
@@ -123,9 +123,9 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
         stored = TrainConfig.from_dict(RunDir(given["out"]).read_config())
         changed = resume_changes(stored, {k: given[k] for k in explicit})
         if changed:
-            raise UidError(f"cannot resume {given['out']} with a changed setting: {'; '.join(changed)}. Only --steps "
-                           f"and --torch-threads may change on --resume; start a new run with another --out")
-        updates = {k: given[k] for k in explicit & {"steps", "torch_threads"}}
+            raise UidError(f"cannot resume {given['out']} with a changed setting: {'; '.join(changed)}. Only --steps, "
+                           f"--device and --torch-threads may change on --resume; start a new run with another --out")
+        updates = {k: given[k] for k in explicit & {"steps", "torch_threads", "device"}}
         return dataclasses.replace(stored, out=str(given["out"]), **updates)
     if given.get("demos"):  # stored absolute: the run folder can be resumed from any directory
         given["demos"] = str(Path(given["demos"]).expanduser().resolve())

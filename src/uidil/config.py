@@ -91,6 +91,8 @@ class TrainConfig:
                               "online")
     num_envs: int = setting(20, "Environments stepped together.", "online")
     num_workers: int = setting(2, "Worker processes for the environments (0: this process).", "online")
+    device: str = setting("cpu", "Where the policy, value and discriminator update: cpu, cuda (cuda:N) or auto "
+                          "(a GPU where there is one); environments and rollouts stay on the CPU.", "online")
     torch_threads: int = setting(0, "Torch threads for the updates (0: all cores with worker processes; use 1 on a "
                                  "machine shared with other jobs).")
     gamma: float = setting(0.995, "Discount factor.", "online")
@@ -146,7 +148,7 @@ FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Tr
 NOT_RESULT_FIELDS = frozenset({"out", "seed", "torch_threads", "checkpoint_every", "preset"})
 
 #: Fields a resumed run may change (everything else must equal what the run was started with).
-RESUMABLE_CHANGES = frozenset({"steps", "torch_threads", "out", "preset"})
+RESUMABLE_CHANGES = frozenset({"steps", "torch_threads", "device", "out", "preset"})
 
 #: Which readers each method family has.
 FAMILY_READERS: dict[str, frozenset[str]] = {

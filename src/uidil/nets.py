@@ -44,7 +44,7 @@ class RunningNorm(nn.Module):
 
     @torch.no_grad()
     def update(self, x: np.ndarray | torch.Tensor) -> None:
-        x = torch.as_tensor(np.asarray(x), dtype=torch.float64).reshape(-1, self.mean.shape[0])
+        x = torch.as_tensor(np.asarray(x), dtype=torch.float64, device=self.mean.device).reshape(-1, self.mean.shape[0])
         b_mean, b_var, b = x.mean(0), x.var(0, unbiased=False), x.shape[0]
         delta = b_mean - self.mean
         tot = self.count + b
@@ -60,6 +60,11 @@ class RunningNorm(nn.Module):
     def _load_from_state_dict(self, *args, **kwargs):  # keep the float32 cache in step with loaded buffers
         super()._load_from_state_dict(*args, **kwargs)
         self.sync()
+
+    def _apply(self, fn, *args, **kwargs):  # .to(device) moves the buffers: the cache follows
+        out = super()._apply(fn, *args, **kwargs)
+        self.sync()
+        return out
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.clamp((x - self._mean32) / self._std32, -self.clip, self.clip)
@@ -107,13 +112,13 @@ class GaussianPolicy(nn.Module):
     def act(self, obs: np.ndarray, deterministic: bool = False, generator: torch.Generator | None = None
             ) -> tuple[np.ndarray, np.ndarray]:
         """Sample (or take the mean) for a batch of observations; returns (actions, log-probs)."""
-        o = torch.as_tensor(obs, dtype=torch.float32)
+        o = torch.as_tensor(obs, dtype=torch.float32, device=self.log_std.device)
         mean, log_std = self(o)
         if deterministic:
             a = mean
         else:
-            a = mean + torch.exp(log_std) * torch.randn(mean.shape, generator=generator)
-        return a.numpy(), gaussian_log_prob(mean, log_std, a).numpy()
+            a = mean + torch.exp(log_std) * torch.randn(mean.shape, generator=generator).to(mean.device)
+        return a.cpu().numpy(), gaussian_log_prob(mean, log_std, a).cpu().numpy()
 
 
 def gaussian_log_prob(mean: torch.Tensor, log_std: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
@@ -171,13 +176,15 @@ class NumpyActor:
         with torch.no_grad():
             norm = policy.norm
             if isinstance(norm, RunningNorm):
-                self.mean, self.std, self.clip = norm._mean32.numpy().copy(), norm._std32.numpy().copy(), norm.clip
+                self.mean, self.std = norm._mean32.cpu().numpy().copy(), norm._std32.cpu().numpy().copy()
+                self.clip = norm.clip
             else:
                 self.mean = self.std = None
                 self.clip = 0.0
             lins = [m for m in policy.mu if isinstance(m, nn.Linear)]
-            self.layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()) for m in lins]
-            self.log_std = policy.log_std.detach().numpy().copy()
+            self.layers = [(m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy())
+                           for m in lins]
+            self.log_std = policy.log_std.detach().cpu().numpy().copy()
         self.tanh_mean = policy.tanh_mean
         self.std_a = np.exp(self.log_std)
         self.log_norm = float(-self.log_std.sum() - 0.5 * len(self.log_std) * math.log(2 * math.pi))

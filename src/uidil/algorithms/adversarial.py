@@ -43,7 +43,7 @@ class SourceAnalysis:
 
     @torch.no_grad()
     def __call__(self, disc: Discriminator) -> dict[str, float]:
-        logits = disc(self.x).numpy()
+        logits = disc(self.x).cpu().numpy()
         out = {}
         for k, name in enumerate(self.names):
             mask = self.source == k
@@ -67,10 +67,12 @@ class AdversarialImitation:
                  disc_input: DiscInput, rng: np.random.Generator) -> None:
         self.cfg, self.method, self.rng = cfg, method, rng
         self.demo_x = disc_input(demos.observations, demos.actions)
-        self.demo_obs = torch.as_tensor(demos.observations)
-        self.demo_act = torch.as_tensor(demos.actions)
-        x = self.demo_x.numpy()
-        self.disc = Discriminator(demos.obs_dim, demos.act_dim, cfg.hidden, norm=FixedNorm(x.mean(0), x.std(0)))
+        device = self.demo_x.device  # disc_input puts the pairs on the networks' device (--device)
+        self.demo_obs = torch.as_tensor(demos.observations, device=device)
+        self.demo_act = torch.as_tensor(demos.actions, device=device)
+        x = self.demo_x.cpu().numpy()
+        self.disc = Discriminator(demos.obs_dim, demos.act_dim, cfg.hidden,
+                                  norm=FixedNorm(x.mean(0), x.std(0))).to(device)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
         objective, reward_map = build_objective(cfg), build_reward(cfg)
         assert objective is not None and reward_map is not None, f"{method.name} has no discriminator loss"
@@ -110,7 +112,7 @@ class AdversarialImitation:
         metrics: dict[str, float] = {}
         n_demo = len(self.demo_x)
         for _ in range(self.cfg.disc_updates):
-            idx = torch.as_tensor(self.rng.integers(0, n_demo, self.cfg.disc_batch))
+            idx = torch.as_tensor(self.rng.integers(0, n_demo, self.cfg.disc_batch), device=self.demo_x.device)
             w = None if self.weights is None else self.weights[idx]
             extra = None if self.extra is None else self.extra.sample(self.rng, len(idx))
             loss, metrics = self.objective(self.disc, self.demo_x[idx], agent_x, w, extra)
@@ -128,7 +130,7 @@ class AdversarialImitation:
     @torch.no_grad()
     def reward(self, agent_x: torch.Tensor) -> np.ndarray:
         """The policy's reward [B] for the agent pairs, from the discriminator's logits."""
-        return self.reward_map(self.disc(agent_x)).numpy()
+        return self.reward_map(self.disc(agent_x)).cpu().numpy()
 
     def evaluation_metrics(self) -> dict[str, float]:
         """The discriminator's verdict per hidden source (analysis only) and the setup metrics."""

@@ -184,9 +184,9 @@ def iwil_weights(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) -> 
     of GAIL's demonstration term. ``demo_x`` [N, d]: the demonstrations as the discriminator sees them."""
     from uidil.algorithms.confidence import confidence_weights, importance_weights
 
-    conf = confidence_weights(labelled, demo_x.numpy(), fraction=cfg.conf_fraction, seed=cfg.seed,
+    conf = confidence_weights(labelled, demo_x.cpu().numpy(), fraction=cfg.conf_fraction, seed=cfg.seed,
                               steps=cfg.conf_steps)
-    w = torch.as_tensor(importance_weights(conf), dtype=torch.float32)
+    w = torch.as_tensor(importance_weights(conf), dtype=torch.float32, device=demo_x.device)
     return w, {"2iwil/confidence_mean": float(conf.mean())}
 
 
@@ -199,7 +199,8 @@ def icgail_inputs(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) ->
 
     idx, conf, _ = label_confidence(labelled, fraction=cfg.conf_fraction, seed=cfg.seed)
     prior = icgail_prior(conf)
-    return ExtraInputs(x=demo_x[idx], per_row={"confidence": torch.as_tensor(conf, dtype=torch.float32)},
+    return ExtraInputs(x=demo_x[idx], per_row={"confidence": torch.as_tensor(conf, dtype=torch.float32,
+                                                                             device=demo_x.device)},
                        constants={"prior": prior}, metrics={"icgail/prior": float(prior)})
 
 

@@ -31,6 +31,7 @@ from uidil.algorithms.methods import get_method
 from uidil.algorithms.progress import ProgressReporter
 from uidil.config import TrainConfig, next_eval_step
 from uidil.data import Demonstrations
+from uidil.device import resolve_device
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import Collector
 from uidil.errors import RunInterrupted, TrainingDiverged
@@ -54,8 +55,11 @@ class OnlineTrainer:
         self.spec = task_spec(cfg.task, cfg.env_kwargs)
         d, a = self.spec.obs_dim, self.spec.act_dim
         self.method = get_method(cfg.method)
-        self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm, cfg.policy_mean == "tanh")
-        self.value = ValueNet(d, cfg.hidden, norm=self.policy.norm)
+        #: where the networks live and update (--device); environments and rollouts stay on the CPU
+        self.device = resolve_device(cfg.device)
+        self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
+                                     cfg.policy_mean == "tanh").to(self.device)
+        self.value = ValueNet(d, cfg.hidden, norm=self.policy.norm).to(self.device)
         self.low = np.asarray(self.spec.action_low, np.float32)
         self.high = np.asarray(self.spec.action_high, np.float32)
         #: adversarial methods: the discriminator and the method's pieces
@@ -98,7 +102,7 @@ class OnlineTrainer:
         """(s, a) pairs ``[B, obs_dim + act_dim]`` as the discriminator sees them."""
         if self.cfg.disc_actions == "clip":
             actions = np.clip(actions, self.low, self.high)
-        return torch.as_tensor(np.concatenate([obs, actions], 1), dtype=torch.float32)
+        return torch.as_tensor(np.concatenate([obs, actions], 1), dtype=torch.float32, device=self.device)
 
     def collect(self, collector: Collector) -> Rollout:
         arrays, episodes = collector.collect(NumpyActor(self.policy))

@@ -23,6 +23,7 @@ from uidil.algorithms.methods import build_objective, get_method
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.config import EVAL_SCHEDULES, TrainConfig, settings_read
 from uidil.data import Demonstrations, build_training_set, load
+from uidil.device import resolve_device
 from uidil.envs.registry import check_fits, check_steps, task_spec
 from uidil.errors import UidError, unknown_name
 from uidil.objectives.losses import CORRECTIONS, check_alpha
@@ -44,6 +45,7 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     """
     method = get_method(cfg.method)
     check_alpha(cfg.alpha)
+    resolve_device(cfg.device)  # an unknown device, or cuda on a machine without one
     if cfg.correction not in CORRECTIONS:
         raise unknown_name("correction", cfg.correction, CORRECTIONS)
     if cfg.disc_actions not in DISC_ACTIONS:
@@ -128,7 +130,8 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
         # can still refuse the demonstrations
         trainer = OnlineTrainer(cfg, labelled, demos)
         if resume:
-            trainer.load_state_dict(torch.load(run.checkpoint_path, weights_only=False))
+            # loaded on the CPU, then copied onto the run's device: a checkpoint resumes on any device
+            trainer.load_state_dict(torch.load(run.checkpoint_path, weights_only=False, map_location="cpu"))
             if trainer.step >= cfg.steps and run.summary_path.exists():
                 raise UidError(f"{run.path} already finished ({trainer.step:,} steps); pass a larger --steps with "
                                f"--resume to train it longer")

@@ -71,7 +71,7 @@ class ExtraInputs:
 
     def sample(self, rng: np.random.Generator, n: int) -> ExtraBatch:
         """``n`` rows drawn uniformly with replacement by ``rng`` (the loop's generator)."""
-        j = torch.as_tensor(rng.integers(0, len(self.x), n))
+        j = torch.as_tensor(rng.integers(0, len(self.x), n), device=self.x.device)
         return ExtraBatch(self.x[j], {**{k: v[j] for k, v in self.per_row.items()}, **self.constants})
 
 
@@ -235,7 +235,7 @@ def penalty_pairs(x_demo: Tensor, x_agent: Tensor, generator: torch.Generator | 
     agent row drawn at random without replacement, anew at each call (as the UID authors do). The
     agent batch is time-major, so its first rows would be the same first time steps in every update."""
     n = min(len(x_demo), len(x_agent))
-    rows = torch.randperm(len(x_agent), generator=generator)[:n]
+    rows = torch.randperm(len(x_agent), generator=generator)[:n].to(x_agent.device)
     return x_demo[:n], x_agent[rows]
 
 
@@ -244,7 +244,7 @@ def gradient_penalty(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, target: f
     """E_xhat[(||grad_x disc(xhat)|| - target)^2], xhat uniform on lines between paired samples
     (Gulrajani et al. 2017)."""
     x_demo, x_agent = penalty_pairs(x_demo, x_agent, generator)
-    u = torch.rand(len(x_demo), 1, generator=generator)
+    u = torch.rand(len(x_demo), 1, generator=generator).to(x_demo.device)
     xhat = (u * x_demo + (1 - u) * x_agent).requires_grad_(True)
     out = disc(xhat)
     (grad,) = torch.autograd.grad(out.sum(), xhat, create_graph=True)

@@ -65,15 +65,17 @@ def update_inputs(value_fn: torch.nn.Module, batch: Rollout, cfg) -> tuple[torch
     advantages, returns), with advantages and returns from the value function and GAE (``cfg`` has
     ``gamma``, ``gae_lambda`` and ``bootstrap_truncation``)."""
     T, N = batch.obs.shape[:2]
-    obs, next_obs = torch.as_tensor(batch.flat("obs")), torch.as_tensor(batch.flat("next_obs"))
+    device = next(value_fn.parameters()).device  # the networks' device (--device); rollouts come from the CPU
+    obs = torch.as_tensor(batch.flat("obs"), device=device)
+    next_obs = torch.as_tensor(batch.flat("next_obs"), device=device)
     with torch.no_grad():
-        v = value_fn(obs).numpy().reshape(T, N)
-        nv = value_fn(next_obs).numpy().reshape(T, N)
+        v = value_fn(obs).cpu().numpy().reshape(T, N)
+        nv = value_fn(next_obs).cpu().numpy().reshape(T, N)
     assert batch.rewards is not None, "set rollout.rewards before the update"
     adv, ret = compute_gae(batch.rewards, v, nv, batch.terminated, batch.truncated, cfg.gamma, cfg.gae_lambda,
                            cfg.bootstrap_truncation)
-    return (obs, torch.as_tensor(batch.flat("actions")), torch.as_tensor(adv.reshape(-1)),
-            torch.as_tensor(ret.reshape(-1)))
+    return (obs, torch.as_tensor(batch.flat("actions"), device=device),
+            torch.as_tensor(adv.reshape(-1), device=device), torch.as_tensor(ret.reshape(-1), device=device))
 
 
 def fit_value(value_fn: torch.nn.Module, opt: torch.optim.Optimizer, obs: torch.Tensor, returns: torch.Tensor,
@@ -82,7 +84,7 @@ def fit_value(value_fn: torch.nn.Module, opt: torch.optim.Optimizer, obs: torch.
     n = len(obs)
     loss_sum, count = 0.0, 0
     for _ in range(epochs):
-        perm = torch.randperm(n, generator=generator)
+        perm = torch.randperm(n, generator=generator).to(obs.device)
         loss_sum, count = 0.0, 0
         for i in range(0, n, minibatch):
             idx = perm[i:i + minibatch]

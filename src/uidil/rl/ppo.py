@@ -35,11 +35,11 @@ class PPO:
     def update(self, batch: Rollout) -> dict[str, float]:
         cfg = self.cfg
         obs, act, adv_all, ret = update_inputs(self.value, batch, cfg)
-        logp_old = torch.as_tensor(batch.flat("log_probs"))
+        logp_old = torch.as_tensor(batch.flat("log_probs"), device=obs.device)
         n = len(obs)
         clip_frac = kl = pl = vl = 0.0
         for _ in range(cfg.epochs):
-            perm = torch.randperm(n, generator=self.gen)
+            perm = torch.randperm(n, generator=self.gen).to(obs.device)
             for i in range(0, n, cfg.minibatch):
                 idx = perm[i:i + cfg.minibatch]
                 adv = adv_all[idx]
