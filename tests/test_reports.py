@@ -98,6 +98,16 @@ def test_seeds_are_counted_and_settings_that_do_not_change_results_are_ignored(t
     assert [0, 2, 10] in [grp.seeds for grp in g.groups]
 
 
+def test_a_run_from_before_a_setting_existed_groups_with_its_default(tmp_path: Path) -> None:
+    """``device`` was added after runs that trained on the CPU and do not record it: they group with
+    runs that record the default (cpu), not with runs on another device."""
+    make_run(tmp_path, "old0", seed=0)
+    make_run(tmp_path, "new1", seed=1, device="cpu")
+    make_run(tmp_path, "gpu2", seed=2, device="cuda")
+    g = collect(tmp_path)
+    assert sorted(grp.seeds for grp in g.groups) == [[0, 1], [2]]
+
+
 def test_same_group_and_seed_twice_is_a_warning_naming_both_not_two_seeds(tmp_path: Path) -> None:
     a = make_run(tmp_path, "first", seed=4)
     b = make_run(tmp_path, "second", seed=4)

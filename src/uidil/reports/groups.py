@@ -138,6 +138,7 @@ class Run:
             self.settings_source = "config-read" if raw is not None else "config"
             if raw is None:
                 raw = dict(self.config)
+        raw = {**_defaults_of_later_settings(self.method, raw), **raw}
         key = {k: canonical(v) for k, v in raw.items() if k not in NOT_RESULT_FIELDS and k != "seed"}
         key.update(method=self.method, task=self.task, demos_name=self.demos_name)
         return dict(sorted(key.items()))
@@ -246,6 +247,21 @@ def seed_order(seed: Any) -> tuple:
     if isinstance(seed, (int, float)) and not isinstance(seed, bool):
         return (0, seed, "")
     return (1, 0, str(seed))
+
+
+def _defaults_of_later_settings(method: str, recorded: dict[str, Any]) -> dict[str, Any]:
+    """Settings the method reads today that a run made before they existed does not record, with
+    their defaults: a new setting defaults to the behaviour the code had before it (``device`` came
+    after runs that all trained on the CPU), so such a run groups with a newer one that used it."""
+    from dataclasses import MISSING
+
+    from uidil.config import FIELDS, fields_read
+
+    try:
+        read = fields_read(method, str(recorded.get("learner") or "trpo"))
+    except Exception:  # noqa: BLE001 - a method this version does not know: nothing to fill in
+        return {}
+    return {k: FIELDS[k].default for k in read - set(recorded) if FIELDS[k].default is not MISSING}
 
 
 def _settings_from_config(config: dict[str, Any]) -> dict[str, Any] | None:
