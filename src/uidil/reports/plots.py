@@ -191,8 +191,8 @@ def plot_figure3(data: dict[tuple[str, str], dict[str, dict[str, Any]]], out: st
             for ax, part in zip(row, ("optimal", "non_optimal")):
                 if part in entry:
                     _band(ax, entry[part], f"{label} ({_seeds(entry[part]['n'])})")
-        row[0].set_title(f"{cell[0]} {cell[1]}: optimal demonstrations, share called demonstration", fontsize=9)
-        row[1].set_title(f"{cell[0]} {cell[1]}: non-optimal demonstrations, share called agent", fontsize=9)
+        row[0].set_title(f"{cell[0]} {cell[1]}\noptimal demonstrations: share called demonstration", fontsize=9)
+        row[1].set_title(f"{cell[0]} {cell[1]}\nnon-optimal demonstrations: share called agent", fontsize=9)
         for ax in row:
             ax.set_ylim(-0.02, 1.02)
             ax.set_xlabel("environment steps")
