@@ -158,3 +158,20 @@ def test_ray_backend_runs_a_spec(tmp_path, toy_demos):
                               "--cpus-per-run", "1"])
     assert res.exit_code == 0, res.output
     assert [s.state for s in sweep_status(out)] == ["done"] * 4
+
+
+def test_seeds_and_steps_override_the_spec_and_a_longer_budget_extends_the_same_runs(tmp_path, toy_demos):
+    spec = write_spec(tmp_path, RESUMABLE.replace("seeds = [0]", "seeds = [0, 1]"))
+    out, whole = tmp_path / "sweep", tmp_path / "whole"
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--seeds", "0", "--steps", "4000"])
+    assert res.exit_code == 0, res.output
+    (name,) = read_plan(out)
+    assert name.endswith("seed0") and json.loads((out / name / "summary.json").read_text())["steps"] == 4000
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--seeds", "0", "--steps", "8000"])
+    assert res.exit_code == 0, res.output
+    assert json.loads((out / name / "summary.json").read_text())["steps"] == 8000
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(whole), "--seeds", "0", "--steps", "8000"])
+    assert res.exit_code == 0, res.output
+    assert evals(out / name) == evals(whole / name)  # extended by resuming: the same as one 8,000-step run
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--seeds", "0,7"])
+    assert res.exit_code == 2 and "the spec's seeds are 0, 1" in res.output

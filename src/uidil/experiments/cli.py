@@ -38,6 +38,11 @@ def sweep_command(
     dry_run: Annotated[bool, typer.Option(help="List the runs and the projected hours; run nothing.")] = False,
     only: Annotated[Optional[list[str]], typer.Option(help="Only the runs whose folder name matches this glob, e.g. "
                                                       "'HalfCheetah-v5/*' (repeatable).")] = None,
+    seeds: Annotated[Optional[str], typer.Option(help="Only these of the spec's seeds, e.g. 0,1,2 (a smaller "
+                                                 "sweep first; the rest later into the same --out).")] = None,
+    steps: Annotated[Optional[int], typer.Option(help="Every online run's budget instead of the spec's (recorded "
+                                                 "in sweep.json; a later call with more steps extends the same "
+                                                 "runs by resuming them).")] = None,
 ) -> None:
     """Run every run of a spec, each in its own folder under --out named from its settings.
 
@@ -57,6 +62,7 @@ def sweep_command(
     if backend not in BACKENDS:
         raise unknown_name("backend", backend, BACKENDS)
     s = load_spec(spec, preset)
+    s = _budget(s, seeds, steps)
     if only:
         import dataclasses
         import fnmatch
@@ -95,6 +101,29 @@ def sweep_command(
                       f"run them again with: uid sweep {spec} --out {out} --retry-failed",
                       soft_wrap=True)
         raise typer.Exit(1)
+
+
+def _budget(s, seeds: str | None, steps: int | None):
+    """The spec with only the ``seeds`` given (a subset of its own) and online runs at ``steps``."""
+    import dataclasses
+
+    runs = s.runs
+    if seeds is not None:
+        try:
+            wanted = {int(x) for x in seeds.replace(" ", "").split(",") if x}
+        except ValueError:
+            raise UidError(f"--seeds expects seeds such as 0,1,2, got {seeds!r}") from None
+        have = {r.config.seed for r in runs}
+        if not wanted or not wanted <= have:
+            raise UidError(f"--seeds {seeds}: the spec's seeds are {', '.join(map(str, sorted(have)))}; give some of "
+                           f"them")
+        runs = [r for r in runs if r.config.seed in wanted]
+    if steps is not None:
+        if steps <= 0:
+            raise UidError(f"--steps must be positive, got {steps}")
+        runs = [r if r.config.method in ("bc", "bcnd") else
+                dataclasses.replace(r, config=dataclasses.replace(r.config, steps=steps)) for r in runs]
+    return dataclasses.replace(s, runs=runs)
 
 
 def _stop_on_signals() -> None:
