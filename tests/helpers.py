@@ -1,6 +1,9 @@
 """Helpers shared by the tests: a scripted sweep backend, and a check that two demonstration sets hold the same transitions."""
 
+import json
+import time
 from collections.abc import Callable
+from pathlib import Path
 
 #: spec settings of a run that takes a few seconds, with a checkpoint at every evaluation (kill tests)
 RESUMABLE_SETTINGS = """
@@ -57,3 +60,20 @@ def assert_same_demos(a, b) -> None:
         np.testing.assert_array_equal(a.rewards, b.rewards)
     assert a.source_names == b.source_names
     assert a.task == b.task
+
+
+def wait_for_step(run: Path, lo: int, hi: int, proc, what: str = "stopped", timeout: float = 120.0,
+                  accept: Callable[[dict], bool] = lambda progress: True) -> dict:
+    """Poll ``run/progress.json`` until its step is in [lo, hi) and ``accept(progress)``; returns it.
+    Fails when ``proc`` (the process training the run) ends first."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            progress = json.loads((Path(run) / "progress.json").read_text())
+        except (OSError, ValueError):
+            progress = {}
+        if lo <= int(progress.get("step", 0)) < hi and accept(progress):
+            return progress
+        assert proc.poll() is None, f"the run ended before it could be {what}"
+        time.sleep(0.02)
+    raise AssertionError(f"{run} did not reach step {lo} within {timeout:.0f} s")

@@ -22,7 +22,7 @@ from uidil.cli import app
 from uidil.data import Demonstrations, save
 from uidil.envs.toy import TASK_ID, scripted_demos
 
-from helpers import RESUMABLE_SETTINGS, ScriptedBackend
+from helpers import RESUMABLE_SETTINGS, ScriptedBackend, wait_for_step
 
 runner = CliRunner()
 
@@ -42,7 +42,7 @@ WRITER = textwrap.dedent("""
     plt = _plt()
     while True:
         v += 1
-        x = torch.full((1_500_000,), float(v))  # 6 MB: a write takes long enough to be cut
+        x = torch.full((15_000_000,), float(v))  # 60 MB: a write takes long enough to be cut
         atomic_torch_save({"v": v, "x": x}, d / "latest.pt")
         pad = "x" * (200_000 + v % 1000)
         atomic_write_text(d / "summary.json", json.dumps({"v": v, "pad": pad, "n": len(pad)}))
@@ -69,7 +69,7 @@ def _check_all(d: Path) -> int:
     found = 0
     if (d / "latest.pt").exists():
         ck = torch.load(d / "latest.pt", weights_only=False)
-        assert ck["x"].shape == (1_500_000,) and bool((ck["x"] == ck["v"]).all())
+        assert ck["x"].shape == (15_000_000,) and bool((ck["x"] == ck["v"]).all())
         found += 1
     if (d / "summary.json").exists():
         s = json.loads((d / "summary.json").read_text())
@@ -94,7 +94,9 @@ def _check_all(d: Path) -> int:
 def test_writers_killed_mid_write_never_leave_a_file_that_reads_back_wrong(tmp_path):
     rng = random.Random(0)
     version, cut = 0, 0
-    for _ in range(8):
+    rounds = 0
+    while rounds < 8 or (cut == 0 and rounds < 30):  # 8 kills, more until one lands inside a write
+        rounds += 1
         proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path), str(version)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         first = proc.stdout.readline()  # one whole round written, so every file exists from then on
@@ -230,18 +232,15 @@ def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, t
         name = next(n for n in read_plan(whole))
         run = killed / name
         killed_pids: list[int] = []
+        def worker_pid() -> int:
+            try:
+                return int(json.loads((run / LOCK).read_text())["pid"])
+            except (OSError, ValueError, KeyError):
+                return 0
+
         for at in (3000, 9000):  # killed at two points: the first attempt and its retry
-            deadline = time.time() + 120
-            while time.time() < deadline:
-                try:
-                    step = json.loads((run / "progress.json").read_text())["step"]
-                    pid = json.loads((run / LOCK).read_text())["pid"]
-                except (OSError, ValueError, KeyError):
-                    step = pid = 0
-                if at <= step < 16000 and pid and pid not in killed_pids:
-                    break
-                assert proc.poll() is None, "the sweep ended before its worker could be killed"
-                time.sleep(0.02)
+            wait_for_step(run, at, 16000, proc, "killed", accept=lambda _: worker_pid() not in (0, *killed_pids))
+            pid = worker_pid()
             os.kill(pid, signal.SIGKILL)
             killed_pids.append(pid)
         out, _ = proc.communicate(timeout=300)
@@ -280,16 +279,7 @@ def test_a_signal_to_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(t
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
                             preexec_fn=ignore)
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            try:
-                step = json.loads((stopped / name / "progress.json").read_text())["step"]
-            except (OSError, ValueError, KeyError):
-                step = 0
-            if 4000 <= step < 14000:
-                break
-            assert proc.poll() is None, "the sweep ended before it could be stopped"
-            time.sleep(0.02)
+        wait_for_step(stopped / name, 4000, 14000, proc)
         os.killpg(proc.pid, sig)
         out, _ = proc.communicate(timeout=120)
     finally:

@@ -19,7 +19,7 @@ from uidil.envs.toy import TASK_ID, scripted_demos
 from uidil.experiments.spec import load_spec
 from uidil.experiments.sweep import read_plan, run_sweep, sweep_status
 
-from helpers import RESUMABLE_SETTINGS, ScriptedBackend
+from helpers import RESUMABLE_SETTINGS, ScriptedBackend, wait_for_step
 
 runner = CliRunner()
 
@@ -118,17 +118,7 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path, toy_demos):
     assert runner.invoke(app, ["sweep", str(spec), "--out", str(whole)]).exit_code == 0
     name = next(iter(read_plan(whole)))
     proc = _sweep_process(spec, killed)
-    deadline = time.time() + 120
-    progress = killed / name / "progress.json"
-    while time.time() < deadline:
-        try:
-            step = json.loads(progress.read_text())["step"]
-        except (OSError, ValueError, KeyError):
-            step = 0
-        if 4000 <= step < 16000:
-            break
-        assert proc.poll() is None, "the sweep ended before it could be killed"
-        time.sleep(0.02)
+    wait_for_step(killed / name, 4000, 16000, proc, "killed")
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not (killed / name / "summary.json").exists()

@@ -63,6 +63,7 @@ def train(config: TrainConfig, demos: Demonstrations | str | Path | None = None,
     if not config.out:
         raise UidError("config.out is required: the run folder to create, e.g. TrainConfig(..., out='runs/uid0')")
     out = Path(config.out).expanduser().resolve()
+    existed = out.exists()
     made: Path | None = None
     if isinstance(demos, Demonstrations):
         if resume:
@@ -70,7 +71,6 @@ def train(config: TrainConfig, demos: Demonstrations | str | Path | None = None,
         from uidil.runs import RunDir
 
         RunDir(out).check_new(overwrite)
-        existed = out.exists()
         made = _save_file(demos, out / "demos.h5", overwrite=True)
         cfg = dataclasses.replace(config, out=str(out), demos=str(made))
     elif demos is not None:
