@@ -316,12 +316,13 @@ def test_a_new_loss_is_one_function_and_one_registry_row(tmp_path, monkeypatch):
 #: D2 HalfCheetah files, recorded with the code before the methods became declared pieces (when
 #: IC-GAIL's setup replaced the trainer's objective and WGAIL's and 2IWIL's hooks wrote its weights).
 #: WGAIL's and the gradient-penalty runs were dropped when their numbers changed on purpose (WGAIL's
-#: density ratio sign; the penalty's agent rows drawn at random).
+#: density ratio sign; the penalty's agent rows drawn at random). They were recorded without a gradient
+#: penalty, the default then (it is 10 now), so the penalty is turned off here.
 RECORDED = {
-    "2iwil": ({"method": "2iwil"}, [
+    "2iwil": ({"method": "2iwil", "grad_penalty": 0.0}, [
         -0.8357866680409509, -0.5679810567886154, -1.2745116482712238, -1.213512290240678,
         -2.438578555137644, -1.8850498888188296, -1.8651536377449136, -1.9501751798674452]),
-    "ic-gail": ({"method": "ic-gail"}, [
+    "ic-gail": ({"method": "ic-gail", "grad_penalty": 0.0}, [
         -0.836413023001099, -0.3229320167464291, -0.9972936109532254, -0.731759831524406,
         -1.7160172680480215, -1.6175995118454152, -1.4556081589248806, -0.831111414672574]),
 }

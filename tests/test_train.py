@@ -171,13 +171,17 @@ def test_quickstart_fast(d2_files, tmp_path):
 
 def test_uid_gail_learns_point_goal(tmp_path):
     """Expert + noisy demonstrations on a 2-D reaching task: the learner must beat an untrained
-    policy (about -45) by far; the expert scores about -2.5, its noisy version about -8."""
+    policy (about -45) by far; the expert scores about -2.5, its noisy version about -8.
+
+    Without the default gradient penalty: the toy's demonstrations lie within about 0.1 of the
+    origin, where a discriminator held to unit gradients cannot tell states apart (with any penalty,
+    GAIL's and UID-GAIL's returns fall to about -60 .. -98 on this toy; docs/methods/uid-gail.md)."""
     demos = Demonstrations.concatenate([scripted_demos(10, 0.0, seed=1, name="expert"),
                                         scripted_demos(10, 1.0, seed=2, name="noisy")])
     save(demos, tmp_path / "toy.h5")
     cfg = TrainConfig(method="uid-gail", task=TASK_ID, demos=str(tmp_path / "toy.h5"), steps=40_000,
                       out=str(tmp_path / "run"), batch_size=1000, num_envs=10, num_workers=0, eval_every=5000,
-                      hidden=(32, 32), mixing="episodes", max_kl=0.02)
+                      hidden=(32, 32), mixing="episodes", max_kl=0.02, grad_penalty=0.0, correction="nnpu")
     summary = train_run(cfg, progress=False)
     first, last = returns(tmp_path / "run")[0], summary["last_return"]
     assert first < -30
@@ -275,6 +279,7 @@ def test_run_folder_records_settings_sources_heartbeat_and_tensorboard(tmp_path)
 
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+    from uidil.algorithms.methods import resolve_defaults
     from uidil.config import settings_read
 
     cfg = toy_config(tmp_path, method="pu-gail")
@@ -283,8 +288,11 @@ def test_run_folder_records_settings_sources_heartbeat_and_tensorboard(tmp_path)
     saved = json.loads((out / "summary.json").read_text())
     assert saved == json.loads(json.dumps(summary))
     # exactly the fields the method read: pu-gail's correction is recorded, UID's alpha is not
-    assert saved["settings"] == json.loads(json.dumps(settings_read(cfg)))
+    assert saved["settings"] == json.loads(json.dumps(settings_read(resolve_defaults(cfg))))
+    # the method's defaults are recorded as values (pu-gail: nnpu; every adversarial method: penalty 10)
     assert summary["settings"]["correction"] == "nnpu" and summary["settings"]["pu_prior"] == 0.5
+    stored = json.loads((out / "config.json").read_text())
+    assert cfg.grad_penalty is None and stored["grad_penalty"] == 10.0 and stored["correction"] == "nnpu"
     assert "alpha" not in summary["settings"]
     assert not {"alpha", "divergence", "correction"} & set(summary)
     assert summary["demos_name"] == "toy" and summary["eval_schedule"] == "paper" and summary["evaluations"] == 2

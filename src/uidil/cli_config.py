@@ -62,7 +62,7 @@ def _param(field: dataclasses.Field) -> inspect.Parameter:
     elif hint is bool:  # an on/off pair: --obs-norm / --no-obs-norm
         decls = [f"{option_name(field.name)}/--no-{option_name(field.name)[2:]}"]
         extra["metavar"] = ""
-    elif hint in (Optional[float], Optional[int]):
+    elif hint in (Optional[float], Optional[int], Optional[str]):
         pass
     elif hint not in (str, int, float):  # pragma: no cover - a new field type needs a parser here
         raise TypeError(f"no command-line type for TrainConfig.{field.name}: {hint}")

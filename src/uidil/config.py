@@ -49,18 +49,21 @@ class TrainConfig:
     out: str = setting("", "Run folder to create.")
     # ---------------------------------------------------------------- objective (method-specific)
     alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best).", "method")
-    correction: str = setting("nnpu", "The bracket's non-negativity: nnpu (Kiryo et al., the constraint the paper "
-                              "cites), clip (eq. 8's min{0,.} taken literally), none (the authors' code).", "method")
-    grad_penalty: float | None = setting(None, "Gradient-penalty weight on the discriminator (default: 0 for "
-                                         "GAIL-type, 10 for WAIL-type; the UID authors use 10 for all).", "disc")
+    correction: str | None = setting(None, "The bracket's non-negativity: none (the risk as written, the UID "
+                                     "authors' code; the default of the UID methods, chosen by measurement: "
+                                     "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
+                                     "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).", "method")
+    grad_penalty: float | None = setting(None, "Gradient-penalty weight on the discriminator (default: 10 for every "
+                                         "adversarial method, as the UID authors ran them all; 0 turns it off).",
+                                         "disc")
     gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc")
     divergence: str = setting("js", "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.",
                               "method")
     wail_form: str = setting("paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
                              "method")
     critic_bound: float | None = setting(None, "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
-                                         "when 0 (default: 5 for uid-wail, whose eq. 10 drifts without a bound for "
-                                         "alpha != 0.5; 0 for wail; the UID authors bound both by 5).", "method")
+                                         "when 0 (default: 5 for both, as the UID authors; uid-wail's eq. 10 "
+                                         "drifts without a bound for alpha != 0.5).", "method")
     pu_prior: float = setting(0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
                               "method")
     wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method")
@@ -122,6 +125,10 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        """A *stored* configuration (a run's ``config.json``, a sweep's plan). Runs record every
+        method-dependent default as a value (:func:`uidil.algorithms.methods.resolve_defaults`); a
+        ``None`` there comes from a run made before the defaults changed (gradient penalty 0 for
+        GAIL-type, critic unbounded for WAIL) and reads as the value that run used."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = set(d) - names
         if unknown:
@@ -130,16 +137,41 @@ class TrainConfig:
         d = dict(d)
         if "hidden" in d:
             d["hidden"] = tuple(d["hidden"])
+        method = d.get("method", "uid-gail")
+        for name, legacy in LEGACY_DEFAULTS.items():
+            if name in d and d[name] is None and method in legacy:
+                d[name] = legacy[method]
         return cls(**d)
+
+    @classmethod
+    def from_fields(cls, fields: dict[str, Any]) -> TrainConfig:
+        """A *new* configuration from field values (``None``: the method's default)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(fields) - names
+        if unknown:
+            raise unknown_name("setting", sorted(unknown)[0], names)
+        fields = dict(fields)
+        if "hidden" in fields:
+            fields["hidden"] = tuple(fields["hidden"])
+        return cls(**fields)
 
     @classmethod
     def from_preset(cls, preset: str, **fields: Any) -> TrainConfig:
         """A configuration with a preset's values (``fast``: a tiny budget that runs in seconds;
         ``paper``: the defaults) for every field not given; the fields given win."""
-        return apply_preset(cls.from_dict(fields), preset, set(fields))
+        return apply_preset(cls.from_fields(fields), preset, set(fields))
 
 
 FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
+
+_GAIL_TYPE = ("gail", "uid-gail", "uid-f", "pu-gail", "wgail", "2iwil", "ic-gail")
+#: what ``None`` meant in runs stored before the defaults were chosen by the ablation (uidil <= 0.3:
+#: results/ablation-discriminator): gradient penalty 0 for GAIL-type and 10 for WAIL-type, WAIL's critic
+#: unbounded. Those runs stored ``correction`` as a value ("nnpu"), so it needs no entry.
+LEGACY_DEFAULTS: dict[str, dict[str, Any]] = {
+    "grad_penalty": {**{m: 0.0 for m in _GAIL_TYPE}, "wail": 10.0, "uid-wail": 10.0},
+    "critic_bound": {"wail": 0.0, "uid-wail": 5.0},
+}
 
 #: Fields that do not change what a run computes (where it is written, how many cores it uses, what
 #: started it): reports group runs by every other field read by the method, except the seed.

@@ -18,6 +18,8 @@ A new loss is therefore one function in :mod:`uidil.objectives.losses` plus one 
 
 from __future__ import annotations
 
+import dataclasses
+
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -78,8 +80,12 @@ class Method:
     loss: Callable[[Any], Callable[..., Any]] | None
     #: builds the map from discriminator logits of agent pairs to the policy's reward
     reward: Callable[[Any], RewardMap] | None
-    #: gradient-penalty weight when ``--grad-penalty`` is not given (critics need one)
-    default_grad_penalty: float = 0.0
+    #: gradient-penalty weight when ``--grad-penalty`` is not given (results/ablation-discriminator: 10
+    #: for every adversarial method, the UID authors' setting; critics need one anyway)
+    default_grad_penalty: float = 10.0
+    #: ``--correction`` when not given (methods that read it): ``none`` for UID (the ablation), ``nnpu``
+    #: for PU-GAIL (the non-negative risk is its method)
+    default_correction: str = "none"
     #: per-demonstration weights of the demonstration term (2IWIL, WGAIL)
     weights: WeightsSpec | None = None
     #: further inputs of the loss, built once: ``extra_inputs(cfg, labelled, demo_x) -> ExtraInputs`` (IC-GAIL;
@@ -115,8 +121,9 @@ def _js_reward(cfg) -> RewardMap:
     return get_divergence("js").reward
 
 
-#: the critic's bound when ``critic_bound`` is not given: UID-WAIL's eq. 10 needs one (see bounded_critic)
-DEFAULT_CRITIC_BOUND = {"wail": 0.0, "uid-wail": 5.0}
+#: the critic's bound when ``critic_bound`` is not given: UID-WAIL's eq. 10 needs one (see bounded_critic);
+#: WAIL gets the same (the same regularisation for UID and its backbone, as the UID authors ran them)
+DEFAULT_CRITIC_BOUND = {"wail": 5.0, "uid-wail": 5.0}
 
 
 def critic_bound(cfg) -> float:
@@ -146,7 +153,7 @@ def _wail_loss(cfg):
 def _uid_wail_loss(cfg):
     if cfg.wail_form == "authors":
         return uid_wail_authors_loss(cfg.alpha, critic_bound(cfg) or 5.0)
-    return uid_loss(cfg.alpha, cfg.correction, _critic(cfg))
+    return uid_loss(cfg.alpha, correction_of(cfg), _critic(cfg))
 
 
 # ---------------------------------------------------------------------------- WGAIL
@@ -209,10 +216,10 @@ METHODS: dict[str, Method] = {
                    "Ho & Ermon, NeurIPS 2016", lambda cfg: fgan_loss("js"), _js_reward),
     "uid-gail": Method("uid-gail", "UID, Jensen-Shannon: PU discriminator with agent prior alpha (eq. 8), "
                        "reward -log(1-D)", "Wang, Du & Xu, AAAI 2023",
-                       lambda cfg: uid_loss(cfg.alpha, cfg.correction, "js"), _js_reward,
+                       lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js"), _js_reward,
                        reads=("alpha", "correction")),
     "uid-f": Method("uid-f", "UID for any f-divergence (Theorem 1; --divergence), reward f*(T)",
-                    "Wang, Du & Xu, AAAI 2023", lambda cfg: uid_loss(cfg.alpha, cfg.correction, cfg.divergence),
+                    "Wang, Du & Xu, AAAI 2023", lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), cfg.divergence),
                     lambda cfg: get_divergence(cfg.divergence).reward, reads=("alpha", "correction", "divergence")),
     "wail": Method("wail", "Wasserstein adversarial imitation: 1-Lipschitz critic (gradient penalty), reward r(s,a)",
                    "Xiao et al., arXiv 2019 (WGAN-GP critic: Gulrajani et al. 2017)",
@@ -222,8 +229,8 @@ METHODS: dict[str, Method] = {
                        default_grad_penalty=10.0, reads=("alpha", "correction", "wail_form", "critic_bound")),
     "pu-gail": Method("pu-gail", "Positive-unlabeled GAIL: demonstrations positive (prior eta), agent unlabeled, "
                       "non-negative risk", "Xu & Denil, arXiv 2019 / CoRL 2020",
-                      lambda cfg: pu_gail_loss(cfg.pu_prior, cfg.correction), _js_reward,
-                      reads=("pu_prior", "correction")),
+                      lambda cfg: pu_gail_loss(cfg.pu_prior, correction_of(cfg)), _js_reward,
+                      default_correction="nnpu", reads=("pu_prior", "correction")),
     "wgail": Method("wgail", "Weighted GAIL: demonstrations weighted by [(1/D-1) pi(a|s)]^(1/(beta+1)), "
                     "frozen after 10% of training", "Wang, Xu, Du & Lee, ICML 2021",
                     lambda cfg: fgan_loss("js"), _js_reward,
@@ -255,6 +262,28 @@ def get_method(name: str) -> Method:
     if name not in METHODS:
         raise unknown_name("method", name, METHODS)
     return METHODS[name]
+
+
+def correction_of(cfg: TrainConfig) -> str:
+    """``--correction`` of ``cfg``'s run, or its method's default."""
+    return get_method(cfg.method).default_correction if cfg.correction is None else cfg.correction
+
+
+def resolve_defaults(cfg: TrainConfig) -> TrainConfig:
+    """``cfg`` with every method-dependent default (``None``) of a field its method reads written as
+    the value the run uses, so that a run folder and a sweep plan record it: a later change of the
+    defaults cannot change a stored run, resumed or reported."""
+    from uidil.config import fields_read
+
+    read = fields_read(cfg.method, cfg.learner)
+    values: dict[str, Any] = {}
+    if "grad_penalty" in read and cfg.grad_penalty is None:
+        values["grad_penalty"] = grad_penalty_weight(cfg)
+    if "correction" in read and cfg.correction is None:
+        values["correction"] = correction_of(cfg)
+    if "critic_bound" in read and cfg.critic_bound is None:
+        values["critic_bound"] = critic_bound(cfg)
+    return dataclasses.replace(cfg, **values) if values else cfg
 
 
 def grad_penalty_weight(cfg: TrainConfig) -> float:

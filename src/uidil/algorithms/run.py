@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from uidil.algorithms.methods import build_objective, get_method
+from uidil.algorithms.methods import build_objective, get_method, resolve_defaults
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.config import EVAL_SCHEDULES, TrainConfig, settings_read
 from uidil.data import Demonstrations, build_training_set, load
@@ -46,7 +46,7 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     method = get_method(cfg.method)
     check_alpha(cfg.alpha)
     resolve_device(cfg.device)  # an unknown device, or cuda on a machine without one
-    if cfg.correction not in CORRECTIONS:
+    if cfg.correction is not None and cfg.correction not in CORRECTIONS:
         raise unknown_name("correction", cfg.correction, CORRECTIONS)
     if cfg.disc_actions not in DISC_ACTIONS:
         raise unknown_name("disc-actions option", cfg.disc_actions, DISC_ACTIONS)
@@ -107,6 +107,7 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
         raise UidError("--out is required: the run folder to create")
     run = RunDir(cfg.out)
     method = get_method(cfg.method)
+    cfg = resolve_defaults(cfg)  # the folder records the values used, not "the default"
     if resume:
         if method.family == "offline":
             raise UidError(f"{cfg.method} trains offline in one go and cannot be resumed; rerun it with --overwrite")

@@ -120,6 +120,15 @@ def _list(value: Any, what: str, kind: type | tuple[type, ...]) -> list:
     return items
 
 
+def _field_type(name: str) -> type:
+    """The value type of TrainConfig field ``name`` (``X`` of ``X | None``)."""
+    import typing
+
+    hint = typing.get_type_hints(TrainConfig)[name]
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    return args[0] if args else hint
+
+
 def _coerce(name: str, value: Any, where: str) -> Any:
     """A spec value for TrainConfig field ``name``, checked against the field's type."""
     if name not in FIELDS:
@@ -135,9 +144,9 @@ def _coerce(name: str, value: Any, where: str) -> Any:
         if not isinstance(value, dict):
             raise UidError(f"env_kwargs in {where} must be a table, e.g. {{ max_episode_steps = 500 }}")
         return dict(value)
-    if name in ("grad_penalty", "per_source") and value is None:
+    if default is None and value is None:  # an optional field: the method's default
         return None
-    expected = type(default) if default is not None else (float if name == "grad_penalty" else int)
+    expected = _field_type(name)
     if expected is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
@@ -226,7 +235,7 @@ def parse_spec(raw: dict[str, Any], path: Path, preset: str | None = None) -> Sp
 
 def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dict[str, DemoSet],
             preset: str | None) -> list[Run]:
-    from uidil.algorithms.methods import get_method
+    from uidil.algorithms.methods import get_method, resolve_defaults
     from uidil.envs.registry import check_task_name
 
     def pick(key: str, default: Any = None) -> Any:
@@ -284,6 +293,7 @@ def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dic
                           **values)
         if preset:  # the preset wins over the spec (``--preset fast`` runs any spec in seconds)
             cfg = apply_preset(cfg, preset, explicit=set())
+        cfg = resolve_defaults(cfg)  # the plan records the values used, not "the default"
         suffix = "".join(f"-{k}={_fmt(v)}" for k, v in sorted(values.items()) if k in own)
         name = "/".join(p for p in (safe(task), safe(dset), f"{method}{suffix}", f"seed{seed}") if p)
         out.append(Run(name=name, config=cfg, demo_set=dset))

@@ -1,0 +1,69 @@
+"""The method-dependent defaults (chosen by results/ablation-discriminator): what they are, that run
+folders and sweep plans record them as values, and that runs stored before they changed keep theirs."""
+
+import json
+import textwrap
+
+import pytest
+
+from uidil.algorithms.methods import METHODS, correction_of, critic_bound, grad_penalty_weight, resolve_defaults
+from uidil.config import TrainConfig
+from uidil.experiments.spec import load_spec
+
+
+@pytest.mark.parametrize("method", sorted(n for n, m in METHODS.items() if m.family == "adversarial"))
+def test_every_adversarial_method_gets_the_same_gradient_penalty(method):
+    # UID and its backbone get the same regularisation by default (the UID authors: 10 for all)
+    assert grad_penalty_weight(TrainConfig(method=method)) == 10.0
+    assert grad_penalty_weight(TrainConfig(method=method, grad_penalty=0.0)) == 0.0
+
+
+def test_uid_defaults_to_the_uncorrected_risk_and_pu_gail_to_nnpu():
+    for method in ("uid-gail", "uid-wail", "uid-f"):
+        assert correction_of(TrainConfig(method=method)) == "none"
+    assert correction_of(TrainConfig(method="pu-gail")) == "nnpu"
+    assert correction_of(TrainConfig(method="uid-gail", correction="clip")) == "clip"
+    # WAIL and UID-WAIL: the same bounded critic
+    assert critic_bound(TrainConfig(method="wail")) == critic_bound(TrainConfig(method="uid-wail")) == 5.0
+
+
+def test_resolved_config_holds_values_only_for_fields_the_method_reads():
+    cfg = resolve_defaults(TrainConfig(method="uid-wail"))
+    assert (cfg.grad_penalty, cfg.correction, cfg.critic_bound) == (10.0, "none", 5.0)
+    gail = resolve_defaults(TrainConfig(method="gail"))
+    assert gail.grad_penalty == 10.0 and gail.correction is None and gail.critic_bound is None
+    bc = resolve_defaults(TrainConfig(method="bc"))
+    assert bc.grad_penalty is None
+    explicit = resolve_defaults(TrainConfig(method="uid-gail", grad_penalty=0.0, correction="nnpu"))
+    assert (explicit.grad_penalty, explicit.correction) == (0.0, "nnpu")
+
+
+def test_runs_stored_before_the_change_read_as_what_they_used():
+    # config.json of a run made when None meant: no penalty for GAIL-type, 10 for WAIL-type, WAIL unbounded
+    old = {"method": "gail", "grad_penalty": None}
+    assert TrainConfig.from_dict(old).grad_penalty == 0.0
+    assert TrainConfig.from_dict({"method": "uid-gail", "grad_penalty": None, "correction": "nnpu"}).grad_penalty == 0.0
+    assert TrainConfig.from_dict({"method": "uid-wail", "grad_penalty": None}).grad_penalty == 10.0
+    assert TrainConfig.from_dict({"method": "wail", "critic_bound": None}).critic_bound == 0.0
+    # a new configuration from fields keeps None: the method's current default
+    assert TrainConfig.from_preset("paper", method="gail").grad_penalty is None
+    assert grad_penalty_weight(TrainConfig.from_preset("paper", method="gail")) == 10.0
+
+
+def test_sweep_plans_record_the_defaults_as_values(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(textwrap.dedent("""
+        tasks = ["HalfCheetah-v5"]
+        methods = ["gail", "uid-gail", "wail", "pu-gail"]
+        seeds = [0]
+        steps = 10000
+        [settings]
+        critic_bound = 5       # an int where the field is a float: accepted as 5.0
+        [demo_sets.D2]
+        path = "demos.h5"
+    """))
+    runs = {r.config.method: r.config for r in load_spec(p).runs}
+    assert runs["gail"].grad_penalty == runs["uid-gail"].grad_penalty == runs["wail"].grad_penalty == 10.0
+    assert runs["uid-gail"].correction == "none" and runs["pu-gail"].correction == "nnpu"
+    assert runs["wail"].critic_bound == 5.0 and isinstance(runs["wail"].critic_bound, float)
+    assert json.loads(runs["gail"].to_json())["grad_penalty"] == 10.0
