@@ -67,3 +67,14 @@ def test_sweep_plans_record_the_defaults_as_values(tmp_path):
     assert runs["uid-gail"].correction == "none" and runs["pu-gail"].correction == "nnpu"
     assert runs["wail"].critic_bound == 5.0 and isinstance(runs["wail"].critic_bound, float)
     assert json.loads(runs["gail"].to_json())["grad_penalty"] == 10.0
+
+
+def test_uid_without_correction_or_penalty_is_warned_about(capsys):
+    from uidil.algorithms.run import warn_unbounded
+
+    assert warn_unbounded(TrainConfig(method="uid-gail", correction="none", grad_penalty=0.0))
+    assert "--grad-penalty 10" in capsys.readouterr().err
+    assert not warn_unbounded(TrainConfig(method="uid-gail"))  # the defaults: none with a penalty
+    assert not warn_unbounded(TrainConfig(method="uid-gail", correction="nnpu", grad_penalty=0.0))
+    assert not warn_unbounded(TrainConfig(method="gail", grad_penalty=0.0))
+    assert capsys.readouterr().err == ""

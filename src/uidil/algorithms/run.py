@@ -79,6 +79,7 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     if not 0.0 <= cfg.wgail_freeze <= 1.0 or cfg.wgail_beta < 0:
         raise UidError("wgail-freeze must be in [0, 1] and wgail-beta >= 0")
     build_objective(cfg)  # unknown divergence, UID-WAIL form or a negative penalty fail here
+    warn_unbounded(cfg)
     log_seconds()  # a bad UIDIL_LOG_SECONDS fails here, not after the run folder exists
     spec = task_spec(cfg.task, cfg.env_kwargs)
     check_steps(cfg.task, cfg.env_kwargs)
@@ -93,6 +94,26 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
                        f"{cfg.task}: pass --task {demos.task}, or leave --task out to use the file's task")
     train = build_training_set(demos, cfg.mixing, cfg.per_source)
     return train, train.without_labels()
+
+
+def warn_unbounded(cfg: TrainConfig) -> bool:
+    """Warn (on stderr) about UID's uncorrected risk without a gradient penalty, which diverges (it is
+    linear in the agent's logits: results/ablation-discriminator, HalfCheetah-v5 D2 595 +- 247 against
+    3626 +- 517 with a penalty of 10). Returns whether it warned."""
+    from uidil.algorithms.methods import correction_of, grad_penalty_weight
+    from uidil.config import fields_read
+
+    read = fields_read(cfg.method, cfg.learner)
+    if "correction" not in read or correction_of(cfg) != "none" or grad_penalty_weight(cfg) > 0:
+        return False
+    if not (cfg.method == "uid-gail" or (cfg.method == "uid-f" and cfg.divergence == "js")):
+        return False  # measured for the Jensen-Shannon form only
+    import sys
+
+    print(f"warning: {cfg.method} with --correction none and no gradient penalty is unbounded in the agent's "
+          f"logits and diverged in results/ablation-discriminator; add --grad-penalty 10 (the default) or use "
+          f"--correction nnpu", file=sys.stderr)
+    return True
 
 
 def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, progress: bool = True
