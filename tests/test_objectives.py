@@ -201,3 +201,39 @@ def test_gradient_penalty_draws_agent_rows_at_random_each_update():
     assert len(rows1) == 256 and len(set(rows1.tolist())) == 256  # without replacement
     assert rows1.max() > 1000  # from the whole batch, not its first rows
     assert not torch.equal(rows1, rows2)  # anew at each update
+
+
+def test_nnpu_drags_the_demonstrations_to_the_agent_when_the_agent_is_outside_their_support():
+    """Why UID's defaults are correction none + a gradient penalty (issue 8's review, a 5-dimensional
+    toy): with the agent away from the demonstrations, nnpu's constraint binds and the reward
+    -log(1 - D) of a good demonstration falls to the agent's level; the uncorrected risk keeps them
+    apart, and without a penalty it diverges (linear in the agent's logits)."""
+    import torch.nn.functional as F
+
+    from uidil.nets import Discriminator
+
+    torch.manual_seed(0)
+    good = torch.randn(256, 5) * 0.2 + 1.0
+    demo = torch.cat([good, torch.randn(768, 5) + 1.0])  # a quarter good, the rest noisy, same centre
+    agent = torch.randn(1024, 5) * 0.5 - 2.0
+
+    def rewards(loss_fn):
+        torch.manual_seed(1)
+        disc = Discriminator(4, 1, (32, 32))
+        opt = torch.optim.Adam(disc.parameters(), lr=1e-3)
+        for _ in range(800):
+            loss, _ = loss_fn(disc, demo[torch.randint(0, len(demo), (256,))], agent)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        with torch.no_grad():
+            return float(F.softplus(disc(good)).mean()), float(F.softplus(disc(agent)).mean())
+
+    gail_good, gail_agent = rewards(on_logits(gail_loss()))
+    nnpu_good, nnpu_agent = rewards(on_logits(uid_loss(0.7, "nnpu")))
+    gp_good, gp_agent = rewards(with_gradient_penalty(on_logits(uid_loss(0.7, "none")), 10.0))
+    raw_good, raw_agent = rewards(on_logits(uid_loss(0.7, "none")))
+    assert gail_good > 1.0 and gail_good > 100 * gail_agent
+    assert nnpu_good < 5 * nnpu_agent  # measured: about 0.14 vs 0.07
+    assert gp_good > 100 * gp_agent and gp_good > 1.5 * nnpu_good  # about 0.3 vs 0.0001
+    assert raw_good > 10.0  # the logits run away: about 29 after 800 steps
