@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
-step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts or shipped-demos
+step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos or table2
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
   uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
@@ -30,4 +30,9 @@ if [ "$step" = all ] || [ "$step" = experts ]; then
 fi
 if [ "$step" = all ] || [ "$step" = shipped-demos ]; then
   bash results/shipped-demos/run.sh  # the expert sweep, then uid demos collect into src/uidil/datasets/
+fi
+if [ "$step" = all ] || [ "$step" = table2 ]; then
+  # the paper's protocol is 5 seeds x 5M steps (the spec); this machine ran 3 seeds x 2M (about 4 hours)
+  uid sweep experiments/table2.toml --out sweeps/table2 --seeds 0,1,2 --steps 2000000
+  uid report sweeps/table2 --out results/table2 --keep-runs --title "Table 2 on the authors' files: 3 seeds x 2M steps"
 fi
