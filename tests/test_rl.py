@@ -116,3 +116,26 @@ def test_tanh_mean_policy_and_its_numpy_copy_agree():
     linear = GaussianPolicy(5, 3, (16,))
     linear.load_state_dict(policy.state_dict())
     assert float(linear(torch.as_tensor(obs))[0].abs().max()) > 1.5
+
+
+@pytest.mark.parametrize("learner", ["trpo", "ppo"])
+def test_entropy_bonus_keeps_the_policy_wider(learner):
+    """--entropy-coef (the UID authors' TRPO adds 1e-4 H[pi]): on the bandit, which rewards a narrow
+    policy, the std shrinks less with a bonus than without (same seeds, same batches)."""
+    from uidil.nets import gaussian_entropy
+
+    stds = {}
+    bonus = 0.5 if learner == "trpo" else 5.0  # Adam moves log std by about lr a step: the bonus must win the sign
+    for coef in (0.0, bonus):
+        torch.manual_seed(0)
+        rng = np.random.default_rng(0)
+        pol = GaussianPolicy(1, 1, (16,), obs_norm=False)
+        val = ValueNet(1, (16,))
+        algo = (TRPO(pol, val, TRPOConfig(max_kl=0.05, entropy_coef=coef)) if learner == "trpo"
+                else PPO(pol, val, PPOConfig(epochs=5, entropy_coef=coef)))
+        for _ in range(10):
+            algo.update(bandit_rollout(pol, rng))
+        stds[coef] = float(torch.exp(pol.log_std.detach()).mean())
+    assert stds[bonus] > stds[0.0] + 0.05, stds
+    mean, log_std = pol(torch.zeros(4, 1))
+    assert torch.allclose(gaussian_entropy(mean, log_std), log_std.expand(4, 1).sum(-1) + 0.5 * math.log(2 * math.pi * math.e))

@@ -33,7 +33,7 @@ PANELS: dict[str, tuple[str, ...]] = {
     "What is trained": ("method", "task", "demos", "demos_name", "steps", "seed", "out"),
     "Demonstrations": ("mixing", "per_source"),
     "Generator (RL)": ("learner", "batch_size", "num_envs", "gamma", "gae_lambda", "max_kl", "hidden", "log_std_init",
-                       "obs_norm", "policy_mean", "bootstrap_truncation"),
+                       "entropy_coef", "obs_norm", "policy_mean", "bootstrap_truncation"),
     "Evaluation": ("eval_every", "eval_episodes", "eval_schedule", "eval_window", "eval_sparse_every", "final_window"),
     "Run": ("num_workers", "device", "torch_threads", "checkpoint_every", "env_kwargs", "preset"),
 }

@@ -102,6 +102,8 @@ class TrainConfig:
     gae_lambda: float = setting(0.97, "GAE lambda.", "online")
     max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo")
     log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.")
+    entropy_coef: float = setting(0.0, "Weight of the policy's entropy in its objective (paper: none; the UID "
+                                  "authors' code: 1e-4).", "online")
     obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
     policy_mean: str = setting("linear", "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the "
                                "UID authors' code).")

@@ -121,6 +121,11 @@ class GaussianPolicy(nn.Module):
         return a.cpu().numpy(), gaussian_log_prob(mean, log_std, a).cpu().numpy()
 
 
+def gaussian_entropy(mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """Entropy of the diagonal Gaussian, summed over action dimensions, ``[B]``."""
+    return (log_std + 0.5 * math.log(2 * math.pi * math.e)).expand_as(mean).sum(-1)
+
+
 def gaussian_log_prob(mean: torch.Tensor, log_std: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
     """Diagonal Gaussian log density summed over action dimensions, ``[B]``."""
     z = (act - mean) * torch.exp(-log_std)

@@ -70,10 +70,11 @@ class OnlineTrainer:
         if cfg.learner == "trpo":
             self.learner: TRPO | PPO = TRPO(self.policy, self.value, TRPOConfig(
                 gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, max_kl=cfg.max_kl,
-                bootstrap_truncation=cfg.bootstrap_truncation), seed=cfg.seed)
+                bootstrap_truncation=cfg.bootstrap_truncation, entropy_coef=cfg.entropy_coef), seed=cfg.seed)
         else:
             self.learner = PPO(self.policy, self.value, PPOConfig(
-                gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, bootstrap_truncation=cfg.bootstrap_truncation),
+                gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, bootstrap_truncation=cfg.bootstrap_truncation,
+                entropy_coef=cfg.entropy_coef),
                 seed=cfg.seed)
         #: reward-learning methods: the learned reward (obs, act) -> r, from ``prepare``
         self.fixed_reward = None

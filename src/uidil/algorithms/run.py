@@ -11,6 +11,7 @@ The run folder ends with ``summary.json``: the reported numbers, the settings th
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 from pathlib import Path
@@ -65,6 +66,8 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     if cfg.eval_schedule == "tail" and cfg.eval_sparse_every < cfg.eval_every:
         raise UidError(f"eval-sparse-every ({cfg.eval_sparse_every}) must be >= eval-every ({cfg.eval_every}): "
                        "the tail schedule evaluates sparsely before its final window")
+    if not (cfg.entropy_coef >= 0.0 and math.isfinite(cfg.entropy_coef)):
+        raise UidError(f"entropy-coef must be a finite number >= 0 (the UID authors' code: 1e-4), got {cfg.entropy_coef}")
     if cfg.disc_updates < 0 or cfg.num_workers < 0:
         raise UidError("disc-updates and num-workers must be >= 0")
     if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or cfg.seed < 0:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from uidil.nets import GaussianPolicy, ValueNet
+from uidil.nets import GaussianPolicy, ValueNet, gaussian_entropy
 from uidil.rl.common import Rollout, update_inputs
 
 
@@ -21,6 +21,8 @@ class PPOConfig:
     value_coef: float = 0.5
     max_grad_norm: float = 0.5
     bootstrap_truncation: bool = True
+    #: weight of the policy's entropy bonus (0: none)
+    entropy_coef: float = 0.0
 
 
 class PPO:
@@ -50,6 +52,9 @@ class PPO:
                 policy_loss = -torch.min(ratio * adv, torch.clamp(ratio, 1 - cfg.clip, 1 + cfg.clip) * adv).mean()
                 value_loss = (self.value(obs[idx]) - ret[idx]).pow(2).mean()
                 loss = policy_loss + cfg.value_coef * value_loss
+                if cfg.entropy_coef:
+                    mean, log_std = self.policy(obs[idx])
+                    loss = loss - cfg.entropy_coef * gaussian_entropy(mean, log_std).mean()
                 self.opt.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from uidil.nets import GaussianPolicy, ValueNet, gaussian_kl, gaussian_log_prob
+from uidil.nets import GaussianPolicy, ValueNet, gaussian_entropy, gaussian_kl, gaussian_log_prob
 from uidil.rl.common import Rollout, fit_value, update_inputs
 
 
@@ -30,6 +30,8 @@ class TRPOConfig:
     #: the curvature estimate needs far fewer samples than the gradient, and CG dominates the cost.
     fvp_subsample: int = 5
     bootstrap_truncation: bool = True
+    #: weight of the policy's entropy in the surrogate (0: none, the paper; the UID authors' code: 1e-4)
+    entropy_coef: float = 0.0
 
 
 def flat_params(module: nn.Module) -> torch.Tensor:
@@ -81,8 +83,11 @@ class TRPO:
 
         def surrogate() -> torch.Tensor:
             mean, log_std = self.policy(obs)
-            # E[pi(a|s) / pi_old(a|s) * A]
-            return (torch.exp(gaussian_log_prob(mean, log_std, act) - logp_old) * adv).mean()
+            # E[pi(a|s) / pi_old(a|s) * A] (+ c H[pi])
+            surr = (torch.exp(gaussian_log_prob(mean, log_std, act) - logp_old) * adv).mean()
+            if cfg.entropy_coef:
+                surr = surr + cfg.entropy_coef * gaussian_entropy(mean, log_std).mean()
+            return surr
 
         def mean_kl(sub: slice = slice(None)) -> torch.Tensor:
             mean, log_std = self.policy(obs[sub])
