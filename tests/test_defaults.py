@@ -78,3 +78,15 @@ def test_uid_without_correction_or_penalty_is_warned_about(capsys):
     assert not warn_unbounded(TrainConfig(method="uid-gail", correction="nnpu", grad_penalty=0.0))
     assert not warn_unbounded(TrainConfig(method="gail", grad_penalty=0.0))
     assert capsys.readouterr().err == ""
+
+
+def test_a_sweep_made_before_the_change_resumes_and_refuses_only_what_changed():
+    from uidil.experiments.sweep import config_differences
+
+    # GAIL never reads correction: the old field default stored in its plan is no difference
+    old_gail = TrainConfig.from_dict({"method": "gail", "correction": "nnpu", "grad_penalty": 10.0})
+    assert config_differences(old_gail, resolve_defaults(TrainConfig(method="gail"))) == []
+    # a UID-GAIL run made with the old defaults is not the run the new defaults plan
+    old_uid = TrainConfig.from_dict({"method": "uid-gail", "correction": "nnpu", "grad_penalty": None})
+    diff = config_differences(old_uid, resolve_defaults(TrainConfig(method="uid-gail")))
+    assert diff == ["correction: 'nnpu' -> 'none'", "grad_penalty: 0.0 -> 10.0"]

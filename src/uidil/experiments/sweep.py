@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig
+from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig, fields_read
 from uidil.errors import UidError
 from uidil.experiments.spec import Run, Spec, family, safe
 from uidil.runs import atomic_write_text
@@ -138,9 +138,13 @@ def read_plan(root: Path) -> dict[str, TrainConfig]:
 
 
 def config_differences(stored: TrainConfig, planned: TrainConfig) -> list[str]:
+    """The settings that differ between a stored run and the planned one, among the fields that either
+    run's method reads (a field its method never reads, such as GAIL's ``correction``, cannot change
+    its result, nor a default of such a field that changed between versions)."""
     a, b = dataclasses.asdict(stored), dataclasses.asdict(planned)
     skip = NOT_RESULT_FIELDS | RESUMABLE_CHANGES | {"demos"}
-    return [f"{k}: {a[k]!r} -> {b[k]!r}" for k in sorted(a) if k not in skip and a.get(k) != b.get(k)
+    read = fields_read(stored.method, stored.learner) | fields_read(planned.method, planned.learner) | {"method"}
+    return [f"{k}: {a[k]!r} -> {b[k]!r}" for k in sorted(a) if k in read and k not in skip and a.get(k) != b.get(k)
             and not (k == "hidden" and tuple(a[k]) == tuple(b[k]))]
 
 
