@@ -90,3 +90,25 @@ def test_a_sweep_made_before_the_change_resumes_and_refuses_only_what_changed():
     old_uid = TrainConfig.from_dict({"method": "uid-gail", "correction": "nnpu", "grad_penalty": None})
     diff = config_differences(old_uid, resolve_defaults(TrainConfig(method="uid-gail")))
     assert diff == ["correction: 'nnpu' -> 'none'", "grad_penalty: 0.0 -> 10.0"]
+
+
+def test_gail_reward_forms_and_who_reads_them():
+    import torch
+
+    from uidil.algorithms.methods import build_reward
+    from uidil.config import fields_read
+    from uidil.errors import UidError
+
+    v = torch.tensor([-4.0, 0.0, 3.0])  # logits: D = sigmoid(v)
+    d = torch.sigmoid(v)
+    paper = build_reward(TrainConfig(method="gail"))(v)
+    assert torch.allclose(paper, -torch.log(1 - d), atol=1e-6)  # Algorithm 1
+    assert torch.allclose(build_reward(TrainConfig(method="uid-gail", gail_reward="logit"))(v), v)
+    assert torch.allclose(build_reward(TrainConfig(method="gail", gail_reward="log-d"))(v), torch.log(d), atol=1e-6)
+    # the saturation it is for: far from the demonstrations the paper's reward is ~e^v, the logit stays linear
+    assert float(paper[0]) < 0.02
+    for method in ("gail", "uid-gail", "pu-gail", "wgail", "2iwil", "ic-gail"):
+        assert "gail_reward" in fields_read(method)
+    assert "gail_reward" not in fields_read("wail") and "gail_reward" not in fields_read("bc")
+    with pytest.raises(UidError, match="logit"):
+        build_reward(TrainConfig(method="gail", gail_reward="logits"))

@@ -64,6 +64,9 @@ class TrainConfig:
     critic_bound: float | None = setting(None, "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
                                          "when 0 (default: 5 for both, as the UID authors; uid-wail's eq. 10 "
                                          "drifts without a bound for alpha != 0.5).", "method")
+    gail_reward: str = setting("paper", "GAIL-type methods: the policy's reward from D: paper (-log(1 - D), Algorithm "
+                               "1), logit (log D - log(1 - D): does not saturate when D calls every agent pair "
+                               "'agent') or log-d (log D).", "method")
     pu_prior: float = setting(0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
                               "method")
     wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method")

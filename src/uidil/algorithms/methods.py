@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from uidil.errors import UidError, unknown_name
@@ -106,6 +107,8 @@ class Method:
     def __post_init__(self) -> None:
         assert self.family in FAMILIES, self.family
         assert (self.loss is not None) == (self.family == "adversarial"), self.name
+        if self.reward is _js_reward and "gail_reward" not in self.reads:  # every GAIL-type method
+            object.__setattr__(self, "reads", (*self.reads, "gail_reward"))
 
 
 def _prepare(name: str):
@@ -117,8 +120,18 @@ def _prepare(name: str):
     return prepare
 
 
+#: ``--gail-reward``: the policy's reward from the logit v = log D - log(1 - D) of a GAIL-type discriminator
+GAIL_REWARDS: dict[str, RewardMap] = {
+    "paper": get_divergence("js").reward,  # -log(1 - D) = softplus(v): Algorithm 1
+    "logit": lambda v: v,                  # log D - log(1 - D) (AIRL's): does not saturate as D -> 0
+    "log-d": lambda v: -F.softplus(-v),    # log D: GAIL's other common form, always <= 0
+}
+
+
 def _js_reward(cfg) -> RewardMap:
-    return get_divergence("js").reward
+    if cfg.gail_reward not in GAIL_REWARDS:
+        raise unknown_name("GAIL reward", cfg.gail_reward, GAIL_REWARDS)
+    return GAIL_REWARDS[cfg.gail_reward]
 
 
 #: the critic's bound when ``critic_bound`` is not given: UID-WAIL's eq. 10 needs one (see bounded_critic);

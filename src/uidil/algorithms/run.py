@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from uidil.algorithms.methods import build_objective, get_method, resolve_defaults
+from uidil.algorithms.methods import build_objective, build_reward, get_method, resolve_defaults
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.config import EVAL_SCHEDULES, TrainConfig, settings_read
 from uidil.data import Demonstrations, build_training_set, load
@@ -82,6 +82,7 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     if not 0.0 <= cfg.wgail_freeze <= 1.0 or cfg.wgail_beta < 0:
         raise UidError("wgail-freeze must be in [0, 1] and wgail-beta >= 0")
     build_objective(cfg)  # unknown divergence, UID-WAIL form or a negative penalty fail here
+    build_reward(cfg)  # an unknown --gail-reward fails here
     warn_unbounded(cfg)
     log_seconds()  # a bad UIDIL_LOG_SECONDS fails here, not after the run folder exists
     spec = task_spec(cfg.task, cfg.env_kwargs)
