@@ -134,19 +134,12 @@ class TrainConfig:
         method-dependent default as a value (:func:`uidil.algorithms.methods.resolve_defaults`); a
         ``None`` there comes from a run made before the defaults changed (gradient penalty 0 for
         GAIL-type, critic unbounded for WAIL) and reads as the value that run used."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            name = sorted(unknown)[0]
-            raise unknown_name("setting", name, names)
         d = dict(d)
-        if "hidden" in d:
-            d["hidden"] = tuple(d["hidden"])
         method = d.get("method", "uid-gail")
         for name, legacy in LEGACY_DEFAULTS.items():
             if name in d and d[name] is None and method in legacy:
                 d[name] = legacy[method]
-        return cls(**d)
+        return cls.from_fields(d)
 
     @classmethod
     def from_fields(cls, fields: dict[str, Any]) -> TrainConfig:

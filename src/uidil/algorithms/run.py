@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import platform
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -112,8 +113,6 @@ def warn_unbounded(cfg: TrainConfig) -> bool:
         return False
     if not (cfg.method == "uid-gail" or (cfg.method == "uid-f" and cfg.divergence == "js")):
         return False  # measured for the Jensen-Shannon form only
-    import sys
-
     print(f"warning: {cfg.method} with --correction none and no gradient penalty is unbounded in the agent's "
           f"logits and diverged in results/ablation-discriminator; add --grad-penalty 10 (the default) or use "
           f"--correction nnpu", file=sys.stderr)

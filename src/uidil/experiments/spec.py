@@ -37,6 +37,7 @@ valid keys; so is an override that no method of its arm reads.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -120,6 +121,7 @@ def _list(value: Any, what: str, kind: type | tuple[type, ...]) -> list:
     return items
 
 
+@functools.cache
 def _field_type(name: str) -> type:
     """The value type of TrainConfig field ``name`` (``X`` of ``X | None``)."""
     import typing
