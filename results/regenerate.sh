@@ -2,21 +2,23 @@
 # Regenerate the results folders from their specs: uid sweep (resumable: run it again after an
 # interruption and it continues where it stopped), then uid report. From the repository root, with
 # ../shared/data present. Sweep folders (checkpoints, TensorBoard files) go to sweeps/ (not committed);
-# each report keeps its runs' config.json / metrics.jsonl / summary.json under results/<name>/runs/.
+# each report keeps its runs' config.json / metrics.jsonl / summary.json under results/<name>/runs/, and
+# each sweep takes those finished runs back with --reuse (a new machine trains only what is missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
 step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos or table2
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
-  uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke
+  uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke --reuse results/methods-smoke/runs
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
 fi
 if [ "$step" = all ] || [ "$step" = halfcheetah-d2 ]; then
   # the HalfCheetah part of the discriminator ablation that the two HalfCheetah-D2 folders report
   set -f  # the --only patterns are globs for uid, not for the shell
   # shellcheck disable=SC2086
-  uid sweep experiments/ablation-discriminator.toml --out sweeps/ablation-discriminator $only_hc
+  uid sweep experiments/ablation-discriminator.toml --out sweeps/ablation-discriminator $only_hc \
+    --reuse results/ablation-discriminator/runs
   set +f
   a=sweeps/ablation-discriminator/HalfCheetah-v5/D2
   uid report $a/uid-gail-correction=nnpu-grad_penalty=0 $a/gail-grad_penalty=0 --out results/halfcheetah-d2 --keep-runs \
@@ -25,7 +27,7 @@ if [ "$step" = all ] || [ "$step" = halfcheetah-d2 ]; then
     --keep-runs --title "HalfCheetah-v5, authors' D2, 2M steps: the authors' discriminator (gradient penalty 10, correction none)"
 fi
 if [ "$step" = all ] || [ "$step" = experts ]; then
-  uid sweep experiments/experts.toml --out sweeps/experts
+  uid sweep experiments/experts.toml --out sweeps/experts --reuse results/experts/runs
   uid report sweeps/experts --out results/experts --keep-runs --title "TRPO experts (v5), seed 0"
 fi
 if [ "$step" = all ] || [ "$step" = shipped-demos ]; then
@@ -33,6 +35,6 @@ if [ "$step" = all ] || [ "$step" = shipped-demos ]; then
 fi
 if [ "$step" = all ] || [ "$step" = table2 ]; then
   # the paper's protocol is 5 seeds x 5M steps (the spec); this machine ran 3 seeds x 2M (about 4 hours)
-  uid sweep experiments/table2.toml --out sweeps/table2 --seeds 0,1,2 --steps 2000000
+  uid sweep experiments/table2.toml --out sweeps/table2 --seeds 0,1,2 --steps 2000000 --reuse results/table2/runs
   uid report sweeps/table2 --out results/table2 --keep-runs --title "Table 2 on the authors' files: 3 seeds x 2M steps"
 fi

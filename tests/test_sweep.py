@@ -165,3 +165,37 @@ def test_seeds_and_steps_override_the_spec_and_a_longer_budget_extends_the_same_
     assert evals(out / name) == evals(whole / name)  # extended by resuming: the same as one 8,000-step run
     res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--seeds", "0,7"])
     assert res.exit_code == 2 and "the spec's seeds are 0, 1" in res.output
+
+
+def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the_rest(tmp_path, toy_demos):
+    spec = write_spec(tmp_path, SMALL)
+    first = tmp_path / "first"
+    assert runner.invoke(app, ["sweep", str(spec), "--out", str(first), "--preset", "fast", "--seeds", "0"]).exit_code == 0
+    rep = tmp_path / "report"
+    assert runner.invoke(app, ["report", str(first), "--out", str(rep), "--keep-runs"]).exit_code == 0
+    # a new machine: the sweep folder is gone, the report's runs/ (committed) is all that is left
+    out = tmp_path / "second"
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--reuse", str(rep / "runs")],
+                        terminal_width=300)
+    assert res.exit_code == 0, res.output
+    reused = [ln for ln in res.output.splitlines() if ln.startswith("[reused]")]
+    started = [ln.split()[1] for ln in res.output.splitlines() if ln.startswith("[start]")]
+    assert len(reused) == 2 and all("seed0" in ln for ln in reused)
+    assert sorted(started) == sorted(n for n in read_plan(out) if n.endswith("seed1"))  # only the others trained
+    assert [s.state for s in sweep_status(out)] == ["done"] * 4
+    for name in read_plan(out):
+        if name.endswith("seed0"):
+            assert (out / name / "summary.json").read_bytes() == (first / name / "summary.json").read_bytes()
+            assert not (out / name / "log.txt").exists()
+    stamp = {p: p.stat().st_mtime_ns for p in out.rglob("summary.json")}
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--reuse", str(rep / "runs")])
+    assert res.exit_code == 0 and "[reused]" not in res.output and "4 done" in res.output
+    assert stamp == {p: p.stat().st_mtime_ns for p in out.rglob("summary.json")}  # what the folder has stays
+    # a kept run with other settings is not taken (it trains), and a run the folder has is never replaced
+    changed = write_spec(tmp_path, SMALL + "[settings]\ndisc_lr = 0.001\n", "changed.toml")
+    third = tmp_path / "third"
+    res = runner.invoke(app, ["sweep", str(changed), "--out", str(third), "--preset", "fast", "--seeds", "0",
+                              "--reuse", str(rep / "runs")], terminal_width=300)
+    assert res.exit_code == 0, res.output
+    assert "[reused]" not in res.output and res.output.count("[not reused]") == 2 and "disc_lr" in res.output
+    assert all(json.loads((third / n / "config.json").read_text())["disc_lr"] == 0.001 for n in read_plan(third))

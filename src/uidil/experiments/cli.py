@@ -40,6 +40,10 @@ def sweep_command(
                                                       "'HalfCheetah-v5/*' (repeatable).")] = None,
     seeds: Annotated[Optional[str], typer.Option(help="Only these of the spec's seeds, e.g. 0,1,2 (a smaller "
                                                  "sweep first; the rest later into the same --out).")] = None,
+    reuse: Annotated[Optional[list[Path]], typer.Option(help="A folder of finished runs (an earlier sweep, or a "
+                                                     "report's runs/ kept with --keep-runs) whose runs of the same "
+                                                     "name, budget and settings are copied in instead of trained: "
+                                                     "a sweep continued on a new machine (repeatable).")] = None,
     steps: Annotated[Optional[int], typer.Option(help="Every online run's budget instead of the spec's (recorded "
                                                  "in sweep.json; a later call with more steps extends the same "
                                                  "runs by resuming them).")] = None,
@@ -78,18 +82,23 @@ def sweep_command(
     if out is None:
         raise UidError("--out is required: the sweep folder (e.g. --out sweeps/table2)")
     from uidil.experiments.sweep import LocalBackend, RayBackend, run_sweep
+    for folder in reuse or []:
+        if not folder.is_dir():
+            raise UidError(f"--reuse {folder}: no such folder (give an earlier sweep folder or a report's runs/)")
 
     be = LocalBackend(workers or 1) if backend == "local" else RayBackend(address, cpus_per_run, workers)
     console.print(f"{len(s.runs)} runs of {spec} -> {out} ({backend}, {be.workers} at a time)", soft_wrap=True)
 
     def event(kind: str, state) -> None:
-        extra = f": {state.error}" if kind in ("retry", "failed", "interrupted") and state.error else ""
+        extra = f": {state.error}" if kind in ("retry", "failed", "interrupted", "not reused") and state.error else ""
+        extra = f" ({state.error})" if kind == "reused" else extra
         ret = f", final return {state.final_return:.1f}" if kind == "done" and state.final_return is not None else ""
         console.print(f"[{kind}] {state.name}{ret}{extra}", highlight=False, markup=False, soft_wrap=True)
 
     _stop_on_signals()
     try:
-        states = run_sweep(s, out, be, retries=retries, on_event=event, retry_failed=retry_failed)
+        states = run_sweep(s, out, be, retries=retries, on_event=event, retry_failed=retry_failed,
+                           reuse=reuse)
     except KeyboardInterrupt:
         console.print(f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}",
                       soft_wrap=True)

@@ -192,6 +192,48 @@ def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
     return RunState(name, "pending", 0, target, attempts, status.get("error", ""))
 
 
+#: The small files of a finished run: what ``uid report --keep-runs`` keeps, and what a reused run copies.
+RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json")
+
+
+def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path]) -> dict[str, str]:
+    """Copy into ``root`` the finished runs that ``sources`` (earlier sweep folders, or a report's
+    ``runs/`` kept with ``--keep-runs``) hold under the same name, for the planned budget, with no
+    setting that the run's method reads changed. A run folder that ``root`` already has is never
+    touched. Returns, for each planned run found in a source, the source it came from or the reason it
+    was not taken."""
+    from uidil.fileio import atomic_path
+
+    found: dict[str, str] = {}
+    for name, cfg in configs.items():
+        if (root / name).exists():
+            continue
+        target = cfg.steps if cfg.method not in ("bc", "bcnd") else cfg.bc_steps
+        for src in sources:
+            d = Path(src) / name
+            summary, stored = _read_json(d / "summary.json"), _read_json(d / "config.json")
+            if summary is None or stored is None:
+                continue
+            if int(summary.get("steps") or 0) < target:
+                found[name] = f"not taken from {src}: {summary.get('steps')} of {target} steps"
+                continue
+            try:
+                diff = config_differences(TrainConfig.from_dict(stored), cfg)
+            except (UidError, TypeError, ValueError) as exc:
+                found[name] = f"not taken from {src}: unreadable config.json ({exc})"
+                continue
+            if diff:
+                found[name] = f"not taken from {src}: other settings ({'; '.join(diff)})"
+                continue
+            for f in RUN_FILES:
+                if (d / f).exists():
+                    with atomic_path(root / name / f) as tmp:
+                        tmp.write_bytes((d / f).read_bytes())
+            found[name] = f"from {src}"
+            break
+    return found
+
+
 def sweep_status(root: Path, retries: int = 2) -> list[RunState]:
     return [run_state(root, n, c, retries) for n, c in read_plan(root).items()]
 
@@ -285,13 +327,15 @@ INTERRUPTED_EXITS = ("exit code 130", "exit code 143")
 
 def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_seconds: float = 0.2,
               on_event: Callable[[str, RunState | None], None] | None = None,
-              retry_failed: bool = False) -> list[RunState]:
+              retry_failed: bool = False, reuse: list[Path] | None = None) -> list[RunState]:
     """Run every run of ``spec`` not yet done into ``root``; returns the final states.
 
     A run recorded as failed (its retries used up) is left alone unless ``retry_failed``, which gives
     it a fresh round of attempts (after the cause, a full disk say, has been fixed). When a run's
     status file cannot be written (the disk is full), its status is kept in memory for the rest of
-    the sweep: the run is retried and recorded as failed like any other, and no other file is touched."""
+    the sweep: the run is retried and recorded as failed like any other, and no other file is touched.
+    ``reuse``: folders whose finished runs stand in for planned runs that ``root`` does not have yet
+    (:func:`reuse_runs`; a sweep moved to a new machine resumes from a report's kept runs)."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     files = prepare_demos(spec, root, spec.runs)
@@ -317,6 +361,8 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
     write_plan(root, spec, {n: dataclasses.replace(c, out=n, demos=_relative(c.demos, root))
                             for n, c in configs.items()})
     emit = on_event or (lambda *_: None)
+    for name, how in reuse_runs(root, configs, [Path(p) for p in reuse or []]).items():
+        emit("reused" if how.startswith("from ") else "not reused", RunState(name, how, 0, 0, 0, how))
     memo: dict[str, dict[str, Any]] = {}  # status of runs whose status file could not be written
 
     def state_of(name: str) -> RunState:

@@ -14,6 +14,7 @@ from rich.table import Table
 
 from uidil.cli_demos import friendly
 from uidil.errors import UidError
+from uidil.experiments.sweep import RUN_FILES
 
 
 def _pm(ms: tuple[float, float, int] | list | None) -> str:
@@ -74,9 +75,6 @@ def report_command(
     console.print(f"wrote {len(result['files'])} files to {result['out']}:")
     for f in result["files"]:
         console.print(f"  {f}", soft_wrap=True)
-
-
-RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json")
 
 
 def copy_run_files(roots: list[Path], dest: Path) -> int:
