@@ -185,8 +185,14 @@ def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the
     assert [s.state for s in sweep_status(out)] == ["done"] * 4
     for name in read_plan(out):
         if name.endswith("seed0"):
-            assert (out / name / "summary.json").read_bytes() == (first / name / "summary.json").read_bytes()
+            a, b = (json.loads((f / name / "summary.json").read_text()) for f in (out, first))
+            assert {**a, "demos": None, "settings": None} == {**b, "demos": None, "settings": None}
+            assert a["settings"] == {**b["settings"], "demos": str(plan_demos(out, name).resolve())}
             assert not (out / name / "log.txt").exists()
+            # the reused run names this sweep's demonstration file, and says where it came from
+            cfg = json.loads((out / name / "config.json").read_text())
+            assert cfg["demos"] == str(plan_demos(out, name).resolve())
+            assert json.loads((out / name / "reused.json").read_text())["demos_was"] == str(plan_demos(first, name))
     stamp = {p: p.stat().st_mtime_ns for p in out.rglob("summary.json")}
     res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--reuse", str(rep / "runs")])
     assert res.exit_code == 0 and "[reused]" not in res.output and "4 done" in res.output
@@ -199,3 +205,17 @@ def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the
     assert res.exit_code == 0, res.output
     assert "[reused]" not in res.output and res.output.count("[not reused]") == 2 and "disc_lr" in res.output
     assert all(json.loads((third / n / "config.json").read_text())["disc_lr"] == 0.001 for n in read_plan(third))
+    # the same settings on other demonstrations (a file of the same name with other data) are not taken
+    other = tmp_path / "other"
+    other.mkdir()
+    save(Demonstrations.concatenate([scripted_demos(4, 0.0, seed=5, name="expert"),
+                                     scripted_demos(4, 1.0, seed=6, name="noisy")]), other / "toy.h5")
+    fourth = tmp_path / "fourth"
+    res = runner.invoke(app, ["sweep", str(write_spec(other, SMALL)), "--out", str(fourth), "--preset", "fast",
+                              "--seeds", "0", "--reuse", str(rep / "runs")], terminal_width=300)
+    assert res.exit_code == 0, res.output
+    assert "[reused]" not in res.output and res.output.count("training set is not") == 2
+
+
+def plan_demos(root: Path, name: str) -> Path:
+    return root / read_plan(root)[name].demos

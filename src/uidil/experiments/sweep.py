@@ -19,8 +19,10 @@ out-of-memory kill or a ``kill -9`` costs only that attempt: the driver records 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -193,7 +195,27 @@ def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
 
 
 #: The small files of a finished run: what ``uid report --keep-runs`` keeps, and what a reused run copies.
-RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json")
+RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json", "reused.json")
+REUSED = "reused.json"
+
+
+def _same_sources(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> bool:
+    def key(ds: list[dict[str, Any]]) -> list[tuple]:
+        return [(d.get("name"), d.get("transitions"),
+                 None if d.get("mean_return") is None else round(float(d["mean_return"]), 3)) for d in ds]
+    return key(a) == key(b)
+
+
+@functools.lru_cache(maxsize=16)
+def _training_sources(path: str, mixing: str, per_source: int | None) -> tuple[dict[str, Any], ...] | None:
+    """The sources of the training set a run of this file and mixing trains on, as its summary records them."""
+    from uidil.algorithms.run import demo_sources
+    from uidil.data import build_training_set, load
+
+    try:
+        return tuple(demo_sources(build_training_set(load(path), mixing, per_source)))
+    except (OSError, UidError, ValueError, KeyError):
+        return None
 
 
 def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path]) -> dict[str, str]:
@@ -201,8 +223,9 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
     ``runs/`` kept with ``--keep-runs``) hold under the same name, for the planned budget, with no
     setting that the run's method reads changed. A run folder that ``root`` already has is never
     touched. Returns, for each planned run found in a source, the source it came from or the reason it
-    was not taken."""
-    from uidil.fileio import atomic_path
+    was not taken. A run is taken only when the training set its summary records (sources, their
+    transitions and returns) is the planned file's; its ``config.json`` then names the planned file,
+    and ``reused.json`` says where it came from and which file it named before."""
 
     found: dict[str, str] = {}
     for name, cfg in configs.items():
@@ -225,10 +248,36 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             if diff:
                 found[name] = f"not taken from {src}: other settings ({'; '.join(diff)})"
                 continue
+            if cfg.demos:
+                planned = _training_sources(str(cfg.demos), cfg.mixing, cfg.per_source)
+                recorded = summary.get("demo_sources")
+                if not planned or not isinstance(recorded, list) or not _same_sources(list(planned), recorded):
+                    found[name] = (f"not taken from {src}: its training set is not {cfg.demos}'s"
+                                   if planned and isinstance(recorded, list) else
+                                   f"not taken from {src}: cannot tell that it trained on {cfg.demos}")
+                    continue
+            # built beside the sweep and renamed into place: a run folder is whole or absent
+            tmp = root / f".reuse-{os.getpid()}-{safe(name)}"
+            shutil.rmtree(tmp, ignore_errors=True)
+            tmp.mkdir(parents=True)
+            here_demos = str(Path(cfg.demos).resolve()) if cfg.demos else stored.get("demos")
             for f in RUN_FILES:
-                if (d / f).exists():
-                    with atomic_path(root / name / f) as tmp:
-                        tmp.write_bytes((d / f).read_bytes())
+                if (d / f).exists() and f not in ("config.json", "summary.json", REUSED):
+                    shutil.copyfile(d / f, tmp / f)
+            # the run's records name this sweep's demonstration file (the same training set, checked above)
+            if summary.get("demos") is not None:
+                summary["demos"] = here_demos
+            if isinstance(summary.get("settings"), dict) and "demos" in summary["settings"]:
+                summary["settings"]["demos"] = here_demos
+            (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+            before = _read_json(d / REUSED) or {}
+            here = str(d.resolve())
+            note = {"from": here, "first_from": before.get("first_from", before.get("from", here)),
+                    "demos_was": before.get("demos_was", stored.get("demos"))}
+            (tmp / REUSED).write_text(json.dumps(note, indent=1) + "\n")
+            (tmp / "config.json").write_text(json.dumps({**stored, "demos": here_demos}, indent=2) + "\n")
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            os.rename(tmp, root / name)
             found[name] = f"from {src}"
             break
     return found
