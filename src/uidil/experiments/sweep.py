@@ -171,6 +171,11 @@ def _alive(lock: dict[str, Any]) -> bool:
         return True
 
 
+def budget(cfg: TrainConfig) -> int:
+    """The steps a finished run of ``cfg`` has: gradient steps for the offline BC methods."""
+    return cfg.steps if cfg.method not in ("bc", "bcnd") else cfg.bc_steps
+
+
 def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
               status: dict[str, Any] | None = None) -> RunState:
     """The state of one run, read from its folder (``status`` stands in for its status file where
@@ -181,7 +186,7 @@ def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
     progress = _read_json(d / "progress.json") or {}
     lock = _read_json(d / LOCK)
     attempts = int(status.get("attempts", 0))
-    target = cfg.steps if cfg.method not in ("bc", "bcnd") else cfg.bc_steps
+    target = budget(cfg)
     if summary is not None and int(summary.get("steps") or 0) >= target:
         return RunState(name, "done", int(summary["steps"]), target, attempts, final_return=summary.get("final_return"))
     step = int(progress.get("step", 0))
@@ -218,43 +223,44 @@ def _training_sources(path: str, mixing: str, per_source: int | None) -> tuple[d
         return None
 
 
-def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path]) -> dict[str, str]:
+def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path]) -> dict[str, tuple[bool, str]]:
     """Copy into ``root`` the finished runs that ``sources`` (earlier sweep folders, or a report's
     ``runs/`` kept with ``--keep-runs``) hold under the same name, for the planned budget, with no
     setting that the run's method reads changed. A run folder that ``root`` already has is never
-    touched. Returns, for each planned run found in a source, the source it came from or the reason it
-    was not taken. A run is taken only when the training set its summary records (sources, their
+    touched. Returns, for each planned run found in a source, whether it was taken and the source it
+    came from or the reason it was not. A run is taken only when the training set its summary records (sources, their
     transitions and returns) is the planned file's; its ``config.json`` then names the planned file,
     and ``reused.json`` says where it came from and which file it named before."""
 
-    found: dict[str, str] = {}
+    found: dict[str, tuple[bool, str]] = {}
     for name, cfg in configs.items():
         if (root / name).exists():
             continue
-        target = cfg.steps if cfg.method not in ("bc", "bcnd") else cfg.bc_steps
+        target = budget(cfg)
         for src in sources:
             d = Path(src) / name
             summary, stored = _read_json(d / "summary.json"), _read_json(d / "config.json")
             if summary is None or stored is None:
                 continue
             if int(summary.get("steps") or 0) < target:
-                found[name] = f"not taken from {src}: {summary.get('steps')} of {target} steps"
+                found[name] = False, f"not taken from {src}: {summary.get('steps')} of {target} steps"
                 continue
             try:
                 diff = config_differences(TrainConfig.from_dict(stored), cfg)
             except (UidError, TypeError, ValueError) as exc:
-                found[name] = f"not taken from {src}: unreadable config.json ({exc})"
+                found[name] = False, f"not taken from {src}: unreadable config.json ({exc})"
                 continue
             if diff:
-                found[name] = f"not taken from {src}: other settings ({'; '.join(diff)})"
+                found[name] = False, f"not taken from {src}: other settings ({'; '.join(diff)})"
                 continue
             if cfg.demos:
                 planned = _training_sources(str(cfg.demos), cfg.mixing, cfg.per_source)
                 recorded = summary.get("demo_sources")
-                if not planned or not isinstance(recorded, list) or not _same_sources(list(planned), recorded):
-                    found[name] = (f"not taken from {src}: its training set is not {cfg.demos}'s"
-                                   if planned and isinstance(recorded, list) else
-                                   f"not taken from {src}: cannot tell that it trained on {cfg.demos}")
+                if not planned or not isinstance(recorded, list):
+                    found[name] = False, f"not taken from {src}: cannot tell that it trained on {cfg.demos}"
+                    continue
+                if not _same_sources(list(planned), recorded):
+                    found[name] = False, f"not taken from {src}: its training set is not {cfg.demos}'s"
                     continue
             # built beside the sweep and renamed into place: a run folder is whole or absent
             tmp = root / f".reuse-{os.getpid()}-{safe(name)}"
@@ -278,7 +284,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             (tmp / "config.json").write_text(json.dumps({**stored, "demos": here_demos}, indent=2) + "\n")
             (root / name).parent.mkdir(parents=True, exist_ok=True)
             os.rename(tmp, root / name)
-            found[name] = f"from {src}"
+            found[name] = True, f"from {src}"
             break
     return found
 
@@ -410,8 +416,8 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
     write_plan(root, spec, {n: dataclasses.replace(c, out=n, demos=_relative(c.demos, root))
                             for n, c in configs.items()})
     emit = on_event or (lambda *_: None)
-    for name, how in reuse_runs(root, configs, [Path(p) for p in reuse or []]).items():
-        emit("reused" if how.startswith("from ") else "not reused", RunState(name, how, 0, 0, 0, how))
+    for name, (taken, how) in reuse_runs(root, configs, [Path(p) for p in reuse or []]).items():
+        emit("reused" if taken else "not reused", RunState(name, "done" if taken else "pending", 0, 0, 0, how))
     memo: dict[str, dict[str, Any]] = {}  # status of runs whose status file could not be written
 
     def state_of(name: str) -> RunState:
