@@ -117,3 +117,27 @@ def test_sweeps_default_to_the_tail_schedule(tmp_path):
     assert {r.config.eval_schedule for r in s.runs} == {"tail"}
     s = load_spec(spec(tmp_path, BASE + '[settings]\neval_schedule = "paper"\n'))
     assert {r.config.eval_schedule for r in s.runs} == {"paper"}
+
+
+def test_realign_sets_are_replay_checked_and_re_paired(tmp_path, d2_files):
+    from uidil.data import load
+    from uidil.experiments.sweep import prepare_demos
+
+    text = (BASE.replace('path = "demos.h5"', f'path = "{d2_files[0].parent}"')
+            + f'[demo_sets.fixed]\npath = "{d2_files[0].parent}"\nrealign = true\n'
+            + '[demo_sets."1:3"]\nfrom = "fixed"\noptimal = "HalfCheetah-v2_TRAJ-N1000_normal0.00"\nratio = 3\n')
+    s = load_spec(spec(tmp_path, text.replace('methods = ["gail", "uid-gail"]', 'methods = ["bc"]')))
+    said: list[str] = []
+    files = prepare_demos(s, tmp_path / "sweep", s.runs, say=said.append)
+    as_stored, fixed = load(files[("D2", "HalfCheetah-v5")]), load(files[("fixed", "HalfCheetah-v5")])
+    assert fixed.n == as_stored.n - 10 and "realigned" not in as_stored.metadata
+    assert fixed.metadata["realigned"] == {"HalfCheetah-v2_TRAJ-N1000_normal0.00": 1}
+    assert load(files[("1:3", "HalfCheetah-v5")]).metadata["realigned"] == fixed.metadata["realigned"]
+    assert len(said) == 4 and sum("actions 1 row late" in line for line in said) == 1
+
+
+def test_realign_is_refused_on_a_mixture_and_must_be_a_boolean(tmp_path):
+    with pytest.raises(UidError, match="inherits"):
+        load_spec(spec(tmp_path, BASE + '[demo_sets.m]\nfrom = "D2"\noptimal = "x"\nratio = 3\nrealign = true\n'))
+    with pytest.raises(UidError, match="true or false"):
+        load_spec(spec(tmp_path, BASE + '[demo_sets.m]\npath = "x.h5"\nrealign = "yes"\n'))

@@ -226,6 +226,79 @@ def info(path: Annotated[Path, typer.Argument(help="uidil demonstration file.")]
     _print_info(load(path), path)
 
 
+def check_table(rows: list[dict[str, Any]], title: str) -> Table:
+    """The replay check of :func:`uidil.data.alignment.replay_check` as a table."""
+    from rich.markup import escape
+
+    from uidil.data.alignment import verdict
+
+    lags = sorted(rows[0]["errors"]) if rows else []
+    table = Table(title=escape(title))
+    table.add_column("source")
+    table.add_column("rows", justify="right")
+    for lag in lags:
+        table.add_column(escape(f"a[t{lag:+d}]" if lag else "a[t] (stored)"), justify="right")
+    table.add_column("verdict")
+    for r in rows:
+        table.add_row(escape(r["source"]), str(r["rows"]), *(f"{r['errors'][g]:.3f}" for g in lags), verdict(r))
+    return table
+
+
+@app.command("check")
+@friendly
+def check(
+    path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
+    task: Annotated[str | None, typer.Option("--task", help="Task to replay in (default: the file's).")] = None,
+    rows: Annotated[int, typer.Option("--rows", help="Transitions replayed per source.")] = 300,
+) -> None:
+    """Replay each source's transitions in the simulator: do its actions lead from each observation to
+    the next? Finds actions stored a row late or early (MuJoCo locomotion tasks)."""
+    from uidil.data.alignment import replay_check, verdict
+
+    demos = load(path)
+    found = replay_check(demos, task, rows_per_source=rows, env_kwargs=demos.metadata.get("env_kwargs") or None)
+    console = Console(width=None if sys.stdout.isatty() else 140)
+    console.print(check_table(found, f"{path}: replay error with each row's action (mean |velocity difference|, median over rows)"))
+    shifted = [r["source"] for r in found if verdict(r).startswith("actions")]
+    if shifted:
+        console.print(f"{len(shifted)} source(s) re-pair better with a neighbouring row's action: "
+                      f"uid demos realign {path} --out FIXED.h5", highlight=False, soft_wrap=True)
+
+
+@app.command("realign")
+@friendly
+def realign_(
+    path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
+    out: Annotated[Path, typer.Option("--out", help="Demonstration file (.h5) to write.")],
+    source: Annotated[str | None, typer.Option("--source", help="Shift only this source by --lag (default: "
+                                               "replay-check every source and shift those found shifted).")] = None,
+    lag: Annotated[int, typer.Option("--lag", help="With --source: pair row t's observation with row t+LAG's "
+                                     "action and reward (1: actions stored a row late).")] = 1,
+    task: Annotated[str | None, typer.Option("--task", help="Task to replay in (default: the file's).")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
+) -> None:
+    """Re-pair the sources whose actions (and rewards) are stored a row late or early, as found by
+    `uid demos check`; each shifted episode loses one transition."""
+    from uidil.data.alignment import realign, shift_actions
+
+    if out.exists() and not overwrite:
+        raise UidError(f"{out} already exists; pass --overwrite to replace it")
+    if out.resolve() == path.resolve():
+        raise UidError(f"--out {out} is the input file; write the re-paired set to a new file")
+    demos = load(path)
+    if source is not None:
+        fixed = shift_actions(demos, source, lag)
+    else:
+        fixed, found = realign(demos, task, env_kwargs=demos.metadata.get("env_kwargs") or None)
+        Console(width=None if sys.stdout.isatty() else 140).print(check_table(found, f"{path}: before"))
+    if fixed is demos:
+        typer.echo(f"every source of {path} is consistent; nothing to re-pair, {out} not written")
+        return
+    save(fixed, out, overwrite=overwrite)
+    typer.echo(f"wrote {out}: {fixed.n} transitions ({demos.n - fixed.n} fewer), re-paired "
+               f"{fixed.metadata.get('realigned', {})}")
+
+
 # ----------------------------------------------------------------------------- collect and mix
 
 KINDS = ("d1", "d2")

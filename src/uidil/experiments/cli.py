@@ -98,7 +98,8 @@ def sweep_command(
     _stop_on_signals()
     try:
         states = run_sweep(s, out, be, retries=retries, on_event=event, retry_failed=retry_failed,
-                           reuse=reuse)
+                           reuse=reuse, say=lambda line: console.print(line, highlight=False, markup=False,
+                                                                       soft_wrap=True))
     except KeyboardInterrupt:
         console.print(f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}",
                       soft_wrap=True)

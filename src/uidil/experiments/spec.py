@@ -18,6 +18,10 @@ grad_penalty = [0.0, 10.0]
 [demo_sets.D2]                      # a uidil file, or a folder / glob of the UID authors' .h5 files
 path = "../../shared/data/uid-official/TRAJ_h5_D2/{family}-v2"
 
+[demo_sets.D2-realigned]            # the same files, each source replay-checked in the task and
+path = "../../shared/data/uid-official/TRAJ_h5_D2/{family}-v2"   # re-paired where its actions are
+realign = true                      # stored a row late (uid demos check / realign)
+
 [demo_sets."1:3"]                   # a mixture made from another set (uid demos mix --ratio)
 from = "D2"
 optimal = "{family}-v2_TRAJ-N1000_normal0.00"
@@ -52,7 +56,7 @@ from uidil.errors import UidError, unknown_name
 TOP_KEYS = ("description", "tasks", "methods", "demos", "seeds", "steps", "settings", "grid", "demo_sets", "arms",
             "paper")
 ARM_KEYS = ("name", "methods", "tasks", "demos", "seeds", "steps", "settings", "grid")
-DEMO_KEYS = ("path", "format", "from", "optimal", "ratio", "per_optimal", "total", "non_optimal", "seed")
+DEMO_KEYS = ("path", "format", "from", "optimal", "ratio", "per_optimal", "total", "non_optimal", "seed", "realign")
 #: sweeps evaluate densely only in the final window that gives the reported number (a spec may say otherwise)
 SWEEP_EVAL_SCHEDULE = "tail"
 #: fields a spec sets through its own keys (axes), never through [settings]
@@ -72,6 +76,7 @@ class DemoSet:
     optimal: str | None = None
     ratio: float | None = None
     options: dict[str, Any] = field(default_factory=dict)
+    realign: bool = False
 
 
 @dataclass(frozen=True)
@@ -186,8 +191,14 @@ def _parse_demo_sets(raw: dict[str, Any]) -> dict[str, DemoSet]:
         if fmt not in ("auto", "uid-h5", "uidil"):
             raise unknown_name(f"format in [demo_sets.{name}]", fmt, ("auto", "uid-h5", "uidil"))
         opts = {k: d[k] for k in ("per_optimal", "total", "non_optimal", "seed") if k in d}
+        realign = d.get("realign", False)
+        if not isinstance(realign, bool):
+            raise UidError(f"[demo_sets.{name}] realign must be true or false, got {realign!r}")
+        if realign and "from" in d:
+            raise UidError(f"[demo_sets.{name}] realign applies to a set read from files ('path'); a mixture "
+                           f"inherits it from the set it mixes (realign that one)")
         sets[name] = DemoSet(name, path=d.get("path"), format=fmt, source=d.get("from"), optimal=d.get("optimal"),
-                             ratio=None if "ratio" not in d else float(d["ratio"]), options=opts)
+                             ratio=None if "ratio" not in d else float(d["ratio"]), options=opts, realign=realign)
     for s in sets.values():
         if s.source is not None and s.source not in sets:
             raise unknown_name(f"demonstration set in [demo_sets.{s.name}] from", s.source, sets)

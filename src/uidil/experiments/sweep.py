@@ -55,8 +55,10 @@ def _resolve(spec: Spec, pattern: str, task: str) -> Path:
     return p if p.is_absolute() else (spec.path.parent / p)
 
 
-def prepare_demos(spec: Spec, root: Path, runs: list[Run]) -> dict[tuple[str, str], Path]:
-    """Make (once) the demonstration file of every (set, task) the runs use; returns their paths."""
+def prepare_demos(spec: Spec, root: Path, runs: list[Run],
+                  say: Callable[[str], None] | None = None) -> dict[tuple[str, str], Path]:
+    """Make (once) the demonstration file of every (set, task) the runs use; returns their paths.
+    ``say`` gets one line per source of a ``realign`` set (what the replay check found)."""
     from uidil.data import import_uid_h5, load, save
     from uidil.data.mixing import ratio_mix
 
@@ -81,6 +83,14 @@ def prepare_demos(spec: Spec, root: Path, runs: list[Run]) -> dict[tuple[str, st
                 if fmt == "auto":
                     fmt = "uidil" if len(files) == 1 and _is_uidil(files[0]) else "uid-h5"
                 demos = load(files[0]) if fmt == "uidil" else import_uid_h5([str(f) for f in files], task=task)
+                if ds.realign:
+                    from uidil.data.alignment import realign, verdict
+
+                    demos, checked = realign(demos, task)
+                    for row in checked if say else []:
+                        v = verdict(row)
+                        say(f"[realign] {name} / {task} / {row['source']}: {v}"
+                            + (f" (re-paired with a[t{row['best']:+d}])" if v.startswith("actions") else ""))
             save(demos, out, overwrite=True)
         made[(name, task)] = out
         return out
@@ -382,7 +392,8 @@ INTERRUPTED_EXITS = ("exit code 130", "exit code 143")
 
 def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_seconds: float = 0.2,
               on_event: Callable[[str, RunState | None], None] | None = None,
-              retry_failed: bool = False, reuse: list[Path] | None = None) -> list[RunState]:
+              retry_failed: bool = False, reuse: list[Path] | None = None,
+              say: Callable[[str], None] | None = None) -> list[RunState]:
     """Run every run of ``spec`` not yet done into ``root``; returns the final states.
 
     A run recorded as failed (its retries used up) is left alone unless ``retry_failed``, which gives
@@ -393,7 +404,7 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
     (:func:`reuse_runs`; a sweep moved to a new machine resumes from a report's kept runs)."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
-    files = prepare_demos(spec, root, spec.runs)
+    files = prepare_demos(spec, root, spec.runs, say=say)
     configs = {r.name: (r.config if r.config.method == "rl" else
                         r.with_root(root, str(files[(r.demo_set, r.config.task)]))) for r in spec.runs}
     configs = {n: dataclasses.replace(c, out=str(root / n)) for n, c in configs.items()}
