@@ -115,3 +115,32 @@ def test_cli_check_and_realign(d2_demos, tmp_path):
     assert res.exit_code == 0 and "nothing to re-pair" in res.output and not (tmp_path / "again.h5").exists()
     res = runner.invoke(app, ["demos", "realign", str(d2_demos), "--out", str(out)])
     assert res.exit_code != 0 and "already exists" in res.output
+
+
+def test_import_warns_about_a_late_source_and_realign_fixes_it(d2_files, tmp_path):
+    from typer.testing import CliRunner
+
+    from uidil.cli import app
+
+    runner = CliRunner()
+    args = ["demos", "import", *map(str, d2_files), "--task", "HalfCheetah-v5"]
+    res = runner.invoke(app, [*args, "--out", str(tmp_path / "as-stored.h5")])
+    assert res.exit_code == 0, res.output
+    assert "warning: HalfCheetah-v2_TRAJ-N1000_normal0.00: actions 1 row late" in res.output
+    assert "realigned" not in load(tmp_path / "as-stored.h5").metadata  # kept as stored by default
+    res = runner.invoke(app, [*args, "--out", str(tmp_path / "fixed.h5"), "--realign"])
+    assert res.exit_code == 0, res.output
+    assert "re-paired HalfCheetah-v2_TRAJ-N1000_normal0.00" in res.output and "warning" not in res.output
+    assert load(tmp_path / "fixed.h5").n == load(tmp_path / "as-stored.h5").n - 10
+
+
+@pytest.mark.parametrize("name", ["halfcheetah-v5-d1.h5", "halfcheetah-v5-d2.h5"])
+def test_the_sets_this_project_collects_replay_exactly(name):
+    """`uid demos collect` pairs each observation with the action taken there (the shipped sets)."""
+    from uidil.quickstart import shipped_dataset
+
+    path = shipped_dataset(name)
+    if path is None:
+        pytest.skip(f"{name} is not shipped in this install")
+    for row in replay_check(load(path), rows_per_source=50):
+        assert row["best"] == 0 and row["errors"][0] < 1e-6, row

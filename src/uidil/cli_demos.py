@@ -164,10 +164,14 @@ def import_(
         "--masks", help="robomimic: masks (mask/<name>) that become the sources, comma-separated or repeated "
                         "(default: worse, okay, better where the file has them, else one source per file).")
     ] = None,
+    realign: Annotated[bool, typer.Option(
+        "--realign", help="Re-pair the sources whose actions are stored a row late or early (found by replaying "
+                          "them in the task, MuJoCo locomotion tasks; `uid demos check`). Without it such a source "
+                          "is kept as stored, with a warning.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
     """Import demonstration files into one uidil demonstration file: uid-h5 gives one source per
-    file, robomimic one per mask (or per file)."""
+    file, robomimic one per mask (or per file). MuJoCo locomotion sets are replay-checked."""
     if format not in FORMATS:
         raise unknown_name("format", format, FORMATS)
     extra = {"obs_keys": _split(obs_keys), "masks": _split(masks)}
@@ -177,13 +181,49 @@ def import_(
     if out.exists() and not overwrite:
         raise UidError(f"{out} already exists; pass --overwrite to replace it")
     kwargs = {k: v for k, v in extra.items() if v}
-    demos = FORMATS[format](paths, task=task, env_kwargs=parse_env_kwargs(env_kwarg), **kwargs)
+    env_kwargs = parse_env_kwargs(env_kwarg)
+    demos = FORMATS[format](paths, task=task, env_kwargs=env_kwargs, **kwargs)
+    demos = _replay_checked(demos, task, env_kwargs, realign)
     save(demos, out, overwrite=overwrite)
     typer.echo(
         f"wrote {out}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
         f"{len(demos.source_names)} sources, task {task}"
     )
     _print_info(demos, out)
+
+
+def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any] | None,
+                    realign: bool) -> Demonstrations:
+    """Replay-check a MuJoCo locomotion set at import: warn about (or, with ``realign``, re-pair) the
+    sources whose actions sit a row late or early. Tasks without a settable MuJoCo state are skipped."""
+    from uidil.data.alignment import replay_check, shift_actions, verdict
+
+    if task.startswith(("robosuite/", "uidil/")):
+        if realign:
+            raise UidError(f"--realign replays the demonstrations in a MuJoCo locomotion task; {task} is not one")
+        return demos
+    try:
+        rows = replay_check(demos, task, env_kwargs=env_kwargs or None)
+    except UidError as exc:
+        if realign:
+            raise
+        typer.echo(f"(no replay check: {exc})")
+        return demos
+    shifted = [r for r in rows if verdict(r).startswith("actions")]
+    if not shifted:
+        return demos
+    console = Console(width=None if sys.stdout.isatty() else 140, stderr=not realign)
+    console.print(check_table(rows, "replay check: error with each row's action"))
+    for r in shifted:
+        if realign:
+            demos = shift_actions(demos, r["source"], r["best"])
+    names = ", ".join(r["source"] for r in shifted)
+    if realign:
+        typer.echo(f"re-paired {names} ({verdict(shifted[0])}: each observation now goes with the action taken there)")
+    else:
+        typer.echo(f"warning: {names}: {verdict(shifted[0])} (the action that leads from each observation to the "
+                   f"next is stored in the following row); kept as stored. Pass --realign to re-pair it.", err=True)
+    return demos
 
 
 def _split(items: list[str] | None) -> list[str] | None:
