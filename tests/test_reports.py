@@ -150,6 +150,24 @@ def test_a_short_run_in_one_group_does_not_cut_another_groups_curve(tmp_path: Pa
     assert len(curves[la]["steps"]) == len(set(curves[la]["steps"]))
 
 
+def test_an_offline_method_is_drawn_as_its_final_level_across_the_online_curves(tmp_path: Path) -> None:
+    from uidil.reports.plots import offline_levels, plot_curves
+
+    make_run(tmp_path, "gail0", method="gail", returns=flat(1000.0), eval_steps=[50_000 * (i + 1) for i in range(20)])
+    for seed, level in ((0, 3000.0), (1, 4000.0)):  # BC: 10 evaluations over 10,000 gradient steps
+        make_run(tmp_path, f"bc{seed}", method="bc", seed=seed, steps=10_000, returns=[0.0] * 5 + flat(level, 10),
+                 eval_steps=[1000 * (i + 1) for i in range(15)])
+    curves = cell_curves(collect(tmp_path).groups)
+    (bc,) = [c for label, c in curves.items() if label.startswith("bc")]
+    (gail,) = [c for label, c in curves.items() if label.startswith("gail")]
+    assert bc["offline"] and not gail["offline"]
+    assert list(bc["per_seed_final"]) == [3000.0, 4000.0]  # the last 10 evaluations of each seed
+    # drawn as a level at the mean of the seeds' final returns, across the online curve's steps
+    assert offline_levels(curves) == {next(k for k in curves if k.startswith("bc")): (50_000, 1_000_000, 3500.0, 500.0)}
+    assert offline_levels({k: c for k, c in curves.items() if c["offline"]}) == {}  # alone: its own steps
+    assert plot_curves(curves, tmp_path / "c.png").stat().st_size > 0
+
+
 # ----------------------------------------------------------------------------- statistics
 
 def test_mean_std_is_population_std() -> None:

@@ -63,13 +63,27 @@ def summarise(grid: np.ndarray, ys: np.ndarray) -> dict[str, Any]:
             "n": int(ys.shape[0])}
 
 
+def _offline(method: str) -> bool:
+    from uidil.algorithms.methods import get_method
+    from uidil.errors import UidError
+
+    try:
+        return get_method(method).family == "offline"
+    except UidError:
+        return False
+
+
 def group_curve(group: Group, key: str = RETURN_KEY) -> dict[str, Any] | None:
-    """Mean, population std, min and max over the group's seeds of metric ``key`` over steps."""
+    """Mean, population std, min and max over the group's seeds of metric ``key`` over steps.
+    ``offline``: the group's method trains without interaction (its steps are gradient steps)."""
     series = [r.series(key) if key != RETURN_KEY else r.evals for r in group.runs]
     grid, ys = align(series)
     if grid.size == 0:
         return None
-    return summarise(grid, ys)
+    out = {**summarise(grid, ys), "offline": all(_offline(r.method) for r in group.runs)}
+    if out["offline"]:  # the final return of each seed: the mean of its last 10 evaluations
+        out["per_seed_final"] = np.array([np.mean(np.asarray(v, float)[-10:]) for _, v in series])
+    return out
 
 
 def cell_curves(groups: list[Group], key: str = RETURN_KEY) -> dict[str, dict[str, Any]]:
@@ -104,12 +118,42 @@ def _seeds(n: int) -> str:
     return f"{n} seed{'s' if n != 1 else ''}"
 
 
+def offline_levels(curves: dict[str, dict[str, Any]]) -> dict[str, tuple[float, float, float, float]]:
+    """label -> (first step, last step, level, spread) for each offline curve, where online curves are
+    present: the mean and population std over seeds of each seed's final return (its last 10
+    evaluations), spanning the online curves' steps."""
+    online = [c for c in curves.values() if not c.get("offline")]
+    if not online:
+        return {}
+    lo = float(min(c["steps"][0] for c in online))
+    hi = float(max(c["steps"][-1] for c in online))
+    out = {}
+    for label, c in curves.items():
+        if c.get("offline"):
+            finals = np.asarray(c.get("per_seed_final", c["mean"][-10:]), float)
+            out[label] = (lo, hi, float(finals.mean()), float(finals.std()))
+    return out
+
+
 def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str = "",
                 ylabel: str = "evaluation return (mean action)") -> Path:
-    """One line per curve (mean over seeds), shaded +- population std over seeds."""
+    """One line per curve (mean over seeds), shaded +- population std over seeds. Where online curves
+    are present, an offline method's (behavioural cloning: its steps are gradient steps, not
+    environment steps) is drawn as a dashed level at its final mean (the mean of its last 10
+    evaluations per seed, then over seeds), across the online curves' range."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    if len(curves) > 10:  # matplotlib's default cycle repeats after 10 colours
+        ax.set_prop_cycle(color=[plt.get_cmap("tab20")(i) for i in range(20)])
+    levels = offline_levels(curves)
     for label, c in curves.items():
+        if label in levels:
+            lo, hi, level, spread = levels[label]
+            (line,) = ax.plot([lo, hi], [level, level], linestyle="--",
+                              label=_wrap(f"{label} (offline, final return, {_seeds(c['n'])})"))
+            if c["n"] > 1:
+                ax.fill_between([lo, hi], level - spread, level + spread, alpha=0.12, color=line.get_color())
+            continue
         _band(ax, c, f"{label} ({_seeds(c['n'])})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel(ylabel)
