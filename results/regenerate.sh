@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
-step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines or ratios
+step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned or ratios-realigned
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
   uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke --reuse results/methods-smoke/runs
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
@@ -50,4 +50,19 @@ if [ "$step" = all ] || [ "$step" = ratios ]; then
   reuse=(); if [ -d results/ratios/runs ]; then reuse=(--reuse results/ratios/runs); fi
   uid sweep experiments/ratios.toml --out sweeps/ratios "${reuse[@]}"
   uid report sweeps/ratios --out results/ratios --keep-runs --title "Figure 1 on HalfCheetah-v5: optimal share and alpha"
+fi
+if [ "$step" = all ] || [ "$step" = d2-realigned ]; then
+  # Table 2's D2 cells with the authors' optimal file re-paired (its actions are stored a row late)
+  uid sweep experiments/d2-realigned.toml --out sweeps/d2-realigned --reuse results/d2-realigned/runs
+  uid report sweeps/d2-realigned --out results/d2-realigned --keep-runs \
+    --title "Table 2's D2 cells, optimal file re-paired (D2-realigned), 3 seeds x 2M steps"
+  uid report results/d2-realigned/runs results/table2/runs/HalfCheetah-v5/D2 results/table2/runs/Walker2d-v5/D2 \
+    --out results/d2-realigned/vs-stored --title "D2 as stored and re-paired (D2-realigned), 3 seeds x 2M steps"
+fi
+if [ "$step" = all ] || [ "$step" = ratios-realigned ]; then
+  # Figure 1 on the re-paired files (2 seeds x 1M, the spec)
+  reuse=(); if [ -d results/ratios-realigned/runs ]; then reuse=(--reuse results/ratios-realigned/runs); fi
+  uid sweep experiments/ratios-realigned.toml --out sweeps/ratios-realigned "${reuse[@]}"
+  uid report sweeps/ratios-realigned --out results/ratios-realigned --keep-runs \
+    --title "Figure 1 on HalfCheetah-v5, optimal file re-paired: optimal share and alpha"
 fi
