@@ -196,7 +196,7 @@ def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any]
                     realign: bool) -> Demonstrations:
     """Replay-check a MuJoCo locomotion set at import: warn about (or, with ``realign``, re-pair) the
     sources whose actions sit a row late or early. Tasks without a settable MuJoCo state are skipped."""
-    from uidil.data.alignment import replay_check, shift_actions, verdict
+    from uidil.data.alignment import apply_shifts, is_shifted, replay_check, verdict
 
     if task.startswith(("robosuite/", "uidil/")):
         if realign:
@@ -209,16 +209,13 @@ def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any]
             raise
         typer.echo(f"(no replay check: {exc})")
         return demos
-    shifted = [r for r in rows if verdict(r).startswith("actions")]
+    shifted = [r for r in rows if is_shifted(r)]
     if not shifted:
         return demos
-    console = Console(width=None if sys.stdout.isatty() else 140, stderr=not realign)
-    console.print(check_table(rows, "replay check: error with each row's action"))
-    for r in shifted:
-        if realign:
-            demos = shift_actions(demos, r["source"], r["best"])
+    _console(stderr=not realign).print(check_table(rows, "replay check: error with each row's action"))
     names = ", ".join(r["source"] for r in shifted)
     if realign:
+        demos = apply_shifts(demos, rows)
         typer.echo(f"re-paired {names} ({verdict(shifted[0])}: each observation now goes with the action taken there)")
     else:
         typer.echo(f"warning: {names}: {verdict(shifted[0])} (the action that leads from each observation to the "
@@ -266,6 +263,11 @@ def info(path: Annotated[Path, typer.Argument(help="uidil demonstration file.")]
     _print_info(load(path), path)
 
 
+def _console(stderr: bool = False) -> Console:
+    """A console for tables: the terminal's width, or 140 columns in logs and pipes (no folded names)."""
+    return Console(width=None if (sys.stderr if stderr else sys.stdout).isatty() else 140, stderr=stderr)
+
+
 def check_table(rows: list[dict[str, Any]], title: str) -> Table:
     """The replay check of :func:`uidil.data.alignment.replay_check` as a table."""
     from rich.markup import escape
@@ -293,13 +295,14 @@ def check(
 ) -> None:
     """Replay each source's transitions in the simulator: do its actions lead from each observation to
     the next? Finds actions stored a row late or early (MuJoCo locomotion tasks)."""
-    from uidil.data.alignment import replay_check, verdict
+    from uidil.data.alignment import is_shifted, replay_check
 
     demos = load(path)
     found = replay_check(demos, task, rows_per_source=rows, env_kwargs=demos.metadata.get("env_kwargs") or None)
-    console = Console(width=None if sys.stdout.isatty() else 140)
-    console.print(check_table(found, f"{path}: replay error with each row's action (mean |velocity difference|, median over rows)"))
-    shifted = [r["source"] for r in found if verdict(r).startswith("actions")]
+    console = _console()
+    console.print(check_table(found, f"{path}: replay error with each row's action (mean |velocity difference|, "
+                                     f"median over rows)"))
+    shifted = [r["source"] for r in found if is_shifted(r)]
     if shifted:
         console.print(f"{len(shifted)} source(s) re-pair better with a neighbouring row's action: "
                       f"uid demos realign {path} --out FIXED.h5", highlight=False, soft_wrap=True)
@@ -330,7 +333,7 @@ def realign_(
         fixed = shift_actions(demos, source, lag)
     else:
         fixed, found = realign(demos, task, env_kwargs=demos.metadata.get("env_kwargs") or None)
-        Console(width=None if sys.stdout.isatty() else 140).print(check_table(found, f"{path}: before"))
+        _console().print(check_table(found, f"{path}: before"))
     if fixed is demos:
         typer.echo(f"every source of {path} is consistent; nothing to re-pair, {out} not written")
         return

@@ -77,18 +77,19 @@ def replay_check(demos: Demonstrations, task: str | None = None, lags: tuple[int
         out = []
         for s, name in enumerate(demos.source_names):
             rows = np.flatnonzero(demos.source == s)
-            ok = [t for t in rows if demos.next_known[t] and t - span >= 0 and t + span < demos.n
-                  and episode[t - span] == episode[t] == episode[t + span]]
-            ok = ok[:rows_per_source]
+            rows = rows[(rows >= span) & (rows < demos.n - span)]
+            inside = (episode[rows - span] == episode[rows]) & (episode[rows] == episode[rows + span])
+            ok = rows[demos.next_known[rows] & inside][:rows_per_source]
+            obs = demos.observations[ok].astype(np.float64)
+            qpos = np.concatenate([np.zeros((len(ok), skip)), obs[:, :k]], axis=1)
+            target = demos.next_observations[ok, k:k + nv]
             errors: dict[int, float] = {}
             for lag in lags:
                 err = []
-                for t in ok:
-                    o = demos.observations[t].astype(np.float64)
-                    qpos = np.concatenate([np.zeros(skip), o[:k]])
-                    base.set_state(qpos, o[k:k + nv])
+                for i, t in enumerate(ok):
+                    base.set_state(qpos[i], obs[i, k:k + nv])
                     nxt, *_ = env.step(np.clip(demos.actions[t + lag], low, high))
-                    err.append(np.abs(np.asarray(nxt)[k:k + nv] - demos.next_observations[t, k:k + nv]).mean())
+                    err.append(np.abs(np.asarray(nxt)[k:k + nv] - target[i]).mean())
                 errors[lag] = float(np.median(err)) if err else float("nan")
             best = min(errors, key=lambda g: np.inf if np.isnan(errors[g]) else errors[g])
             out.append({"source": name, "rows": len(ok), "errors": errors, "best": int(best)})
@@ -110,6 +111,19 @@ def verdict(row: dict[str, Any], margin: float = 0.5) -> str:
         n = abs(best)
         return f"actions {n} row{'s' if n > 1 else ''} {'late' if best > 0 else 'early'}"
     return "inconsistent"
+
+
+def is_shifted(row: dict[str, Any]) -> bool:
+    """The :func:`replay_check` row of a source whose actions sit a row late or early."""
+    return verdict(row).startswith("actions")
+
+
+def apply_shifts(demos: Demonstrations, rows: list[dict[str, Any]]) -> Demonstrations:
+    """Re-pair every source that :func:`replay_check`'s ``rows`` found shifted (the same set when none is)."""
+    for row in rows:
+        if is_shifted(row):
+            demos = shift_actions(demos, row["source"], row["best"])
+    return demos
 
 
 def shift_actions(demos: Demonstrations, source: str, lag: int) -> Demonstrations:
@@ -150,7 +164,4 @@ def realign(demos: Demonstrations, task: str | None = None, rows_per_source: int
     """Replay-check every source and shift those whose actions are one row late or early.
     Returns the (possibly) re-paired set and the check's rows (before the fix)."""
     rows = replay_check(demos, task, rows_per_source=rows_per_source, env_kwargs=env_kwargs)
-    for row in rows:
-        if verdict(row).startswith("actions"):
-            demos = shift_actions(demos, row["source"], row["best"])
-    return demos, rows
+    return apply_shifts(demos, rows), rows

@@ -84,13 +84,12 @@ def prepare_demos(spec: Spec, root: Path, runs: list[Run],
                     fmt = "uidil" if len(files) == 1 and _is_uidil(files[0]) else "uid-h5"
                 demos = load(files[0]) if fmt == "uidil" else import_uid_h5([str(f) for f in files], task=task)
                 if ds.realign:
-                    from uidil.data.alignment import realign, verdict
+                    from uidil.data.alignment import is_shifted, realign, verdict
 
                     demos, checked = realign(demos, task)
                     for row in checked if say else []:
-                        v = verdict(row)
-                        say(f"[realign] {name} / {task} / {row['source']}: {v}"
-                            + (f" (re-paired with a[t{row['best']:+d}])" if v.startswith("actions") else ""))
+                        say(f"[realign] {name} / {task} / {row['source']}: {verdict(row)}"
+                            + (f" (re-paired with a[t{row['best']:+d}])" if is_shifted(row) else ""))
             save(demos, out, overwrite=True)
         made[(name, task)] = out
         return out

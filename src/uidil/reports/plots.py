@@ -81,8 +81,9 @@ def group_curve(group: Group, key: str = RETURN_KEY) -> dict[str, Any] | None:
     if grid.size == 0:
         return None
     out = {**summarise(grid, ys), "offline": all(_offline(r.method) for r in group.runs)}
-    if out["offline"]:  # the final return of each seed: the mean of its last 10 evaluations
-        out["per_seed_final"] = np.array([np.mean(np.asarray(v, float)[-10:]) for _, v in series])
+    if out["offline"]:  # each seed's final return, as its summary records it (Run.final_return)
+        out["per_seed_final"] = np.array([r.final_return if r.final_return is not None else np.nan
+                                          for r in group.runs], float)
     return out
 
 
@@ -120,8 +121,8 @@ def _seeds(n: int) -> str:
 
 def offline_levels(curves: dict[str, dict[str, Any]]) -> dict[str, tuple[float, float, float, float]]:
     """label -> (first step, last step, level, spread) for each offline curve, where online curves are
-    present: the mean and population std over seeds of each seed's final return (its last 10
-    evaluations), spanning the online curves' steps."""
+    present: the mean and population std over seeds of each seed's final return, spanning the online
+    curves' steps."""
     online = [c for c in curves.values() if not c.get("offline")]
     if not online:
         return {}
@@ -130,7 +131,7 @@ def offline_levels(curves: dict[str, dict[str, Any]]) -> dict[str, tuple[float, 
     out = {}
     for label, c in curves.items():
         if c.get("offline"):
-            finals = np.asarray(c.get("per_seed_final", c["mean"][-10:]), float)
+            finals = c["per_seed_final"][~np.isnan(c["per_seed_final"])]
             out[label] = (lo, hi, float(finals.mean()), float(finals.std()))
     return out
 
@@ -139,8 +140,8 @@ def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str =
                 ylabel: str = "evaluation return (mean action)") -> Path:
     """One line per curve (mean over seeds), shaded +- population std over seeds. Where online curves
     are present, an offline method's (behavioural cloning: its steps are gradient steps, not
-    environment steps) is drawn as a dashed level at its final mean (the mean of its last 10
-    evaluations per seed, then over seeds), across the online curves' range."""
+    environment steps) is drawn as a dashed level at its seeds' mean final return, across the online
+    curves' range."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     if len(curves) > 10:  # matplotlib's default cycle repeats after 10 colours
