@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from uidil.algorithms.rex import (
+    LearnedReward,
     RewardNet,
     bradley_terry_loss,
     drex_rollouts,
@@ -198,3 +199,64 @@ def test_drex_rollouts_rank_by_noise():
     assert wa.trajectories[0].shape == (toy.HORIZON, 4) and np.abs(wa.trajectories[0][:, 2:]).max() <= 1.0
     with pytest.raises(UidError, match=r"\[0, 1\]"):
         drex_rollouts(ScriptedActor(), toy.TASK_ID, noise_levels=(1.5,))
+
+
+# ----------------------------------------------------------------------------- the reward in checkpoints
+
+
+@pytest.mark.parametrize("normalise", ["standardise", "scale", "none"])
+@pytest.mark.parametrize("use_actions", [False, True])
+def test_learned_reward_rebuilds_from_its_state_dict_to_the_bit(normalise, use_actions):
+    demos = _toy_set(seed0=5, episodes=2, noises=(0.0, 1.0))
+    trajs, ranks = trex_trajectories(demos, use_actions=use_actions)
+    torch.manual_seed(0)
+    net = RewardNet.for_trajectories(trajs, use_actions=use_actions, obs_dim=2 if use_actions else None,
+                                     hidden=(8, 8))
+    oi, oj, pj = sample_snippet_pairs(trajs, ranks, 200, 10, np.random.default_rng(0))
+    train_reward(net, oi, oj, pj, iterations=20, seed=0)
+    fn = learned_reward_fn(net, normalise=normalise, clip=3.0)
+    again = LearnedReward.from_state_dict(fn.state_dict())
+    obs, act = demos.observations, demos.actions
+    np.testing.assert_array_equal(again(obs, act), fn(obs, act))
+    assert again.normalise == normalise and again.clip == 3.0
+    # a later change to the network changes neither
+    with torch.no_grad():
+        for p in net.parameters():
+            p.add_(1.0)
+    np.testing.assert_array_equal(again(obs, act), fn(obs, act))
+
+
+def test_a_resumed_trex_run_keeps_its_reward_instead_of_fitting_a_new_one(tmp_path, monkeypatch):
+    """The learned reward goes into the checkpoint: resuming (on another machine, where a new fit can
+    differ) optimises the reward the run started with, and does not fit again."""
+    import json
+
+    from dataclasses import replace
+
+    import uidil.algorithms.reward_learning as reward_learning
+    from uidil.algorithms.run import train_run
+    from uidil.config import TrainConfig, apply_preset
+    from uidil.data import save
+
+    path = tmp_path / "toy.h5"
+    save(_toy_set(seed0=7, episodes=2, noises=(0.0, 1.0)), path)
+    fields = {"rex_pairs": 200, "rex_iterations": 30, "steps": 2000}
+    cfg = TrainConfig(method="t-rex", task=toy.TASK_ID, demos=str(path), out=str(tmp_path / "t-rex"), **fields)
+    cfg = apply_preset(cfg, "fast", explicit={"task", "demos", "out", *fields})
+    train_run(cfg, progress=False)
+    out = tmp_path / "t-rex"
+    saved = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    assert "learned_reward" in saved and saved["prepare_metrics"]["rex/pairs"] == 200
+    first = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+
+    def refit(*args, **kwargs):
+        raise AssertionError("the resumed run fitted its reward again")
+
+    monkeypatch.setattr(reward_learning, "prepare_trex", refit)
+    train_run(replace(cfg, steps=3000), resume=True, progress=False)
+    resumed = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    for k, v in saved["learned_reward"]["weights"].items():
+        torch.testing.assert_close(resumed["learned_reward"]["weights"][k], v, rtol=0, atol=0)
+    rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert rows[: len(first)] == first and rows[-1]["step"] == 3000
+    assert rows[-1]["rex/loss"] == first[-1]["rex/loss"]  # the setup's metrics come back with the reward

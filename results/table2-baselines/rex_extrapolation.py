@@ -3,10 +3,11 @@
     python results/table2-baselines/rex_extrapolation.py --run RUN [--d1 FILE]
     python results/table2-baselines/rex_extrapolation.py [--method t-rex|d-rex] [--seed 0] [--d2 FILE] [--d1 FILE]
 
-Rebuilds the learned reward exactly as a run does: ``--run RUN`` (a ``uid train --method t-rex`` or
-``d-rex`` run folder) reads the run's config and constructs its trainer, which fits the reward with
-the run's seeds in the run's order, so the reward is the one that run's agent maximised; without
-``--run`` the reward of a fresh config (``--method``, ``--seed``, the D2 file ``--d2``). T-REX fits
+The learned reward: with ``--run RUN`` (a ``uid train --method t-rex`` or ``d-rex`` run folder) the
+one its checkpoint keeps, or, for a run made before checkpoints kept it, the one its config gives,
+fitted again as the run did (its seeds, in its order: the same network on the same machine, which the
+training loss printed against the run's metrics confirms); without ``--run`` the reward of a fresh
+config (``--method``, ``--seed``, the D2 file ``--d2``). T-REX fits
 it on the D2 file's four authors'-mixing trajectories ranked by their demonstrator's return; D-REX
 on noise-injected rollouts of a behaviour-cloned policy. Then it asks what the training pairs did not:
 
@@ -34,6 +35,7 @@ import numpy as np
 import torch
 
 from uidil.algorithms.online import OnlineTrainer
+from uidil.algorithms.rex import LearnedReward
 from uidil.algorithms.run import validate
 from uidil.config import TrainConfig
 from uidil.data.formats import load
@@ -96,8 +98,13 @@ def main() -> None:
     else:
         cfg = TrainConfig(task=TASK, method=args.method, seed=args.seed, demos=str(args.d2))
     labelled, _ = validate(cfg)
-    trainer = OnlineTrainer(cfg, labelled, labelled.without_labels())  # fits the reward as the run does
-    reward, fit = trainer.fixed_reward, trainer.prepare_metrics
+    ckpt = args.run / "checkpoints" / "latest.pt" if args.run is not None else None
+    state = torch.load(ckpt, weights_only=False, map_location="cpu") if ckpt is not None and ckpt.exists() else None
+    if state is not None and "learned_reward" in state:  # the run's own reward, kept in its checkpoint
+        reward, fit = LearnedReward.from_state_dict(state["learned_reward"]), state["prepare_metrics"]
+    else:  # fitted again as the run did (the same seeds, in the same order: the same on the same machine)
+        trainer = OnlineTrainer(cfg, labelled, labelled.without_labels())
+        reward, fit = trainer.fixed_reward, trainer.prepare_metrics
     print(f"{cfg.method} reward of {args.run or f'seed {cfg.seed}'} ({cfg.demos}): training pairs accuracy "
           f"{fit['rex/accuracy']:.3f}, loss {fit['rex/loss']:.4f}")
     for key in sorted(k for k in fit if k.startswith("drex/return_eps")):

@@ -29,6 +29,7 @@ import torch
 from uidil.algorithms.adversarial import AdversarialImitation
 from uidil.algorithms.methods import get_method
 from uidil.algorithms.progress import ProgressReporter
+from uidil.algorithms.rex import LearnedReward
 from uidil.config import TrainConfig, next_eval_step
 from uidil.data import Demonstrations
 from uidil.device import resolve_device
@@ -48,7 +49,10 @@ class OnlineTrainer:
     ``reads_quality``); ``demos``: the same rows without labels (None for ``rl``).
     """
 
-    def __init__(self, cfg: TrainConfig, labelled: Demonstrations | None, demos: Demonstrations | None) -> None:
+    def __init__(self, cfg: TrainConfig, labelled: Demonstrations | None, demos: Demonstrations | None,
+                 checkpoint: dict[str, Any] | None = None) -> None:
+        """``checkpoint``: the state a resumed run will load (:meth:`load_state_dict`, still to be called);
+        a reward method then takes its learned reward from it instead of fitting one again."""
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
@@ -79,7 +83,11 @@ class OnlineTrainer:
         #: reward-learning methods: the learned reward (obs, act) -> r, from ``prepare``
         self.fixed_reward = None
         self.prepare_metrics: dict[str, float] = {}
-        if self.method.prepare is not None:
+        if self.method.prepare is not None and checkpoint is not None and "learned_reward" in checkpoint:
+            # resuming: the reward this run has been optimising (a new fit may differ on other hardware)
+            self.fixed_reward = LearnedReward.from_state_dict(checkpoint["learned_reward"])
+            self.prepare_metrics = dict(checkpoint.get("prepare_metrics", {}))
+        elif self.method.prepare is not None:
             # the labelled set only for methods that declare they read demonstration quality (T-REX)
             quality = labelled if self.method.reads_quality else None
             self.fixed_reward, self.prepare_metrics = self.method.prepare(cfg, quality, demos)
@@ -157,6 +165,9 @@ class OnlineTrainer:
              "train_episode_returns": self.train_episode_returns[-20:]}
         if self.imitation is not None:
             s.update(self.imitation.state_dict())
+        if isinstance(self.fixed_reward, LearnedReward):
+            s["learned_reward"] = self.fixed_reward.state_dict()
+            s["prepare_metrics"] = dict(self.prepare_metrics)
         return s
 
     def load_state_dict(self, s: dict[str, Any]) -> None:

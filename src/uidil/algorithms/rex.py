@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,6 +46,7 @@ from uidil.nets import FixedNorm, mlp
 
 __all__ = [
     "DrexRollouts",
+    "LearnedReward",
     "RewardNet",
     "bradley_terry_loss",
     "drex_rollouts",
@@ -425,9 +426,64 @@ def drex_trajectories(policy_actor, task: str, noise_levels: Sequence[float] = (
 # ----------------------------------------------------------------------------- reward for RL
 
 
-def learned_reward_fn(net: RewardNet, *, normalise: str = "standardise", clip: float = 100.0
-                      ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """The learned reward for the RL stage: ``fn(obs [B, obs_dim], act [B, act_dim]) -> r [B]`` float32.
+class LearnedReward:
+    """The learned reward for the RL stage: ``reward(obs [B, obs_dim], act [B, act_dim]) -> r [B]`` float32.
+
+    Made by :func:`learned_reward_fn` (see there for ``normalise`` and ``clip``). It holds a frozen
+    copy of the network, so later training of the network does not change it, and it goes into the
+    run's checkpoints (:meth:`state_dict` / :meth:`from_state_dict`): a resumed run, on this machine or
+    another, optimises the very reward it started with instead of fitting a new one, which on other
+    hardware can come out different (D-REX's ranked rollouts do: docs/methods/d-rex.md).
+    """
+
+    def __init__(self, net: RewardNet, normalise: str = "standardise", clip: float = 100.0) -> None:
+        if normalise not in ("standardise", "scale", "none"):
+            raise UidError(f"normalise must be 'standardise', 'scale' or 'none', got {normalise!r}")
+        import copy
+
+        self.net = copy.deepcopy(net).eval()
+        for p in self.net.parameters():
+            p.requires_grad_(False)
+        self.normalise = normalise
+        self.clip = float(clip)
+        self.mean = float(self.net.reward_mean) if normalise == "standardise" else 0.0
+        self.std = float(self.net.reward_std) if normalise != "none" else 1.0
+
+    def __call__(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+        net = self.net
+        obs = np.asarray(obs, dtype=np.float32)
+        x = _features(obs, np.asarray(act, dtype=np.float32), True) if net.use_actions else obs
+        if x.shape[-1] != net.in_dim:
+            what = f" (observation {net.obs_dim} + action {net.in_dim - net.obs_dim})" if net.use_actions else ""
+            raise UidError(f"the learned reward expects rows of size {net.in_dim}{what}, got {x.shape[-1]}")
+        with torch.no_grad():
+            r = net(torch.as_tensor(x)).numpy().astype(np.float64)
+        r = (r - self.mean) / self.std
+        if self.normalise != "none" and math.isfinite(self.clip):
+            r = np.clip(r, -self.clip, self.clip)
+        return r.astype(np.float32)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to rebuild this reward: the network's shape and weights, the normalisation."""
+        net = self.net
+        hidden = tuple(int(m.out_features) for m in net.net if isinstance(m, nn.Linear))[:-1]
+        return {"in_dim": net.in_dim, "use_actions": net.use_actions, "obs_dim": net.obs_dim, "hidden": hidden,
+                "weights": {k: v.clone() for k, v in net.state_dict().items()},
+                "normalise": self.normalise, "clip": self.clip}
+
+    @classmethod
+    def from_state_dict(cls, s: dict[str, Any]) -> LearnedReward:
+        """The reward :meth:`state_dict` describes (the same outputs, to the bit)."""
+        n = int(s["in_dim"])
+        net = RewardNet(np.zeros(n), np.ones(n), use_actions=bool(s["use_actions"]),
+                        obs_dim=int(s["obs_dim"]) if s["use_actions"] else None, hidden=tuple(s["hidden"]))
+        net.load_state_dict(s["weights"])
+        return cls(net, normalise=str(s["normalise"]), clip=float(s["clip"]))
+
+
+def learned_reward_fn(net: RewardNet, *, normalise: str = "standardise", clip: float = 100.0) -> LearnedReward:
+    """The learned reward for the RL stage: ``fn(obs [B, obs_dim], act [B, act_dim]) -> r [B]`` float32
+    (a :class:`LearnedReward`, which a run's checkpoints keep).
 
     ``obs`` is the observation at which ``act`` was taken (the network was trained on those rows);
     ``act`` is read only when the network was built with ``use_actions``. The network is copied,
@@ -445,28 +501,4 @@ def learned_reward_fn(net: RewardNet, *, normalise: str = "standardise", clip: f
     is arbitrary; with early termination (Hopper, Walker2d, Ant) its sign decides whether living
     longer pays, and the RL stage may want to add a constant (``alive_bonus`` in the authors' code).
     """
-    if normalise not in ("standardise", "scale", "none"):
-        raise UidError(f"normalise must be 'standardise', 'scale' or 'none', got {normalise!r}")
-    import copy
-
-    frozen = copy.deepcopy(net).eval()
-    for p in frozen.parameters():
-        p.requires_grad_(False)
-    mean = float(frozen.reward_mean) if normalise == "standardise" else 0.0
-    std = float(frozen.reward_std) if normalise != "none" else 1.0
-    use_actions, obs_dim = frozen.use_actions, frozen.obs_dim
-
-    def reward(obs: np.ndarray, act: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float32)
-        x = _features(obs, np.asarray(act, dtype=np.float32), True) if use_actions else obs
-        if x.shape[-1] != frozen.in_dim:
-            what = f" (observation {obs_dim} + action {frozen.in_dim - obs_dim})" if use_actions else ""
-            raise UidError(f"the learned reward expects rows of size {frozen.in_dim}{what}, got {x.shape[-1]}")
-        with torch.no_grad():
-            r = frozen(torch.as_tensor(x)).numpy().astype(np.float64)
-        r = (r - mean) / std
-        if normalise != "none" and math.isfinite(clip):
-            r = np.clip(r, -clip, clip)
-        return r.astype(np.float32)
-
-    return reward
+    return LearnedReward(net, normalise=normalise, clip=clip)

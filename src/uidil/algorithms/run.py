@@ -153,10 +153,11 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
 
         # built before the folder is written: a method's setup (2IWIL's classifier, T-REX's reward)
         # can still refuse the demonstrations
-        trainer = OnlineTrainer(cfg, labelled, demos)
-        if resume:
-            # loaded on the CPU, then copied onto the run's device: a checkpoint resumes on any device
-            trainer.load_state_dict(torch.load(run.checkpoint_path, weights_only=False, map_location="cpu"))
+        # loaded on the CPU, then copied onto the run's device: a checkpoint resumes on any device
+        state = torch.load(run.checkpoint_path, weights_only=False, map_location="cpu") if resume else None
+        trainer = OnlineTrainer(cfg, labelled, demos, checkpoint=state)
+        if state is not None:
+            trainer.load_state_dict(state)
             if trainer.step >= cfg.steps and run.summary_path.exists():
                 raise UidError(f"{run.path} already finished ({trainer.step:,} steps); pass a larger --steps with "
                                f"--resume to train it longer")
