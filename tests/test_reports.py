@@ -16,7 +16,7 @@ from uidil.reports import collect_summaries, make_report, plot_learning_curves, 
 from uidil.reports import paper, stats
 from uidil.reports.cli import report_command
 from uidil.reports.groups import collect
-from uidil.reports.plots import cell_curves, figure1_data, figure3_data, plot_source_verdicts
+from uidil.reports.plots import cell_curves, figure1_data, figure3_data, figure3_markdown, plot_source_verdicts
 from uidil.reports.reference import RANDOM_RETURNS
 from uidil.reports.tables import method_means, table2, ttests
 
@@ -290,6 +290,11 @@ def test_figure3_accuracy_on_optimal_and_non_optimal_sources(tmp_path: Path) -> 
     entry = data[("HalfCheetah-v5", "D2")]["uid-gail"]
     assert np.allclose(entry["optimal"]["mean"], 0.9) and np.allclose(entry["non_optimal"]["mean"], 0.8)
     assert list(data[("HalfCheetah-v5", "D2")]) == ["uid-gail"]
+    md = figure3_markdown(data)
+    assert "| HalfCheetah-v5 | D2 | uid-gail | 2 | 0.90 +- 0.00 | 0.80 +- 0.00 |" in md
+    res = make_report([tmp_path], tmp_path / "rep")
+    assert res["figure3"] and "0.90 +- 0.00 | 0.80 +- 0.00" in (tmp_path / "rep" / "report.md").read_text()
+    assert "0.90 +- 0.00" in (tmp_path / "rep" / "figure3.md").read_text()
 
 
 # ----------------------------------------------------------------------------- the whole report and the CLI

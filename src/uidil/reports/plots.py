@@ -225,6 +225,29 @@ def figure3_data(grouping: Grouping) -> tuple[dict[tuple[str, str], dict[str, di
     return dict(data), notes
 
 
+def figure3_markdown(data: dict[tuple[str, str], dict[str, dict[str, Any]]], tail: float = 0.1) -> str:
+    """Figure 3 at the end of training, as a table: per cell and group, the discriminator's accuracy
+    on the optimal source (share called "demonstration") and on the others (share called "agent"),
+    each the mean of the seed-mean curve over the last ``tail`` of its steps, +- the mean std there."""
+    def end(curve: dict[str, Any] | None) -> str:
+        if curve is None or not len(curve["steps"]):
+            return "-"
+        steps = np.asarray(curve["steps"], dtype=float)
+        keep = steps >= steps[-1] - tail * (steps[-1] - steps[0])
+        return f"{float(np.mean(curve['mean'][keep])):.2f} +- {float(np.mean(curve['std'][keep])):.2f}"
+
+    out = (f"Discriminator accuracy at the end of training (mean of the seed-mean curve over the last "
+           f"{tail:.0%} of the steps, +- the std over seeds there):\n\n"
+           "| task | demos | group | seeds | optimal: called demonstration | non-optimal: called agent |\n"
+           "|---|---|---|---|---|---|\n")
+    for cell in sorted(data):
+        for label, entry in data[cell].items():
+            n = max(int(entry[k]["n"]) for k in entry)
+            out += (f"| {cell[0]} | {cell[1]} | {label} | {n} | {end(entry.get('optimal'))} | "
+                    f"{end(entry.get('non_optimal'))} |\n")
+    return out
+
+
 def plot_figure3(data: dict[tuple[str, str], dict[str, dict[str, Any]]], out: str | Path, title: str = "") -> Path:
     """Rows = cells; left: share of the optimal source's pairs called "demonstration"; right: share of
     the other sources' pairs called "agent"; mean over seeds, +- std band."""

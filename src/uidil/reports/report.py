@@ -3,7 +3,7 @@
 :func:`make_report` finds every run folder under the roots, groups the finished ones by every
 setting but the seed (:mod:`uidil.reports.groups`) and writes ``summary.csv``, ``table2.md`` /
 ``.tex``, ``ttests.md`` / ``.tex``, ``curves/<task>-<demos>.png``, ``figure1.png`` / ``.md`` (when
-the runs span 2+ optimal shares), ``figure3.png`` (when runs log per-source verdicts),
+the runs span 2+ optimal shares), ``figure3.png`` / ``.md`` (when runs log per-source verdicts),
 ``iqm.md`` / ``.png`` and a ``report.md`` holding it all (a README.md of the folder, if any, is left alone). Every file is written atomically.
 """
 
@@ -114,9 +114,13 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
     f3, f3_notes = plots.figure3_data(grouping)
     notes += f3_notes
     figure3 = None
+    f3_md = ""
     if f3:
         figure3 = plots.plot_figure3(f3, out / "figure3.png", title=title)
         files.append(figure3)
+        f3_md = plots.figure3_markdown(f3)
+        write("figure3.md", "# Figure 3: the discriminator's verdicts on the hidden sources\n\n" + f3_md
+              + "\n![](figure3.png)\n")
     else:
         notes.append("figure 3 skipped: no run logs disc/p_demo/<source> with a known optimal source")
 
@@ -139,8 +143,7 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
                             "final_return": mean_std([r.final_return for r in g.runs if r.final_return is not None]),
                             "return_last100": mean_std([r.return_last100 for r in g.runs]) if g.has_last100 else None,
                             "runs": [str(r.path) for r in g.runs], "settings": g.settings})
-    readme = _readme(title, grouping, t2_md, tt_md, iqm_md, iqm_png is not None, curve_files, f1_md, figure3 is not None,
-                     notes)
+    readme = _readme(title, grouping, t2_md, tt_md, iqm_md, iqm_png is not None, curve_files, f1_md, f3_md, notes)
     write("report.md", readme)
     return {"out": str(out), "files": [str(p) for p in files], "runs": len(grouping.runs),
             "groups": groups_info, "unfinished": [str(r.path) for r in grouping.unfinished],
@@ -162,7 +165,7 @@ def _progress(path: Path) -> str:
 
 
 def _readme(title: str, grouping: Grouping, t2_md: str, tt_md: str, iqm_md: str, iqm_png: bool,
-            curve_files: list[tuple[tuple[str, str], str]], f1_md: str, figure3: bool, notes: list[str]) -> str:
+            curve_files: list[tuple[tuple[str, str], str]], f1_md: str, f3_md: str, notes: list[str]) -> str:
     n_runs = len(grouping.runs)
     s = f"# {title or 'Report'}\n\n"
     s += (f"{n_runs} finished run{'s' if n_runs != 1 else ''} in {len(grouping.groups)} group"
@@ -184,10 +187,10 @@ def _readme(title: str, grouping: Grouping, t2_md: str, tt_md: str, iqm_md: str,
         s += f"\n![{cell[0]} {cell[1]}]({name})\n"
     if f1_md:
         s += "\n## Figure 1\n\n" + f1_md + "![Figure 1](figure1.png)\n"
-    if figure3:
+    if f3_md:
         s += ("\n## Figure 3\n\nDiscriminator accuracy during training: on the optimal source, the share of its "
               "pairs called demonstration (disc/p_demo/<optimal>); on the others, 1 - the mean share called "
-              "demonstration. Mean over seeds, band +- std.\n\n![Figure 3](figure3.png)\n")
+              "demonstration. Mean over seeds, band +- std.\n\n![Figure 3](figure3.png)\n\n" + f3_md)
     if grouping.unfinished or grouping.failed:
         s += "\n## Unfinished and failed runs (not in the tables)\n\n"
         for r in grouping.unfinished:
