@@ -64,5 +64,5 @@ if [ "$step" = all ] || [ "$step" = ratios-realigned ]; then
   reuse=(); if [ -d results/ratios-realigned/runs ]; then reuse=(--reuse results/ratios-realigned/runs); fi
   uid sweep experiments/ratios-realigned.toml --out sweeps/ratios-realigned "${reuse[@]}"
   uid report sweeps/ratios-realigned --out results/ratios-realigned --keep-runs \
-    --title "Figure 1 on HalfCheetah-v5, optimal file re-paired: optimal share and alpha"
+    --title "Figure 1 on HalfCheetah-v5, optimal file re-paired: optimal share and alpha, 2 seeds x 1M"
 fi
