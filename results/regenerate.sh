@@ -44,6 +44,11 @@ if [ "$step" = all ] || [ "$step" = table2-baselines ]; then
     --reuse results/table2-baselines/runs
   uid report sweeps/table2-baselines --out results/table2-baselines --keep-runs \
     --title "Table 2's other methods, HalfCheetah-v5 D2: 3 seeds x 2M steps"
+  # T-REX and D-REX again, in a folder of their own (on another machine they come out different)
+  uid sweep experiments/baselines.toml --out sweeps/rex-rerun --seeds 0,1,2 --steps 2000000 \
+    --only 'HalfCheetah-v5/D2/t-rex/*' --only 'HalfCheetah-v5/D2/d-rex/*' --reuse results/table2-baselines/rex-rerun/runs
+  uid report sweeps/rex-rerun --out results/table2-baselines/rex-rerun --keep-runs \
+    --title "T-REX and D-REX rerun on a second machine: HalfCheetah-v5 D2, 3 seeds x 2M"
 fi
 if [ "$step" = all ] || [ "$step" = ratios ]; then
   # Figure 1 on HalfCheetah-v5: the authors' D2 files mixed 1:1, 1:3, 1:5 (2 seeds x 1M, the spec)
