@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from scipy.stats import spearmanr
 
 from uidil.algorithms.online import OnlineTrainer
 from uidil.algorithms.rex import LearnedReward
@@ -48,11 +49,6 @@ TASK = "HalfCheetah-v5"
 VEL = 8  # HalfCheetah observation: qpos[1:] (8 values), then qvel (9): index 8 is the forward velocity
 NAMES = ["rootz", "rootangle", "bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot", "vx", "vz", "vangle",
          "vbthigh", "vbshin", "vbfoot", "vfthigh", "vfshin", "vffoot"]
-
-
-def spearman(x: np.ndarray, y: np.ndarray) -> float:
-    rx, ry = np.argsort(np.argsort(x)), np.argsort(np.argsort(y))
-    return float(np.corrcoef(rx, ry)[0, 1])
 
 
 def rollouts(kind: str, n: int, seed: int, policy=None) -> tuple[np.ndarray, np.ndarray, float]:
@@ -126,7 +122,7 @@ def main() -> None:
             print(f"| {name} | {eps.source_names[int(s)].split('_')[-1]} | {ret:.0f} | {p:.0f} |")
     true_a, pred_a = np.array(true), np.array(pred)
     print(f"\nAll {len(true)} episodes: Pearson {np.corrcoef(true_a, pred_a)[0, 1]:.2f}, "
-          f"Spearman {spearman(true_a, pred_a):.2f}")
+          f"Spearman {spearmanr(true_a, pred_a).statistic:.2f}")
 
     states, acts = labelled.observations.astype(np.float32), labelled.actions.astype(np.float32)
     vel = states[:, VEL]
