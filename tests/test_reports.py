@@ -297,6 +297,57 @@ def test_figure3_accuracy_on_optimal_and_non_optimal_sources(tmp_path: Path) -> 
     assert "0.90 +- 0.00" in (tmp_path / "rep" / "figure3.md").read_text()
 
 
+def test_best_demonstrator_is_named_by_the_whole_files_returns(tmp_path: Path) -> None:
+    """The authors' training set holds each file's first 1,000 transitions: on Walker2d D1 the best
+    policy (4154 over its file) fell in its first episode (2076), so the training set's returns alone
+    would name the wrong source optimal (Figure 3, normalised returns)."""
+    sources = [{"name": "t3", "transitions": 1000, "mean_return": 3250.0, "file_mean_return": 3250.0},
+               {"name": "t4", "transitions": 1000, "mean_return": 2076.0, "file_mean_return": 4154.0}]
+    make_run(tmp_path, "new", sources=sources, p_demo={"t3": 0.2, "t4": 0.7})
+    old = [{k: v for k, v in d.items() if k != "file_mean_return"} for d in sources]
+    make_run(tmp_path, "old", seed=1, sources=old, p_demo={"t3": 0.2, "t4": 0.7})
+    new_run, old_run = sorted(collect(tmp_path).runs, key=lambda r: r.seed)
+    assert new_run.optimal_source == "t4" and new_run.best_demo_return == 4154.0
+    # a summary from before file_mean_return, whose file is gone: the training set's numbers
+    assert old_run.optimal_source == "t3" and old_run.best_demo_return == 3250.0
+    data, _ = figure3_data(collect(tmp_path / "new"))
+    entry = data[("HalfCheetah-v5", "D2")]["uid-gail"]
+    assert np.allclose(entry["optimal"]["mean"], 0.7) and np.allclose(entry["non_optimal"]["mean"], 0.8)
+
+
+def test_old_summary_gets_the_files_returns_when_the_file_makes_the_same_training_set(tmp_path: Path) -> None:
+    from uidil.algorithms.run import demo_sources
+    from uidil.data import Demonstrations, build_training_set, save
+
+    rng = np.random.default_rng(0)
+    n = 60  # per source: three 20-step episodes; the training set keeps the first 20 rows of each
+    rewards = np.concatenate([np.full(n, 1.0), np.full(n, 5.0)])
+    rewards[n:n + 20] = -5.0  # source b's first episode is bad (-100), its other two better than a's (100 vs 20)
+    ends = np.zeros(2 * n, bool)
+    ends[19::20] = True
+    demos = Demonstrations(observations=rng.normal(size=(2 * n, 3)).astype(np.float32),
+                           actions=rng.normal(size=(2 * n, 2)).astype(np.float32),
+                           next_observations=rng.normal(size=(2 * n, 3)).astype(np.float32),
+                           next_known=np.ones(2 * n, bool), terminated=np.zeros(2 * n, bool), truncated=ends,
+                           rewards=rewards.astype(np.float32), source=np.repeat([0, 1], n),
+                           source_names=("a", "b"))
+    path = tmp_path / "set.h5"
+    save(demos, path)
+    full = demo_sources(build_training_set(demos, "authors", 20), demos)
+    assert [s["mean_return"] for s in full] == [20.0, -100.0]
+    old = [{k: v for k, v in d.items() if k != "file_mean_return"} for d in full]
+    d = make_run(tmp_path / "runs", "old", sources=old)
+    cfg = json.loads((d / "config.json").read_text())
+    (d / "config.json").write_text(json.dumps({**cfg, "demos": str(path), "mixing": "authors", "per_source": 20}))
+    run = collect(tmp_path / "runs").runs[0]
+    assert [s["file_mean_return"] for s in run.demo_sources] == pytest.approx([20.0, 100.0 / 3])
+    assert run.optimal_source == "b"
+    # a file that no longer makes the recorded training set lends nothing
+    (d / "summary.json").write_text(json.dumps({**json.loads((d / "summary.json").read_text()),
+                                                "demo_sources": [{**s, "transitions": 7} for s in old]}))
+    assert all("file_mean_return" not in s for s in collect(tmp_path / "runs").runs[0].demo_sources)
+
+
 # ----------------------------------------------------------------------------- the whole report and the CLI
 
 def test_report_files_unfinished_runs_and_iqm(tmp_path: Path) -> None:

@@ -300,6 +300,11 @@ def test_run_folder_records_settings_sources_heartbeat_and_tensorboard(tmp_path)
     assert [(s["name"], s["transitions"]) for s in summary["demo_sources"]] == [("expert", 200), ("noisy", 200)]
     expert, noisy = (s["mean_return"] for s in summary["demo_sources"])
     assert expert > noisy
+    # and each source's return over the whole file, which names the best demonstrator in reports
+    from uidil.data import load
+
+    whole = {r["name"]: r["mean_return"] for r in load(cfg.demos).source_table()}
+    assert [s["file_mean_return"] for s in summary["demo_sources"]] == pytest.approx([whole["expert"], whole["noisy"]])
     # the heartbeat of the last evaluation
     beat = json.loads((out / "progress.json").read_text())
     assert set(beat) == {"step", "steps", "last_return", "time", "pid", "host"}

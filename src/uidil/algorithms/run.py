@@ -140,6 +140,8 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
     else:
         run.check_new(overwrite)
     labelled, demos = validate(cfg)
+    # the file's per-source returns, read now: a report names the best demonstrator by them
+    whole = load(cfg.demos) if labelled is not None and cfg.demos else None
     torch.set_num_threads(1)
     if method.family == "offline":
         from uidil.algorithms.offline import train_offline
@@ -168,19 +170,21 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
             run.create(cfg.to_json(), overwrite)
         reporter = ProgressReporter(progress, _label(cfg), cfg.steps)
         body = train_online(trainer, run, reporter, resumed=resume)
-    summary = make_summary(cfg, body, labelled)
+    summary = make_summary(cfg, body, labelled, whole)
     run.write_summary(summary)
     return summary
 
 
-def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstrations | None) -> dict[str, Any]:
+def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstrations | None,
+                 whole: Demonstrations | None = None) -> dict[str, Any]:
     """``summary.json`` from the trainer's fields (``body``: steps, eval_returns, timings, ...).
 
     - ``final_return``: mean of the last ``final_window`` evaluations;
     - ``return_last100``: mean of the last ``eval_window`` evaluations (all of them if fewer; the
       paper's number with the default window of 100); ``evaluations``: how many there were;
     - ``settings``: exactly the fields the method read; ``demo_sources``: the training set's sources
-      with their transitions and mean episode return (from the hidden labels; never fed to training).
+      with their transitions and mean episode return (from the hidden labels; never fed to training),
+      and with ``whole`` (the demonstration file) each source's mean return over all the file's episodes.
     """
     body = dict(body)
     returns = body.pop("eval_returns")
@@ -200,17 +204,36 @@ def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstration
         "demos_name": (cfg.demos_name or Path(cfg.demos).stem) if cfg.demos else None,
         "mixing": cfg.mixing, "env_kwargs": cfg.env_kwargs,
         "settings": settings_read(cfg),
-        "demo_sources": demo_sources(labelled) if labelled is not None else None,
+        "demo_sources": demo_sources(labelled, whole) if labelled is not None else None,
         "versions": _versions(), "host_cpus": os.cpu_count(),
     }
     return summary
 
 
-def demo_sources(labelled: Demonstrations) -> list[dict[str, Any]]:
-    """Per source of the training set: name, transitions, mean episode return (None where unknown).
-    An analysis of the hidden labels, for reports; training never sees it."""
-    return [{"name": r["name"], "transitions": r["transitions"], "mean_return": r["mean_return"]}
-            for r in labelled.source_table()]
+def demo_sources(labelled: Demonstrations, whole: Demonstrations | None = None) -> list[dict[str, Any]]:
+    """Per source of the training set: name, transitions, mean episode return (None where unknown)
+    and, given ``whole`` (the file the training set was drawn from), ``file_mean_return``: the mean
+    over all the file's episodes of that source. The training set may hold only the start of each
+    source (the authors' 1,000 transitions: one episode, or a fallen one), so the file's number is
+    the one that says which demonstrator is best. An analysis of the hidden labels, for reports;
+    training never sees it."""
+    full = {r["name"]: r["mean_return"] for r in whole.source_table()} if whole is not None else {}
+    rows = []
+    for r in labelled.source_table():
+        row = {"name": r["name"], "transitions": r["transitions"], "mean_return": r["mean_return"]}
+        if whole is not None:
+            row["file_mean_return"] = full.get(r["name"])
+        rows.append(row)
+    return rows
+
+
+def same_training_set(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> bool:
+    """Whether two ``demo_sources`` lists describe the same training set (names, transitions and
+    training-set returns; a ``file_mean_return`` recorded on one side only does not matter)."""
+    def key(ds: list[dict[str, Any]]) -> list[tuple]:
+        return [(d.get("name"), d.get("transitions"),
+                 None if d.get("mean_return") is None else round(float(d["mean_return"]), 3)) for d in ds]
+    return key(a) == key(b)
 
 
 def _label(cfg: TrainConfig) -> str:

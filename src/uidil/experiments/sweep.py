@@ -213,13 +213,6 @@ RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json", "reu
 REUSED = "reused.json"
 
 
-def _same_sources(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> bool:
-    def key(ds: list[dict[str, Any]]) -> list[tuple]:
-        return [(d.get("name"), d.get("transitions"),
-                 None if d.get("mean_return") is None else round(float(d["mean_return"]), 3)) for d in ds]
-    return key(a) == key(b)
-
-
 @functools.lru_cache(maxsize=16)
 def _training_sources(path: str, mixing: str, per_source: int | None) -> tuple[dict[str, Any], ...] | None:
     """The sources of the training set a run of this file and mixing trains on, as its summary records them."""
@@ -240,6 +233,8 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
     came from or the reason it was not. A run is taken only when the training set its summary records (sources, their
     transitions and returns) is the planned file's; its ``config.json`` then names the planned file,
     and ``reused.json`` says where it came from and which file it named before."""
+
+    from uidil.algorithms.run import same_training_set
 
     found: dict[str, tuple[bool, str]] = {}
     for name, cfg in configs.items():
@@ -268,7 +263,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
                 if not planned or not isinstance(recorded, list):
                     found[name] = False, f"not taken from {src}: cannot tell that it trained on {cfg.demos}"
                     continue
-                if not _same_sources(list(planned), recorded):
+                if not same_training_set(list(planned), recorded):
                     found[name] = False, f"not taken from {src}: its training set is not {cfg.demos}'s"
                     continue
             # built beside the sweep and renamed into place: a run folder is whole or absent

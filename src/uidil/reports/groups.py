@@ -76,18 +76,26 @@ def format_value(name: str, value: Any) -> str:
 
 @lru_cache(maxsize=64)
 def _demo_sources_from_file(path: str, mixing: str, per_source: int | None) -> tuple[dict[str, Any], ...] | None:
-    """Fallback for runs whose summary has no ``demo_sources``: the training set rebuilt from the
-    demonstration file (transitions per source after mixing; mean returns of the file's episodes)."""
+    """The training set's sources rebuilt from the demonstration file, as a summary records them
+    (transitions and mean return in the training set, ``file_mean_return`` over the whole file):
+    for runs whose summary has no ``demo_sources``, or none of the file's returns."""
     try:
+        from uidil.algorithms.run import demo_sources
         from uidil.data import build_training_set, load
 
         demos = load(path)
-        full = {r["name"]: r["mean_return"] for r in demos.source_table()}
-        train = build_training_set(demos, mixing, per_source)
-        counts = {n: int((train.source == i).sum()) for i, n in enumerate(train.source_names)}
+        return tuple(demo_sources(build_training_set(demos, mixing, per_source), demos))
     except Exception:  # noqa: BLE001 - a missing or unreadable file only costs the analyses
         return None
-    return tuple({"name": n, "transitions": c, "mean_return": full.get(n)} for n, c in counts.items())
+
+
+def source_return(source: dict[str, Any]) -> float | None:
+    """A source's return for naming the best demonstrator: its mean over the whole file where the run
+    recorded it, else over the training set's part of it."""
+    v = source.get("file_mean_return")
+    if v is None:
+        v = source.get("mean_return")
+    return None if v is None else float(v)
 
 
 @dataclass
@@ -194,26 +202,34 @@ class Run:
     @cached_property
     def demo_sources(self) -> list[dict[str, Any]] | None:
         """The training set's demonstration sources (``summary["demo_sources"]``, else rebuilt from
-        the demonstration file when it is still there), or None."""
+        the demonstration file when it is still there), or None. A summary written before runs
+        recorded ``file_mean_return`` gets it from the file when the file still makes the same
+        training set."""
+        from uidil.algorithms.run import same_training_set
+
         ds = (self.summary or {}).get("demo_sources")
-        if isinstance(ds, list) and ds:
-            return ds
         demos = self.config.get("demos")
-        if not demos or not Path(demos).is_file():
-            return None
-        got = _demo_sources_from_file(str(demos), str(self.config.get("mixing", "authors")),
-                                      self.config.get("per_source"))
+        readable = bool(demos) and Path(str(demos)).is_file()
+        got = (_demo_sources_from_file(str(demos), str(self.config.get("mixing", "authors")),
+                                       self.config.get("per_source")) if readable else None)
+        if isinstance(ds, list) and ds:
+            ds = [dict(d) for d in ds]
+            if got and any("file_mean_return" not in d for d in ds) and same_training_set(ds, list(got)):
+                for d, g in zip(ds, got):
+                    d.setdefault("file_mean_return", g.get("file_mean_return"))
+            return ds
         return [dict(d) for d in got] if got else None
 
     @property
     def optimal_source(self) -> str | None:
-        """The source with the highest mean return."""
-        ds = [d for d in self.demo_sources or [] if d.get("mean_return") is not None]
-        return max(ds, key=lambda d: d["mean_return"])["name"] if ds else None
+        """The source with the highest mean return (over the whole file where known: :func:`source_return`)."""
+        ds = [d for d in self.demo_sources or [] if source_return(d) is not None]
+        return max(ds, key=source_return)["name"] if ds else None
 
     @property
     def best_demo_return(self) -> float | None:
-        ds = [d["mean_return"] for d in self.demo_sources or [] if d.get("mean_return") is not None]
+        """The best source's mean return (:func:`source_return`)."""
+        ds = [v for v in (source_return(d) for d in self.demo_sources or []) if v is not None]
         return float(max(ds)) if ds else None
 
     @property
