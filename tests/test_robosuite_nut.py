@@ -24,6 +24,7 @@ from uidil.envs.robosuite_nut import (
     FILE_VELOCITY_SHARE,
     INIT_QPOS,
     JOINT_VELOCITY_RANGE,
+    NutAssemblyRoundEnv,
     TASK_ID,
     relative_quat,
 )
@@ -137,6 +138,48 @@ def test_adapter_builds_the_fixed_controller_and_it_moves_the_arm(env):
     assert obs[14] == pytest.approx(target[0], rel=0.1) and obs[17] == pytest.approx(-target[3], rel=0.1)
 
 
+@needs_robosuite
+def test_fast_control_loop_is_robosuites_step_bit_for_bit(env, monkeypatch):
+    """The default step skips robosuite's per-substep Python but leaves MuJoCo's state, the
+    observation and the reward exactly where robosuite's own ``env.step`` does."""
+    slow = NutAssemblyRoundEnv(fast=False)
+    try:
+        rng = np.random.default_rng(3)
+        for seed in (1, 2):
+            a, _ = env.reset(seed=seed)
+            b, _ = slow.reset(seed=seed)
+            assert np.array_equal(a, b) and env._fast_ready()
+            for t in range(120):
+                if t == 60:  # mid-episode, from a file's kind of observation (the arm moving)
+                    env.set_from_observation(a)
+                    slow.set_from_observation(a)
+                act = rng.uniform(-1.3, 1.3, 7)  # out-of-range actions too: clipped alike
+                a, ra, *_ , ia = env.step(act)
+                b, rb, *_ , ib = slow.step(act)
+                assert np.array_equal(env.physics_state, slow.physics_state), (seed, t)
+                assert np.array_equal(a, b) and ra == rb and ia == ib
+        assert env.rs.timestep == slow.rs.timestep
+        # and it really bypasses robosuite's loop
+        monkeypatch.setattr(env.rs, "step", lambda *_: pytest.fail("robosuite's env.step was called"))
+        env.step(np.zeros(7))
+    finally:
+        slow.close()
+
+
+@needs_robosuite
+def test_fast_control_loop_steps_aside_when_the_controller_keeps_memory(env, monkeypatch):
+    calls = []
+    original = env.rs.step
+    monkeypatch.setattr(env.rs, "step", lambda action: calls.append(1) or original(action))
+    arm = env.robot.part_controllers["right"]
+    arm.ki = np.full_like(arm.kp, 0.01)  # an integral term: robosuite's own loop keeps its memory
+    assert not env._fast_ready()
+    env.step(np.zeros(7))
+    assert calls == [1]
+    env.reset(seed=0)  # robosuite rebuilds the controller; this adapter makes it P-only again
+    assert env._fast_ready()
+
+
 # ----------------------------------------------------------------------------- the task
 
 
@@ -156,6 +199,9 @@ def test_observation_equals_robosuite_observables(env):
     for name in rs._observables:
         rs.modify_observable(name, "enabled", True)
     try:
+        # twice: robosuite's object-to-eef observables read the robot's pose from its observation
+        # cache, which one update fills (its own env.step had refreshed it; this adapter's step does not)
+        rs._get_observations(force_update=True)
         ob = rs._get_observations(force_update=True)
     finally:
         for name in rs._observables:

@@ -229,7 +229,9 @@ class NutAssemblyRoundEnv(gym.Env):
 
     ``reward="reach"`` (default): 10 x NutAssembly's reach-stage reward, in [0, 1];
     ``reward="binary"``: 1 where that is at least 0.3, else 0, which is what the files store.
-    ``kp`` is the joint-velocity controller's gain (:data:`KP`).
+    ``kp`` is the joint-velocity controller's gain (:data:`KP`). ``fast`` (default): step with
+    :meth:`_fast_step`, which computes what robosuite's ``env.step`` computes for this task, bit for
+    bit, at about twice its speed; ``fast=False``: robosuite's own ``env.step``.
 
     ``mj_model`` and ``mj_data`` are MuJoCo's structures. :attr:`physics_state` holds MuJoCo's
     integration state (``mjSTATE_INTEGRATION``, 344 numbers) after every reset and step; assigning
@@ -261,7 +263,8 @@ class NutAssemblyRoundEnv(gym.Env):
         mujoco.mj_getState(self.mj_model, self.mj_data, self.__dict__["physics_state"],
                            mujoco.mjtState.mjSTATE_INTEGRATION)
 
-    def __init__(self, reward: str = "reach", kp: float | list[float] | tuple[float, ...] = KP) -> None:
+    def __init__(self, reward: str = "reach", kp: float | list[float] | tuple[float, ...] = KP,
+                 fast: bool = True) -> None:
         if reward not in REWARDS:
             raise UidError(f"reward must be one of {', '.join(REWARDS)}, got {reward!r} "
                            f"(e.g. --env-kwarg reward=binary)")
@@ -269,6 +272,7 @@ class NutAssemblyRoundEnv(gym.Env):
             raise UidError(f"kp must be one number or {ACT_DIM} (one per joint), got {len(kp)}")
         suite = require_robosuite()
         self.reward_kind = reward
+        self.fast = bool(fast)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
         with joint_velocity_fix(), warnings.catch_warnings():
@@ -362,7 +366,10 @@ class NutAssemblyRoundEnv(gym.Env):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(ACT_DIM), -1.0, 1.0)
-        self.rs.step(np.append(a, GRIPPER_OPEN))
+        if self.fast and self._fast_ready():
+            self._fast_step(a)
+        else:
+            self.rs.step(np.append(a, GRIPPER_OPEN))
         self._record_state()
         reach = 10.0 * self.reach_reward()
         reward = reach if self.reward_kind == "reach" else float(reach >= FILE_REWARD_THRESHOLD)
@@ -372,6 +379,69 @@ class NutAssemblyRoundEnv(gym.Env):
         rs = getattr(self, "rs", None)
         if rs is not None:
             rs.close()
+
+    # --- the control loop without robosuite's per-substep Python ----------------------------------
+
+    def _fast_ready(self) -> bool:
+        """Whether :meth:`_fast_step` computes what robosuite's step would: the arm's controller is
+        this module's P-only velocity servo (:meth:`_p_only`) with no interpolator or velocity
+        limits, and the gripper's command is saturated (held open since :meth:`_open_gripper`)."""
+        arm = self.robot.part_controllers["right"]
+        gripper = self.robot.gripper["right"]
+        return (_FIXED is not None and isinstance(arm, _FIXED) and arm.interpolator is None and arm.velocity_limits is None
+                and not np.any(arm.ki) and not np.any(arm.kd)
+                and np.array_equal(gripper.current_action, [GRIPPER_OPEN, -GRIPPER_OPEN])
+                and self.robot.part_controllers["right_gripper"].interpolator is None)
+
+    def _fast_step(self, a: np.ndarray) -> None:
+        """One control step as robosuite 1.5's ``env.step`` computes it for this task, without the
+        Python bookkeeping it repeats at every substep (Jacobians, mass matrix, action limits, reference
+        poses, observables, proprioceptive histories that nothing here reads).
+
+        Per step the arm's goal is the scaled action (``scale_action``, as its ``set_goal``); per
+        substep, after ``mj_step1`` (``mj_forward`` without lite physics), torque = kp (goal - qvel) +
+        gravity compensation (``qfrc_bias``), clipped to the controller's and then the actuators'
+        ranges, as :func:`fixed_joint_velocity_class` and ``FixedBaseRobot.control``; the gripper's
+        control is its saturated open command scaled as ``SimpleGripController.run_controller`` does.
+        Then the success check, which the reach reward reads. ``tests/test_robosuite_nut.py`` checks
+        that it leaves MuJoCo's state bit for bit where ``env.step`` does."""
+        import mujoco
+
+        rs, robot, m, d = self.rs, self.robot, self.mj_model, self.mj_data
+        arm, grip = robot.part_controllers["right"], robot.part_controllers["right_gripper"]
+        goal = arm.scale_action(a)
+        arm.goal_vel = goal
+        g_act = robot.gripper["right"].format_action(np.array([GRIPPER_OPEN]))
+        g_goal = grip.scale_action(g_act) if grip.use_action_scaling else g_act
+        g_ctrl = (0.5 * (grip.actuator_max + grip.actuator_min)
+                  + 0.5 * (grip.actuator_max - grip.actuator_min) * g_goal) if grip.use_action_scaling else g_goal
+        grip.goal_qvel = g_goal
+        acts = robot._ref_actuators_indexes_dict
+        arm_idx, grip_idx = acts["right"], acts["right_gripper"]
+        lo, hi = m.actuator_ctrlrange[arm_idx, 0], m.actuator_ctrlrange[arm_idx, 1]
+        d.ctrl[grip_idx] = np.clip(g_ctrl, m.actuator_ctrlrange[grip_idx, 0], m.actuator_ctrlrange[grip_idx, 1])
+        qv = arm.qvel_index
+        lite = rs.lite_physics
+        for _ in range(int(rs.control_timestep / rs.model_timestep)):  # as upstream computes it
+            if lite:
+                mujoco.mj_step1(m, d)
+            else:
+                mujoco.mj_forward(m, d)
+            err = goal - d.qvel[qv]
+            torques = arm.kp * err + arm.ki * arm.summed_err  # ki = 0 (checked); kept for upstream's rounding
+            if arm.use_torque_compensation:
+                torques = torques + d.qfrc_bias[qv]
+            torques = np.clip(torques, arm.actuator_min, arm.actuator_max)
+            d.ctrl[arm_idx] = np.clip(torques, lo, hi)
+            if lite:
+                mujoco.mj_step2(m, d)
+            else:
+                mujoco.mj_step(m, d)
+        arm.torques = torques
+        arm.last_err = err
+        rs.timestep += 1
+        rs.cur_time += rs.control_timestep
+        rs._check_success()  # objects_on_pegs, which reach_reward reads
 
     # --- state -----------------------------------------------------------------------------------
 
