@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
-step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned or ratios-realigned
+step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned, ratios-realigned; not in all: stability, nutassembly-3m
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
   uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke --reuse results/methods-smoke/runs
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
@@ -70,4 +70,16 @@ if [ "$step" = all ] || [ "$step" = ratios-realigned ]; then
   uid sweep experiments/ratios-realigned.toml --out sweeps/ratios-realigned "${reuse[@]}"
   uid report sweeps/ratios-realigned --out results/ratios-realigned --keep-runs \
     --title "Figure 1 on HalfCheetah-v5, optimal file re-paired: optimal share and alpha, 2 seeds x 1M"
+fi
+if [ "$step" = stability ]; then
+  # not in "all": the levers of issue 8 on Walker2d-v5 D2, against Table 2's default runs
+  uid sweep experiments/stability.toml --out sweeps/stability --reuse results/stability/runs
+  uid report sweeps/stability results/table2/runs/Walker2d-v5/D2/uid-gail results/table2/runs/Walker2d-v5/D2/gail \
+    --out results/stability --keep-runs --title "Stability levers on Walker2d-v5 D2"
+fi
+if [ "$step" = nutassembly-3m ]; then
+  # not in "all": needs the robosuite extra; about 2 hours a run on 2 cores
+  uid sweep experiments/nutassembly-3m.toml --out sweeps/nutassembly-3m --reuse results/nutassembly-3m/runs
+  uid report sweeps/nutassembly-3m --out results/nutassembly-3m --keep-runs \
+    --title "Nut Assembly (round), ten RoboTurk demonstrations, 3M steps"
 fi
