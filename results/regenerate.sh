@@ -73,7 +73,7 @@ if [ "$step" = all ] || [ "$step" = ratios-realigned ]; then
 fi
 if [ "$step" = stability ]; then
   # not in "all": the levers of issue 8 on Walker2d-v5 D2, against Table 2's default runs
-  uid sweep experiments/stability.toml --out sweeps/stability --reuse results/stability/runs
+  uid sweep experiments/stability.toml --out sweeps/stability --reuse results/stability/runs/stability
   uid report sweeps/stability results/table2/runs/Walker2d-v5/D2/uid-gail results/table2/runs/Walker2d-v5/D2/gail \
     --out results/stability --keep-runs --title "Stability levers on Walker2d-v5 D2"
 fi
