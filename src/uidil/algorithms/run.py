@@ -11,6 +11,7 @@ The run folder ends with ``summary.json``: the reported numbers, the settings th
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import platform
@@ -39,11 +40,12 @@ POSITIVE = ("steps", "batch_size", "num_envs", "disc_batch", "eval_episodes", "e
             "eval_sparse_every", "final_window", "checkpoint_every")
 
 
-def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | None]:
+def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | None, Demonstrations | None]:
     """Every check that can fail on bad input, before anything is built or written.
 
-    Returns (training set with its hidden labels, for analyses; the same, unlabeled, for learners),
-    both None for RL on the environment's reward.
+    Returns (training set with its hidden labels, for analyses; the same, unlabeled, for learners;
+    the whole demonstration file it was drawn from, for the summary's per-source returns), all None
+    for RL on the environment's reward.
     """
     method = get_method(cfg.method)
     check_alpha(cfg.alpha)
@@ -89,7 +91,7 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     spec = task_spec(cfg.task, cfg.env_kwargs)
     check_steps(cfg.task, cfg.env_kwargs)
     if method.family == "rl":
-        return None, None  # the environment's reward: no demonstrations
+        return None, None, None  # the environment's reward: no demonstrations
     if not cfg.demos:
         raise UidError("--demos is required: a demonstration file made by 'uid demos import' or 'uid demos collect'")
     demos = load(cfg.demos)
@@ -98,7 +100,7 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
         raise UidError(f"demonstration set {cfg.demos} was recorded on {demos.task}, but this run's task is "
                        f"{cfg.task}: pass --task {demos.task}, or leave --task out to use the file's task")
     train = build_training_set(demos, cfg.mixing, cfg.per_source)
-    return train, train.without_labels()
+    return train, train.without_labels(), demos
 
 
 def warn_unbounded(cfg: TrainConfig) -> bool:
@@ -139,9 +141,7 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
             raise UidError(f"nothing to resume in {run.path}: no checkpoints/latest.pt")
     else:
         run.check_new(overwrite)
-    labelled, demos = validate(cfg)
-    # the file's per-source returns, read now: a report names the best demonstrator by them
-    whole = load(cfg.demos) if labelled is not None and cfg.demos else None
+    labelled, demos, whole = validate(cfg)
     torch.set_num_threads(1)
     if method.family == "offline":
         from uidil.algorithms.offline import train_offline
@@ -225,6 +225,18 @@ def demo_sources(labelled: Demonstrations, whole: Demonstrations | None = None) 
             row["file_mean_return"] = full.get(r["name"])
         rows.append(row)
     return rows
+
+
+@functools.lru_cache(maxsize=16)
+def file_demo_sources(path: str, mixing: str, per_source: int | None) -> tuple[dict[str, Any], ...] | None:
+    """:func:`demo_sources` of the training set that ``mixing`` and ``per_source`` draw from the file
+    at ``path``, with the file's per-source returns, as a run's summary records them; None when the
+    file cannot be read or mixed."""
+    try:
+        demos = load(path)
+        return tuple(demo_sources(build_training_set(demos, mixing, per_source), demos))
+    except (OSError, UidError, ValueError, KeyError):
+        return None
 
 
 def same_training_set(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> bool:

@@ -428,7 +428,7 @@ class NutAssemblyRoundEnv(gym.Env):
             else:
                 mujoco.mj_forward(m, d)
             err = goal - d.qvel[qv]
-            torques = arm.kp * err + arm.ki * arm.summed_err  # ki = 0 (checked); kept for upstream's rounding
+            torques = arm.kp * err  # upstream adds ki * summed_err: ki = 0 here (_fast_ready)
             if arm.use_torque_compensation:
                 torques = torques + d.qfrc_bias[qv]
             torques = np.clip(torques, arm.actuator_min, arm.actuator_max)

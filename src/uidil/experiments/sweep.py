@@ -19,7 +19,6 @@ out-of-memory kill or a ``kill -9`` costs only that attempt: the driver records 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import os
 import shutil
@@ -213,17 +212,6 @@ RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json", "reu
 REUSED = "reused.json"
 
 
-@functools.lru_cache(maxsize=16)
-def _training_sources(path: str, mixing: str, per_source: int | None) -> tuple[dict[str, Any], ...] | None:
-    """The sources of the training set a run of this file and mixing trains on, as its summary records them."""
-    from uidil.algorithms.run import demo_sources
-    from uidil.data import build_training_set, load
-
-    try:
-        return tuple(demo_sources(build_training_set(load(path), mixing, per_source)))
-    except (OSError, UidError, ValueError, KeyError):
-        return None
-
 
 def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path]) -> dict[str, tuple[bool, str]]:
     """Copy into ``root`` the finished runs that ``sources`` (earlier sweep folders, or a report's
@@ -234,7 +222,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
     transitions and returns) is the planned file's; its ``config.json`` then names the planned file,
     and ``reused.json`` says where it came from and which file it named before."""
 
-    from uidil.algorithms.run import same_training_set
+    from uidil.algorithms.run import file_demo_sources, same_training_set
 
     found: dict[str, tuple[bool, str]] = {}
     for name, cfg in configs.items():
@@ -258,7 +246,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
                 found[name] = False, f"not taken from {src}: other settings ({'; '.join(diff)})"
                 continue
             if cfg.demos:
-                planned = _training_sources(str(cfg.demos), cfg.mixing, cfg.per_source)
+                planned = file_demo_sources(str(cfg.demos), cfg.mixing, cfg.per_source)
                 recorded = summary.get("demo_sources")
                 if not planned or not isinstance(recorded, list):
                     found[name] = False, f"not taken from {src}: cannot tell that it trained on {cfg.demos}"

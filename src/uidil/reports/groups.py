@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -74,17 +74,14 @@ def format_value(name: str, value: Any) -> str:
     return str(value)
 
 
-@lru_cache(maxsize=64)
 def _demo_sources_from_file(path: str, mixing: str, per_source: int | None) -> tuple[dict[str, Any], ...] | None:
     """The training set's sources rebuilt from the demonstration file, as a summary records them
-    (transitions and mean return in the training set, ``file_mean_return`` over the whole file):
-    for runs whose summary has no ``demo_sources``, or none of the file's returns."""
-    try:
-        from uidil.algorithms.run import demo_sources
-        from uidil.data import build_training_set, load
+    (:func:`uidil.algorithms.run.file_demo_sources`): for runs whose summary has no ``demo_sources``,
+    or none of the file's returns. None when the file is missing or unreadable."""
+    from uidil.algorithms.run import file_demo_sources
 
-        demos = load(path)
-        return tuple(demo_sources(build_training_set(demos, mixing, per_source), demos))
+    try:
+        return file_demo_sources(path, mixing, per_source)
     except Exception:  # noqa: BLE001 - a missing or unreadable file only costs the analyses
         return None
 
@@ -208,17 +205,19 @@ class Run:
         from uidil.algorithms.run import same_training_set
 
         ds = (self.summary or {}).get("demo_sources")
-        demos = self.config.get("demos")
-        readable = bool(demos) and Path(str(demos)).is_file()
-        got = (_demo_sources_from_file(str(demos), str(self.config.get("mixing", "authors")),
-                                       self.config.get("per_source")) if readable else None)
-        if isinstance(ds, list) and ds:
-            ds = [dict(d) for d in ds]
-            if got and any("file_mean_return" not in d for d in ds) and same_training_set(ds, list(got)):
-                for d, g in zip(ds, got):
-                    d.setdefault("file_mean_return", g.get("file_mean_return"))
+        recorded = isinstance(ds, list) and bool(ds)
+        if recorded and all("file_mean_return" in d for d in ds):
             return ds
-        return [dict(d) for d in got] if got else None
+        demos = self.config.get("demos")  # the file is read only for what the summary lacks
+        got = (_demo_sources_from_file(str(demos), str(self.config.get("mixing", "authors")),
+                                       self.config.get("per_source")) if demos and Path(str(demos)).is_file() else None)
+        if not recorded:
+            return [dict(d) for d in got] if got else None
+        ds = [dict(d) for d in ds]
+        if got and same_training_set(ds, list(got)):
+            for d, g in zip(ds, got):
+                d.setdefault("file_mean_return", g.get("file_mean_return"))
+        return ds
 
     @property
     def optimal_source(self) -> str | None:
