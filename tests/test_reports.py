@@ -108,6 +108,25 @@ def test_a_run_from_before_a_setting_existed_groups_with_its_default(tmp_path: P
     assert sorted(grp.seeds for grp in g.groups) == [[0, 1], [2]]
 
 
+def test_one_training_set_at_two_paths_is_one_set_and_another_set_is_not(tmp_path: Path) -> None:
+    # a sweep's copy of the file and a report's kept runs name other paths for the same training set
+    make_run(tmp_path / "table2", "s0", seed=0, demos="/a/table2/demos/D2.h5")
+    make_run(tmp_path / "table2", "s1", seed=1, demos="/a/table2/demos/D2.h5")
+    make_run(tmp_path / "stability", "s2", seed=2, demos="/b/stability/demos/D2.h5")
+    make_run(tmp_path / "stability", "e0", seed=0, demos="/b/stability/demos/D2.h5", entropy_coef=1e-4)
+    g = collect(tmp_path)
+    assert sorted(grp.n_seeds for grp in g.groups) == [1, 3]
+    assert [grp.seeds for grp in g.groups if grp.n_seeds == 3] == [[0, 1, 2]]
+    assert not any("demos=" in grp.label for grp in g.groups)  # one set: no path in the labels
+    # another training set (one source's return differs) at a third path stays a set of its own
+    other = [dict(d, mean_return=d["mean_return"] + 1.0) if d["name"] == "xi0.6" else d for d in SOURCES]
+    make_run(tmp_path / "other", "s0", seed=0, demos="/c/D2.h5", sources=other)
+    g = collect(tmp_path)
+    assert sorted(grp.n_seeds for grp in g.groups) == [1, 1, 3]
+    (odd,) = [grp for grp in g.groups if grp.settings["demos"] == "/c/D2.h5"]
+    assert odd.n_seeds == 1 and "demos=" in odd.label
+
+
 def test_same_group_and_seed_twice_is_a_warning_naming_both_not_two_seeds(tmp_path: Path) -> None:
     a = make_run(tmp_path, "first", seed=4)
     b = make_run(tmp_path, "second", seed=4)

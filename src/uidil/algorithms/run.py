@@ -239,13 +239,16 @@ def file_demo_sources(path: str, mixing: str, per_source: int | None) -> tuple[d
         return None
 
 
+def training_set_key(sources: list[dict[str, Any]]) -> list[tuple]:
+    """What identifies a training set in a ``demo_sources`` list: each source's name, transitions and
+    training-set return (to 3 decimals); not ``file_mean_return``, which only some summaries record."""
+    return [(d.get("name"), d.get("transitions"),
+             None if d.get("mean_return") is None else round(float(d["mean_return"]), 3)) for d in sources]
+
+
 def same_training_set(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> bool:
-    """Whether two ``demo_sources`` lists describe the same training set (names, transitions and
-    training-set returns; a ``file_mean_return`` recorded on one side only does not matter)."""
-    def key(ds: list[dict[str, Any]]) -> list[tuple]:
-        return [(d.get("name"), d.get("transitions"),
-                 None if d.get("mean_return") is None else round(float(d["mean_return"]), 3)) for d in ds]
-    return key(a) == key(b)
+    """Whether two ``demo_sources`` lists describe the same training set (:func:`training_set_key`)."""
+    return training_set_key(a) == training_set_key(b)
 
 
 def _label(cfg: TrainConfig) -> str:

@@ -9,7 +9,9 @@ that a group never mixes runs that differ in anything but the seed:
   applied to the stored configuration) and, when that is not possible, all of ``config.json``;
 - minus :data:`NOT_RESULT_FIELDS` (where the run was written, how many cores it used, ...) and the
   seed; ``method``, ``task`` and the demonstration set's name (``demos_name``, or the demonstration
-  file's stem when unset) are always part of the key.
+  file's stem when unset) are always part of the key;
+- runs whose summaries record the same training set (``demo_sources``) under different demonstration
+  file paths count as one set (:func:`unify_demo_paths`).
 
 Two finished runs of one group with the same seed are a duplicate: the first (in path order) is
 kept, the other is reported in :attr:`Grouping.warnings` naming both folders (``strict=True``
@@ -405,6 +407,7 @@ def group_runs(runs: list[Run], strict: bool = False) -> Grouping:
     warnings: list[str] = []
     unfinished = [r for r in runs if not r.finished and not r.error]
     failed = [r for r in runs if r.error]
+    unify_demo_paths([r for r in runs if r.finished])
     for run in sorted((r for r in runs if r.finished), key=lambda r: str(r.path)):
         ident = (run.key, json.dumps(run.seed))
         if ident in seen:
@@ -427,6 +430,30 @@ def group_runs(runs: list[Run], strict: bool = False) -> Grouping:
         warnings.append("some runs record their settings in summary.json and others only in config.json; "
                         "groups are formed from what each records, so equal experiments may be split")
     return Grouping(groups, unfinished, failed, duplicates, warnings)
+
+
+def unify_demo_paths(runs: list[Run]) -> None:
+    """Give runs that trained on the same training set (the sources, transitions and returns their
+    summaries record: :func:`uidil.algorithms.run.training_set_key`) from files at different paths
+    (each sweep's copy of a set, a report's kept runs next to a sweep's) one path in their settings:
+    the first in run-folder order. They then group, label and pair as one demonstration set; runs
+    whose summaries record no sources keep their own path."""
+    from uidil.algorithms.run import training_set_key
+
+    first: dict[tuple[str, str], str] = {}
+    for run in sorted(runs, key=lambda r: str(r.path)):
+        ds = (run.summary or {}).get("demo_sources")
+        path = run.settings.get("demos")
+        if not isinstance(ds, list) or not ds or not isinstance(path, str):
+            continue
+        try:
+            ident = (run.demos_name, json.dumps(training_set_key(ds), default=str))
+        except (TypeError, ValueError, AttributeError):
+            continue
+        rep = first.setdefault(ident, path)
+        if rep != path:
+            run.settings["demos"] = rep
+            run.__dict__.pop("key", None)  # the cached group key follows the settings
 
 
 def collect(roots: list[Path] | list[str] | Path | str, strict: bool = False) -> Grouping:
