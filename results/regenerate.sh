@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
-step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned, ratios-realigned; not in all: stability, nutassembly-3m
+step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned, ratios-realigned; not in all: table2-5seeds, stability, authors-recipe, nutassembly-3m
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
   uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke --reuse results/methods-smoke/runs
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
@@ -71,11 +71,25 @@ if [ "$step" = all ] || [ "$step" = ratios-realigned ]; then
   uid report sweeps/ratios-realigned --out results/ratios-realigned --keep-runs \
     --title "Figure 1 on HalfCheetah-v5, optimal file re-paired: optimal share and alpha, 2 seeds x 1M"
 fi
+if [ "$step" = table2-5seeds ]; then
+  # not in "all": Table 2 with the paper's 5 seeds (x 2M steps), about 6 hours on 2 cores from nothing
+  uid sweep experiments/table2.toml --out sweeps/table2-5seeds --seeds 0,1,2,3,4 --steps 2000000 \
+    --reuse results/table2-5seeds/runs
+  uid report sweeps/table2-5seeds --out results/table2-5seeds --keep-runs \
+    --title "Table 2 on the authors' files: 5 seeds x 2M steps"
+fi
 if [ "$step" = stability ]; then
   # not in "all": the levers of issue 8 on Walker2d-v5 D2, against Table 2's default runs
   uid sweep experiments/stability.toml --out sweeps/stability --reuse results/stability/runs/stability
   uid report sweeps/stability results/table2/runs/Walker2d-v5/D2/uid-gail results/table2/runs/Walker2d-v5/D2/gail \
     --out results/stability --keep-runs --title "Stability levers on Walker2d-v5 D2"
+fi
+if [ "$step" = authors-recipe ]; then
+  # not in "all": the UID authors' whole recipe on UID-GAIL and GAIL, D2 (3 seeds x 2M)
+  reuse=(); if [ -d results/authors-recipe/runs ]; then reuse=(--reuse results/authors-recipe/runs); fi
+  uid sweep experiments/authors-recipe.toml --out sweeps/authors-recipe "${reuse[@]}"
+  uid report sweeps/authors-recipe --out results/authors-recipe --keep-runs \
+    --title "The UID authors' whole recipe, the authors' D2 files, 3 seeds x 2M steps"
 fi
 if [ "$step" = nutassembly-3m ]; then
   # not in "all": needs the robosuite extra; about 2 hours a run on 2 cores

@@ -110,12 +110,14 @@ def test_tanh_mean_policy_and_its_numpy_copy_agree():
     with torch.no_grad():
         policy.mu[-1].weight.mul_(1000.0)  # a large pre-activation, so the squash matters
     obs = np.random.default_rng(0).standard_normal((64, 5)).astype(np.float32) * 3
-    mean, _ = policy(torch.as_tensor(obs))
+    with torch.no_grad():
+        mean, _ = policy(torch.as_tensor(obs))
     assert float(mean.abs().max()) <= 1.0 and float(mean.abs().max()) > 0.9
     np.testing.assert_allclose(NumpyActor(policy).mean_action(obs), mean.detach().numpy(), rtol=1e-5, atol=1e-6)
     linear = GaussianPolicy(5, 3, (16,))
     linear.load_state_dict(policy.state_dict())
-    assert float(linear(torch.as_tensor(obs))[0].abs().max()) > 1.5
+    with torch.no_grad():
+        assert float(linear(torch.as_tensor(obs))[0].abs().max()) > 1.5
 
 
 @pytest.mark.parametrize("learner", ["trpo", "ppo"])
