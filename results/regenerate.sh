@@ -90,6 +90,11 @@ if [ "$step" = authors-recipe ]; then
   uid sweep experiments/authors-recipe.toml --out sweeps/authors-recipe "${reuse[@]}"
   uid report sweeps/authors-recipe --out results/authors-recipe --keep-runs \
     --title "The UID authors' whole recipe, the authors' D2 files, 3 seeds x 2M steps"
+  t=results/table2/runs
+  uid report results/authors-recipe/runs $t/HalfCheetah-v5/D2/uid-gail $t/HalfCheetah-v5/D2/gail \
+    $t/Walker2d-v5/D2/uid-gail $t/Walker2d-v5/D2/gail --out results/authors-recipe/vs-defaults \
+    --title "The authors' recipe against the defaults (results/table2, seeds 0-2)"
+  python results/stability/arms.py results/authors-recipe/vs-defaults
 fi
 if [ "$step" = nutassembly-3m ]; then
   # not in "all": needs the robosuite extra; about 2 hours a run on 2 cores

@@ -113,7 +113,7 @@ def test_tanh_mean_policy_and_its_numpy_copy_agree():
     with torch.no_grad():
         mean, _ = policy(torch.as_tensor(obs))
     assert float(mean.abs().max()) <= 1.0 and float(mean.abs().max()) > 0.9
-    np.testing.assert_allclose(NumpyActor(policy).mean_action(obs), mean.detach().numpy(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(NumpyActor(policy).mean_action(obs), mean.numpy(), rtol=1e-5, atol=1e-6)
     linear = GaussianPolicy(5, 3, (16,))
     linear.load_state_dict(policy.state_dict())
     with torch.no_grad():
