@@ -217,6 +217,23 @@ def test_eval_of_an_ensemble_run(d2_demos, tmp_path):
     assert res.exit_code == 2 and "not a run folder" in res.output
 
 
+def test_eval_stochastic_samples_the_policy(d2_demos, tmp_path):
+    """--stochastic plays sampled actions: other returns than the mean action's, the same ones again
+    with the same --seed, other ones with another."""
+    from uidil.evaluate import evaluate_run
+
+    assert fast(d2_demos, tmp_path / "run").exit_code == 0
+    mean = evaluate_run(tmp_path / "run", episodes=2)
+    sampled = evaluate_run(tmp_path / "run", episodes=2, stochastic=True)
+    assert not np.allclose(mean, sampled)
+    np.testing.assert_array_equal(sampled, evaluate_run(tmp_path / "run", episodes=2, stochastic=True))
+    assert not np.allclose(sampled, evaluate_run(tmp_path / "run", episodes=2, seed=7, stochastic=True))
+    res = uid("eval", tmp_path / "run", "--episodes", "2", "--stochastic")
+    assert res.exit_code == 0 and "sampled actions" in res.output
+    res = uid("eval", tmp_path / "run", "--stochastic", "--video", tmp_path / "v.mp4")
+    assert res.exit_code == 2 and "--stochastic" in res.output and not (tmp_path / "v.mp4").exists()
+
+
 def test_expert_train_keeps_checkpoints_and_resumes(tmp_path):
     out = tmp_path / "expert"
     args = ["expert", "train", "--task", TASK_ID, "--preset", "fast", "--batch-size", "500", "--eval-every", "500",

@@ -87,8 +87,12 @@ def train(ctx: typer.Context, **params) -> None:
 @friendly
 def evaluate(
     run_dir: Annotated[Path, typer.Argument(help="Run folder written by 'uid train'.")],
-    episodes: Annotated[int, typer.Option(help="Evaluation episodes (mean action).")] = 10,
-    seed: Annotated[int, typer.Option(help="Seed of the evaluation episodes.")] = 12345,
+    episodes: Annotated[int, typer.Option(help="Evaluation episodes.")] = 10,
+    seed: Annotated[int, typer.Option(help="Seed of the evaluation episodes (and of --stochastic's actions).")
+                    ] = 12345,
+    stochastic: Annotated[bool, typer.Option(help="Sample the actions from the policy, as it acted while "
+                                             "training, instead of taking its mean action (the paper's "
+                                             "evaluation).", show_default=False)] = False,
     checkpoint: Annotated[str, typer.Option(help="latest (the end of training) or best (the best evaluation "
                                             "during training).")] = "latest",
     video: Annotated[Optional[Path], typer.Option(help="Render --video-episodes episodes into this .mp4 instead "
@@ -103,6 +107,8 @@ def evaluate(
     """Re-evaluate the policy saved in a run folder, or render its episodes into a video."""
     from uidil.evaluate import evaluate_run
 
+    if stochastic and video is not None:
+        raise UidError("--stochastic applies to the returns, not to --video (which renders the mean action)")
     if video is not None:
         from uidil.video import record_video
 
@@ -116,8 +122,9 @@ def evaluate(
         console.print(f"{info['path']}: {info['frames']} frames at {info['fps']} fps ({info['backend']}), episode "
                       f"returns {rets}", highlight=False)
         return
-    returns = evaluate_run(run_dir, episodes, seed, checkpoint)
-    console.print(f"{run_dir} ({checkpoint}): return {returns.mean():.1f} +- {returns.std():.1f} over {episodes} "
+    returns = evaluate_run(run_dir, episodes, seed, checkpoint, stochastic=stochastic)
+    mode = "sampled actions" if stochastic else "mean action"
+    console.print(f"{run_dir} ({checkpoint}, {mode}): return {returns.mean():.1f} +- {returns.std():.1f} over {episodes} "
                   f"episodes (min {returns.min():.1f}, max {returns.max():.1f})")
 
 

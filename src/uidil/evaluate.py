@@ -14,23 +14,38 @@ from uidil.errors import UidError
 from uidil.runs import RunDir
 
 
-def load_policy(run_dir: str | Path, checkpoint: str = "latest") -> tuple[TrainConfig, Policy]:
-    """(config, policy) of a run folder; ``checkpoint`` is ``latest`` or ``best``."""
-    policy = _load(run_dir, checkpoint)
+def load_policy(run_dir: str | Path, checkpoint: str = "latest", seed: int | None = None
+                ) -> tuple[TrainConfig, Policy]:
+    """(config, policy) of a run folder; ``checkpoint`` is ``latest`` or ``best``; ``seed`` seeds the
+    policy's sampled actions."""
+    policy = _load(run_dir, checkpoint, seed=seed)
     return TrainConfig.from_dict(RunDir(run_dir).read_config()), policy
 
 
-def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = 12345, checkpoint: str = "latest"
-                 ) -> np.ndarray:
-    """Returns of ``episodes`` episodes of the saved policy's mean action."""
+class _Sampler:
+    """An actor whose "mean action" is a sample of the policy (clipped to the action space), so that
+    :func:`run_episodes` plays the policy as it acted during training."""
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+
+    def mean_action(self, obs: np.ndarray) -> np.ndarray:
+        return self.policy.predict(obs, deterministic=False)[0]
+
+
+def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = 12345, checkpoint: str = "latest",
+                 stochastic: bool = False) -> np.ndarray:
+    """Returns of ``episodes`` episodes of the saved policy's mean action (the paper's evaluation), or of
+    actions sampled from it with ``stochastic`` (how it acted while training; the action noise is
+    seeded by ``seed`` too)."""
     if episodes <= 0:
         raise UidError(f"episodes must be positive, got {episodes}")
     if seed < 0:
         raise UidError(f"seed must be a non-negative integer, got {seed}")
-    cfg, policy = load_policy(run_dir, checkpoint)
+    cfg, policy = load_policy(run_dir, checkpoint, seed)
     venv = SerialVecEnv(cfg.task, episodes, cfg.env_kwargs)
     try:
-        returns, _ = run_episodes(venv, policy, seed)
+        returns, _ = run_episodes(venv, _Sampler(policy) if stochastic else policy, seed)
     finally:
         venv.close()
     return returns
