@@ -237,3 +237,50 @@ def test_nnpu_drags_the_demonstrations_to_the_agent_when_the_agent_is_outside_th
     assert nnpu_good < 5 * nnpu_agent  # measured: about 0.14 vs 0.07
     assert gp_good > 100 * gp_agent and gp_good > 1.5 * nnpu_good  # about 0.3 vs 0.0001
     assert raw_good > 10.0  # the logits run away: about 29 after 800 steps
+
+
+def _best_response(loss, rho_e: list[float], agent_counts: list[int], steps: int = 3000) -> torch.Tensor:
+    """Tabular discriminator (one free logit per point) trained by Adam on exact expectations: the demo
+    term weighted by rho_e, the agent batch holding each point as often as ``agent_counts`` says."""
+    z = torch.zeros(len(rho_e), requires_grad=True)
+    w = torch.tensor(rho_e)
+    idx = torch.repeat_interleave(torch.arange(len(rho_e)), torch.tensor(agent_counts))
+    opt = torch.optim.Adam([z], lr=0.05)
+    for _ in range(steps):
+        opt.zero_grad()
+        loss(z, z[idx], w)[0].backward()
+        opt.step()
+    return z.detach()
+
+
+def test_uid_best_response_is_a_hinge_of_gails_density_ratio():
+    """At its best response UID's D is 1 - alpha rho_theta / rho_e where rho_e > alpha rho_theta and 0 elsewhere,
+    so its reward -log(1 - D) = max(0, log(rho_e / (alpha rho_theta))): a function of the same density ratio as
+    GAIL's log(1 + rho_e / rho_theta) (docs/methods/uid-gail.md, "What UID's game converges to")."""
+    alpha = 0.7
+    rho_e = [0.4, 0.3, 0.2, 0.1]
+    counts = [1, 1, 2, 4]  # rho_theta = 1/8, 1/8, 2/8, 4/8: ratios rho_e / rho_theta = 3.2, 2.4, 0.8, 0.2
+    rho_t = [c / sum(counts) for c in counts]
+    z = _best_response(uid_loss(alpha, "none"), rho_e, counts)
+    d = torch.sigmoid(z)
+    for k in range(3):  # rho_e > alpha rho_theta
+        assert float(d[k]) == pytest.approx(1 - alpha * rho_t[k] / rho_e[k], abs=0.01)
+    assert float(z[3]) < -20  # rho_e < alpha rho_theta: the risk is unbounded below, D -> 0
+    z_gail = _best_response(gail_loss(), rho_e, counts)
+    for k in range(4):
+        assert float(torch.sigmoid(z_gail[k])) == pytest.approx(rho_e[k] / (rho_e[k] + rho_t[k]), abs=0.01)
+
+
+def test_uid_pays_an_agent_that_imitates_only_the_optimal_part_nothing_when_its_share_is_below_alpha():
+    """Demonstrations: an optimal point with share 0.25 (the authors' D2 loader) and three noisy ones. An agent
+    on the optimal point gets UID reward 0 there (rho_e = 0.25 < alpha = 0.7), one that matches the whole
+    mixture gets -log(alpha) everywhere: UID's game, like GAIL's, pays the mixture more (the paper's
+    Theorem 2: its equilibrium is rho_theta = rho_e)."""
+    alpha, rho_e = 0.7, [0.25, 0.25, 0.25, 0.25]
+    loss = uid_loss(alpha, "none")
+    z_opt = _best_response(loss, rho_e, [4, 0, 0, 0])
+    reward_opt = float(torch.nn.functional.softplus(z_opt[0]))
+    z_mix = _best_response(loss, rho_e, [1, 1, 1, 1])
+    reward_mix = torch.nn.functional.softplus(z_mix)
+    assert reward_opt < 1e-6
+    assert torch.allclose(reward_mix, torch.full((4,), -math.log(alpha)), atol=0.02)

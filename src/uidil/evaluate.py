@@ -33,6 +33,21 @@ class _Sampler:
         return self.policy.predict(obs, deterministic=False)[0]
 
 
+def evaluate_policy(policy: Policy, episodes: int = 10, seed: int = 12345, stochastic: bool = False) -> np.ndarray:
+    """Returns of ``episodes`` episodes of ``policy`` on its task (episode ``i`` reset with ``seed + i``): its
+    mean action, or actions sampled from it with ``stochastic`` (the policy's own generator draws them)."""
+    if episodes <= 0:
+        raise UidError(f"episodes must be positive, got {episodes}")
+    if seed < 0:
+        raise UidError(f"seed must be a non-negative integer, got {seed}")
+    venv = SerialVecEnv(policy.task, episodes, policy.env_kwargs)
+    try:
+        returns, _ = run_episodes(venv, _Sampler(policy) if stochastic else policy, seed)
+    finally:
+        venv.close()
+    return returns
+
+
 def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = 12345, checkpoint: str = "latest",
                  stochastic: bool = False) -> np.ndarray:
     """Returns of ``episodes`` episodes of the saved policy's mean action (the paper's evaluation), or of
@@ -42,10 +57,5 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = 12345, che
         raise UidError(f"episodes must be positive, got {episodes}")
     if seed < 0:
         raise UidError(f"seed must be a non-negative integer, got {seed}")
-    cfg, policy = load_policy(run_dir, checkpoint, seed)
-    venv = SerialVecEnv(cfg.task, episodes, cfg.env_kwargs)
-    try:
-        returns, _ = run_episodes(venv, _Sampler(policy) if stochastic else policy, seed)
-    finally:
-        venv.close()
-    return returns
+    _, policy = load_policy(run_dir, checkpoint, seed)
+    return evaluate_policy(policy, episodes, seed, stochastic)
