@@ -226,3 +226,20 @@ def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the
 
 def plan_demos(root: Path, name: str) -> Path:
     return root / read_plan(root)[name].demos
+
+
+def test_kept_runs_of_roots_with_the_same_name_do_not_overwrite_each_other(tmp_path):
+    from uidil.reports.cli import copy_run_files
+
+    roots = []
+    for study, ret in (("table2", 1.0), ("recipe", 2.0)):
+        run = tmp_path / study / "runs" / "D2" / "gail" / "seed0"
+        run.mkdir(parents=True)
+        (run / "config.json").write_text("{}")
+        (run / "summary.json").write_text(json.dumps({"final_return": ret}))
+        roots.append(run.parent)
+    n, skipped = copy_run_files(roots + [roots[0]], tmp_path / "kept")  # the same root twice counts once
+    assert (n, skipped) == (2, 0)
+    kept = sorted((tmp_path / "kept").rglob("summary.json"))
+    assert [json.loads(p.read_text())["final_return"] for p in kept] == [2.0, 1.0]
+    assert {p.relative_to(tmp_path / "kept").parts[0] for p in kept} == {"table2", "recipe"}

@@ -78,6 +78,20 @@ def report_command(
         console.print(f"  {f}", soft_wrap=True)
 
 
+def root_names(roots: list[Path]) -> dict[Path, Path]:
+    """A folder name under the kept runs for each of several (resolved, distinct) roots: its last path
+    component, or as many trailing components as it takes to tell it from the others
+    (``table2/runs/HalfCheetah-v5/D2/gail`` beside ``authors-recipe/runs/HalfCheetah-v5/D2/gail``)."""
+    depth = {r: 1 for r in roots}
+    while True:
+        names = {r: Path(*r.parts[-depth[r]:]) for r in roots}
+        clash = [r for r in roots if sum(n == names[r] for n in names.values()) > 1 and depth[r] < len(r.parts) - 1]
+        if not clash:
+            return names
+        for r in clash:
+            depth[r] += 1
+
+
 def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
     """Copy the small files of every finished run folder under ``roots`` to ``dest``, keeping their relative
     paths; return (runs copied, unfinished runs skipped). A run still going (or interrupted) has no
@@ -85,6 +99,8 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
     from uidil.fileio import atomic_path
 
     count = skipped = 0
+    roots = list(dict.fromkeys(Path(r).resolve() for r in roots))
+    names = root_names(roots)
     for root in roots:
         for cfg in sorted(Path(root).rglob("config.json")):
             run = cfg.parent
@@ -93,7 +109,7 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
             if not (run / "summary.json").exists():
                 skipped += 1
                 continue
-            rel = run.relative_to(root) if len(roots) == 1 else Path(root.name) / run.relative_to(root)
+            rel = run.relative_to(root) if len(roots) == 1 else names[root] / run.relative_to(root)
             for name in RUN_FILES:
                 if (run / name).exists():
                     with atomic_path(dest / rel / name) as tmp:
