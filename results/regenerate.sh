@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
-step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned, ratios-realigned; not in all: table2-5seeds, stability, authors-recipe, nutassembly-3m
+step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned, ratios-realigned; not in all: table2-5seeds, stability, authors-recipe, recipe-levers, authors-recipe-table2, nutassembly-3m
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
   uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke --reuse results/methods-smoke/runs
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
@@ -95,6 +95,24 @@ if [ "$step" = authors-recipe ]; then
     $t/Walker2d-v5/D2/uid-gail $t/Walker2d-v5/D2/gail --out results/authors-recipe/vs-defaults \
     --title "The authors' recipe against the defaults (results/table2, seeds 0-2)"
   python results/stability/arms.py results/authors-recipe/vs-defaults
+fi
+if [ "$step" = recipe-levers ]; then
+  # not in "all": the authors' recipe one lever at a time on GAIL and UID-GAIL, HalfCheetah D2 (3 seeds x 2M)
+  reuse=(); if [ -d results/recipe-levers/runs/recipe-levers ]; then reuse=(--reuse results/recipe-levers/runs/recipe-levers); fi
+  uid sweep experiments/recipe-levers.toml --out sweeps/recipe-levers "${reuse[@]}"
+  a=results/ablation-discriminator/runs/HalfCheetah-v5/D2; t=results/table2/runs/HalfCheetah-v5/D2
+  r=results/authors-recipe/runs/HalfCheetah-v5/D2
+  uid report sweeps/recipe-levers $t/gail $t/uid-gail $r/gail $r/uid-gail "$a/gail-batch_size=1000-grad_penalty=10" \
+    "$a/uid-gail-batch_size=1000-correction=none-grad_penalty=10" --out results/recipe-levers --keep-runs \
+    --title "The UID authors' recipe one lever at a time, HalfCheetah-v5 D2"
+  python results/stability/arms.py results/recipe-levers > results/recipe-levers/arms.md
+fi
+if [ "$step" = authors-recipe-table2 ]; then
+  # not in "all": Table 2 (every method and cell) under the authors' whole recipe (3 seeds x 2M)
+  reuse=(--reuse results/authors-recipe/runs); if [ -d results/authors-recipe-table2/runs ]; then reuse+=(--reuse results/authors-recipe-table2/runs); fi
+  uid sweep experiments/authors-recipe-table2.toml --out sweeps/authors-recipe-table2 "${reuse[@]}"
+  uid report sweeps/authors-recipe-table2 --out results/authors-recipe-table2 --keep-runs \
+    --title "Table 2 under the UID authors' whole recipe, 3 seeds x 2M steps"
 fi
 if [ "$step" = nutassembly-3m ]; then
   # not in "all": needs the robosuite extra; about 2 hours a run on 2 cores
