@@ -94,7 +94,7 @@ def test_best_checkpoint_holds_the_best_evaluation(fast_run):
     assert best["eval_return"] == pytest.approx(max(returns))
     assert best["step"] == rows[int(np.argmax(returns))]["step"]
     res = runner.invoke(app, ["eval", str(run), "--checkpoint", "best", "--episodes", "2"])
-    assert res.exit_code == 0 and "(best)" in res.output
+    assert res.exit_code == 0 and "(best, mean action)" in res.output
     res = runner.invoke(app, ["eval", str(run), "--checkpoint", "bestest"])
     assert res.exit_code == 2 and "Did you mean 'best'" in res.output
 
