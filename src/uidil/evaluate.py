@@ -22,6 +22,13 @@ def load_policy(run_dir: str | Path, checkpoint: str = "latest", seed: int | Non
     return TrainConfig.from_dict(RunDir(run_dir).read_config()), policy
 
 
+def _check(episodes: int, seed: int) -> None:
+    if episodes <= 0:
+        raise UidError(f"episodes must be positive, got {episodes}")
+    if seed < 0:
+        raise UidError(f"seed must be a non-negative integer, got {seed}")
+
+
 class _Sampler:
     """An actor whose "mean action" is a sample of the policy (clipped to the action space), so that
     :func:`run_episodes` plays the policy as it acted during training."""
@@ -36,10 +43,7 @@ class _Sampler:
 def evaluate_policy(policy: Policy, episodes: int = 10, seed: int = 12345, stochastic: bool = False) -> np.ndarray:
     """Returns of ``episodes`` episodes of ``policy`` on its task (episode ``i`` reset with ``seed + i``): its
     mean action, or actions sampled from it with ``stochastic`` (the policy's own generator draws them)."""
-    if episodes <= 0:
-        raise UidError(f"episodes must be positive, got {episodes}")
-    if seed < 0:
-        raise UidError(f"seed must be a non-negative integer, got {seed}")
+    _check(episodes, seed)
     venv = SerialVecEnv(policy.task, episodes, policy.env_kwargs)
     try:
         returns, _ = run_episodes(venv, _Sampler(policy) if stochastic else policy, seed)
@@ -53,9 +57,6 @@ def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = 12345, che
     """Returns of ``episodes`` episodes of the saved policy's mean action (the paper's evaluation), or of
     actions sampled from it with ``stochastic`` (how it acted while training; the action noise is
     seeded by ``seed`` too)."""
-    if episodes <= 0:
-        raise UidError(f"episodes must be positive, got {episodes}")
-    if seed < 0:
-        raise UidError(f"seed must be a non-negative integer, got {seed}")
+    _check(episodes, seed)
     _, policy = load_policy(run_dir, checkpoint, seed)
     return evaluate_policy(policy, episodes, seed, stochastic)

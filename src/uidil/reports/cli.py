@@ -102,7 +102,7 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
     roots = list(dict.fromkeys(Path(r).resolve() for r in roots))
     names = root_names(roots)
     for root in roots:
-        for cfg in sorted(Path(root).rglob("config.json")):
+        for cfg in sorted(root.rglob("config.json")):
             run = cfg.parent
             if dest.resolve() in run.resolve().parents:
                 continue
