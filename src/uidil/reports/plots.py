@@ -333,7 +333,7 @@ def plot_figure1(data: dict[str, dict[str, list[dict[str, Any]]]], out: str | Pa
             ax.errorbar(x, [p["mean"] for p in pts], yerr=[p["std"] for p in pts], marker="o", capsize=3,
                         label=_wrap(label))
         ax.set_xlabel("optimal share of the training set (%)")
-        ax.set_ylabel("final return (mean over seeds, +- std)")
+        ax.set_ylabel("return as in Table 2 (mean over seeds, +- std)")
         ax.set_title(task, fontsize=10)
         ax.grid(alpha=0.3)
         _legend(ax)

@@ -34,7 +34,8 @@ def _fmt(x: float | None, digits: int = 1) -> str:
 
 
 def figure1_markdown(data: dict[str, dict[str, list[dict[str, Any]]]]) -> str:
-    s = ("Final return (as in Table 2) against the optimal share of the training set (transitions of the "
+    s = ("The number Table 2 reports (the mean of the last 100 evaluations; the final return for a group whose runs have fewer "
+         "than 100 evaluations, such as offline ones) against the optimal share of the training set (transitions of the "
          "best demonstrator / all transitions), mean +- population std over seeds, one point per group.\n\n")
     for task in sorted(data):
         s += f"### {task}\n\n| line | optimal share | mean +- std | seeds | group |\n|---|---|---|---|---|\n"
