@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 only_hc='--only HalfCheetah-v5/D2/uid-gail-correction=nnpu-grad_penalty=0/* --only HalfCheetah-v5/D2/gail-grad_penalty=0/*
  --only HalfCheetah-v5/D2/uid-gail-correction=none-grad_penalty=10/* --only HalfCheetah-v5/D2/gail-grad_penalty=10/*'
-step=${1:-all}  # all, methods-smoke, halfcheetah-d2, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned, ratios-realigned; not in all: table2-5seeds, stability, authors-recipe, recipe-levers, authors-recipe-table2, nutassembly-3m
+step=${1:-all}  # all, methods-smoke, halfcheetah-d2, ablation-discriminator, experts, shipped-demos, table2, table2-baselines, ratios, d2-realigned, ratios-realigned; not in all: table2-5seeds, gail-no-penalty, stability, authors-recipe, recipe-levers, authors-recipe-table2, nutassembly-3m
 if [ "$step" = all ] || [ "$step" = methods-smoke ]; then
   uid sweep experiments/methods-smoke.toml --out sweeps/methods-smoke --reuse results/methods-smoke/runs
   uid report sweeps/methods-smoke --out results/methods-smoke --keep-runs --title "HalfCheetah-v5, D2, seed 0, 300k steps (smoke)"
@@ -25,6 +25,13 @@ if [ "$step" = all ] || [ "$step" = halfcheetah-d2 ]; then
     --title "HalfCheetah-v5, authors' D2, 2M steps: this project's defaults (nnpu, no gradient penalty)"
   uid report $a/uid-gail-correction=none-grad_penalty=10 $a/gail-grad_penalty=10 --out results/halfcheetah-d2-authors-disc \
     --keep-runs --title "HalfCheetah-v5, authors' D2, 2M steps: the authors' discriminator (gradient penalty 10, correction none)"
+fi
+if [ "$step" = all ] || [ "$step" = ablation-discriminator ]; then
+  # the whole discriminator ablation (HalfCheetah-v5 and Walker2d-v5 D2, 3 seeds x 2M), with its t-tests
+  uid sweep experiments/ablation-discriminator.toml --out sweeps/ablation-discriminator \
+    --reuse results/ablation-discriminator/runs
+  uid report sweeps/ablation-discriminator --out results/ablation-discriminator --keep-runs \
+    --title "Discriminator ablation: correction x gradient penalty, the authors' batch, one update, 3 seeds x 2M"
 fi
 if [ "$step" = all ] || [ "$step" = experts ]; then
   uid sweep experiments/experts.toml --out sweeps/experts --reuse results/experts/runs
@@ -113,6 +120,14 @@ if [ "$step" = authors-recipe-table2 ]; then
   uid sweep experiments/authors-recipe-table2.toml --out sweeps/authors-recipe-table2 "${reuse[@]}"
   uid report sweeps/authors-recipe-table2 --out results/authors-recipe-table2 --keep-runs \
     --title "Table 2 under the UID authors' whole recipe, 3 seeds x 2M steps"
+fi
+if [ "$step" = gail-no-penalty ]; then
+  # not in "all": GAIL without the gradient penalty on every Table 2 cell (3 seeds x 2M; the D2 runs are the ablation's)
+  reuse=(--reuse results/ablation-discriminator/runs); if [ -d results/gail-no-penalty/runs ]; then reuse+=(--reuse results/gail-no-penalty/runs); fi
+  uid sweep experiments/gail-no-penalty.toml --out sweeps/gail-no-penalty "${reuse[@]}"
+  uid report sweeps/gail-no-penalty --out results/gail-no-penalty --keep-runs \
+    --title "GAIL without the gradient penalty on every Table 2 cell, 3 seeds x 2M"
+  python results/gail-no-penalty/compare.py > results/gail-no-penalty/compare.md
 fi
 if [ "$step" = nutassembly-3m ]; then
   # not in "all": needs the robosuite extra; about 2 hours a run on 2 cores
