@@ -3,17 +3,17 @@
     python results/gail-no-penalty/compare.py > results/gail-no-penalty/compare.md
 
 Reads the two summary.csv files; per cell, the mean +- std (ddof 0) over seeds of the mean of the last 100
-evaluations, and Student's two-sided t-test (equal variances, as `uid report`'s ttests.md) of GAIL without
+evaluations, and Student's two-sided t-test (equal variances: `uid report`'s own mean_std and ttest) of GAIL without
 the penalty against GAIL with it and against UID-GAIL (both at the defaults), over all their seeds and over
 seeds 0-2 only (the seeds this folder has)."""
 from __future__ import annotations
 
 import csv
-import statistics
+import math
 import sys
 from pathlib import Path
 
-from scipy import stats
+from uidil.reports.stats import mean_std, ttest
 
 HERE = Path(__file__).resolve().parent
 TABLE2 = HERE.parent / "table2-5seeds" / "summary.csv"
@@ -26,11 +26,13 @@ def returns(rows: list[dict[str, str]], task: str, demos: str, method: str, seed
 
 
 def fmt(xs: list[float]) -> str:
-    return f"{statistics.mean(xs):.0f} +- {statistics.pstdev(xs):.0f} ({len(xs)})"
+    m, s, n = mean_std(xs)
+    return f"{m:.0f} +- {s:.0f} ({n})"
 
 
 def p(a: list[float], b: list[float]) -> str:
-    return f"{stats.ttest_ind(a, b).pvalue:.2f}" if len(a) > 1 and len(b) > 1 else "-"
+    pvalue = ttest(a, b)[1]
+    return "-" if math.isnan(pvalue) else f"{pvalue:.2f}"
 
 
 def main() -> int:
