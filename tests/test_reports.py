@@ -20,10 +20,10 @@ from uidil.reports.plots import cell_curves, figure1_data, figure3_data, figure3
 from uidil.reports.reference import RANDOM_RETURNS
 from uidil.reports.tables import method_means, table2, ttests
 
-SOURCES = [{"name": "optimal", "transitions": 1000, "mean_return": 5000.0},
-           {"name": "xi0.25", "transitions": 1000, "mean_return": 2000.0},
-           {"name": "xi0.4", "transitions": 1000, "mean_return": 800.0},
-           {"name": "xi0.6", "transitions": 1000, "mean_return": 100.0}]
+SOURCES = [{"name": "optimal", "transitions": 1000, "mean_return": 5000.0, "file_mean_return": 5000.0},
+           {"name": "xi0.25", "transitions": 1000, "mean_return": 2000.0, "file_mean_return": 2000.0},
+           {"name": "xi0.4", "transitions": 1000, "mean_return": 800.0, "file_mean_return": 800.0},
+           {"name": "xi0.6", "transitions": 1000, "mean_return": 100.0, "file_mean_return": 100.0}]
 
 
 def make_run(root: Path, name: str, *, method: str = "uid-gail", task: str = "HalfCheetah-v5", demos_name: str = "D2",
@@ -180,18 +180,45 @@ def test_an_offline_method_is_drawn_as_its_final_level_across_the_online_curves(
     (bc,) = [c for label, c in curves.items() if label.startswith("bc")]
     (gail,) = [c for label, c in curves.items() if label.startswith("gail")]
     assert bc["offline"] and not gail["offline"]
-    assert list(bc["per_seed_final"]) == [3000.0, 4000.0]  # the last 10 evaluations of each seed
+    assert list(bc["per_seed_final"]) == [3000.0, 4000.0]  # the final policy's evaluation of each seed
     # drawn as a level at the mean of the seeds' final returns, across the online curve's steps
-    assert offline_levels(curves) == {next(k for k in curves if k.startswith("bc")): (50_000, 1_000_000, 3500.0, 500.0)}
+    spread = float(np.std([3000.0, 4000.0], ddof=1))
+    assert offline_levels(curves) == {next(k for k in curves if k.startswith("bc")): (50_000, 1_000_000, 3500.0, spread)}
     assert offline_levels({k: c for k, c in curves.items() if c["offline"]}) == {}  # alone: its own steps
     assert plot_curves(curves, tmp_path / "c.png").stat().st_size > 0
 
 
 # ----------------------------------------------------------------------------- statistics
 
-def test_mean_std_is_population_std() -> None:
+def test_mean_std_is_the_sample_std() -> None:
     m, s, n = stats.mean_std([1.0, 2.0, 3.0, 4.0])
-    assert (m, n) == (2.5, 4) and s == pytest.approx(np.std([1, 2, 3, 4]))
+    # sum of squared deviations 1.5^2 + 0.5^2 + 0.5^2 + 1.5^2 = 5, over n - 1 = 3
+    assert (m, n) == (2.5, 4) and s == pytest.approx(np.sqrt(5 / 3))
+    assert stats.mean_std([1.0, 2.0, 3.0, 4.0], ddof=0)[1] == pytest.approx(np.sqrt(5 / 4))
+    assert np.isnan(stats.mean_std([7.0])[1]) and stats.mean_std([7.0])[0] == 7.0  # one seed: no spread
+
+
+def test_the_papers_one_sided_test_and_welchs_by_hand() -> None:
+    a, b = [5.0, 7.0, 9.0], [1.0, 2.0, 3.0, 4.0, 5.0]
+    # Student: pooled variance ((3-1) 4 + (5-1) 2.5) / 6 = 3, t = (7 - 3) / sqrt(3 (1/3 + 1/5)) = 3.162
+    t, p = stats.one_sided_student(a, b)
+    assert t == pytest.approx(4 / np.sqrt(3 * (1 / 3 + 1 / 5)))
+    assert p == pytest.approx(scipy.stats.t.sf(t, 6))  # one-sided: the upper tail only
+    assert stats.one_sided_student(b, a)[1] == pytest.approx(1 - p)  # the other way round: not significant
+    # Welch: t = 4 / sqrt(4/3 + 2.5/5), Welch-Satterthwaite degrees of freedom
+    va, vb = 4 / 3, 2.5 / 5
+    tw, pw = stats.welch(a, b)
+    dof = (va + vb) ** 2 / (va ** 2 / 2 + vb ** 2 / 4)
+    assert tw == pytest.approx(4 / np.sqrt(va + vb)) and pw == pytest.approx(2 * scipy.stats.t.sf(tw, dof))
+    assert stats.welch(a, b, alternative="greater")[1] == pytest.approx(pw / 2)
+    assert np.isnan(stats.welch([1.0], b)[1]) and np.isnan(stats.one_sided_student([2.0, 2.0], [2.0, 2.0])[1])
+
+
+def test_holm_by_hand() -> None:
+    # sorted 0.01, 0.02, 0.04 of m = 3: 3 x 0.01 = 0.03, 2 x 0.02 = 0.04, 1 x 0.04 = 0.04 (monotone)
+    assert stats.holm([0.04, 0.01, float("nan"), 0.02]) == pytest.approx([0.04, 0.03, float("nan"), 0.04],
+                                                                         nan_ok=True)
+    assert stats.holm([0.5, 0.6]) == [1.0, 1.0]
 
 
 def test_iqm_of_eight_values_is_the_mean_of_the_middle_four() -> None:
@@ -237,10 +264,15 @@ def test_ttest_matches_scipy_and_bold_marks_the_better_of_each_pair(tmp_path: Pa
     vals = _pairs_fixture(tmp_path)
     g = collect(tmp_path)
     rows = {r["uid"]: r for r in ttests(g)}
-    want = scipy.stats.ttest_ind(vals["uid-gail"], vals["gail"], equal_var=True).pvalue
+    want = scipy.stats.ttest_ind(vals["uid-gail"], vals["gail"], equal_var=True, alternative="greater").pvalue
     assert rows["uid-gail"]["p"] == pytest.approx(want, rel=1e-12)
     assert rows["uid-gail"]["paper_p"] == 0.0038
-    assert rows["uid-wail"]["p"] == pytest.approx(scipy.stats.ttest_ind(vals["uid-wail"], vals["wail"]).pvalue)
+    assert rows["uid-wail"]["p"] == pytest.approx(scipy.stats.ttest_ind(vals["uid-wail"], vals["wail"],
+                                                                        alternative="greater").pvalue)
+    welch = {k: scipy.stats.ttest_ind(vals[k], vals[k[4:]], equal_var=False).pvalue for k in ("uid-gail", "uid-wail")}
+    assert rows["uid-gail"]["p_welch"] == pytest.approx(welch["uid-gail"])
+    assert [rows[k]["p_welch_holm"] for k in ("uid-gail", "uid-wail")] == pytest.approx(
+        stats.holm([welch["uid-gail"], welch["uid-wail"]]))
     t = table2(g)
     cell = ("HalfCheetah-v5", "D2")
     assert t.entries[("uid-gail", cell)].bold and not t.entries[("gail", cell)].bold
@@ -248,13 +280,28 @@ def test_ttest_matches_scipy_and_bold_marks_the_better_of_each_pair(tmp_path: Pa
     res = make_report([tmp_path], tmp_path / "report")
     md = (tmp_path / "report" / "table2.md").read_text()
     line = {ln.split("|")[1].strip(): ln for ln in md.splitlines() if ln.startswith("| ")}
-    assert "**3433 ± 368**" in line["uid-gail"] and "**" not in line["gail"]
-    assert "**1600 ± 100**" in line["wail"] and "**" not in line["uid-wail"]
+    assert "**3433 ± 451**" in line["uid-gail"] and "**" not in line["gail"]  # sample std (ddof=1)
+    assert "**1600 ± 141**" in line["wail"] and "**" not in line["uid-wail"]
     assert "[paper 3983 ± 179]" in line["uid-gail"] and "[paper 2758 ± 205]" in line["gail"]  # the paper's numbers
-    assert r"\textbf{3433 $\pm$ 368}" in (tmp_path / "report" / "table2.tex").read_text()
+    assert r"\textbf{3433 $\pm$ 451}" in (tmp_path / "report" / "table2.tex").read_text()
     tt = (tmp_path / "report" / "ttests.md").read_text()
     assert f"{want:.4f}" in tt and "0.0038" in tt and (tmp_path / "report" / "ttests.tex").exists()
     assert res["ttests"][0]["p"] == pytest.approx(want) or res["ttests"][1]["p"] == pytest.approx(want)
+
+
+def test_an_offline_runs_number_is_its_final_policys_evaluation(tmp_path: Path) -> None:
+    """BC evaluates 10 times over its gradient steps; its number is the last (the final policy), not the
+    mean of all ten: results/ratios' BC seed 0 at 1:3 fell from 2835 to 1545 and reported 2324."""
+    rets = [2835.0, 2700.0, 2600.0, 2500.0, 2400.0, 2300.0, 2000.0, 1800.0, 1700.0, 1545.0]
+    make_run(tmp_path, "bc", method="bc", steps=10_000, returns=rets, eval_steps=[1000 * (i + 1) for i in range(10)])
+    make_run(tmp_path, "gail", method="gail", returns=rets)
+    runs = {r.method: r for r in collect(tmp_path).runs}
+    assert runs["bc"].final_return == 1545.0  # the summary says the mean of all ten (today's old summaries)
+    assert runs["gail"].final_return == pytest.approx(np.mean(rets))  # online: the last 10 evaluations
+    make_report([tmp_path], tmp_path / "report")
+    with open(tmp_path / "report" / "summary.csv") as f:
+        rows = {r["method"]: r for r in csv.DictReader(f)}
+    assert float(rows["bc"]["final_return"]) == 1545.0
 
 
 def test_return_last100_only_with_100_evaluations(tmp_path: Path) -> None:
@@ -327,8 +374,9 @@ def test_best_demonstrator_is_named_by_the_whole_files_returns(tmp_path: Path) -
     make_run(tmp_path, "old", seed=1, sources=old, p_demo={"t3": 0.2, "t4": 0.7})
     new_run, old_run = sorted(collect(tmp_path).runs, key=lambda r: r.seed)
     assert new_run.optimal_source == "t4" and new_run.best_demo_return == 4154.0
-    # a summary from before file_mean_return, whose file is gone: the training set's numbers
-    assert old_run.optimal_source == "t3" and old_run.best_demo_return == 3250.0
+    # a summary from before file_mean_return, whose file is gone: unknown, not the training set's numbers
+    # (they would name t3, whose first 1,000 transitions are its best, the optimal source)
+    assert old_run.optimal_source is None and old_run.best_demo_return is None and old_run.optimal_share is None
     data, _ = figure3_data(collect(tmp_path / "new"))
     entry = data[("HalfCheetah-v5", "D2")]["uid-gail"]
     assert np.allclose(entry["optimal"]["mean"], 0.7) and np.allclose(entry["non_optimal"]["mean"], 0.8)

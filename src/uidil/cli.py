@@ -71,7 +71,9 @@ def train(ctx: typer.Context, **params) -> None:
 
     cfg = config_from_command_line(ctx, params, params["resume"])
     batch = -(-cfg.batch_size // cfg.num_envs) * cfg.num_envs  # whole rollouts of every environment
-    if cfg.method not in ("bc", "bcnd") and cfg.steps % batch:
+    from uidil.algorithms.methods import get_method
+
+    if get_method(cfg.method).budget == "steps" and cfg.steps % batch:
         console.print(f"note: training goes in batches of {batch:,} steps, so --steps {cfg.steps:,} trains "
                       f"{-(-cfg.steps // batch) * batch:,}", highlight=False)
     from uidil.algorithms.run import train_run
@@ -79,7 +81,7 @@ def train(ctx: typer.Context, **params) -> None:
     summary = train_run(cfg, overwrite=params["overwrite"], resume=params["resume"], progress=not params["quiet"])
     speed = f", {summary['steps_per_second']:,.0f} training steps/s" if summary.get("steps_per_second") else ""
     console.print(f"{summary['method']} on {summary['task']} seed {summary['seed']}: final return "
-                  f"{summary['final_return']:.1f} (mean of last {summary['final_window']} evaluations){speed} "
+                  f"{summary['final_return']:.1f} ({_measure(summary)}){speed} "
                   f"-> {cfg.out}")
 
 
@@ -227,5 +229,13 @@ def main() -> None:
         sys.exit(2)
 
 
+def _measure(summary: dict) -> str:
+    """What a summary's final_return is: the mean of the last evaluations, or the final policy's."""
+    if summary.get("final_measure") == "the final policy's evaluation":
+        return "the final policy's evaluation"
+    return f"mean of last {summary['final_window']} evaluations"
+
+
 if __name__ == "__main__":
     main()
+

@@ -16,7 +16,7 @@ from rich.table import Table
 from uidil.data.demos import Demonstrations
 from uidil.data.formats import import_uid_h5, load, save
 from uidil.data.robomimic import import_robomimic
-from uidil.envs.registry import parse_env_kwargs
+from uidil.envs.registry import parse_env_kwargs, task_spec
 from uidil.errors import RunInterrupted, UidError, unknown_name
 from uidil.fileio import disk_full, disk_full_message
 
@@ -340,6 +340,65 @@ def realign_(
     save(fixed, out, overwrite=overwrite)
     typer.echo(f"wrote {out}: {fixed.n} transitions ({demos.n - fixed.n} fewer), re-paired "
                f"{fixed.metadata.get('realigned', {})}")
+
+
+# ----------------------------------------------------------------------------- scores
+
+
+@app.command("score")
+@friendly
+def score_(
+    path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
+    out: Annotated[Path, typer.Option("--out", help="Demonstration file (.h5) to write: the input with a "
+                                      "scores/<scorer> group (per transition and per episode).")],
+    by: Annotated[str, typer.Option("--by", help="Scorer: bc-likelihood, bc-disagreement, loo-consistency or "
+                                    "discriminator (with --run).")] = "bc-likelihood",
+    run: Annotated[Path | None, typer.Option("--run", help="--by discriminator: the adversarial run folder whose "
+                                             "discriminator scores the set.")] = None,
+    mixing: Annotated[str, typer.Option("--mixing", help="Which rows to score: all (the whole file), authors "
+                                        "(the first 1,000 of each source, the UID authors' training set) or "
+                                        "episodes.")] = "all",
+    steps: Annotated[int, typer.Option("--steps", help="Gradient steps of each BC clone.")] = 3000,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
+) -> None:
+    """Score each episode and transition without labels (higher: more like the good part of the set).
+
+    The scorer reads only observations, actions and episode ends. For analysis only, the table then
+    shows each hidden source's mean score and Spearman's correlation of episode scores with the
+    hidden episode returns; the scores are written as an analysis column that no learner reads."""
+    from uidil.algorithms.scoring import score, spearman
+    from uidil.data import build_training_set
+    from uidil.data.formats import save_scores
+
+    _check_out(out, overwrite)
+    if out.resolve() == path.resolve():
+        raise UidError(f"--out {out} is the input file; write the scored set to a new file")
+    import torch
+
+    torch.set_num_threads(1)  # small networks: one thread is the fastest, and leaves the other cores be
+    demos = build_training_set(load(path), mixing)
+    spec = task_spec(demos.task) if demos.task else None
+    low, high = (spec.action_low, spec.action_high) if spec is not None else (-np.inf, np.inf)
+    scores = score(demos, by, low, high, run=run, steps=steps, seed=seed)
+    rho = spearman(scores, demos)
+    save(demos, out, overwrite=overwrite)
+    save_scores(out, by, scores.transition, scores.episode,
+                {"scorer": by, "run": None if run is None else str(run), "steps": steps, "seed": seed,
+                 "mixing": mixing, "spearman_with_returns": None if np.isnan(rho) else rho})
+    table = Table("source (hidden)", "transitions", "episodes", "mean return", "mean score",
+                  title=f"{path}: {by} scores ({mixing} rows; sources and returns shown for analysis only)")
+    ep_src = demos.episode_sources()
+    for i, row in enumerate(demos.source_table()):
+        rows = demos.source == i
+        table.add_row(row["name"], str(row["transitions"]), str(row["episodes"]), _fmt(row["mean_return"]),
+                      f"{scores.transition[rows].mean():.3f}" if rows.any() else "-")
+    _console().print(table)
+    share = ("" if ep_src.size == 0 else
+             f"; the best-scoring episode is from {demos.source_names[int(ep_src[int(np.argmax(scores.episode))])]}")
+    typer.echo(f"Spearman correlation of the {scores.episode.size} episode scores with the hidden episode returns: "
+               f"{'n/a' if np.isnan(rho) else f'{rho:.3f}'}{share}")
+    typer.echo(f"wrote {out} (scores/{by}: transition [{demos.n}], episode [{scores.episode.size}])")
 
 
 # ----------------------------------------------------------------------------- collect and mix

@@ -79,6 +79,19 @@ class TrainConfig:
     rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method")
     drex_episodes: int = setting(5, "d-rex: BC rollouts per noise level.", "method")
     bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method")
+    bc_holdout: float | None = setting(None, "bc, bc-filter, bc-weight: share of the pairs (blocks of 50 "
+                                       "consecutive rows) held out to stop cloning at the best held-out likelihood; "
+                                       "0 trains the whole budget (default: 0 for bc, 0.2 for bc-filter and "
+                                       "bc-weight).", "method")
+    scorer: str = setting("bc-likelihood", "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
+                          "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
+                          "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).", "method")
+    score_steps: int = setting(3000, "Score-using methods: gradient steps of each BC clone that scores the set.",
+                               "method")
+    keep_share: float = setting(0.25, "bc-filter, gail-filter: share of the transitions kept, best-scoring "
+                                "episodes first.", "method")
+    score_temperature: float = setting(0.5, "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
+                                       "episode's score s; small T keeps the best episodes only.", "method")
     disc_actions: str = setting("clip", "Actions the discriminator sees: clip (to the action space) or raw (as "
                                 "sampled: the authors' code).", "disc")
     # ---------------------------------------------------------------- demonstrations
@@ -285,6 +298,7 @@ PRESETS: dict[str, dict[str, Any]] = {
              "eval_episodes": 2, "hidden": (32, 32), "disc_updates": 2, "checkpoint_every": 1000,
              "env_kwargs": {"max_episode_steps": 200},
              "rex_pairs": 200, "rex_snippet": 20, "rex_iterations": 100, "drex_episodes": 1, "bc_steps": 200,
+             "score_steps": 50,
              "conf_steps": 100},
 }
 

@@ -88,6 +88,9 @@ class AdversarialImitation:
         if spec is not None and spec.initial is not None:
             self.weights, m = spec.initial(cfg, quality, self.demo_x)
             self.setup_metrics.update(m)
+        if spec is not None and spec.from_demos is not None:  # scores of the unlabeled set
+            self.weights, m = spec.from_demos(cfg, demos, self.demo_x)
+            self.setup_metrics.update(m)
         self.extra: ExtraInputs | None = None
         if method.extra_inputs is not None:
             self.extra = method.extra_inputs(cfg, quality, self.demo_x)

@@ -45,6 +45,8 @@ from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm
 
 #: rows per forward pass when scoring a whole data set (bounds memory on large sets)
 _CHUNK = 65_536
+#: how often over its budget :func:`fit_bc` measures the held-out error when validating
+VALIDATION_CHECKS = 50
 SUBSETS = ("disjoint", "all")
 
 
@@ -98,7 +100,7 @@ def _check_weights(weights: Any, n: int) -> np.ndarray:
 def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: int, batch_size: int = 256,
            lr: float = 1e-3, weights: np.ndarray | None = None, seed: int = 0,
            callback: Callable[[int, dict[str, float]], None] | None = None, eval_every: int = 0,
-           update_norm: bool = True) -> dict[str, float]:
+           update_norm: bool = True, validation: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
     """Train ``policy`` in place by Adam on :func:`bc_loss` over shuffled minibatches.
 
     - ``obs`` [N, obs_dim], ``act`` [N, act_dim]: the demonstration pairs (actions as given).
@@ -112,8 +114,15 @@ def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: i
     - ``callback(step, metrics)`` is called after every ``eval_every`` steps (``eval_every > 0``),
       with ``metrics = {"bc/loss": mean minibatch loss since the last call}``.
 
+    - ``validation`` = (obs [M, O], act [M, A]): held-out pairs. The mean action's squared error on
+      them, mean_i ||mu(s_i) - a_i||^2 (what the evaluation plays; the likelihood keeps improving as
+      the std shrinks while the mean degrades), is measured :data:`VALIDATION_CHECKS` times over the
+      budget, and the policy ends as it was at the best measurement (early stopping: a clone of few
+      pairs overfits long before the budget ends); the last ``callback`` sees the selected policy.
+
     Returns ``{"bc/loss": mean minibatch loss over the last interval (the last eval_every steps,
-    or the last min(steps, 100)), "bc/log_std": mean log std, "bc/steps": steps}``.
+    or the last min(steps, 100)), "bc/log_std": mean log std, "bc/steps": steps}``, with validation
+    also ``"bc/val_mse"`` (the selected policy's) and ``"bc/selected_step"``.
     """
     if steps < 1:
         raise UidError(f"steps must be at least 1, got {steps}")
@@ -132,6 +141,11 @@ def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: i
     perm, pos = torch.randperm(n, generator=gen), 0
     loss_sum, loss_count = 0.0, 0
     last = float("nan")
+    check = max(1, steps // VALIDATION_CHECKS)
+    last_check = steps - steps % check if steps >= check else steps
+    best: tuple[float, int, dict[str, Tensor]] | None = None
+    val = None if validation is None else tuple(torch.from_numpy(x) for x in _as_arrays(*validation))
+    selected: dict[str, float] = {}
     for step in range(1, steps + 1):
         if pos + bs > n:  # start a new epoch
             perm, pos = torch.randperm(n, generator=gen), 0
@@ -144,14 +158,28 @@ def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: i
         if steps - step < window or eval_every > 0:
             loss_sum += loss.item()
             loss_count += 1
+        if val is not None and (step % check == 0 or step == last_check):
+            with torch.no_grad():  # the mean action's squared error: what the evaluation plays
+                v = float(((policy(val[0])[0] - val[1]) ** 2).sum(-1).mean())
+            if best is None or v < best[0]:  # the held-out loss so far: keep this policy
+                best = (v, step, {k: t.detach().clone() for k, t in policy.state_dict().items()})
+            if step == last_check:  # end as the best: the last callback sees the selected policy
+                policy.load_state_dict(best[2])
+                selected = {"bc/val_mse": best[0], "bc/selected_step": float(best[1])}
         if eval_every > 0 and step % eval_every == 0:
             last = loss_sum / loss_count
             loss_sum, loss_count = 0.0, 0
             if callback is not None:
-                callback(step, {"bc/loss": last})
+                callback(step, {"bc/loss": last, **selected})
+        if selected and step == last_check:
+            break  # the selected policy is final: no step after the last measurement
     if loss_count:
         last = loss_sum / loss_count
-    return {"bc/loss": last, "bc/log_std": float(policy.log_std.detach().mean()), "bc/steps": float(steps)}
+    if best is not None and not selected:
+        policy.load_state_dict(best[2])
+        selected = {"bc/val_mse": best[0], "bc/selected_step": float(best[1])}
+    return {"bc/loss": last, "bc/log_std": float(policy.log_std.detach().mean()), "bc/steps": float(steps),
+            **selected}
 
 
 # ----------------------------------------------------------------------------- BCND

@@ -68,6 +68,9 @@ class WeightsSpec:
     """
 
     initial: Callable[[Any, Any, Tensor], tuple[Tensor, dict[str, float]]] | None = None
+    #: ``from_demos(cfg, demos, demo_x [N, d]) -> (w [N], metrics)``: once before training, from the
+    #: *unlabeled* training set (score-weighted methods: scores need the episodes, never the labels)
+    from_demos: Callable[[Any, Any, Tensor], tuple[Tensor, dict[str, float]]] | None = None
     update: Callable[[Tensor, Tensor, Any], tuple[Tensor, dict[str, float]]] | None = None
     frozen: Callable[[Any, int], bool] = _never_frozen
 
@@ -97,18 +100,70 @@ class Method:
     #: "adversarial" (a discriminator trained in the loop), "reward" (a reward learned before RL),
     #: "offline" (behavioural cloning, no interaction) or "rl" (the environment's reward)
     family: str = "adversarial"
+
     #: reward family: ``prepare(cfg, labelled, demos) -> (reward_fn(obs, act), metrics)`` (``labelled``: None
     #: unless ``reads_quality``)
     prepare: Callable[..., Any] | None = None
     #: the method-specific :class:`~uidil.config.TrainConfig` fields it reads (reader ``"method"``);
     #: the family's fields are added by :func:`uidil.config.fields_read`
     reads: tuple[str, ...] = ()
+    #: offline family: ``fit(job) -> state`` (:class:`uidil.algorithms.offline.OfflineJob`): trains on the
+    #: job's pairs, evaluates through ``job.evaluate``, returns the checkpoint's state
+    fit: Callable[[Any], dict[str, Any]] | None = None
+    #: the method's own defaults of fields that default to None (``resolve_defaults`` writes them into
+    #: the run's configuration)
+    defaults: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         assert self.family in FAMILIES, self.family
         assert (self.loss is not None) == (self.family == "adversarial"), self.name
+        assert (self.fit is not None) == (self.family == "offline"), self.name
         if self.reward is _js_reward and "gail_reward" not in self.reads:  # every GAIL-type method
             object.__setattr__(self, "reads", (*self.reads, "gail_reward"))
+
+    @property
+    def budget(self) -> str:
+        """The :class:`~uidil.config.TrainConfig` field that counts a run's steps: ``bc_steps``
+        (gradient steps) for offline methods, ``steps`` (environment steps) for the others."""
+        return "bc_steps" if self.family == "offline" else "steps"
+
+    def budget_of(self, cfg: Any) -> int:
+        """The steps a finished run of ``cfg`` has (:attr:`budget`)."""
+        return int(getattr(cfg, self.budget))
+
+
+def _offline_fit(name: str):
+    """``fit`` of an offline row: :func:`uidil.algorithms.offline.fit_<name>_method`, imported when called
+    (the trainer's module imports environments)."""
+    def fit(job):
+        from uidil.algorithms import offline
+
+        return getattr(offline, f"fit_{name}_method")(job)
+
+    return fit
+
+
+def score_weights(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor) -> tuple[Tensor, dict[str, float]]:
+    """``gail-filter`` / ``gail-weight``: per-demonstration weights of GAIL's demonstration term from
+    the unlabeled set's scores (:mod:`uidil.algorithms.scoring`): 1 on the best-scoring episodes holding
+    ``keep_share`` of the transitions and 0 elsewhere (filter), or the episode weights of
+    ``score_temperature`` (weight); rescaled to mean 1."""
+    import numpy as np
+
+    from uidil.algorithms.scoring import episode_weights, scores_for, top_episodes
+    from uidil.envs.registry import task_spec
+
+    spec = task_spec(cfg.task, cfg.env_kwargs)
+    scores = scores_for(cfg, demos, spec.action_low, spec.action_high)
+    if cfg.method == "gail-filter":
+        w = np.zeros(demos.n)
+        w[top_episodes(demos, scores, cfg.keep_share)] = 1.0
+        w /= w.mean()
+    else:
+        w = episode_weights(demos, scores, cfg.score_temperature)
+    ess = float(w.sum() ** 2 / (w.size * np.square(w).sum()))
+    return (torch.as_tensor(w, dtype=torch.float32, device=demo_x.device),
+            {"score/weight_ess": ess, "score/kept_share": float((w > 0).mean())})
 
 
 def _prepare(name: str):
@@ -262,9 +317,30 @@ METHODS: dict[str, Method] = {
     "rl": Method("rl", "Reinforcement learning on the environment's own reward (experts: 'uid expert train')",
                  "Schulman et al. 2015 (TRPO), 2017 (PPO)", None, None, family="rl"),
     "bc": Method("bc", "Behavioural cloning: maximum likelihood of the demonstrated actions", "Pomerleau 1991",
-                 None, None, family="offline", reads=("bc_steps",)),
+                 None, None, family="offline", reads=("bc_steps", "bc_holdout"), fit=_offline_fit("bc"),
+                 defaults=(("bc_holdout", 0.0),)),
     "bcnd": Method("bcnd", "BC from noisy demonstrations: an ensemble reweighted by its own action likelihood, "
-                   "iterated", "Sasaki & Yamashina, ICLR 2021", None, None, family="offline", reads=("bc_steps",)),
+                   "iterated", "Sasaki & Yamashina, ICLR 2021", None, None, family="offline", reads=("bc_steps",),
+                   fit=_offline_fit("bcnd")),
+    "bc-filter": Method("bc-filter", "BC on the best-scoring episodes (scores without labels, --scorer), "
+                        "keeping --keep-share of the transitions", "uidil (scores: docs/methods/bc-filter.md)",
+                        None, None, family="offline", fit=_offline_fit("bc_filter"),
+                        reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "keep_share"),
+                        defaults=(("bc_holdout", 0.2),)),
+    "bc-weight": Method("bc-weight", "BC with every pair weighted by its episode's score (scores without labels, "
+                        "--scorer, --score-temperature)", "uidil (scores: docs/methods/bc-filter.md)",
+                        None, None, family="offline", fit=_offline_fit("bc_weight"),
+                        reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "score_temperature"),
+                        defaults=(("bc_holdout", 0.2),)),
+    "gail-filter": Method("gail-filter", "GAIL whose demonstrations are the best-scoring episodes (scores without "
+                          "labels, --scorer, --keep-share)", "uidil (scores: docs/methods/bc-filter.md)",
+                          lambda cfg: fgan_loss("js"), _js_reward, weights=WeightsSpec(from_demos=score_weights),
+                          reads=("scorer", "score_steps", "keep_share")),
+    "gail-weight": Method("gail-weight", "GAIL with each demonstration weighted by its episode's score (scores "
+                          "without labels, --scorer, --score-temperature), 2IWIL's weighted loss",
+                          "uidil (scores: docs/methods/bc-filter.md)", lambda cfg: fgan_loss("js"), _js_reward,
+                          weights=WeightsSpec(from_demos=score_weights),
+                          reads=("scorer", "score_steps", "score_temperature")),
     "d-rex": Method("d-rex", "Reward learned from BC rollouts ranked by their noise level, then RL",
                     "Brown, Goo & Niekum, CoRL 2019", None, None, family="reward", prepare=_prepare("drex"),
                     reads=("rex_pairs", "rex_snippet", "rex_iterations", "drex_episodes", "bc_steps")),
@@ -296,6 +372,9 @@ def resolve_defaults(cfg: TrainConfig) -> TrainConfig:
         values["correction"] = correction_of(cfg)
     if "critic_bound" in read and cfg.critic_bound is None:
         values["critic_bound"] = critic_bound(cfg)
+    for name, value in METHODS[cfg.method].defaults:
+        if name in read and getattr(cfg, name) is None:
+            values[name] = value
     return dataclasses.replace(cfg, **values) if values else cfg
 
 

@@ -1,4 +1,9 @@
-"""The offline trainer: methods that learn from the demonstrations alone, without interacting (BC, BCND).
+"""The offline trainer: methods that learn from the demonstrations alone, without interacting (BC, BCND,
+and the score-filtered / score-weighted BC of :mod:`uidil.algorithms.scoring`).
+
+The trainer owns the run folder, the evaluation and the checkpoint; what a method fits is its row's
+``fit(job) -> state`` (:class:`uidil.algorithms.methods.Method`), one of the functions below, which
+calls ``job.evaluate`` about ten times over its budget of ``bc_steps`` gradient steps.
 
 They write the same run folder as the online loop (:mod:`uidil.algorithms.online`): ``step`` in
 their metrics counts gradient steps (they take no environment steps), and evaluation uses the same
@@ -8,15 +13,19 @@ protocol (``eval_episodes`` episodes with the mean action), about ten times over
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
 from uidil.algorithms.bc import EnsemblePolicy, fit_bc, fit_bcnd
+from uidil.algorithms.methods import get_method
 from uidil.algorithms.progress import ProgressReporter
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
+from uidil.errors import UidError
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import SerialVecEnv, run_episodes
 from uidil.nets import GaussianPolicy, NumpyActor
@@ -41,15 +50,18 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     started = time.perf_counter()
     eval_seconds = 0.0
 
-    def evaluate(step: int, actor, metrics: dict[str, Any], state: dict[str, Any]) -> None:
-        nonlocal eval_seconds
+    def evaluate(step: int, actor, metrics: dict[str, Any], state: dict[str, Any], final: bool = False) -> None:
+        nonlocal eval_seconds, venv
         t0 = time.perf_counter()
+        if final:  # the final policy's return, the run's reported number: final_window evaluations' episodes
+            venv.close()
+            venv = SerialVecEnv(cfg.task, cfg.eval_episodes * cfg.final_window, cfg.env_kwargs)
         rets, lengths = run_episodes(venv, actor, cfg.seed + 10_000 + len(returns) * cfg.eval_episodes)
         eval_seconds += time.perf_counter() - t0
         run.save_best(state, step, float(rets.mean()), returns)
         returns.append(float(rets.mean()))
         log.append({"step": step, "eval/return_mean": float(rets.mean()), "eval/return_std": float(rets.std()),
-                    "eval/length_mean": float(lengths.mean()),
+                    "eval/length_mean": float(lengths.mean()), "eval/episodes": int(rets.size), "eval/final": float(final),
                     **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},
                     "time": time.perf_counter() - started})
         run.write_progress(step, cfg.bc_steps, returns[-1])
@@ -63,19 +75,9 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     finished = False
     try:
         reporter.start(0)
-        if cfg.method == "bc":
-            policy = make_policy()
-            fit_bc(policy, obs, act, steps=cfg.bc_steps, seed=cfg.seed, eval_every=every,
-                   callback=lambda step, m: evaluate(step, NumpyActor(policy), m, {"policy": policy.state_dict()}))
-            state = {"policy": policy.state_dict()}
-        else:
-            per_round = max(1, cfg.bc_steps // BCND_ROUNDS)
-            members, _ = fit_bcnd(make_policy, obs, act, ensemble=BCND_ENSEMBLE, iterations=BCND_ROUNDS,
-                                  steps_per_iteration=per_round, seed=cfg.seed,
-                                  callback=lambda r, ms, m: evaluate(r * per_round, EnsemblePolicy(ms), m, {
-                                      "policy": ms[0].state_dict(), "ensemble": [x.state_dict() for x in ms]}))
-            policy = members[0]
-            state = {"policy": policy.state_dict(), "ensemble": [m.state_dict() for m in members]}
+        fit = get_method(cfg.method).fit
+        assert fit is not None, f"{cfg.method} declares no offline fit"
+        state = fit(OfflineJob(cfg, demos, obs, act, spec.action_low, spec.action_high, make_policy, evaluate, every))
         atomic_torch_save({**state, "config": cfg.__dict__}, run.checkpoint_path)
         finished = True
     finally:
@@ -85,3 +87,95 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     return {"steps": cfg.bc_steps, "env_steps": 0, "eval_returns": returns, "steps_per_second": None,
             "train_seconds": time.perf_counter() - started - eval_seconds, "eval_seconds": eval_seconds,
             "wall_seconds": time.perf_counter() - started}
+
+
+@dataclass(frozen=True)
+class OfflineJob:
+    """What an offline method's ``fit`` gets: the configuration, the unlabeled training set, its pairs
+    (``obs`` [N, O], ``act`` [N, A] clipped to the action bounds ``low``/``high``), a factory of fresh
+    policies, ``evaluate(step, actor, metrics, state, final)`` (``final=True`` for the fit's last
+    evaluation, of the policy it returns: the run's reported number) and the evaluation spacing ``every``."""
+
+    cfg: TrainConfig
+    demos: Demonstrations
+    obs: np.ndarray
+    act: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    make_policy: Callable[[], GaussianPolicy]
+    evaluate: Callable[..., None]
+    every: int
+
+
+HOLDOUT_BLOCK = 50
+
+
+def holdout_rows(n: int, share: float, seed: int, block: int = HOLDOUT_BLOCK) -> np.ndarray:
+    """[n] bool, True for held-out rows: ``share`` of the blocks of ``block`` consecutive rows (at least
+    one block, never all), drawn with ``seed``. Consecutive rows are nearly the same state, so a
+    held-out row beside a training row would not show overfitting; a held-out block does."""
+    if not 0.0 <= share < 1.0:
+        raise UidError(f"bc-holdout must be in [0, 1), got {share}")
+    held = np.zeros(n, bool)
+    blocks = -(-n // block)
+    if share == 0.0 or blocks < 2:
+        return held
+    k = min(blocks - 1, max(1, round(share * blocks)))
+    for b in np.random.default_rng([seed, 7]).choice(blocks, k, replace=False):
+        held[b * block:(b + 1) * block] = True
+    return held
+
+
+def _fit_one(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None = None,
+             extra: dict[str, float] | None = None) -> dict[str, Any]:
+    policy = job.make_policy()
+    more = extra or {}
+    steps, every = job.cfg.bc_steps, job.every
+    held = holdout_rows(len(obs), float(job.cfg.bc_holdout or 0.0), job.cfg.seed)
+    validation = (obs[held], act[held]) if held.any() else None
+    if validation is not None:
+        obs, act = obs[~held], act[~held]
+        weights = None if weights is None else weights[~held]
+    fit_bc(policy, obs, act, steps=steps, seed=job.cfg.seed, eval_every=every, weights=weights, validation=validation,
+           callback=lambda step, m: job.evaluate(step, NumpyActor(policy), {**m, **more},
+                                                 {"policy": policy.state_dict()}, final=step + every > steps))
+    return {"policy": policy.state_dict()}
+
+
+def fit_bc_method(job: OfflineJob) -> dict[str, Any]:
+    """``bc``: one policy by maximum likelihood on every pair."""
+    return _fit_one(job, job.obs, job.act)
+
+
+def fit_bcnd_method(job: OfflineJob) -> dict[str, Any]:
+    """``bcnd``: BCND's ensemble, ``BCND_ROUNDS`` rounds of ``BCND_ENSEMBLE`` members."""
+    per_round = max(1, job.cfg.bc_steps // BCND_ROUNDS)
+    members, _ = fit_bcnd(job.make_policy, job.obs, job.act, ensemble=BCND_ENSEMBLE, iterations=BCND_ROUNDS,
+                          steps_per_iteration=per_round, seed=job.cfg.seed,
+                          callback=lambda r, ms, m: job.evaluate(r * per_round, EnsemblePolicy(ms), m, {
+                              "policy": ms[0].state_dict(), "ensemble": [x.state_dict() for x in ms]},
+                              final=r == BCND_ROUNDS))
+    return {"policy": members[0].state_dict(), "ensemble": [m.state_dict() for m in members]}
+
+
+def _scores(job: OfflineJob):
+    from uidil.algorithms.scoring import scores_for
+
+    return scores_for(job.cfg, job.demos, job.low, job.high)
+
+
+def fit_bc_filter_method(job: OfflineJob) -> dict[str, Any]:
+    """``bc-filter``: BC on the best-scoring whole episodes holding ``keep_share`` of the transitions."""
+    from uidil.algorithms.scoring import top_episodes
+
+    rows = top_episodes(job.demos, _scores(job), job.cfg.keep_share)
+    return _fit_one(job, job.obs[rows], job.act[rows], extra={"score/kept_share": rows.size / job.demos.n})
+
+
+def fit_bc_weight_method(job: OfflineJob) -> dict[str, Any]:
+    """``bc-weight``: BC on every pair, each weighted by its episode's score (:func:`episode_weights`)."""
+    from uidil.algorithms.scoring import episode_weights
+
+    w = episode_weights(job.demos, _scores(job), job.cfg.score_temperature)
+    ess = float(w.sum() ** 2 / (w.size * np.square(w).sum()))
+    return _fit_one(job, job.obs, job.act, weights=w, extra={"score/weight_ess": ess})

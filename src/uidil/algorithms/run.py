@@ -179,9 +179,11 @@ def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstration
                  whole: Demonstrations | None = None) -> dict[str, Any]:
     """``summary.json`` from the trainer's fields (``body``: steps, eval_returns, timings, ...).
 
-    - ``final_return``: mean of the last ``final_window`` evaluations;
+    - ``final_return``: mean of the last ``final_window`` evaluations (offline methods: the final
+      policy's evaluation, of ``final_window`` x ``eval_episodes`` episodes);
     - ``return_last100``: mean of the last ``eval_window`` evaluations (all of them if fewer; the
-      paper's number with the default window of 100); ``evaluations``: how many there were;
+      paper's number with the default window of 100; offline: the final policy's); ``evaluations``:
+      how many there were;
     - ``settings``: exactly the fields the method read; ``demo_sources``: the training set's sources
       with their transitions and mean episode return (from the hidden labels; never fed to training),
       and with ``whole`` (the demonstration file) each source's mean return over all the file's episodes.
@@ -189,12 +191,14 @@ def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstration
     body = dict(body)
     returns = body.pop("eval_returns")
     online = get_method(cfg.method).family != "offline"
-    final = returns[-cfg.final_window:]
-    # offline methods do not read eval_window: their handful of evaluations all count
-    last = returns[-cfg.eval_window:] if online else returns
+    # offline methods: the final policy's return (its last evaluation, of final_window x eval_episodes
+    # episodes) is the number; the evaluations before it are of policies still training
+    final = returns[-cfg.final_window:] if online else returns[-1:]
+    last = returns[-cfg.eval_window:] if online else returns[-1:]
     summary: dict[str, Any] = {
         "method": cfg.method, "task": cfg.task, "seed": cfg.seed, "steps": body.pop("steps"),
         "final_return": float(np.mean(final)) if final else None, "final_window": len(final),
+        "final_measure": "mean of the last final_window evaluations" if online else "the final policy's evaluation",
         "return_last100": float(np.mean(last)) if last else None, "evaluations": len(returns),
         "eval_schedule": cfg.eval_schedule if online else None,
         "last_return": returns[-1] if returns else None,

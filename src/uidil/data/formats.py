@@ -2,7 +2,9 @@
 
 Own format: one HDF5 file with root attributes ``schema = "uidil.demonstrations"``,
 ``schema_version = 1``, ``metadata`` (JSON text) and ``task`` (absent when unknown), and one dataset
-per array of :class:`~uidil.data.demos.Demonstrations` plus ``source_names``.
+per array of :class:`~uidil.data.demos.Demonstrations` plus ``source_names``. ``uid demos score`` adds
+a group ``scores/<scorer>`` with datasets ``transition`` [N] and ``episode`` [E] (analysis columns:
+:func:`save_scores`, :func:`load_scores`; :func:`load` does not read them, so learners never do).
 """
 
 from __future__ import annotations
@@ -196,3 +198,30 @@ def import_uid_h5(
         "sources": demos.metadata["sources"],
     }
     return replace(demos, task=task, metadata=meta)
+
+
+def save_scores(path: PathLike, scorer: str, transition: np.ndarray, episode: np.ndarray,
+                info: dict[str, Any] | None = None) -> None:
+    """Write (or replace) the group ``scores/<scorer>`` of the uidil file at ``path``: per-transition
+    and per-episode scores, with ``info`` as JSON in its ``info`` attribute."""
+    demos = load(path)  # checks the file and the sizes
+    if np.shape(transition) != (demos.n,) or np.shape(episode) != (len(demos.episode_bounds()),):
+        raise UidError(f"scores of shapes {np.shape(transition)} / {np.shape(episode)} do not fit {path} "
+                       f"({demos.n} transitions, {len(demos.episode_bounds())} episodes)")
+    with h5py.File(path, "a") as f:
+        group = f.require_group("scores")
+        if scorer in group:
+            del group[scorer]
+        g = group.create_group(scorer)
+        g.create_dataset("transition", data=np.asarray(transition, np.float64))
+        g.create_dataset("episode", data=np.asarray(episode, np.float64))
+        g.attrs["info"] = json.dumps(info or {})
+
+
+def load_scores(path: PathLike) -> dict[str, dict[str, Any]]:
+    """The score groups of a uidil file: scorer -> {"transition": [N], "episode": [E], "info": {...}}."""
+    with _open(Path(path)) as f:
+        if "scores" not in f:
+            return {}
+        return {name: {"transition": g["transition"][()], "episode": g["episode"][()],
+                       "info": json.loads(g.attrs.get("info", "{}"))} for name, g in f["scores"].items()}

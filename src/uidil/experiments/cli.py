@@ -117,6 +117,8 @@ def _budget(s, seeds: str | None, steps: int | None):
     """The spec with only the ``seeds`` given (a subset of its own) and online runs at ``steps``."""
     import dataclasses
 
+    from uidil.algorithms.methods import get_method
+
     runs = s.runs
     if seeds is not None:
         try:
@@ -131,7 +133,7 @@ def _budget(s, seeds: str | None, steps: int | None):
     if steps is not None:
         if steps <= 0:
             raise UidError(f"--steps must be positive, got {steps}")
-        runs = [r if r.config.method in ("bc", "bcnd") else
+        runs = [r if get_method(r.config.method).budget != "steps" else
                 dataclasses.replace(r, config=dataclasses.replace(r.config, steps=steps)) for r in runs]
     return dataclasses.replace(s, runs=runs)
 
@@ -155,6 +157,7 @@ def _stop_on_signals() -> None:
 
 
 def show_plan(spec, out: Path | None) -> None:
+    from uidil.algorithms.methods import get_method
     from uidil.experiments.cost import measured_throughput, run_seconds, throughput
     from uidil.experiments.sweep import run_state
 
@@ -168,7 +171,7 @@ def show_plan(spec, out: Path | None) -> None:
         state = run_state(out, r.name, c).state if out is not None and (out / "sweep.json").exists() else "-"
         if state != "done":
             total += secs
-        budget = f"{c.bc_steps:,} grad" if c.method in ("bc", "bcnd") else f"{c.steps:,}"
+        budget = f"{c.steps:,}" if get_method(c.method).budget == "steps" else f"{c.bc_steps:,} grad"
         table.add_row(r.name, c.method, c.task, r.demo_set, str(c.seed), budget, state, f"{secs / 3600:.2f}")
     console.print(table)
     for task in spec.tasks:

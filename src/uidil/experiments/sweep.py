@@ -180,8 +180,10 @@ def _alive(lock: dict[str, Any]) -> bool:
 
 
 def budget(cfg: TrainConfig) -> int:
-    """The steps a finished run of ``cfg`` has: gradient steps for the offline BC methods."""
-    return cfg.steps if cfg.method not in ("bc", "bcnd") else cfg.bc_steps
+    """The steps a finished run of ``cfg`` has (its method's budget: gradient steps for offline methods)."""
+    from uidil.algorithms.methods import get_method
+
+    return get_method(cfg.method).budget_of(cfg)
 
 
 def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,

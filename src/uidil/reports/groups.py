@@ -89,11 +89,13 @@ def _demo_sources_from_file(path: str, mixing: str, per_source: int | None) -> t
 
 
 def source_return(source: dict[str, Any]) -> float | None:
-    """A source's return for naming the best demonstrator: its mean over the whole file where the run
-    recorded it, else over the training set's part of it."""
+    """A source's return for naming the best demonstrator: its mean over the whole file's episodes
+    (``file_mean_return``), None where the run did not record it and its file is gone. The training
+    set's own mean (``mean_return``) is not used: a training set may hold a source's episodes cut
+    (the authors' first 1,000 transitions of a re-paired file are a 999-step episode and a 1-step
+    one, whose mean, 2,125 on HalfCheetah D2, is half the file's 4,129), so it can name the wrong
+    source as the best."""
     v = source.get("file_mean_return")
-    if v is None:
-        v = source.get("mean_return")
     return None if v is None else float(v)
 
 
@@ -181,7 +183,20 @@ class Run:
         return int(self.evals[1].size)
 
     @property
+    def offline(self) -> bool:
+        """Whether the run's method trains offline (its evaluations are of policies still training)."""
+        from uidil.algorithms.methods import METHODS
+
+        m = METHODS.get(self.method)
+        return m is not None and m.family == "offline"
+
+    @property
     def final_return(self) -> float | None:
+        """The run's final number: the mean of its last ``final_window`` evaluations (online), or the
+        final policy's evaluation, its last (offline: summaries written before 2026-12-18 averaged every
+        evaluation of an offline run, the first of a policy barely trained, into final_return)."""
+        if self.offline and self.n_evals:
+            return float(self.evals[1][-1])
         v = (self.summary or {}).get("final_return")
         if v is None and self.n_evals:
             v = float(np.mean(self.evals[1][-10:]))
@@ -463,7 +478,7 @@ def collect(roots: list[Path] | list[str] | Path | str, strict: bool = False) ->
 
 #: Display order of methods in tables (the paper's order first).
 METHOD_ORDER = ("wail", "uid-wail", "gail", "uid-gail", "uid-f", "2iwil", "ic-gail", "t-rex", "d-rex", "pu-gail",
-                "wgail", "bcnd", "bc", "rl")
+                "wgail", "gail-filter", "gail-weight", "bcnd", "bc-filter", "bc-weight", "bc", "rl")
 
 
 def method_order(method: str) -> int:

@@ -1,6 +1,6 @@
 """Figures from grouped runs (matplotlib, Agg backend; every image written atomically).
 
-Curves of a group are the mean over its seeds with a +- population-std band, drawn only over the
+Curves of a group are the mean over its seeds with a +- sample-std (ddof=1) band, drawn only over the
 steps that *every* run of the group reached; runs with different evaluation steps (the ``tail``
 schedule) are interpolated linearly onto the union of their steps inside that common range.
 Groups are independent: a short run in one group never shortens another group's curve.
@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from uidil.reports import stats
 from uidil.reports.groups import DEMO_FIELDS, P_DEMO, RETURN_KEY, Group, Grouping, Run, group_runs, load_run
 
 
@@ -59,8 +60,8 @@ def align(series: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.n
 
 
 def summarise(grid: np.ndarray, ys: np.ndarray) -> dict[str, Any]:
-    return {"steps": grid, "mean": ys.mean(0), "std": ys.std(0), "min": ys.min(0), "max": ys.max(0),
-            "n": int(ys.shape[0])}
+    std = ys.std(0, ddof=stats.DDOF) if len(ys) > stats.DDOF else np.zeros(ys.shape[1])
+    return {"steps": grid, "mean": ys.mean(0), "std": std, "min": ys.min(0), "max": ys.max(0), "n": int(ys.shape[0])}
 
 
 def _offline(method: str) -> bool:
@@ -74,7 +75,7 @@ def _offline(method: str) -> bool:
 
 
 def group_curve(group: Group, key: str = RETURN_KEY) -> dict[str, Any] | None:
-    """Mean, population std, min and max over the group's seeds of metric ``key`` over steps.
+    """Mean, sample std (ddof=1), min and max over the group's seeds of metric ``key`` over steps.
     ``offline``: the group's method trains without interaction (its steps are gradient steps)."""
     series = [r.series(key) if key != RETURN_KEY else r.evals for r in group.runs]
     grid, ys = align(series)
@@ -121,7 +122,7 @@ def _seeds(n: int) -> str:
 
 def offline_levels(curves: dict[str, dict[str, Any]]) -> dict[str, tuple[float, float, float, float]]:
     """label -> (first step, last step, level, spread) for each offline curve, where online curves are
-    present: the mean and population std over seeds of each seed's final return, spanning the online
+    present: the mean and sample std (ddof=1) over seeds of each seed's final return, spanning the online
     curves' steps."""
     online = [c for c in curves.values() if not c.get("offline")]
     if not online:
@@ -132,13 +133,14 @@ def offline_levels(curves: dict[str, dict[str, Any]]) -> dict[str, tuple[float, 
     for label, c in curves.items():
         if c.get("offline"):
             finals = c["per_seed_final"][~np.isnan(c["per_seed_final"])]
-            out[label] = (lo, hi, float(finals.mean()), float(finals.std()))
+            spread = float(finals.std(ddof=stats.DDOF)) if finals.size > stats.DDOF else 0.0
+            out[label] = (lo, hi, float(finals.mean()), spread)
     return out
 
 
 def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str = "",
                 ylabel: str = "evaluation return (mean action)") -> Path:
-    """One line per curve (mean over seeds), shaded +- population std over seeds. Where online curves
+    """One line per curve (mean over seeds), shaded +- sample std (ddof=1) over seeds. Where online curves
     are present, an offline method's (behavioural cloning: its steps are gradient steps, not
     environment steps) is drawn as a dashed level at its seeds' mean final return, across the online
     curves' range."""
@@ -158,7 +160,7 @@ def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str =
         _band(ax, c, f"{label} ({_seeds(c['n'])})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel(ylabel)
-    ax.set_title(title + ("\n" if title else "") + "mean over seeds, band: +- std (ddof=0)", fontsize=9)
+    ax.set_title(title + ("\n" if title else "") + f"mean over seeds, band: +- std ({stats.STD_NAME})", fontsize=9)
     ax.grid(alpha=0.3)
     _legend(ax)
     return save_figure(fig, out)
@@ -279,7 +281,6 @@ def figure1_data(grouping: Grouping) -> dict[str, dict[str, list[dict[str, Any]]
     """task -> line label -> points sorted by optimal share: {"share", "mean", "std", "n", "group"}.
     A line is one method's variant (UID: one per alpha) whatever its demonstration set; each point is
     one group (one training set). Only tasks whose runs span 2 or more optimal shares are kept."""
-    from uidil.reports import stats
 
     out: dict[str, dict[str, list[dict[str, Any]]]] = {}
     by_task: dict[str, list[Group]] = defaultdict(list)

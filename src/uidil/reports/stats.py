@@ -1,9 +1,13 @@
 """Statistics over seeds, as pure functions on numbers.
 
-- :func:`mean_std`: mean and *population* standard deviation (``ddof=0``, NumPy's default, as the
-  rest of uidil's reports use) over seeds.
-- :func:`ttest`: Student's two-sided t-test with equal variances (``scipy.stats.ttest_ind``), the
-  paper's Table 3 test of UID against its backbone (:data:`BACKBONES`).
+- :func:`mean_std`: mean and *sample* standard deviation (``ddof=1``, the spread over seeds every
+  table of uidil's reports gives; ``ddof=0`` on request) over seeds.
+- :func:`one_sided_student`: the paper's Table 3 test ("the null hypothesis is the performance of UID
+  is similar or worse than the GAIL baseline"): Student's t-test with equal variances, one-sided,
+  H1: mean(a) > mean(b).
+- :func:`welch`: Welch's t-test (unequal variances), two-sided by default or one-sided.
+- :func:`holm`: Holm's step-down correction of a table's p-values for its several pairs.
+- :func:`ttest`: Student's two-sided t-test with equal variances (``scipy.stats.ttest_ind``).
 - :func:`iqm` and :func:`stratified_bootstrap_ci`: the interquartile mean and its percentile
   stratified-bootstrap confidence interval (Agarwal et al. 2021, rliable's method: resample runs
   with replacement within each task, recompute the IQM of the pooled sample).
@@ -23,12 +27,66 @@ from scipy import stats as _st
 BACKBONES: dict[str, str] = {"uid-gail": "gail", "uid-wail": "wail"}
 
 
-def mean_std(values: Iterable[float]) -> tuple[float, float, int]:
-    """(mean, population std with ddof=0, count) of ``values``; NaN mean/std for no values."""
+#: the standard deviation every report table gives: the sample std over seeds
+DDOF = 1
+STD_NAME = "sample std, ddof=1"
+
+
+def mean_std(values: Iterable[float], ddof: int = DDOF) -> tuple[float, float, int]:
+    """(mean, std with ``ddof`` (1: the sample std), count) of ``values``; NaN mean/std for no values,
+    NaN std for fewer than ``ddof + 1`` values."""
     x = np.asarray([float(v) for v in values], dtype=float)
     if x.size == 0:
         return math.nan, math.nan, 0
-    return float(x.mean()), float(x.std()), int(x.size)
+    std = float(x.std(ddof=ddof)) if x.size > ddof else math.nan
+    return float(x.mean()), std, int(x.size)
+
+
+def _two_samples(a: Sequence[float], b: Sequence[float]) -> tuple[np.ndarray, np.ndarray] | None:
+    x, y = np.asarray(a, float), np.asarray(b, float)
+    if x.size < 2 or y.size < 2 or (np.ptp(x) == 0 and np.ptp(y) == 0):
+        return None
+    return x, y
+
+
+def one_sided_student(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
+    """(t, p) of Student's t-test with equal variances, one-sided, H1: mean(a) > mean(b) (the paper's
+    Table 3 test with a = UID, b = its backbone); NaN as for :func:`ttest`."""
+    xy = _two_samples(a, b)
+    if xy is None:
+        return math.nan, math.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = _st.ttest_ind(xy[0], xy[1], equal_var=True, alternative="greater")
+    return float(res.statistic), float(res.pvalue)
+
+
+def welch(a: Sequence[float], b: Sequence[float], alternative: str = "two-sided") -> tuple[float, float]:
+    """(t, p) of Welch's t-test (unequal variances) of ``a`` against ``b``; ``alternative``:
+    "two-sided" or "greater" (H1: mean(a) > mean(b)); NaN as for :func:`ttest`."""
+    if alternative not in ("two-sided", "greater"):
+        raise ValueError(f"alternative must be 'two-sided' or 'greater', got {alternative!r}")
+    xy = _two_samples(a, b)
+    if xy is None:
+        return math.nan, math.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = _st.ttest_ind(xy[0], xy[1], equal_var=False, alternative=alternative)
+    return float(res.statistic), float(res.pvalue)
+
+
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values, in the given order: the k-th smallest of the m finite
+    p-values becomes max over j <= k of min(1, (m - j + 1) p_(j)); NaN stays NaN (and does not count)."""
+    p = np.asarray(pvalues, float)
+    out = np.full(p.shape, math.nan)
+    idx = np.flatnonzero(np.isfinite(p))
+    m = idx.size
+    running = 0.0
+    for rank, i in enumerate(idx[np.argsort(p[idx], kind="stable")]):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        out[i] = running
+    return [float(v) for v in out]
 
 
 def ttest(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:

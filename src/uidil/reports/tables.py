@@ -172,7 +172,7 @@ def table2_caption(t: Table2) -> str:
         what = ("the mean of the last 100 evaluations of each run (the paper's measure); entries marked † use "
                 "final_return, the mean of the last 10 evaluations, because some run of that group has fewer "
                 "than 100")
-    return (f"Entries: mean {PM} std (population, ddof=0) over seeds of {what}; n = seeds. Bold: the better "
+    return (f"Entries: mean {PM} std ({stats.STD_NAME}) over seeds of {what}; n = seeds. Bold: the better "
             f"of each UID / backbone pair (uid-gail / gail, uid-wail / wail) in a column. In brackets: the "
             f"paper's Table 2 ({paper.PAPER_MEASURE}) where it has the method and cell.")
 
@@ -228,19 +228,23 @@ def table2_latex(t: Table2) -> str:
 # ----------------------------------------------------------------------------- t-tests (Table 3)
 
 def ttests(grouping: Grouping) -> list[dict[str, Any]]:
-    """Per cell and UID / backbone pair: means, Student's t-test (equal variances), the paper's p."""
+    """Per cell and UID / backbone pair: means, the paper's test (Student, one-sided: UID better), Welch's
+    two-sided test, Holm's correction of the Welch p-values over the table's pairs, the paper's p."""
     out = []
     for cell in grouping.cells():
         for a, b in pairs([g for g in grouping.groups if g.cell == cell]):
             va, vb = a.final_values(), b.final_values()
-            t, p = stats.ttest(va, vb)
+            t, p = stats.one_sided_student(va, vb)
+            _, pw = stats.welch(va, vb)
             ma, sa, na = stats.mean_std(va)
             mb, sb, nb = stats.mean_std(vb)
             out.append({"task": cell[0], "demos": cell[1], "uid": a.label, "uid_mean": ma, "uid_std": sa, "uid_n": na,
                         "backbone": b.label, "backbone_mean": mb, "backbone_std": sb, "backbone_n": nb,
-                        "t": t, "p": p, "paper_p": paper.paper_pvalue(cell[0], cell[1], a.method, b.method),
+                        "t": t, "p": p, "p_welch": pw, "paper_p": paper.paper_pvalue(cell[0], cell[1], a.method, b.method),
                         "measure": "return_last100" if a.has_last100 and b.has_last100 else "mixed"
                         if a.has_last100 or b.has_last100 else "final_return"})
+    for r, adjusted in zip(out, stats.holm([r["p_welch"] for r in out])):
+        r["p_welch_holm"] = adjusted
     return out
 
 
@@ -255,30 +259,36 @@ def _t(x: float | None) -> str:
     return "-" if x is None or math.isnan(x) else f"{x:.2f}"
 
 
-TTEST_CAPTION = ("Student's two-sided t-test with equal variances (scipy.stats.ttest_ind) of each run's final "
-                 "number (as in Table 2), UID against its backbone in the same cell; '-' where a side has fewer "
-                 "than 2 seeds. Paper p: the paper's Table 3 (UID-GAIL vs GAIL only).")
+TTEST_CAPTION = ("Tests of each run's final number (as in Table 2), UID against its backbone in the same cell; "
+                 "mean +- sample std (ddof=1). t, p: the paper's Table 3 test, Student's t-test with equal "
+                 "variances, one-sided (H1: UID better; scipy.stats.ttest_ind(alternative='greater')). Welch p: "
+                 "Welch's t-test, two-sided; Holm: the Welch p-values corrected for the table's pairs (Holm's "
+                 "step-down). '-' where a side has fewer than 2 seeds. Paper p: the paper's Table 3 (UID-GAIL vs "
+                 "GAIL only).")
 
 
 def ttests_markdown(rows: list[dict[str, Any]]) -> str:
     if not rows:
         return "No UID / backbone pair (uid-gail / gail, uid-wail / wail) in any cell.\n"
-    s = "| cell | UID | mean (n) | backbone | mean (n) | t | p | paper p |\n|---|---|---|---|---|---|---|---|\n"
+    s = ("| cell | UID | mean (n) | backbone | mean (n) | t | p (one-sided) | Welch p | Holm | paper p |\n"
+         "|---|---|---|---|---|---|---|---|---|---|\n")
     for r in rows:
         s += (f"| {r['task']} {r['demos']} | {r['uid']} | {_num(r['uid_mean'])} {PM} {_num(r['uid_std'])} "
               f"({r['uid_n']}) | {r['backbone']} | {_num(r['backbone_mean'])} {PM} {_num(r['backbone_std'])} "
-              f"({r['backbone_n']}) | {_t(r['t'])} | {_p(r['p'])} | {_p(r['paper_p'])} |\n")
+              f"({r['backbone_n']}) | {_t(r['t'])} | {_p(r['p'])} | {_p(r['p_welch'])} | {_p(r['p_welch_holm'])} "
+              f"| {_p(r['paper_p'])} |\n")
     return s + "\n" + TTEST_CAPTION + "\n"
 
 
 def ttests_latex(rows: list[dict[str, Any]]) -> str:
-    lines = [r"\begin{table}[t]", r"\centering", r"\small", r"\begin{tabular}{llcclcc}", r"\toprule",
-             r"cell & UID & mean (n) & backbone & mean (n) & p & paper p \\", r"\midrule"]
+    lines = [r"\begin{table}[t]", r"\centering", r"\small", r"\begin{tabular}{llcclcccc}", r"\toprule",
+             r"cell & UID & mean (n) & backbone & mean (n) & p (one-sided) & Welch p & Holm & paper p \\",
+             r"\midrule"]
     for r in rows:
         lines.append(f"{tex_escape(r['task'] + ' ' + r['demos'])} & {tex_escape(r['uid'])} & "
                      f"{_num(r['uid_mean'])} $\\pm$ {_num(r['uid_std'])} ({r['uid_n']}) & {tex_escape(r['backbone'])} & "
                      f"{_num(r['backbone_mean'])} $\\pm$ {_num(r['backbone_std'])} ({r['backbone_n']}) & "
-                     f"{_p(r['p'])} & {_p(r['paper_p'])} \\\\")
+                     f"{_p(r['p'])} & {_p(r['p_welch'])} & {_p(r['p_welch_holm'])} & {_p(r['paper_p'])} \\\\")
     lines += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{tex_escape(TTEST_CAPTION)}}}", r"\end{table}"]
     return "\n".join(lines) + "\n"
 
