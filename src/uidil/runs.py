@@ -1,6 +1,11 @@
 """Run folders: ``config.json``, ``metrics.jsonl`` (one row per evaluation) mirrored as TensorBoard
 scalars in ``tb/``, ``progress.json`` (a heartbeat rewritten at every evaluation), ``checkpoints/``,
-``summary.json``. Files are written atomically so an interrupted run never leaves a corrupt one."""
+``summary.json``. Files are written atomically so an interrupted run never leaves a corrupt one.
+
+One writer per folder: a process that trains into a folder holds an exclusive OS file lock on its
+``.lock`` file (``flock``; the lock dies with the process, so a killed run leaves nothing stale) for as
+long as it writes; a second writer (``--resume``, ``--overwrite``, a sweep worker) is refused with the
+PID that holds it (:meth:`RunDir.writing`)."""
 
 from __future__ import annotations
 
@@ -18,6 +23,10 @@ import torch
 
 from uidil.errors import UidError
 from uidil.fileio import atomic_path
+
+LOCK_FILE = ".lock"
+#: run folders this process holds the lock of (resolved path -> file descriptor)
+_HELD: dict[str, int] = {}
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -72,6 +81,77 @@ class RunDir:
     def tensorboard_path(self) -> Path:
         return self.path / "tb"
 
+    @property
+    def lock_path(self) -> Path:
+        return self.path / LOCK_FILE
+
+    def holder(self) -> int | None:
+        """The PID of the process writing this folder, or None when none is."""
+        import fcntl
+
+        if str(self.path.resolve()) in _HELD:
+            return os.getpid()
+        try:
+            fd = os.open(self.lock_path, os.O_RDONLY)
+        except OSError:
+            return None
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                text = os.read(fd, 32).decode(errors="replace").strip()
+                return int(text) if text.isdigit() else -1
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return None
+        finally:
+            os.close(fd)
+
+    def acquire(self) -> None:
+        """Take the folder's write lock (making the folder if needed), or fail naming the PID holding it.
+        Held until :meth:`release` or the end of this process."""
+        import fcntl
+
+        key = str(self.path.resolve())
+        if key in _HELD:
+            return
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise UidError(f"cannot write the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            text = os.read(fd, 32).decode(errors="replace").strip()
+            os.close(fd)
+            who = f"process {text}" if text.isdigit() else "another process"
+            raise UidError(f"{self.path} is being written by {who} (it holds {self.lock_path}); wait for it to end "
+                           f"or stop it, or choose another --out") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        _HELD[key] = fd
+
+    def release(self) -> None:
+        fd = _HELD.pop(str(self.path.resolve()), None)
+        if fd is not None:
+            os.close(fd)  # closing the descriptor drops the flock
+
+    def writing(self) -> Any:
+        """A context that holds the write lock (:meth:`acquire`) and releases it at the end."""
+        import contextlib
+
+        @contextlib.contextmanager
+        def held():
+            fresh = str(self.path.resolve()) not in _HELD
+            self.acquire()
+            try:
+                yield self
+            finally:
+                if fresh:
+                    self.release()
+
+        return held()
+
     def check_new(self, overwrite: bool = False) -> None:
         """Fail before training if this folder holds a run (so nothing is lost by accident)."""
         if self.path.exists() and not self.path.is_dir():
@@ -79,6 +159,10 @@ class RunDir:
         if self.config_path.exists() and not overwrite:
             raise UidError(f"{self.path} already holds a run; pass --overwrite to replace it, --resume to "
                            f"continue it, or choose another --out")
+        pid = self.holder() if self.path.is_dir() else None
+        if pid is not None and pid != os.getpid():
+            raise UidError(f"{self.path} is being written by process {pid}; --overwrite cannot replace a run "
+                           f"that is training: wait for it to end or stop it, or choose another --out")
 
     def create(self, config_json: str, overwrite: bool = False) -> None:
         self.check_new(overwrite)
@@ -86,6 +170,7 @@ class RunDir:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UidError(f"cannot make the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
+        self.acquire()  # held until the process ends or the trainer releases it
         if overwrite:
             for p in (self.metrics_path, self.summary_path, self.checkpoint_path, self.best_path, self.progress_path):
                 p.unlink(missing_ok=True)

@@ -139,8 +139,17 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
             raise UidError(f"{cfg.method} trains offline in one go and cannot be resumed; rerun it with --overwrite")
         if not run.checkpoint_path.exists():
             raise UidError(f"nothing to resume in {run.path}: no checkpoints/latest.pt")
+        run.acquire()  # one writer: a run still training in this folder is not resumed twice
     else:
-        run.check_new(overwrite)
+        run.check_new(overwrite)  # refuses a folder another process is writing, even with --overwrite
+    try:
+        return _train(cfg, run, method, overwrite, resume, progress)
+    finally:
+        run.release()
+
+
+def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: bool, progress: bool
+           ) -> dict[str, Any]:
     labelled, demos, whole = validate(cfg)
     torch.set_num_threads(1)
     if method.family == "offline":
