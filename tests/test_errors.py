@@ -1,5 +1,6 @@
 """Unknown names are refused with the closest valid names, whatever their case."""
 
+import pytest
 from typer.testing import CliRunner
 
 from uidil.cli import app
@@ -20,3 +21,39 @@ def test_a_method_in_capitals_is_refused_with_its_lower_case_name(tmp_path):
     res = runner.invoke(app, ["train", "--method", "GAIL", "--preset", "fast", "--out", str(tmp_path / "r")])
     assert res.exit_code == 2 and "Did you mean 'gail'" in res.output
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("fields, message", [
+    ({"grad_penalty": float("nan")}, "--grad-penalty must be a finite number"),
+    ({"gamma": 2.0}, r"--gamma must be in \[0, 1\]"),
+    ({"max_kl": -1.0}, "--max-kl must be > 0"),
+    ({"batch_size": 0}, "--batch-size must be >= 1"),
+    ({"num_envs": 0}, "--num-envs must be >= 1"),
+    ({"disc_lr": float("nan")}, "--disc-lr must be a finite number"),
+    ({"seed": 99999999999999999999999}, "--seed must be in"),
+    ({"torch_threads": 100000}, "--torch-threads must be in"),
+    ({"alpha": "0.7"}, "--alpha must be a number"),
+    ({"keep_share": 0.0}, r"--keep-share must be in \(0, 1\]"),
+])
+def test_every_number_is_checked_against_its_fields_range_before_anything_is_written(d2_demos, tmp_path, fields,
+                                                                                    message):
+    """Issue 26: these ran (or crashed inside torch, or wrote invalid JSON) before the ranges were declared."""
+    from uidil.algorithms.run import train_run
+    from uidil.config import TrainConfig
+    from uidil.errors import UidError
+
+    cfg = TrainConfig.from_preset("fast", method="gail", demos=str(d2_demos), out=str(tmp_path / "run"), **fields)
+    with pytest.raises(UidError, match=message):
+        train_run(cfg, progress=False)
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("args, message", [(["--batch-size", "0"], "--batch-size must be >= 1"),
+                                           (["--num-envs", "0"], "--num-envs must be >= 1"),
+                                           (["--grad-penalty", "nan"], "--grad-penalty must be a finite number")])
+def test_the_command_line_refuses_out_of_range_numbers_in_one_line(d2_demos, tmp_path, args, message):
+    from tests.test_train import uid
+
+    res = uid("train", "--demos", d2_demos, "--preset", "fast", "--out", tmp_path / "run", "--quiet", *args)
+    assert res.exit_code == 2 and message in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "run").exists()

@@ -375,9 +375,9 @@ def test_progress_reporter_rate_limits_itself(monkeypatch):
 
 @pytest.mark.parametrize("fields, env, message", [
     ({"eval_schedule": "tial"}, None, "Did you mean 'tail'"),
-    ({"eval_window": 0}, None, "eval-window must be a positive integer"),
+    ({"eval_window": 0}, None, "--eval-window must be >= 1"),
     ({"eval_schedule": "tail", "eval_every": 500, "eval_sparse_every": 100}, None, "eval-sparse-every"),
-    ({"eval_every": 0}, None, "eval-every must be a positive integer"),
+    ({"eval_every": 0}, None, "--eval-every must be >= 1"),
     ({"checkpoint_every": -1}, None, "checkpoint-every"),
     ({}, "soon", "UIDIL_LOG_SECONDS"),
 ])

@@ -16,7 +16,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from uidil.config import FIELDS, TrainConfig, apply_preset, check_reads, resume_changes
+from uidil.config import FIELDS, TrainConfig, apply_preset, check_ranges, check_reads, resume_changes
 from uidil.errors import UidError
 
 #: the option name of a field whose name would read badly as a flag
@@ -137,6 +137,7 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
             given["task"] = recorded
     cfg = apply_preset(TrainConfig(**given), given.get("preset", "paper"), explicit)
     check_reads(cfg, explicit)
+    check_ranges(cfg)  # before anything computes with them (the batch rounding divides by --num-envs)
     return cfg
 
 

@@ -25,10 +25,14 @@ READERS = ("run", "demos", "learner", "trpo", "ppo", "disc", "online", "method")
 EVAL_SCHEDULES = ("paper", "tail")
 
 
-def setting(default: Any, help: str, reader: str = "run", *, factory: Any = None, cli: bool = True) -> Any:
-    """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text) and its reader."""
+def setting(default: Any, help: str, reader: str = "run", *, factory: Any = None, cli: bool = True,
+            low: float | None = None, high: float | None = None, open_low: bool = False, open_high: bool = False) -> Any:
+    """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader and,
+    for a number, its range [``low``, ``high``] (``open_low`` / ``open_high``: the bound excluded),
+    checked by :func:`check_ranges` for the command line, specs and the Python API alike."""
     assert reader in READERS, reader
-    meta = {"help": help, "reader": reader, "cli": cli}
+    meta = {"help": help, "reader": reader, "cli": cli, "low": low, "high": high, "open_low": open_low,
+            "open_high": open_high}
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
     return field(default=default, metadata=meta)
@@ -44,97 +48,97 @@ class TrainConfig:
     demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos")
     demos_name: str = setting("", "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set "
                               "it from the spec.", "demos")
-    steps: int = setting(1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online")
-    seed: int = setting(0, "Random seed.")
+    steps: int = setting(1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online", low=1)
+    seed: int = setting(0, "Random seed.", low=0, high=2**63 - 1)
     out: str = setting("", "Run folder to create.")
     # ---------------------------------------------------------------- objective (method-specific)
-    alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best).", "method")
+    alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best).", "method", low=0.0, high=1.0)
     correction: str | None = setting(None, "The bracket's non-negativity: none (the risk as written, the UID "
                                      "authors' code; the default of the UID methods, chosen by measurement: "
                                      "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
                                      "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).", "method")
     grad_penalty: float | None = setting(None, "Gradient-penalty weight on the discriminator (default: 10 for every "
                                          "adversarial method, as the UID authors ran them all; 0 turns it off).",
-                                         "disc")
-    gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc")
+                                         "disc", low=0.0)
+    gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc", low=0.0, open_low=True)
     divergence: str = setting("js", "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.",
                               "method")
     wail_form: str = setting("paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
                              "method")
     critic_bound: float | None = setting(None, "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
                                          "when 0 (default: 5 for both, as the UID authors; uid-wail's eq. 10 "
-                                         "drifts without a bound for alpha != 0.5).", "method")
+                                         "drifts without a bound for alpha != 0.5).", "method", low=0.0)
     gail_reward: str = setting("paper", "GAIL-type methods: the policy's reward from D: paper (-log(1 - D), Algorithm "
                                "1), logit (log D - log(1 - D): does not saturate when D calls every agent pair "
                                "'agent') or log-d (log D).", "method")
     pu_prior: float = setting(0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
-                              "method")
-    wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method")
-    wgail_freeze: float = setting(0.1, "wgail: share of the budget after which the weights are frozen.", "method")
+                              "method", low=0.0, high=1.0)
+    wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0)
+    wgail_freeze: float = setting(0.1, "wgail: share of the budget after which the weights are frozen.", "method", low=0.0, high=1.0)
     conf_fraction: float = setting(0.2, "2iwil, ic-gail: share of demonstrations labelled with confidence "
-                                   "(UID appendix: 20%).", "method")
-    conf_steps: int = setting(5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method")
-    rex_pairs: int = setting(5000, "t-rex, d-rex: snippet pairs for the reward model.", "method")
-    rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method")
-    rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method")
-    drex_episodes: int = setting(5, "d-rex: BC rollouts per noise level.", "method")
-    bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method")
+                                   "(UID appendix: 20%).", "method", low=0.0, high=1.0, open_low=True)
+    conf_steps: int = setting(5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method", low=1)
+    rex_pairs: int = setting(5000, "t-rex, d-rex: snippet pairs for the reward model.", "method", low=1)
+    rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method", low=1)
+    rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method", low=1)
+    drex_episodes: int = setting(5, "d-rex: BC rollouts per noise level.", "method", low=1)
+    bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1)
     bc_holdout: float | None = setting(None, "bc, bc-filter, bc-weight: share of the pairs (blocks of 50 "
                                        "consecutive rows) held out to stop cloning at the best held-out likelihood; "
                                        "0 trains the whole budget (default: 0 for bc, 0.2 for bc-filter and "
-                                       "bc-weight).", "method")
+                                       "bc-weight).", "method", low=0.0, high=1.0, open_high=True)
     scorer: str = setting("bc-likelihood", "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
                           "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
                           "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).", "method")
     score_steps: int = setting(3000, "Score-using methods: gradient steps of each BC clone that scores the set.",
-                               "method")
+                               "method", low=1)
     keep_share: float = setting(0.25, "bc-filter, gail-filter: share of the transitions kept, best-scoring "
-                                "episodes first.", "method")
+                                "episodes first.", "method", low=0.0, high=1.0, open_low=True)
     score_temperature: float = setting(0.5, "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
-                                       "episode's score s; small T keeps the best episodes only.", "method")
+                                       "episode's score s; small T keeps the best episodes only.", "method", low=0.0, open_low=True)
     disc_actions: str = setting("clip", "Actions the discriminator sees: clip (to the action space) or raw (as "
                                 "sampled: the authors' code).", "disc")
     # ---------------------------------------------------------------- demonstrations
     mixing: str = setting("authors", "Training set from the file's sources: authors (first 1,000 transitions of "
                           "each), episodes (whole episodes, equal per source) or all.", "demos")
     per_source: int | None = setting(None, "Transitions per source under the chosen mixing (default: the mixing's).",
-                                     "demos")
+                                     "demos", low=1)
     # ---------------------------------------------------------------- discriminator (appendix: Adam 3e-4, 5 updates)
-    disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc")
-    disc_batch: int = setting(256, "Demonstration pairs per discriminator update.", "disc")
-    disc_lr: float = setting(3e-4, "Discriminator learning rate (Adam).", "disc")
+    disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc", low=0)
+    disc_batch: int = setting(256, "Demonstration pairs per discriminator update.", "disc", low=1)
+    disc_lr: float = setting(3e-4, "Discriminator learning rate (Adam).", "disc", low=0.0, open_low=True)
     hidden: tuple[int, ...] = setting((100, 100), "Hidden layer sizes of every network, comma-separated.")
     # ---------------------------------------------------------------- generator
     learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online")
     batch_size: int = setting(5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).",
-                              "online")
-    num_envs: int = setting(20, "Environments stepped together.", "online")
-    num_workers: int = setting(2, "Worker processes for the environments (0: this process).", "online")
+                              "online", low=1)
+    num_envs: int = setting(20, "Environments stepped together.", "online", low=1)
+    num_workers: int = setting(2, "Worker processes for the environments (0: this process).", "online", low=0, high=1024)
     device: str = setting("cpu", "Where the policy, value and discriminator update: cpu, cuda (cuda:N) or auto "
                           "(a GPU where there is one); environments and rollouts stay on the CPU.", "online")
     torch_threads: int = setting(0, "Torch threads for the updates (0: all cores with worker processes; use 1 on a "
-                                 "machine shared with other jobs).")
-    gamma: float = setting(0.995, "Discount factor.", "online")
-    gae_lambda: float = setting(0.97, "GAE lambda.", "online")
-    max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo")
-    log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.")
+                                 "machine shared with other jobs).", low=0, high=1024)
+    gamma: float = setting(0.995, "Discount factor.", "online", low=0.0, high=1.0)
+    gae_lambda: float = setting(0.97, "GAE lambda.", "online", low=0.0, high=1.0)
+    max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo", low=0.0, open_low=True)
+    log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0)
     entropy_coef: float = setting(0.0, "Weight of the policy's entropy in its objective (paper: none; the UID "
-                                  "authors' code: 1e-4).", "online")
+                                  "authors' code: 1e-4).", "online", low=0.0)
     obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
     policy_mean: str = setting("linear", "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the "
                                "UID authors' code).")
     bootstrap_truncation: bool = setting(True, "Bootstrap the value at time limits (--no-...: the authors' "
                                          "behaviour).", "online")
     # ---------------------------------------------------------------- evaluation (paper: 10 episodes every 5,000 steps)
-    eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).")
-    eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).")
+    eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).", low=1)
+    eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).", low=1)
     eval_schedule: str = setting("paper", "paper: evaluate every --eval-every steps throughout; tail: that densely "
                                  "only in the last --eval-window evaluations' span, every --eval-sparse-every "
                                  "steps before it (same reported number, less evaluation).", "online")
-    eval_window: int = setting(100, "Evaluations whose mean is the paper's reported number (the last 100).")
-    eval_sparse_every: int = setting(50_000, "tail schedule: evaluation spacing before the final window.", "online")
-    final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).")
-    checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online")
+    eval_window: int = setting(100, "Evaluations whose mean is the paper's reported number (the last 100).", low=1)
+    eval_sparse_every: int = setting(50_000, "tail schedule: evaluation spacing before the final window.", "online", low=1)
+    final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).", low=1)
+    checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online", low=1)
     env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict)
     preset: str = setting("paper", "paper (defaults) or fast (tiny budget: runs in seconds).")
 
@@ -174,6 +178,37 @@ class TrainConfig:
 
 
 FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
+
+
+def check_ranges(cfg: TrainConfig) -> None:
+    """Refuse a number of the wrong type, not finite, or outside its field's declared range, with one
+    line naming the option (the same check for the command line, specs and ``uidil.train``)."""
+    import math
+
+    for name, f in FIELDS.items():
+        low, high = f.metadata.get("low"), f.metadata.get("high")
+        if low is None and high is None:
+            continue
+        value = getattr(cfg, name)
+        if value is None and f.default is None:
+            continue  # the method's default
+        flag = "--" + name.replace("_", "-")
+        integral = isinstance(low, int) and not isinstance(low, bool)
+        kind = "a whole number" if integral else "a number"
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (integral and not isinstance(value, int)):
+            raise UidError(f"{flag} must be {kind}, got {value!r}")
+        if not math.isfinite(value):
+            raise UidError(f"{flag} must be a finite number, got {value!r}")
+        lo_ok = low is None or (value > low if f.metadata["open_low"] else value >= low)
+        hi_ok = high is None or (value < high if f.metadata["open_high"] else value <= high)
+        if not (lo_ok and hi_ok):
+            num = lambda x: f"{x:,}" if isinstance(x, int) else f"{x:g}"  # noqa: E731
+            lo = "" if low is None else ("(" if f.metadata["open_low"] else "[") + num(low)
+            hi = "" if high is None else num(high) + (")" if f.metadata["open_high"] else "]")
+            where = (f"in {lo}, {hi}" if low is not None and high is not None
+                     else f"{'>' if f.metadata['open_low'] else '>='} {num(low)}" if low is not None
+                     else f"{'<' if f.metadata['open_high'] else '<='} {num(high)}")
+            raise UidError(f"{flag} must be {where}, got {value!r}")
 
 _GAIL_TYPE = ("gail", "uid-gail", "uid-f", "pu-gail", "wgail", "2iwil", "ic-gail")
 #: what ``None`` meant in runs stored before the defaults were chosen by the ablation (uidil <= 0.3:

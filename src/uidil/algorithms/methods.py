@@ -323,22 +323,22 @@ METHODS: dict[str, Method] = {
                    "iterated", "Sasaki & Yamashina, ICLR 2021", None, None, family="offline", reads=("bc_steps",),
                    fit=_offline_fit("bcnd")),
     "bc-filter": Method("bc-filter", "BC on the best-scoring episodes (scores without labels, --scorer), "
-                        "keeping --keep-share of the transitions", "uidil (docs/methods/bc-filter.md)",
+                        "keeping --keep-share of the transitions", "uidil, 2026 (docs/methods/bc-filter.md)",
                         None, None, family="offline", fit=_offline_fit("bc_filter"),
                         reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "keep_share"),
                         defaults=(("bc_holdout", 0.2),)),
     "bc-weight": Method("bc-weight", "BC with every pair weighted by its episode's score (scores without labels, "
-                        "--scorer, --score-temperature)", "uidil (docs/methods/bc-filter.md)",
+                        "--scorer, --score-temperature)", "uidil, 2026 (docs/methods/bc-filter.md)",
                         None, None, family="offline", fit=_offline_fit("bc_weight"),
                         reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "score_temperature"),
                         defaults=(("bc_holdout", 0.2),)),
     "gail-filter": Method("gail-filter", "GAIL whose demonstrations are the best-scoring episodes (scores without "
-                          "labels, --scorer, --keep-share)", "uidil (docs/methods/gail-filter.md)",
+                          "labels, --scorer, --keep-share)", "uidil, 2026 (docs/methods/gail-filter.md)",
                           lambda cfg: fgan_loss("js"), _js_reward, weights=WeightsSpec(from_demos=score_weights),
                           reads=("scorer", "score_steps", "keep_share")),
     "gail-weight": Method("gail-weight", "GAIL with each demonstration weighted by its episode's score (scores "
                           "without labels, --scorer, --score-temperature), 2IWIL's weighted loss",
-                          "uidil (docs/methods/gail-filter.md)", lambda cfg: fgan_loss("js"), _js_reward,
+                          "uidil, 2026 (docs/methods/gail-filter.md)", lambda cfg: fgan_loss("js"), _js_reward,
                           weights=WeightsSpec(from_demos=score_weights),
                           reads=("scorer", "score_steps", "score_temperature")),
     "d-rex": Method("d-rex", "Reward learned from BC rollouts ranked by their noise level, then RL",

@@ -12,7 +12,6 @@ The run folder ends with ``summary.json``: the reported numbers, the settings th
 from __future__ import annotations
 
 import functools
-import math
 import os
 import platform
 import sys
@@ -24,7 +23,7 @@ import torch
 
 from uidil.algorithms.methods import build_objective, build_reward, get_method, resolve_defaults
 from uidil.algorithms.progress import ProgressReporter, log_seconds
-from uidil.config import EVAL_SCHEDULES, TrainConfig, settings_read
+from uidil.config import EVAL_SCHEDULES, TrainConfig, check_ranges, settings_read
 from uidil.data import Demonstrations, build_training_set, load
 from uidil.device import resolve_device
 from uidil.envs.registry import check_fits, check_steps, task_spec
@@ -35,9 +34,6 @@ from uidil.runs import RunDir, atomic_write_text
 
 DISC_ACTIONS = ("clip", "raw")
 POLICY_MEANS = ("linear", "tanh")
-#: fields that must be positive integers / positive numbers
-POSITIVE = ("steps", "batch_size", "num_envs", "disc_batch", "eval_episodes", "eval_every", "eval_window",
-            "eval_sparse_every", "final_window", "checkpoint_every")
 
 
 def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | None, Demonstrations | None]:
@@ -48,6 +44,7 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     for RL on the environment's reward.
     """
     method = get_method(cfg.method)
+    check_ranges(cfg)  # every number against its field's declared range (config.setting)
     check_alpha(cfg.alpha)
     resolve_device(cfg.device)  # an unknown device, or cuda on a machine without one
     if cfg.correction is not None and cfg.correction not in CORRECTIONS:
@@ -60,30 +57,14 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
         raise unknown_name("policy mean", cfg.policy_mean, POLICY_MEANS)
     if cfg.eval_schedule not in EVAL_SCHEDULES:
         raise unknown_name("evaluation schedule", cfg.eval_schedule, EVAL_SCHEDULES)
-    for name in POSITIVE:
-        value = getattr(cfg, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise UidError(f"{name.replace('_', '-')} must be a positive integer, got {value!r}")
     # only the tail schedule spaces evaluations by eval_sparse_every (a run that evaluates once at the
     # end, eval_every > steps, stays valid under the paper schedule)
     if cfg.eval_schedule == "tail" and cfg.eval_sparse_every < cfg.eval_every:
         raise UidError(f"eval-sparse-every ({cfg.eval_sparse_every}) must be >= eval-every ({cfg.eval_every}): "
                        "the tail schedule evaluates sparsely before its final window")
-    if not (cfg.entropy_coef >= 0.0 and math.isfinite(cfg.entropy_coef)):
-        raise UidError(f"entropy-coef must be a finite number >= 0 (the UID authors' code: 1e-4), got {cfg.entropy_coef}")
-    if cfg.disc_updates < 0 or cfg.num_workers < 0:
-        raise UidError("disc-updates and num-workers must be >= 0")
-    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or cfg.seed < 0:
-        raise UidError(f"seed must be a non-negative integer, got {cfg.seed!r}")
-    if cfg.torch_threads < 0:
-        raise UidError(f"torch-threads must be >= 0 (0: every core when environments run in worker processes), "
-                       f"got {cfg.torch_threads}")
     if method.family == "adversarial" and cfg.disc_updates == 0:
         raise UidError(f"disc-updates 0 would leave {cfg.method}'s discriminator untrained; give at least 1 "
                        f"(the paper: 5)")
-    check_alpha(cfg.pu_prior, "pu-prior", "PU-GAIL's share of expert-like pairs among the demonstrations")
-    if not 0.0 <= cfg.wgail_freeze <= 1.0 or cfg.wgail_beta < 0:
-        raise UidError("wgail-freeze must be in [0, 1] and wgail-beta >= 0")
     build_objective(cfg)  # unknown divergence, UID-WAIL form or a negative penalty fail here
     build_reward(cfg)  # an unknown --gail-reward fails here
     warn_unbounded(cfg)
