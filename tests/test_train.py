@@ -495,3 +495,37 @@ def test_a_nan_stops_the_run_naming_step_and_quantity_and_keeps_the_checkpoint(d
     ckpt = torch.load(tmp_path / "r" / "checkpoints" / "latest.pt", weights_only=False)
     assert ckpt["step"] == 1000
     assert not (tmp_path / "r" / "summary.json").exists()
+
+
+def test_resume_refuses_steps_below_the_progress(d2_demos, tmp_path):
+    """Issue 26: --resume --steps 10 on a run at step 2,000 marked it finished at once."""
+    out = tmp_path / "r"
+    assert fast(d2_demos, out).exit_code == 0
+    (out / "summary.json").unlink()  # as a run stopped after its last checkpoint
+    res = uid("train", "--out", out, "--resume", "--steps", "1000", "--quiet")
+    assert res.exit_code == 2 and "below" in res.output and "2,000" in res.output
+    assert json.loads((out / "config.json").read_text())["steps"] == 2000 and not (out / "summary.json").exists()
+
+
+def test_resume_checks_the_demonstrations_by_content_not_by_path(d2_demos, tmp_path, monkeypatch):
+    """Issue 26: a replaced demonstration file was trained on silently; the same file by another path was
+    refused as a changed setting."""
+    import shutil
+
+    from uidil.data import load, save
+
+    mine = tmp_path / "data" / "d2.h5"
+    mine.parent.mkdir()
+    shutil.copy(d2_demos, mine)
+    out = tmp_path / "r"
+    assert fast(mine, out, "--steps", "1000").exit_code == 0
+    assert (out / "inputs.json").exists()
+    monkeypatch.chdir(tmp_path)
+    res = uid("train", "--out", out, "--resume", "--steps", "2000", "--demos", "data/../data/d2.h5", "--quiet")
+    assert res.exit_code == 0, res.output  # the same file by a relative path: accepted
+    demos = load(mine)
+    save(demos.select(np.arange(demos.n // 2)), mine, overwrite=True)  # another file at the same path
+    before = (out / "metrics.jsonl").read_text()
+    res = uid("train", "--out", out, "--resume", "--steps", "3000", "--quiet")
+    assert res.exit_code == 2 and "has changed" in res.output
+    assert (out / "metrics.jsonl").read_text() == before

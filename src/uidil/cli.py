@@ -98,7 +98,7 @@ def evaluate(
     checkpoint: Annotated[str, typer.Option(help="latest (the end of training) or best (the best evaluation "
                                             "during training).")] = "latest",
     video: Annotated[Optional[Path], typer.Option(help="Render --video-episodes episodes into this .mp4 instead "
-                                                  "(offscreen MuJoCo: pip install 'uidil[video]', and EGL or OSMesa: "
+                                                  "(offscreen MuJoCo: pip install 'uidil\\[video]', and EGL or OSMesa: "
                                                   "see docs/formats.md).")] = None,
     video_episodes: Annotated[int, typer.Option(help="Episodes in the video.")] = 1,
     video_steps: Annotated[Optional[int], typer.Option(help="Stop each video episode after this many steps "

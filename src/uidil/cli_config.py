@@ -120,13 +120,21 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
     if resume:
         if not given.get("out"):
             raise UidError("--resume needs --out: the run folder to continue")
-        stored = TrainConfig.from_dict(RunDir(given["out"]).read_config())
+        run = RunDir(given["out"])
+        stored = TrainConfig.from_dict(run.read_config())
+        moved: dict[str, Any] = {}
+        if "demos" in explicit and given.get("demos"):
+            # the same file by another path (relative, or moved) is the same input: compared by content
+            path = str(Path(given["demos"]).expanduser().resolve())
+            if path == stored.demos or _same_content(run, stored.demos, path):
+                explicit = explicit - {"demos"}
+                moved = {"demos": path} if path != stored.demos else {}
         changed = resume_changes(stored, {k: given[k] for k in explicit})
         if changed:
             raise UidError(f"cannot resume {given['out']} with a changed setting: {'; '.join(changed)}. Only --steps, "
                            f"--device and --torch-threads may change on --resume; start a new run with another --out")
         updates = {k: given[k] for k in explicit & {"steps", "torch_threads", "device"}}
-        return dataclasses.replace(stored, out=str(given["out"]), **updates)
+        return dataclasses.replace(stored, out=str(given["out"]), **updates, **moved)
     if given.get("demos"):  # stored absolute: the run folder can be resumed from any directory
         given["demos"] = str(Path(given["demos"]).expanduser().resolve())
     if "task" not in explicit and given.get("demos"):
@@ -139,6 +147,22 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
     check_reads(cfg, explicit)
     check_ranges(cfg)  # before anything computes with them (the batch rounding divides by --num-envs)
     return cfg
+
+
+def _same_content(run: Any, stored: str, given: str) -> bool:
+    """Whether the file at ``given`` has the content the run recorded (``inputs.json``), or, for a run
+    without that record, the content of the file at the ``stored`` path."""
+    import json
+
+    from uidil.runs import file_sha256
+
+    if not Path(given).is_file():
+        return False
+    try:
+        want = json.loads(run.inputs_path.read_text()).get("demos_sha256")
+    except (OSError, ValueError):
+        want = file_sha256(stored) if Path(stored).is_file() else None
+    return want is not None and file_sha256(given) == want
 
 
 def with_config_options(extra: list[inspect.Parameter], skip: tuple[str, ...] = ()

@@ -29,6 +29,20 @@ LOCK_FILE = ".lock"
 _HELD: dict[str, int] = {}
 
 
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes (hex)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError as exc:
+        raise UidError(f"cannot read {path}: {exc.strerror or exc}") from None
+    return h.hexdigest()
+
+
 def atomic_write_text(path: Path, text: str) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
@@ -80,6 +94,32 @@ class RunDir:
     @property
     def tensorboard_path(self) -> Path:
         return self.path / "tb"
+
+    @property
+    def inputs_path(self) -> Path:
+        """``inputs.json``: the content hash of the demonstration file the run trains on (``--resume``
+        refuses a changed file, whatever its path)."""
+        return self.path / "inputs.json"
+
+    def write_inputs(self, demos: str | None) -> None:
+        info = {"demos": demos, "demos_sha256": file_sha256(demos) if demos else None}
+        atomic_write_text(self.inputs_path, json.dumps(info, indent=2) + "\n")
+
+    def check_inputs(self, demos: str | None) -> None:
+        """Refuse to resume on a demonstration file whose content differs from the one the run started
+        with (runs made before ``inputs.json`` existed are not checked)."""
+        try:
+            recorded = json.loads(self.inputs_path.read_text())
+        except (OSError, json.JSONDecodeError):
+            return
+        want = recorded.get("demos_sha256")
+        if not want or not demos:
+            return
+        got = file_sha256(demos)
+        if got != want:
+            raise UidError(f"the demonstration file {demos} has changed since {self.path} started (its content "
+                           f"hash differs from the one in inputs.json): resuming would train on other data; put "
+                           f"the original file back, or start a new run with another --out")
 
     @property
     def lock_path(self) -> Path:

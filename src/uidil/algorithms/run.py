@@ -121,6 +121,7 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
         if not run.checkpoint_path.exists():
             raise UidError(f"nothing to resume in {run.path}: no checkpoints/latest.pt")
         run.acquire()  # one writer: a run still training in this folder is not resumed twice
+        run.check_inputs(cfg.demos)  # the same demonstrations, by content
     else:
         run.check_new(overwrite)  # refuses a folder another process is writing, even with --overwrite
     try:
@@ -138,6 +139,7 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
 
         assert demos is not None
         run.create(cfg.to_json(), overwrite)
+        run.write_inputs(cfg.demos)
         reporter = ProgressReporter(progress, _label(cfg), cfg.bc_steps, unit="gradient step")
         body = train_offline(cfg, demos, run, reporter)
     else:
@@ -153,11 +155,15 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
             if trainer.step >= cfg.steps and run.summary_path.exists():
                 raise UidError(f"{run.path} already finished ({trainer.step:,} steps); pass a larger --steps with "
                                f"--resume to train it longer")
+            if cfg.steps < trainer.step:
+                raise UidError(f"--steps {cfg.steps:,} is below {run.path}'s progress ({trainer.step:,} steps "
+                               f"trained): give at least {trainer.step:,}, or leave --steps out to finish the run")
             run.truncate_metrics(trainer.step)
             if run.read_config().get("steps") != cfg.steps:  # --resume --steps N: the folder says N
                 atomic_write_text(run.config_path, cfg.to_json() + "\n")
         else:
             run.create(cfg.to_json(), overwrite)
+            run.write_inputs(cfg.demos)
         reporter = ProgressReporter(progress, _label(cfg), cfg.steps)
         body = train_online(trainer, run, reporter, resumed=resume)
     summary = make_summary(cfg, body, labelled, whole)

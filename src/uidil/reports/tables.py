@@ -166,15 +166,16 @@ def table2_caption(t: Table2) -> str:
     if measures == {"return_last100"}:
         what = "the mean of the last 100 evaluations of each run (the paper's measure)"
     elif measures == {"final_return"}:
-        what = ("final_return, the mean of the last 10 evaluations of each run (some run of every group has "
-                "fewer than 100 evaluations)")
+        what = ("final_return of each run: the mean of its last 10 evaluations, or for an offline method its "
+                "final policy's evaluation (some run of every group has fewer than 100 evaluations)")
     else:
         what = ("the mean of the last 100 evaluations of each run (the paper's measure); entries marked † use "
-                "final_return, the mean of the last 10 evaluations, because some run of that group has fewer "
-                "than 100")
+                "final_return, because some run of that group has fewer than 100 evaluations: the mean of the "
+                "last 10, or for an offline method (BC, BCND, ...) its final policy's evaluation")
     return (f"Entries: mean {PM} std ({stats.STD_NAME}) over seeds of {what}; n = seeds. Bold: the better "
             f"of each UID / backbone pair (uid-gail / gail, uid-wail / wail) in a column. In brackets: the "
-            f"paper's Table 2 ({paper.PAPER_MEASURE}) where it has the method and cell.")
+            f"paper's Table 2 ({paper.PAPER_MEASURE.removeprefix('paper (').rstrip(')')}) where it has the "
+            f"method and cell.")
 
 
 #: how a Table 2 entry is written: +-, bold, the dagger, the seed count, the paper's number
