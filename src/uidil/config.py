@@ -94,7 +94,7 @@ class TrainConfig:
                                "method", low=1)
     keep_share: float = setting(0.25, "bc-filter, gail-filter: share of the transitions kept, best-scoring "
                                 "episodes first.", "method", low=0.0, high=1.0, open_low=True)
-    score_temperature: float = setting(0.5, "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
+    score_temperature: float = setting(1.0, "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
                                        "episode's score s; small T keeps the best episodes only.", "method", low=0.0, open_low=True)
     disc_actions: str = setting("clip", "Actions the discriminator sees: clip (to the action space) or raw (as "
                                 "sampled: the authors' code).", "disc")

@@ -54,7 +54,7 @@ def report_command(
     console = Console()
     groups = result["groups"]
     last100 = any(g["return_last100"] for g in groups)
-    table = Table(title=f"{title or 'runs'}: mean +- std over seeds (population)")
+    table = Table(title=f"{title or 'runs'}: mean +- std over seeds (sample std, ddof=1)")
     width = min(48, max([len(g["label"]) for g in groups] + [5]))
     table.add_column("group", overflow="fold", min_width=width)
     table.add_column("cell", overflow="fold")

@@ -324,7 +324,7 @@ def _line_labels(idents: list[dict[str, Any]]) -> list[str]:
 
 def plot_figure1(data: dict[str, dict[str, list[dict[str, Any]]]], out: str | Path, title: str = "") -> Path:
     """Return against the optimal share of the training set, one panel per task, one line per
-    method variant, error bars +- population std over seeds."""
+    method variant, error bars +- sample std (ddof=1) over seeds."""
     plt = _plt()
     tasks = sorted(data)
     fig, axes = plt.subplots(1, len(tasks), figsize=(6 * len(tasks), 4.2), squeeze=False)

@@ -36,7 +36,7 @@ def _fmt(x: float | None, digits: int = 1) -> str:
 def figure1_markdown(data: dict[str, dict[str, list[dict[str, Any]]]]) -> str:
     s = ("The number Table 2 reports (the mean of the last 100 evaluations; the final return for a group whose runs have fewer "
          "than 100 evaluations, such as offline ones) against the optimal share of the training set (transitions of the "
-         "best demonstrator / all transitions), mean +- population std over seeds, one point per group.\n\n")
+         "best demonstrator / all transitions), mean +- sample std (ddof=1) over seeds, one point per group.\n\n")
     for task in sorted(data):
         s += f"### {task}\n\n| line | optimal share | mean +- std | seeds | group |\n|---|---|---|---|---|\n"
         for label, pts in sorted(data[task].items()):
@@ -179,7 +179,7 @@ def _readme(title: str, grouping: Grouping, t2_md: str, tt_md: str, iqm_md: str,
     s += "\n## Table 2\n\n" + t2_md + "\n(LaTeX: [table2.tex](table2.tex))\n"
     s += "\n## t-tests (Table 3)\n\n" + tt_md + "\n(LaTeX: [ttests.tex](ttests.tex))\n"
     s += "\n## IQM\n\n" + iqm_md + ("\n![IQM](iqm.png)\n" if iqm_png else "")
-    s += ("\n## Learning curves\n\nMean evaluation return over seeds, band +- population std, drawn over the steps "
+    s += ("\n## Learning curves\n\nMean evaluation return over seeds, band +- sample std (ddof=1), drawn over the steps "
           "every run of the group reached (runs with different evaluation steps interpolated onto the union of "
           "their steps).\n\n")
     for cell, name in curve_files:

@@ -83,7 +83,7 @@ def collect_summaries(root: str | Path) -> list[dict[str, Any]]:
 
 
 def method_means(rows: list[dict[str, Any]], key: str = "final_return") -> dict[str, tuple[float, float, int]]:
-    """method -> (mean, population std, count) of a column (final returns by default)."""
+    """method -> (mean, sample std (ddof=1), count) of a column (final returns by default)."""
     by: dict[str, list[float]] = defaultdict(list)
     for r in rows:
         if r.get(key) is not None and r.get(key) != "":
