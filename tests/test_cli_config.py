@@ -9,7 +9,8 @@ from typer.testing import CliRunner
 
 from uidil.cli import app
 from uidil.cli_config import option_name
-from uidil.config import FIELDS, TrainConfig, fields_read, settings_read
+from uidil.algorithms.reads import fields_read, settings_read
+from uidil.config import FIELDS, TrainConfig
 
 runner = CliRunner()
 

@@ -96,7 +96,7 @@ def test_gail_reward_forms_and_who_reads_them():
     import torch
 
     from uidil.algorithms.methods import build_reward
-    from uidil.config import fields_read
+    from uidil.algorithms.reads import fields_read
     from uidil.errors import UidError
 
     v = torch.tensor([-4.0, 0.0, 3.0])  # logits: D = sigmoid(v)

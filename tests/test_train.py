@@ -297,7 +297,7 @@ def test_run_folder_records_settings_sources_heartbeat_and_tensorboard(tmp_path)
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     from uidil.algorithms.methods import resolve_defaults
-    from uidil.config import settings_read
+    from uidil.algorithms.reads import settings_read
 
     cfg = toy_config(tmp_path, method="pu-gail")
     summary = train_run(cfg, progress=False)

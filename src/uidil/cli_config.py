@@ -16,7 +16,8 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from uidil.config import FIELDS, TrainConfig, apply_preset, check_ranges, check_reads, resume_changes
+from uidil.algorithms.reads import check_reads
+from uidil.config import FIELDS, TrainConfig, apply_preset, check_ranges, resume_changes
 from uidil.errors import UidError
 
 #: the option name of a field whose name would read badly as a flag

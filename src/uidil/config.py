@@ -3,9 +3,10 @@
 :class:`TrainConfig` is the one declaration. ``uid train``'s options are generated from its fields
 (:mod:`uidil.cli_config`), a sweep spec sets the same fields by the same names, and ``config.json``
 stores them. Each field says which part of training reads it (``reader``); together with each
-method's own ``reads`` (:mod:`uidil.algorithms.methods`), :func:`fields_read` tells exactly which
-fields a run's method reads, so that setting one it ignores is an error and ``summary.json``
-records what was used.
+method's own ``reads`` (:mod:`uidil.algorithms.methods`), :func:`uidil.algorithms.reads.fields_read`
+tells exactly which fields a run's method reads, so that setting one it ignores is an error and
+``summary.json`` records what was used. This module is a leaf: it imports nothing of uidil's but
+``uidil.errors`` (``tests/test_imports.py``).
 """
 
 from __future__ import annotations
@@ -227,62 +228,6 @@ NOT_RESULT_FIELDS = frozenset({"out", "seed", "torch_threads", "checkpoint_every
 
 #: Fields a resumed run may change (everything else must equal what the run was started with).
 RESUMABLE_CHANGES = frozenset({"steps", "torch_threads", "device", "out", "preset"})
-
-#: Which readers each method family has.
-FAMILY_READERS: dict[str, frozenset[str]] = {
-    "adversarial": frozenset({"run", "demos", "online", "disc", "method"}),
-    "reward": frozenset({"run", "demos", "online", "method"}),
-    "rl": frozenset({"run", "online"}),
-    "offline": frozenset({"run", "demos", "method"}),
-}
-
-#: ``run`` fields that offline methods (no environment steps) do not read.
-OFFLINE_IGNORES = frozenset({"eval_every", "eval_window"})
-
-
-def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
-    """The :class:`TrainConfig` fields a run of ``method`` (with generator ``learner``) reads."""
-    from uidil.algorithms.methods import get_method
-
-    m = get_method(method)
-    readers = set(FAMILY_READERS[m.family])
-    if "online" in readers:
-        readers.add(learner)
-    out = {name for name, f in FIELDS.items()
-           if f.metadata["reader"] in readers and f.metadata["reader"] != "method"}
-    out |= set(m.reads)
-    if m.family == "offline":
-        out -= OFFLINE_IGNORES
-    return frozenset(out)
-
-
-def readers_of(name: str) -> list[str]:
-    """The methods that read field ``name`` (with any learner)."""
-    from uidil.algorithms.methods import METHODS
-
-    return sorted(m for m in METHODS if name in fields_read(m, "trpo") | fields_read(m, "ppo"))
-
-
-def settings_read(cfg: TrainConfig) -> dict[str, Any]:
-    """The fields ``cfg``'s method reads, with their values (``summary.json``'s ``settings``)."""
-    names = fields_read(cfg.method, cfg.learner)
-    return {k: v for k, v in dataclasses.asdict(cfg).items() if k in names}
-
-
-def check_reads(cfg: TrainConfig, explicit: set[str], where: str = "on the command line") -> None:
-    """Refuse a field set explicitly that ``cfg``'s method does not read, naming the methods that do."""
-    read = fields_read(cfg.method, cfg.learner)
-    for name in sorted(explicit):
-        if name in FIELDS and name not in read:
-            users = readers_of(name)
-            flag = "--" + name.replace("_", "-")
-            other = {"trpo": "ppo", "ppo": "trpo"}.get(cfg.learner, "trpo")
-            if name in fields_read(cfg.method, other):
-                hint = f"it is read by the {other} learner, and this run uses --learner {cfg.learner}"
-            else:
-                hint = f"it is read by {', '.join(users)}" if users else "no method reads it"
-            raise UidError(f"{flag} was set {where} but method {cfg.method!r} does not read it; {hint}")
-
 
 def resume_changes(stored: TrainConfig, given: dict[str, Any]) -> list[str]:
     """Fields in ``given`` that differ from the run's stored configuration and may not change on resume."""

@@ -105,7 +105,7 @@ class Method:
     #: unless ``reads_quality``)
     prepare: Callable[..., Any] | None = None
     #: the method-specific :class:`~uidil.config.TrainConfig` fields it reads (reader ``"method"``);
-    #: the family's fields are added by :func:`uidil.config.fields_read`
+    #: the family's fields are added by :func:`uidil.algorithms.reads.fields_read`
     reads: tuple[str, ...] = ()
     #: offline family: ``fit(job) -> state`` (:class:`uidil.algorithms.offline.OfflineJob`): trains on the
     #: job's pairs, evaluates through ``job.evaluate``, returns the checkpoint's state
@@ -362,7 +362,7 @@ def resolve_defaults(cfg: TrainConfig) -> TrainConfig:
     """``cfg`` with every method-dependent default (``None``) of a field its method reads written as
     the value the run uses, so that a run folder and a sweep plan record it: a later change of the
     defaults cannot change a stored run, resumed or reported."""
-    from uidil.config import fields_read
+    from uidil.algorithms.reads import fields_read  # reads imports this module
 
     read = fields_read(cfg.method, cfg.learner)
     values: dict[str, Any] = {}

@@ -6,7 +6,7 @@ folder and hands the run to the trainer of its method's family.
 
 Every check that can fail on bad input happens in :func:`validate`, before anything is written.
 The run folder ends with ``summary.json``: the reported numbers, the settings the method read
-(:func:`uidil.config.settings_read`) and the demonstration sources of the training set.
+(:func:`uidil.algorithms.reads.settings_read`) and the demonstration sources of the training set.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ import torch
 
 from uidil.algorithms.methods import build_objective, build_reward, get_method, resolve_defaults
 from uidil.algorithms.progress import ProgressReporter, log_seconds
-from uidil.config import EVAL_SCHEDULES, TrainConfig, check_ranges, settings_read
+from uidil.algorithms.reads import fields_read, settings_read
+from uidil.config import EVAL_SCHEDULES, TrainConfig, check_ranges
 from uidil.data import Demonstrations, build_training_set, load
 from uidil.device import resolve_device
 from uidil.envs.registry import check_fits, check_steps, task_spec
@@ -89,8 +90,6 @@ def warn_unbounded(cfg: TrainConfig) -> bool:
     linear in the agent's logits: results/ablation-discriminator, HalfCheetah-v5 D2 595 +- 247 against
     3626 +- 517 with a penalty of 10). Returns whether it warned."""
     from uidil.algorithms.methods import correction_of, grad_penalty_weight
-    from uidil.config import fields_read
-
     read = fields_read(cfg.method, cfg.learner)
     if "correction" not in read or correction_of(cfg) != "none" or grad_penalty_weight(cfg) > 0:
         return False

@@ -50,7 +50,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from uidil.config import FIELDS, TrainConfig, apply_preset, fields_read, readers_of
+from uidil.algorithms.reads import fields_read, readers_of
+from uidil.config import FIELDS, TrainConfig, apply_preset
 from uidil.errors import UidError, unknown_name
 
 TOP_KEYS = ("description", "tasks", "methods", "demos", "seeds", "steps", "settings", "grid", "demo_sets", "arms",

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig, fields_read
+from uidil.algorithms.reads import fields_read
+from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig
 from uidil.errors import UidError
 from uidil.experiments.spec import Run, Spec, family, safe
 from uidil.runs import atomic_write_text

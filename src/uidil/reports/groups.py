@@ -5,7 +5,7 @@ A *run folder* is a folder holding ``config.json`` (``uid train`` writes it firs
 that a group never mixes runs that differ in anything but the seed:
 
 - the settings are ``summary["settings"]`` (exactly the fields the run's method reads) when
-  present; otherwise the fields of ``config.json`` that the method reads (``uidil.config.settings_read``
+  present; otherwise the fields of ``config.json`` that the method reads (``uidil.algorithms.reads.settings_read``
   applied to the stored configuration) and, when that is not possible, all of ``config.json``;
 - minus :data:`NOT_RESULT_FIELDS` (where the run was written, how many cores it used, ...) and the
   seed; ``method``, ``task`` and the demonstration set's name (``demos_name``, or the demonstration
@@ -287,7 +287,8 @@ def _defaults_of_later_settings(method: str, recorded: dict[str, Any]) -> dict[s
     after runs that all trained on the CPU), so such a run groups with a newer one that used it."""
     from dataclasses import MISSING
 
-    from uidil.config import FIELDS, fields_read
+    from uidil.algorithms.reads import fields_read
+    from uidil.config import FIELDS
 
     try:
         read = fields_read(method, str(recorded.get("learner") or "trpo"))
@@ -299,7 +300,8 @@ def _defaults_of_later_settings(method: str, recorded: dict[str, Any]) -> dict[s
 def _settings_from_config(config: dict[str, Any]) -> dict[str, Any] | None:
     """The fields of a stored configuration that its method reads (None when uidil cannot tell)."""
     try:
-        from uidil.config import TrainConfig, settings_read
+        from uidil.algorithms.reads import settings_read
+        from uidil.config import TrainConfig
 
         return settings_read(TrainConfig.from_dict(config))
     except Exception:  # noqa: BLE001 - an old or foreign config: fall back to all of it

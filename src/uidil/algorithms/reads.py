@@ -1,0 +1,67 @@
+"""Which :class:`~uidil.config.TrainConfig` fields a method reads: its family's readers (each field
+declares one, :data:`uidil.config.READERS`) plus the method's own ``reads`` on its registry row
+(:mod:`uidil.algorithms.methods`). Setting a field the method does not read is an error naming the
+methods that do (:func:`check_reads`), and ``summary.json`` records exactly what was read
+(:func:`settings_read`). Kept out of :mod:`uidil.config`, which stays a leaf."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from uidil.algorithms.methods import METHODS, get_method
+from uidil.config import FIELDS, TrainConfig
+from uidil.errors import UidError
+
+#: Which readers each method family has.
+FAMILY_READERS: dict[str, frozenset[str]] = {
+    "adversarial": frozenset({"run", "demos", "online", "disc", "method"}),
+    "reward": frozenset({"run", "demos", "online", "method"}),
+    "rl": frozenset({"run", "online"}),
+    "offline": frozenset({"run", "demos", "method"}),
+}
+
+#: ``run`` fields that offline methods (no environment steps) do not read.
+OFFLINE_IGNORES = frozenset({"eval_every", "eval_window"})
+
+
+def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
+    """The :class:`TrainConfig` fields a run of ``method`` (with generator ``learner``) reads."""
+    m = get_method(method)
+    readers = set(FAMILY_READERS[m.family])
+    if "online" in readers:
+        readers.add(learner)
+    out = {name for name, f in FIELDS.items()
+           if f.metadata["reader"] in readers and f.metadata["reader"] != "method"}
+    out |= set(m.reads)
+    if m.family == "offline":
+        out -= OFFLINE_IGNORES
+    return frozenset(out)
+
+
+def readers_of(name: str) -> list[str]:
+    """The methods that read field ``name`` (with any learner)."""
+    return sorted(m for m in METHODS if name in fields_read(m, "trpo") | fields_read(m, "ppo"))
+
+
+def settings_read(cfg: TrainConfig) -> dict[str, Any]:
+    """The fields ``cfg``'s method reads, with their values (``summary.json``'s ``settings``)."""
+    names = fields_read(cfg.method, cfg.learner)
+    return {k: v for k, v in dataclasses.asdict(cfg).items() if k in names}
+
+
+def check_reads(cfg: TrainConfig, explicit: set[str], where: str = "on the command line") -> None:
+    """Refuse a field set explicitly that ``cfg``'s method does not read, naming the methods that do."""
+    read = fields_read(cfg.method, cfg.learner)
+    for name in sorted(explicit):
+        if name in FIELDS and name not in read:
+            users = readers_of(name)
+            flag = "--" + name.replace("_", "-")
+            other = {"trpo": "ppo", "ppo": "trpo"}.get(cfg.learner, "trpo")
+            if name in fields_read(cfg.method, other):
+                hint = f"it is read by the {other} learner, and this run uses --learner {cfg.learner}"
+            else:
+                hint = f"it is read by {', '.join(users)}" if users else "no method reads it"
+            raise UidError(f"{flag} was set {where} but method {cfg.method!r} does not read it; {hint}")
+
+
