@@ -228,3 +228,28 @@ def test_holdout_rows_are_whole_blocks():
     assert not holdout_rows(40, 0.5, seed=0).any()  # one block: nothing to hold out
     with pytest.raises(UidError, match="bc-holdout"):
         holdout_rows(100, 1.0, seed=0)
+
+
+def test_gail_filter_draws_its_discriminator_batches_from_the_kept_pairs_only(d2_demos):
+    """A pair of weight 0 is never in a minibatch: the discriminator sees disc_batch kept pairs, as GAIL on
+    the kept episodes would."""
+    import torch
+
+    from uidil.algorithms.adversarial import AdversarialImitation
+    from uidil.algorithms.methods import get_method
+    from uidil.config import TrainConfig
+
+    from uidil.data import build_training_set, load
+
+    demos = build_training_set(load(d2_demos), "authors").without_labels()
+    cfg = TrainConfig.from_preset("fast", method="gail-filter", disc_updates=3, disc_batch=64)
+    disc_input = lambda o, a: torch.as_tensor(np.concatenate([o, a], 1), dtype=torch.float32)  # noqa: E731
+    adv = AdversarialImitation(cfg, get_method("gail-filter"), None, demos, disc_input, np.random.default_rng(0))
+    kept = set(torch.nonzero(adv.weights > 0).squeeze(-1).tolist())
+    assert 0 < len(kept) < demos.n
+    seen = []
+    objective = adv.objective
+    adv.objective = lambda disc, x_demo, x_agent, w, extra: (seen.append(w), objective(disc, x_demo, x_agent, w,
+                                                                                        extra))[1]
+    adv.update_discriminator(disc_input(demos.observations[:32], demos.actions[:32]))
+    assert len(seen) == 3 and all(bool((w > 0).all()) for w in seen)

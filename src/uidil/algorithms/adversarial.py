@@ -111,11 +111,19 @@ class AdversarialImitation:
         return {frozen_key: 0.0, **metrics}
 
     def update_discriminator(self, agent_x: torch.Tensor) -> dict[str, float]:
-        """``disc_updates`` steps, each on ``disc_batch`` demonstration pairs against the agent batch."""
+        """``disc_updates`` steps, each on ``disc_batch`` demonstration pairs against the agent batch.
+        Pairs are drawn from those with a positive weight (all of them without weights, or with 2IWIL's
+        and WGAIL's, which are never 0): a pair of weight 0 (gail-filter's discarded episodes) would only
+        shrink the batch."""
         metrics: dict[str, float] = {}
-        n_demo = len(self.demo_x)
+        pool = None
+        if self.weights is not None and bool((self.weights <= 0).any()):
+            pool = torch.nonzero(self.weights > 0).squeeze(-1)
+        n_demo = len(self.demo_x) if pool is None else len(pool)
         for _ in range(self.cfg.disc_updates):
             idx = torch.as_tensor(self.rng.integers(0, n_demo, self.cfg.disc_batch), device=self.demo_x.device)
+            if pool is not None:
+                idx = pool[idx]
             w = None if self.weights is None else self.weights[idx]
             extra = None if self.extra is None else self.extra.sample(self.rng, len(idx))
             loss, metrics = self.objective(self.disc, self.demo_x[idx], agent_x, w, extra)
