@@ -393,3 +393,24 @@ def test_mixes_on_real_files():
     original = {(w.observations[a].tobytes(), b - a) for a, b in w.episode_bounds()}
     assert all((we.observations[a].tobytes(), b - a) in original for a, b in we.episode_bounds())
     assert we.metadata["mixing"] == {"name": "episodes", "per_source": 1000}
+
+
+def test_shipped_sets_by_name_on_the_command_line_and_in_python(tmp_path, monkeypatch):
+    """Issue 25: `uid demos info halfcheetah-v5-d2` and `uid train --demos halfcheetah-v5-d2` said the file
+    does not exist while uidil.load_demonstrations("halfcheetah-v5-d2") worked."""
+    from typer.testing import CliRunner
+
+    import uidil
+    from uidil.cli import app
+
+    monkeypatch.chdir(tmp_path)  # no file of that name here
+    runner = CliRunner()
+    res = runner.invoke(app, ["demos", "info", "halfcheetah-v5-d2"])
+    assert res.exit_code == 0, res.output
+    assert "HalfCheetah-v5" in res.output
+    res = runner.invoke(app, ["train", "--method", "bc", "--demos", "halfcheetah-v5-d2", "--preset", "fast",
+                              "--out", "run", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert uidil.load_demonstrations("halfcheetah-v5-d1").task == "HalfCheetah-v5"
+    res = runner.invoke(app, ["demos", "info", "halfcheetah-v5-d3"])
+    assert res.exit_code == 2 and "halfcheetah-v5-d2" in res.output  # the error names the shipped sets

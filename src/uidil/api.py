@@ -38,13 +38,7 @@ CHECKPOINTS = ("latest", "best")
 def load_demonstrations(path: str | Path) -> Demonstrations:
     """A demonstration set from a uidil file (``uid demos import`` / ``collect`` / ``mix`` make them),
     or one shipped with the package by name: ``halfcheetah-v5-d2``, ``halfcheetah-v5-d1``."""
-    from uidil.quickstart import shipped_dataset
-
-    if not Path(path).exists() and Path(str(path)).suffix == "":
-        shipped = shipped_dataset(f"{path}.h5")
-        if shipped is not None:
-            return _load_file(shipped)
-    return _load_file(path)
+    return _load_file(path)  # formats.load resolves a shipped set's name (uidil.data.shipped)
 
 
 def train(config: TrainConfig, demos: Demonstrations | str | Path | None = None, *, overwrite: bool = False,

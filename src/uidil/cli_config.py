@@ -137,7 +137,9 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
         updates = {k: given[k] for k in explicit & {"steps", "torch_threads", "device"}}
         return dataclasses.replace(stored, out=str(given["out"]), **updates, **moved)
     if given.get("demos"):  # stored absolute: the run folder can be resumed from any directory
-        given["demos"] = str(Path(given["demos"]).expanduser().resolve())
+        from uidil.data.shipped import resolve
+
+        given["demos"] = str(resolve(Path(given["demos"]).expanduser()).resolve())  # a shipped set by its name
     if "task" not in explicit and given.get("demos"):
         from uidil.data.formats import read_task
 

@@ -9,15 +9,8 @@ from rich.console import Console
 from rich.table import Table
 
 from uidil.config import TrainConfig, apply_preset
+from uidil.data.shipped import shipped_dataset
 from uidil.errors import UidError
-
-
-def shipped_dataset(name: str) -> Path | None:
-    """A demonstration file shipped inside the package (``uidil/datasets/``), or None."""
-    from importlib import resources
-
-    path = Path(str(resources.files("uidil") / "datasets" / name))
-    return path if path.is_file() else None
 
 TASK = "HalfCheetah-v5"
 SHIPPED = "halfcheetah-v5-d2.h5"

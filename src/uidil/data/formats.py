@@ -62,7 +62,10 @@ def save(demos: Demonstrations, path: PathLike, overwrite: bool = False) -> Path
 def _open(path: Path, what: str = "demonstration file") -> h5py.File:
     """Open an HDF5 input for reading, with one clear error for a missing, folder or corrupt one."""
     if not path.exists():
-        raise UidError(f"{what} {path} does not exist")
+        from uidil.data.shipped import shipped_names
+
+        names = ", ".join(shipped_names())
+        raise UidError(f"{what} {path} does not exist (a set shipped with uidil can be named instead: {names})")
     if path.is_dir():
         raise UidError(f"{path} is a folder, not a {what}")
     try:
@@ -73,8 +76,10 @@ def _open(path: Path, what: str = "demonstration file") -> h5py.File:
 
 def read_task(path: PathLike) -> str | None:
     """The task a uidil demonstration file was recorded on (None when it does not say, or is not one)."""
+    from uidil.data.shipped import resolve
+
     try:
-        with h5py.File(Path(path), "r") as f:
+        with h5py.File(resolve(path), "r") as f:
             if f.attrs.get("schema") != SCHEMA:
                 return None
             task = f.attrs.get("task")
@@ -84,8 +89,11 @@ def read_task(path: PathLike) -> str | None:
 
 
 def load(path: PathLike) -> Demonstrations:
-    """Read a file written by :func:`save`."""
-    path = Path(path)
+    """Read a file written by :func:`save`, or a set shipped with the package by its name
+    (``halfcheetah-v5-d2``: :mod:`uidil.data.shipped`)."""
+    from uidil.data.shipped import resolve
+
+    path = resolve(path)
     with _open(path) as f:
         schema = f.attrs.get("schema")
         if schema != SCHEMA:
