@@ -292,3 +292,37 @@ def test_a_signal_to_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(t
     assert runner.invoke(app, ["sweep", str(two), "--out", str(stopped)]).exit_code == 0
     rows = lambda d: [json.loads(x)["eval/return_mean"] for x in (d / "metrics.jsonl").read_text().splitlines()]
     assert rows(stopped / name) == rows(whole / name)
+
+
+def test_environment_workers_die_with_a_killed_run(d2_demos, tmp_path):
+    """Issue 26: after kill -9 of `uid train --num-workers 2` its two environment workers lived on with
+    PPID 1 forever. They now get SIGKILL from the kernel when their parent dies."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "train", "--demos", str(d2_demos), "--method",
+                             "gail", "--steps", "200000", "--batch-size", "1000", "--num-envs", "4",
+                             "--num-workers", "2", "--out", str(out), "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    children: list[int] = []
+    deadline = time.time() + 60
+    while time.time() < deadline and len(children) < 2:
+        time.sleep(0.2)
+        try:
+            text = open(f"/proc/{proc.pid}/task/{proc.pid}/children").read()
+        except OSError:
+            break
+        children = [int(c) for c in text.split()]
+    assert len(children) >= 2, "the run did not start its workers"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 10
+    alive = children
+    while alive and time.time() < deadline:
+        time.sleep(0.1)
+        alive = [c for c in children if os.path.exists(f"/proc/{c}") and "Z" not in open(f"/proc/{c}/stat").read().split()[2]]
+    assert not alive, f"workers {alive} outlived their run"

@@ -68,3 +68,24 @@ def disk_full_message(exc: OSError) -> str:
     where = f" while writing {exc.filename}" if exc.filename else ""
     return (f"no space left on the device{where}: free some space, then run the same command again "
             f"(a run resumes with --resume, a sweep where it stopped); nothing already written was changed")
+
+
+def die_with_parent(sig: int | None = None) -> None:
+    """Ask the kernel to send this process ``sig`` (default SIGKILL) when its parent dies (Linux
+    ``prctl(PR_SET_PDEATHSIG)``; nothing elsewhere), and exit at once if the parent is already gone:
+    an environment worker or a sweep's run must not live on, orphaned, after a ``kill -9`` of the
+    process that started it."""
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    parent = os.getppid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL if sig is None else sig), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent or parent == 1:  # the parent died before the request took effect
+        os._exit(1)

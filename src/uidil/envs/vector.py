@@ -193,6 +193,9 @@ def _worker(conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes,
     # Ctrl-C reaches the whole process group: the main process stops the run at an iteration's end
     # and still needs its workers to snapshot the environments for the checkpoint
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from uidil.fileio import die_with_parent
+
+    die_with_parent()  # a kill -9 of the run takes its workers with it (they would wait forever)
     blocks = {k: shared_memory.SharedMemory(name=v) for k, v in shm_names.items()}
     full = {k: np.ndarray(shapes[k][0], shapes[k][1], blocks[k].buf) for k in ROLLOUT_FIELDS}
     out = {k: v[:, lo:hi] for k, v in full.items()}

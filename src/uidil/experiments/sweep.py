@@ -23,6 +23,7 @@ import json
 import os
 import shutil
 import socket
+import signal
 import subprocess
 import sys
 import time
@@ -333,8 +334,13 @@ class LocalBackend:
         log = open(d / LOG, "a")
         log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} attempt on {socket.gethostname()}\n")
         log.flush()
+        from uidil.fileio import die_with_parent
+
+        # SIGTERM when the sweep dies: the run checkpoints and stops (a resumed sweep continues it), and a
+        # kill -9 of the sweep leaves no orphan training on its own
         proc = subprocess.Popen([sys.executable, "-m", "uidil.experiments.worker", str(root), name],
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                preexec_fn=lambda: die_with_parent(signal.SIGTERM))
         log.close()
         return proc
 
