@@ -170,3 +170,29 @@ def test_no_flag_turns_a_setting_off(tmp_path):
                               "--no-bootstrap-truncation", "--preset", "fast", "--quiet", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "r/config.json").read_text())["bootstrap_truncation"] is False
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda d, o: uidil.train(uidil.TrainConfig(method="gail", divergence="kl", demos=str(d), out=o)),
+     "--divergence was set in the TrainConfig but method 'gail' does not read it"),
+    (lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", alpha="0.7", demos=str(d), out=o)),
+     "--alpha must be a number"),
+    (lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", hidden="32,32", demos=str(d), out=o)),
+     "hidden must be layer sizes"),
+    (lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", demos=str(d), out=o), 42),
+     "demos must be a uidil.Demonstrations"),
+])
+def test_the_api_refuses_what_the_command_line_refuses_before_writing(d2_demos, tmp_path, make, message):
+    """Issue 26: these trained, or failed inside torch after writing a folder, or raised raw TypeErrors."""
+    out = str(tmp_path / "run")
+    with pytest.raises(uidil.UidError, match=message):
+        make(d2_demos, out)
+    assert not (tmp_path / "run").exists()
+
+
+def test_predict_refuses_what_is_not_an_observation(d2_demos, tmp_path):
+    summary = uidil.train(uidil.TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos),
+                                                        out=str(tmp_path / "bc")))
+    policy = uidil.load_policy(summary["run_dir"])
+    with pytest.raises(uidil.UidError, match="predict expects numbers"):
+        policy.predict("abc")

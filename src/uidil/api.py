@@ -54,6 +54,9 @@ def train(config: TrainConfig, demos: Demonstrations | str | Path | None = None,
 
     if not isinstance(config, TrainConfig):
         raise UidError(f"config must be a uidil.TrainConfig, got {type(config).__name__}")
+    if demos is not None and not isinstance(demos, (Demonstrations, str, Path)):
+        raise UidError(f"demos must be a uidil.Demonstrations, a file path or None, got {type(demos).__name__}")
+    _check_explicit_reads(config)
     if not config.out:
         raise UidError("config.out is required: the run folder to create, e.g. TrainConfig(..., out='runs/uid0')")
     out = Path(config.out).expanduser().resolve()
@@ -81,6 +84,27 @@ def train(config: TrainConfig, demos: Demonstrations | str | Path | None = None,
                 shutil.rmtree(out, ignore_errors=True)
         raise
     return {**summary, "run_dir": str(out)}
+
+
+def _check_explicit_reads(config: TrainConfig) -> None:
+    """The command line's rule for a configuration built in Python: a field the method does not read
+    may not be set (to a value other than its default and its preset's), e.g. ``divergence="kl"`` with
+    ``gail``; and ``hidden`` must be layer sizes."""
+    from uidil.algorithms.reads import check_reads
+    from uidil.config import FIELDS, PRESETS
+
+    hidden = config.hidden
+    if (not isinstance(hidden, (tuple, list)) or not hidden
+            or not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in hidden)):
+        raise UidError(f"hidden must be layer sizes such as (100, 100), got {hidden!r}")
+    preset = PRESETS.get(config.preset, {})
+    explicit = set()
+    for name, f in FIELDS.items():
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default  # type: ignore[misc]
+        value = getattr(config, name)
+        if value != default and value != preset.get(name, default):
+            explicit.add(name)
+    check_reads(config, explicit, where="in the TrainConfig")
 
 
 class Policy:
@@ -120,7 +144,11 @@ class Policy:
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
                 ) -> tuple[np.ndarray, None]:
-        obs = np.asarray(observation, dtype=np.float32)
+        try:
+            obs = np.asarray(observation, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise UidError(f"predict expects numbers: an observation of size {self.obs_dim} or a batch "
+                           f"[B, {self.obs_dim}], got {type(observation).__name__} {observation!r:.60}") from None
         single = obs.ndim == 1
         batch = obs[None] if single else obs
         if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
