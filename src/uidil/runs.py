@@ -22,7 +22,7 @@ from typing import Any
 import torch
 
 from uidil.errors import UidError
-from uidil.fileio import atomic_path
+from uidil.fileio import atomic_path, disk_full
 
 LOCK_FILE = ".lock"
 #: run folders this process holds the lock of (resolved path -> file descriptor)
@@ -158,6 +158,9 @@ class RunDir:
             self.path.mkdir(parents=True, exist_ok=True)
             fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
+            if disk_full(exc):
+                raise UidError(f"no space left on the device of {self.path} while writing {LOCK_FILE}: free some "
+                               f"space, then run the same command again; nothing already written was changed") from None
             raise UidError(f"cannot write the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -167,8 +170,11 @@ class RunDir:
             who = f"process {text}" if text.isdigit() else "another process"
             raise UidError(f"{self.path} is being written by {who} (it holds {self.lock_path}); wait for it to end "
                            f"or stop it, or choose another --out") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
+        try:  # the holder's PID, for the message a second writer gets (the lock holds without it)
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+        except OSError:
+            pass
         _HELD[key] = fd
 
     def release(self) -> None:
