@@ -171,7 +171,8 @@ def test_a_full_disk_fails_the_new_run_cleanly_and_touches_no_finished_run(tmp_p
         spec2 = _spec(tmp_path, [0, 1], toy_demos)
         res = runner.invoke(app, ["sweep", str(spec2), "--out", str(out), "--preset", "fast", "--retries", "0"])
         assert res.exit_code == 1, res.output
-        assert "[failed]" in res.output and "no space left on the device" in res.output, res.output
+        logs = "".join(p.read_text() for p in out.rglob("log.txt"))
+        assert "[failed]" in res.output and "no space left on the device" in res.output, res.output + logs
         assert "Traceback" not in res.output and "--retry-failed" in res.output
         assert _digest(finished) == before
         # space freed: the failed run runs again, the finished one is still untouched

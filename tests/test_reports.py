@@ -321,7 +321,7 @@ def test_return_last100_only_with_100_evaluations(tmp_path: Path) -> None:
     by = {grp.method: grp for grp in g.groups}
     assert by["gail"].has_last100 and not by["uid-gail"].has_last100  # one uid-gail seed has 99
     md = (tmp_path / "out" / "table2.md").read_text()
-    assert "†" in md and "last 10 evaluations" in md
+    assert "†" in md and "the mean of the last 10" in md and "final policy" in md
 
 
 # ----------------------------------------------------------------------------- figures

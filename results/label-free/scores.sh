@@ -2,6 +2,7 @@
 # How well each scorer ranks the UID authors' demonstrators without labels: `uid demos score` on the D1 and D2
 # sets (D2 with its optimal file re-paired), over the rows the authors' loader trains on (first 1,000 of each
 # source). Writes results/label-free/scores.md. From the repository root, with ../shared/data.
+#   SCORERS="bc-likelihood" bash results/label-free/scores.sh     # the default scorer only (a few minutes)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 tmp=$(mktemp -d)
@@ -20,7 +21,7 @@ for task in HalfCheetah Walker2d; do
     extra=(); [ "$set" = D2 ] && extra=(--realign)
     uid demos import ../shared/data/uid-official/TRAJ_h5_$set/$task-v2/*.h5 --format uid-h5 --task $task-v5 \
       --out "$tmp/$task-$set.h5" "${extra[@]}" > /dev/null
-    for by in bc-likelihood bc-disagreement loo-consistency; do
+    for by in ${SCORERS:-bc-likelihood bc-disagreement loo-consistency}; do
       echo "## $task-v5 $set$([ "$set" = D2 ] && echo ' (re-paired)'), $by" >> "$out"
       echo >> "$out"
       echo '```' >> "$out"

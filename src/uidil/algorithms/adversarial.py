@@ -112,12 +112,12 @@ class AdversarialImitation:
 
     def update_discriminator(self, agent_x: torch.Tensor) -> dict[str, float]:
         """``disc_updates`` steps, each on ``disc_batch`` demonstration pairs against the agent batch.
-        Pairs are drawn from those with a positive weight (all of them without weights, or with 2IWIL's
-        and WGAIL's, which are never 0): a pair of weight 0 (gail-filter's discarded episodes) would only
-        shrink the batch."""
+        A method whose weights declare ``sample_kept`` (gail-filter) draws them from the pairs of positive
+        weight only: its discarded episodes would only shrink the batch; the others draw from every pair."""
         metrics: dict[str, float] = {}
         pool = None
-        if self.weights is not None and bool((self.weights <= 0).any()):
+        spec = self.method.weights
+        if spec is not None and spec.sample_kept and self.weights is not None:
             pool = torch.nonzero(self.weights > 0).squeeze(-1)
         n_demo = len(self.demo_x) if pool is None else len(pool)
         for _ in range(self.cfg.disc_updates):

@@ -71,6 +71,9 @@ class WeightsSpec:
     #: ``from_demos(cfg, demos, demo_x [N, d]) -> (w [N], metrics)``: once before training, from the
     #: *unlabeled* training set (score-weighted methods: scores need the episodes, never the labels)
     from_demos: Callable[[Any, Any, Tensor], tuple[Tensor, dict[str, float]]] | None = None
+    #: draw the discriminator's minibatches from the pairs of positive weight only (gail-filter: its
+    #: discarded episodes would only shrink the batch); False keeps uniform draws over every pair
+    sample_kept: bool = False
     update: Callable[[Tensor, Tensor, Any], tuple[Tensor, dict[str, float]]] | None = None
     frozen: Callable[[Any, int], bool] = _never_frozen
 
@@ -334,7 +337,8 @@ METHODS: dict[str, Method] = {
                         defaults=(("bc_holdout", 0.2),)),
     "gail-filter": Method("gail-filter", "GAIL whose demonstrations are the best-scoring episodes (scores without "
                           "labels, --scorer, --keep-share)", "uidil, 2026 (docs/methods/gail-filter.md)",
-                          lambda cfg: fgan_loss("js"), _js_reward, weights=WeightsSpec(from_demos=score_weights),
+                          lambda cfg: fgan_loss("js"), _js_reward,
+                          weights=WeightsSpec(from_demos=score_weights, sample_kept=True),
                           reads=("scorer", "score_steps", "keep_share")),
     "gail-weight": Method("gail-weight", "GAIL with each demonstration weighted by its episode's score (scores "
                           "without labels, --scorer, --score-temperature), 2IWIL's weighted loss",
