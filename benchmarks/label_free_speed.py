@@ -4,7 +4,7 @@ Each method trains ``--steps`` environment steps on HalfCheetah-v5 from the UID 
 files (imported into a temporary file), at the defaults but with evaluation effectively off, one torch
 thread, and the runs one after the other in this process; reported: ``steps_per_second`` of each run's
 summary (environment steps per second of training time), the scoring time before training (from the
-wall time minus training and evaluation time), and the ratio to GAIL's.
+whole call's wall time, which includes it), and the ratio to GAIL's.
 
 Target (issue 24): every new online method trains at >= 80% of GAIL's steps/s.
 
@@ -21,6 +21,7 @@ import argparse
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 METHODS = ("gail", "gail-filter", "gail-weight")
@@ -47,11 +48,12 @@ def main(argv: list[str] | None = None) -> int:
         for method in METHODS:
             cfg = TrainConfig(method=method, demos=str(demos), steps=args.steps, out=str(Path(tmp) / method),
                               eval_every=10 * args.steps, torch_threads=1)
+            t0 = time.perf_counter()
             s = train_run(cfg, progress=False)
+            wall = time.perf_counter() - t0
             speed[method] = float(s["steps_per_second"])
-            setup = s["wall_seconds"] - s["train_seconds"] - s["eval_seconds"]
-            print(f"{method}: {speed[method]:,.0f} steps/s over {s['steps']:,} steps; setup (scoring, workers) "
-                  f"{setup:.1f} s", flush=True)
+            print(f"{method}: {speed[method]:,.0f} steps/s over {s['steps']:,} steps; the whole call {wall:.1f} s "
+                  f"(with the one-time scoring of the demonstrations)", flush=True)
     base = speed["gail"]
     print(f"gail {base:,.0f} steps/s; " + "; ".join(f"{m} {speed[m]:,.0f} (ratio {speed[m] / base:.2f})"
                                                   for m in METHODS[1:]))
