@@ -138,6 +138,7 @@ def test_uid_demos_score_writes_the_column_and_prints_the_correlation(tmp_path):
     res = uid("demos", "score", path, "--out", tmp_path / "scored.h5", "--steps", "300")
     assert res.exit_code == 0, res.output
     assert "Spearman" in res.output and "xi0.0" in res.output
+    assert "sources' mean scores with their returns (over the whole file): 1.000" in res.output
     got = load_scores(tmp_path / "scored.h5")["bc-likelihood"]
     assert got["transition"].shape == (800,) and got["episode"].shape == (8,)
     assert got["info"]["spearman_with_returns"] > 0.9

@@ -377,7 +377,8 @@ def score_(
     import torch
 
     torch.set_num_threads(1)  # small networks: one thread is the fastest, and leaves the other cores be
-    demos = build_training_set(load(path), mixing)
+    whole = load(path)
+    demos = build_training_set(whole, mixing)
     spec = task_spec(demos.task) if demos.task else None
     low, high = (spec.action_low, spec.action_high) if spec is not None else (-np.inf, np.inf)
     scores = score(demos, by, low, high, run=run, steps=steps, seed=seed)
@@ -386,14 +387,25 @@ def score_(
     save_scores(out, by, scores.transition, scores.episode,
                 {"scorer": by, "run": None if run is None else str(run), "steps": steps, "seed": seed,
                  "mixing": mixing, "spearman_with_returns": None if np.isnan(rho) else rho})
-    table = Table("source (hidden)", "transitions", "episodes", "mean return", "mean score",
+    table = Table("source (hidden)", "transitions", "episodes", "file's mean return", "mean score",
                   title=f"{path}: {by} scores ({mixing} rows; sources and returns shown for analysis only)")
     ep_src = demos.episode_sources()
+    file_returns = {r["name"]: r["mean_return"] for r in whole.source_table()}
+    pairs = []
     for i, row in enumerate(demos.source_table()):
         rows = demos.source == i
-        table.add_row(row["name"], str(row["transitions"]), str(row["episodes"]), _fmt(row["mean_return"]),
-                      f"{scores.transition[rows].mean():.3f}" if rows.any() else "-")
+        mean = float(scores.transition[rows].mean()) if rows.any() else float("nan")
+        ret = file_returns.get(row["name"])
+        table.add_row(row["name"], str(row["transitions"]), str(row["episodes"]), _fmt(ret),
+                      "-" if np.isnan(mean) else f"{mean:.3f}")
+        if ret is not None and not np.isnan(mean):
+            pairs.append((mean, ret))
     _console().print(table)
+    if len(pairs) >= 3:
+        from scipy.stats import spearmanr
+
+        typer.echo(f"Spearman correlation of the {len(pairs)} sources' mean scores with their returns (over the "
+                   f"whole file): {spearmanr(*zip(*pairs))[0]:.3f}")
     share = ("" if ep_src.size == 0 else
              f"; the best-scoring episode is from {demos.source_names[int(ep_src[int(np.argmax(scores.episode))])]}")
     typer.echo(f"Spearman correlation of the {scores.episode.size} episode scores with the hidden episode returns: "
