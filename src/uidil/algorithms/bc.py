@@ -86,6 +86,12 @@ def _as_arrays(obs: Any, act: Any) -> tuple[np.ndarray, np.ndarray]:
     return o, a
 
 
+def effective_sample_fraction(w: np.ndarray) -> float:
+    """(sum w)^2 / (N sum w^2) of weights ``w`` [N]: 1 when all are equal, 1/N when one holds all."""
+    w = np.asarray(w, dtype=np.float64)
+    return float(w.sum() ** 2 / (w.size * np.square(w).sum()))
+
+
 def _check_weights(weights: Any, n: int) -> np.ndarray:
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
     if w.shape != (n,):
@@ -306,7 +312,7 @@ def fit_bcnd(make_policy: Callable[[], GaussianPolicy], obs: np.ndarray, act: np
                              weights=None if weights is None else weights[r], seed=member_seed)
             losses.append(metrics["bc/loss"])
             new.append(policy)
-        ess = 1.0 if weights is None else float(weights.sum() ** 2 / (n * np.square(weights).sum()))
+        ess = 1.0 if weights is None else effective_sample_fraction(weights)
         record = {"round": float(m), "bcnd/loss": float(np.mean(losses)), "bcnd/weight_ess": ess}
         history.append(record)
         members = new

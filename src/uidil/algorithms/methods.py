@@ -153,6 +153,7 @@ def score_weights(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor) -> tu
     ``score_temperature`` (weight); rescaled to mean 1."""
     import numpy as np
 
+    from uidil.algorithms.bc import effective_sample_fraction
     from uidil.algorithms.scoring import episode_weights, scores_for, top_episodes
     from uidil.envs.registry import task_spec
 
@@ -164,9 +165,8 @@ def score_weights(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor) -> tu
         w /= w.mean()
     else:
         w = episode_weights(demos, scores, cfg.score_temperature)
-    ess = float(w.sum() ** 2 / (w.size * np.square(w).sum()))
     return (torch.as_tensor(w, dtype=torch.float32, device=demo_x.device),
-            {"score/weight_ess": ess, "score/kept_share": float((w > 0).mean())})
+            {"score/weight_ess": effective_sample_fraction(w), "score/kept_share": float((w > 0).mean())})
 
 
 def _prepare(name: str):

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from uidil.algorithms.bc import EnsemblePolicy, fit_bc, fit_bcnd
+from uidil.algorithms.bc import EnsemblePolicy, effective_sample_fraction, fit_bc, fit_bcnd
 from uidil.algorithms.methods import get_method
 from uidil.algorithms.progress import ProgressReporter
 from uidil.config import TrainConfig
@@ -177,5 +177,4 @@ def fit_bc_weight_method(job: OfflineJob) -> dict[str, Any]:
     from uidil.algorithms.scoring import episode_weights
 
     w = episode_weights(job.demos, _scores(job), job.cfg.score_temperature)
-    ess = float(w.sum() ** 2 / (w.size * np.square(w).sum()))
-    return _fit_one(job, job.obs, job.act, weights=w, extra={"score/weight_ess": ess})
+    return _fit_one(job, job.obs, job.act, weights=w, extra={"score/weight_ess": effective_sample_fraction(w)})
