@@ -254,3 +254,24 @@ def test_gail_filter_draws_its_discriminator_batches_from_the_kept_pairs_only(d2
                                                                                         extra))[1]
     adv.update_discriminator(disc_input(demos.observations[:32], demos.actions[:32]))
     assert len(seen) == 3 and all(bool((w > 0).all()) for w in seen)
+
+
+def test_bc_ensemble_trains_distinct_clones_and_plays_their_mean(d2_demos, tmp_path):
+    import torch
+
+    from uidil.algorithms.run import train_run
+    from uidil.api import load_policy
+    from uidil.config import TrainConfig
+    from uidil.nets import NumpyActor
+
+    out = tmp_path / "e"
+    train_run(TrainConfig.from_preset("fast", method="bc", bc_ensemble=3, demos=str(d2_demos), out=str(out)),
+              progress=False)
+    state = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    assert len(state["ensemble"]) == 3
+    first = [t for t in state["ensemble"][0].values()][0]
+    assert not torch.equal(first, [t for t in state["ensemble"][1].values()][0])  # own seeds
+    policy = load_policy(out)
+    obs = np.random.default_rng(0).normal(size=(5, policy.obs_dim)).astype(np.float32)
+    means = np.mean([NumpyActor(p).mean_action(obs) for p in policy.networks], axis=0)
+    np.testing.assert_allclose(policy.predict(obs)[0], means, rtol=1e-5, atol=1e-6)

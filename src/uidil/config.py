@@ -88,6 +88,9 @@ class TrainConfig:
                                        "consecutive rows) held out to stop cloning at the best held-out likelihood; "
                                        "0 trains the whole budget (default: 0 for bc, 0.2 for bc-filter and "
                                        "bc-weight).", "method", low=0.0, high=1.0, open_high=True)
+    bc_ensemble: int = setting(1, "bc, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
+                               "minibatches), played as the mean of their mean actions; 1 is one policy.", "method",
+                               low=1)
     scorer: str = setting("bc-likelihood", "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
                           "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
                           "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).", "method")

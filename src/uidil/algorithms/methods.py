@@ -320,7 +320,7 @@ METHODS: dict[str, Method] = {
     "rl": Method("rl", "Reinforcement learning on the environment's own reward (experts: 'uid expert train')",
                  "Schulman et al. 2015 (TRPO), 2017 (PPO)", None, None, family="rl"),
     "bc": Method("bc", "Behavioural cloning: maximum likelihood of the demonstrated actions", "Pomerleau 1991",
-                 None, None, family="offline", reads=("bc_steps", "bc_holdout"), fit=_offline_fit("bc"),
+                 None, None, family="offline", reads=("bc_steps", "bc_holdout", "bc_ensemble"), fit=_offline_fit("bc"),
                  defaults=(("bc_holdout", 0.0),)),
     "bcnd": Method("bcnd", "BC from noisy demonstrations: an ensemble reweighted by its own action likelihood, "
                    "iterated", "Sasaki & Yamashina, ICLR 2021", None, None, family="offline", reads=("bc_steps",),
@@ -328,12 +328,12 @@ METHODS: dict[str, Method] = {
     "bc-filter": Method("bc-filter", "BC on the best-scoring episodes (scores without labels, --scorer), "
                         "keeping --keep-share of the transitions", "uidil, 2026 (docs/methods/bc-filter.md)",
                         None, None, family="offline", fit=_offline_fit("bc_filter"),
-                        reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "keep_share"),
+                        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "keep_share"),
                         defaults=(("bc_holdout", 0.2),)),
     "bc-weight": Method("bc-weight", "BC with every pair weighted by its episode's score (scores without labels, "
                         "--scorer, --score-temperature)", "uidil, 2026 (docs/methods/bc-filter.md)",
                         None, None, family="offline", fit=_offline_fit("bc_weight"),
-                        reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "score_temperature"),
+                        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "score_temperature"),
                         defaults=(("bc_holdout", 0.2),)),
     "gail-filter": Method("gail-filter", "GAIL whose demonstrations are the best-scoring episodes (scores without "
                           "labels, --scorer, --keep-share)", "uidil, 2026 (docs/methods/gail-filter.md)",

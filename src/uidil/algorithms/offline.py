@@ -128,18 +128,39 @@ def holdout_rows(n: int, share: float, seed: int, block: int = HOLDOUT_BLOCK) ->
 
 def _fit_one(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None = None,
              extra: dict[str, float] | None = None) -> dict[str, Any]:
-    policy = job.make_policy()
+    """BC on (obs, act[, weights]) with the job's holdout; ``bc_ensemble`` = K > 1 trains K clones, clone k
+    with seed (seed, k) (its initialisation and minibatches; the same held-out rows), and plays the mean of
+    their mean actions (:class:`EnsemblePolicy`). Only the last clone's fit is evaluated along the way, as
+    the ensemble of the clones so far."""
     more = extra or {}
     steps, every = job.cfg.bc_steps, job.every
+    k_total = int(job.cfg.bc_ensemble)
     held = holdout_rows(len(obs), float(job.cfg.bc_holdout or 0.0), job.cfg.seed)
     validation = (obs[held], act[held]) if held.any() else None
     if validation is not None:
         obs, act = obs[~held], act[~held]
         weights = None if weights is None else weights[~held]
-    fit_bc(policy, obs, act, steps=steps, seed=job.cfg.seed, eval_every=every, weights=weights, validation=validation,
-           callback=lambda step, m: job.evaluate(step, NumpyActor(policy), {**m, **more},
-                                                 {"policy": policy.state_dict()}, final=step + every > steps))
-    return {"policy": policy.state_dict()}
+    done: list[GaussianPolicy] = []
+    for k in range(k_total):
+        seed = job.cfg.seed if k == 0 else int(np.random.SeedSequence([job.cfg.seed, k]).generate_state(1)[0])
+        torch.manual_seed(seed)
+        policy = job.make_policy()
+        last = k == k_total - 1
+
+        def callback(step: int, m: dict[str, float], policy: GaussianPolicy = policy) -> None:
+            members = [*done, policy]
+            actor = NumpyActor(policy) if len(members) == 1 else EnsemblePolicy(members)
+            state = {"policy": policy.state_dict()}
+            if len(members) > 1:
+                state["ensemble"] = [p.state_dict() for p in members]
+            job.evaluate(step, actor, {**m, **more}, state, final=step + every > steps)
+
+        fit_bc(policy, obs, act, steps=steps, seed=seed, eval_every=every if last else 0, weights=weights,
+               validation=validation, callback=callback if last else None)
+        done.append(policy)
+    if k_total == 1:
+        return {"policy": done[0].state_dict()}
+    return {"policy": done[0].state_dict(), "ensemble": [p.state_dict() for p in done]}
 
 
 def fit_bc_method(job: OfflineJob) -> dict[str, Any]:
