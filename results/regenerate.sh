@@ -2,7 +2,7 @@
 # Regenerate the results folders from their specs: uid sweep (resumable: run it again after an
 # interruption and it continues where it stopped), then uid report. From the repository root, with
 # ../shared/data present. Sweep folders (checkpoints, TensorBoard files) go to sweeps/ (not committed);
-# each report keeps its runs' config.json / metrics.jsonl / summary.json under results/<name>/runs/, and
+# each report keeps its runs' config.json / metrics.jsonl.xz / summary.json under results/<name>/runs/, and
 # each sweep takes those finished runs back with --reuse (a new machine trains only what is missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -18,6 +18,7 @@ from uidil.data import Demonstrations, save
 from uidil.envs.toy import TASK_ID, scripted_demos
 from uidil.experiments.spec import load_spec
 from uidil.experiments.sweep import read_plan, run_sweep, sweep_status
+from uidil.runs import RunDir
 
 from helpers import RESUMABLE_SETTINGS, ScriptedBackend, wait_for_step
 
@@ -84,6 +85,15 @@ def test_local_sweep_runs_skips_and_reports_status(tmp_path, toy_demos):
     assert (rep / "table2.md").exists() and len(list((rep / "runs").rglob("summary.json"))) == 4
     assert not (rep / "runs" / "still-going").exists() and "1 unfinished not kept" in res.output
     assert not list((rep / "runs").rglob("*.pt"))
+    # kept compressed (metrics.jsonl.xz, 7 significant digits), read back by the report as they were
+    assert not list((rep / "runs").rglob("metrics.jsonl")) and len(list((rep / "runs").rglob("metrics.jsonl.xz"))) == 4
+    for name in plan:
+        live, kept = RunDir(out / name).read_metrics(), RunDir(rep / "runs" / name).read_metrics()
+        assert [r["step"] for r in kept] == [r["step"] for r in live]
+        assert [r["eval/return_mean"] for r in kept] == pytest.approx([r["eval/return_mean"] for r in live], rel=1e-6)
+    again = tmp_path / "again"
+    assert runner.invoke(app, ["report", str(rep / "runs"), "--out", str(again)]).exit_code == 0
+    assert (again / "table2.md").read_text() == (rep / "table2.md").read_text()
 
 
 def test_a_changed_spec_never_overwrites_finished_runs(tmp_path, toy_demos):
@@ -196,6 +206,9 @@ def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the
             assert {**a, "demos": None, "settings": None} == {**b, "demos": None, "settings": None}
             assert a["settings"] == {**b["settings"], "demos": str(plan_demos(out, name).resolve())}
             assert not (out / name / "log.txt").exists()
+            # plain metrics again (a sweep folder's runs append to them), the kept rows
+            assert (out / name / "metrics.jsonl").exists() and not (out / name / "metrics.jsonl.xz").exists()
+            assert RunDir(out / name).read_metrics() == RunDir(rep / "runs" / name).read_metrics()
             # the reused run names this sweep's demonstration file, and says where it came from
             cfg = json.loads((out / name / "config.json").read_text())
             assert cfg["demos"] == str(plan_demos(out, name).resolve())
@@ -243,3 +256,21 @@ def test_kept_runs_of_roots_with_the_same_name_do_not_overwrite_each_other(tmp_p
     kept = sorted((tmp_path / "kept").rglob("summary.json"))
     assert [json.loads(p.read_text())["final_return"] for p in kept] == [2.0, 1.0]
     assert {p.relative_to(tmp_path / "kept").parts[0] for p in kept} == {"table2", "recipe"}
+
+
+def test_a_kept_runs_metrics_are_read_appended_and_refused_when_corrupt(tmp_path):
+    from uidil.errors import UidError
+    from uidil.runs import kept_metrics
+
+    run = RunDir(tmp_path / "r")
+    run.path.mkdir()
+    rows = '{"step": 1, "eval/return_mean": 0.12345678912}\n{"step": 2, "eval/return_mean": 3.0}\n{"step": 3, "eval/ret'
+    (run.path / "metrics.jsonl.xz").write_bytes(kept_metrics(rows))
+    assert kept_metrics(rows) == kept_metrics(rows)  # the same bytes for the same rows
+    assert run.read_metrics() == [{"step": 1, "eval/return_mean": 0.1234568}, {"step": 2, "eval/return_mean": 3.0}]
+    run.append_metrics({"step": 4})  # a resumed run appends to plain metrics
+    assert not (run.path / "metrics.jsonl.xz").exists() and [r["step"] for r in run.read_metrics()] == [1, 2, 4]
+    (run.path / "metrics.jsonl").unlink()
+    (run.path / "metrics.jsonl.xz").write_bytes(b"not xz")
+    with pytest.raises(UidError, match="not a readable xz file"):
+        run.read_metrics()

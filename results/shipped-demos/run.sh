@@ -28,6 +28,7 @@ uid demos collect "$expert" --kind d1 --transitions 5000 --seed 0 --out "$datase
   --overwrite --quiet
 # keep the expert's small files (checkpoint list with returns, metrics, config, summary) beside this script
 rm -rf "$here/expert-halfcheetah-v5" && mkdir -p "$here/expert-halfcheetah-v5"
-cp "$expert"/{config.json,expert.json,metrics.jsonl,summary.json} "$here/expert-halfcheetah-v5/"
+cp "$expert"/{config.json,expert.json,summary.json} "$here/expert-halfcheetah-v5/"
+python -c "import sys; from uidil.runs import kept_metrics; sys.stdout.buffer.write(kept_metrics(open(sys.argv[1]).read()))" "$expert/metrics.jsonl" > "$here/expert-halfcheetah-v5/metrics.jsonl.xz"
 { uid demos info "$datasets/halfcheetah-v5-d2.h5"; uid demos info "$datasets/halfcheetah-v5-d1.h5"; } > "$here/info.txt"
 cat "$here/info.txt"

@@ -27,7 +27,7 @@ from stability import rows as run_rows  # noqa: E402
 
 def standing(run: Path) -> int | None:
     """How many of the run's last 100 evaluations stood still (None where its folder is gone)."""
-    got = run_rows(run) if (run / "metrics.jsonl").is_file() else []
+    got = run_rows(run) if (run / "config.json").is_file() else []
     return got[0]["standing"] if got else None
 
 

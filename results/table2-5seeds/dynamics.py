@@ -13,18 +13,19 @@ writes it to --out (default: dynamics.md beside this script when RUNS_DIR is the
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
+
+from uidil.runs import RunDir
 
 WINDOWS = [(0, 500_000), (500_000, 1_000_000), (1_000_000, 1_500_000), (1_500_000, 2_000_000)]
 PAIRS = [("uid-gail", "gail"), ("uid-wail", "wail")]
 
 
 def load(run: Path) -> list[dict]:
-    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()]
+    return RunDir(run).read_metrics()  # metrics.jsonl or a kept run's metrics.jsonl.xz
 
 
 def window_mean(rows: list[dict], key: str, lo: float, hi: float) -> float:
@@ -39,7 +40,7 @@ def tail(rows: list[dict], key: str, n: int = 40) -> float:
 
 def cell_runs(root: Path) -> dict[tuple[str, str, str], list[list[dict]]]:
     out: dict[tuple[str, str, str], list[list[dict]]] = {}
-    for m in sorted(root.glob("*/*/*/seed*/metrics.jsonl")):
+    for m in sorted(root.glob("*/*/*/seed*/config.json")):
         task, demos, method = m.parts[-5:-2]
         out.setdefault((task, demos, method), []).append(load(m.parent))
     return out

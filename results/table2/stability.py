@@ -12,16 +12,17 @@ window (the stochastic policy), and, over the same window, the mean GAIL-type re
 
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 from pathlib import Path
 
+from uidil.runs import RunDir
+
 
 def rows(runs: Path) -> list[dict]:
     out = []
-    for f in sorted(runs.rglob("metrics.jsonl")):
-        lines = [json.loads(x) for x in f.read_text().splitlines() if x.strip()]
+    for f in sorted(runs.rglob("config.json")):  # metrics.jsonl or a kept run's metrics.jsonl.xz
+        lines = RunDir(f.parent).read_metrics()
         ev = [x for x in lines if "eval/return_mean" in x][-100:]
         if not ev or "Walker2d" not in str(f):
             continue

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__version__ = "0.1.0"
+from uidil.version import __version__
 
 __all__ = ["Demonstrations", "Policy", "TrainConfig", "UidError", "__version__", "load_demonstrations",
            "load_policy", "train"]

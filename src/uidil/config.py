@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from uidil.errors import UidError, unknown_name
+from uidil.version import RECORD_SCHEMA, record_stamp
 
 #: Who reads a field: every run; methods that take demonstrations; the online generator learner
 #: (adversarial, reward-learning and RL methods); the adversarial discriminator; or the methods
@@ -147,7 +148,8 @@ class TrainConfig:
     preset: str = setting("paper", "paper (defaults) or fast (tiny budget: runs in seconds).")
 
     def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
+        """``config.json``: every field, with uidil's version and the record schema (:mod:`uidil.version`)."""
+        return json.dumps({**dataclasses.asdict(self), **record_stamp()}, indent=2, sort_keys=True)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
@@ -156,6 +158,11 @@ class TrainConfig:
         ``None`` there comes from a run made before the defaults changed (gradient penalty 0 for
         GAIL-type, critic unbounded for WAIL) and reads as the value that run used."""
         d = dict(d)
+        schema = d.pop("schema", None)
+        d.pop("uidil_version", None)
+        if isinstance(schema, int) and schema > RECORD_SCHEMA:
+            raise UidError(f"this configuration was written with record schema {schema}, newer than this uidil's "
+                           f"({RECORD_SCHEMA}): upgrade uidil to read it")
         method = d.get("method", "uid-gail")
         for name, legacy in LEGACY_DEFAULTS.items():
             if name in d and d[name] is None and method in legacy:

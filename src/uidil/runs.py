@@ -25,6 +25,35 @@ from uidil.errors import UidError
 from uidil.fileio import atomic_path, disk_full
 
 LOCK_FILE = ".lock"
+#: a finished run's metrics as a study keeps them (``uid report --keep-runs``, :func:`kept_metrics`): xz of
+#: ``metrics.jsonl`` with numbers at 7 significant digits, read the same way (:meth:`RunDir.read_metrics`);
+#: a run that trains on writes ``metrics.jsonl``
+METRICS_KEPT = "metrics.jsonl.xz"
+#: significant digits of a kept run's numbers: float32's (the losses are float32; a return's 7th digit is
+#: far below the spread of a seed)
+KEPT_DIGITS = 7
+
+
+def kept_metrics(text: str) -> bytes:
+    """``metrics.jsonl`` text as a study keeps it: every float at :data:`KEPT_DIGITS` significant digits,
+    xz-compressed (the same bytes for the same rows). Rows that do not parse (a line cut by an
+    interruption) are dropped, as :meth:`RunDir.read_metrics` drops them."""
+    import lzma
+
+    def short(v: Any) -> Any:
+        return float(f"{v:.{KEPT_DIGITS}g}") if isinstance(v, float) and math.isfinite(v) else v
+
+    rows = []
+    for line in text.splitlines():
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(row, dict):
+            rows.append(json.dumps({k: short(v) for k, v in row.items()}) + "\n")
+    return lzma.compress("".join(rows).encode(), preset=9)
+#: the small files of a finished run: what a report keeps and a sweep takes back (``--reuse``)
+RUN_FILES = ("config.json", "metrics.jsonl", METRICS_KEPT, "summary.json", "expert.json", "reused.json")
 #: run folders this process holds the lock of (resolved path -> file descriptor)
 _HELD: dict[str, int] = {}
 
@@ -218,21 +247,36 @@ class RunDir:
             raise UidError(f"cannot make the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
         self.acquire()  # held until the process ends or the trainer releases it
         if overwrite:
-            for p in (self.metrics_path, self.summary_path, self.checkpoint_path, self.best_path, self.progress_path):
+            for p in (self.metrics_path, self.path / METRICS_KEPT, self.summary_path, self.checkpoint_path,
+                      self.best_path, self.progress_path):
                 p.unlink(missing_ok=True)
             shutil.rmtree(self.tensorboard_path, ignore_errors=True)
         atomic_write_text(self.config_path, config_json + "\n")
 
     def append_metrics(self, row: dict[str, Any]) -> None:
+        self.unpack_metrics()
         with open(self.metrics_path, "a") as f:
             f.write(json.dumps(row) + "\n")
             f.flush()
 
+    def metrics_text(self) -> str:
+        """The metrics rows as text: ``metrics.jsonl``, or ``metrics.jsonl.xz`` (a kept run) when there is no
+        plain file; empty when neither exists."""
+        if self.metrics_path.exists():
+            return self.metrics_path.read_text()
+        gz = self.path / METRICS_KEPT
+        if gz.exists():
+            import lzma
+
+            try:
+                return lzma.decompress(gz.read_bytes()).decode()
+            except (lzma.LZMAError, EOFError, UnicodeDecodeError) as exc:
+                raise UidError(f"{gz} is not a readable xz file ({exc}); restore it from git or remake the run") from None
+        return ""
+
     def read_metrics(self) -> list[dict[str, Any]]:
-        if not self.metrics_path.exists():
-            return []
         rows = []
-        for line in self.metrics_path.read_text().splitlines():
+        for line in self.metrics_text().splitlines():
             line = line.strip()
             if line:
                 try:
@@ -241,8 +285,16 @@ class RunDir:
                     continue
         return rows
 
+    def unpack_metrics(self) -> None:
+        """A kept run's ``metrics.jsonl.xz`` as ``metrics.jsonl`` (before a run appends to it)."""
+        gz = self.path / METRICS_KEPT
+        if gz.exists() and not self.metrics_path.exists():
+            atomic_write_text(self.metrics_path, self.metrics_text())
+            gz.unlink()
+
     def truncate_metrics(self, max_step: int) -> None:
         """Drop rows logged after ``max_step`` (used when resuming from an earlier checkpoint)."""
+        self.unpack_metrics()
         rows = [r for r in self.read_metrics() if r.get("step", 0) <= max_step]
         atomic_write_text(self.metrics_path, "".join(json.dumps(r) + "\n" for r in rows))
 

@@ -32,6 +32,7 @@ from uidil.errors import UidError, unknown_name
 from uidil.objectives.losses import CORRECTIONS, check_alpha
 from uidil.rl import LEARNERS
 from uidil.runs import RunDir, atomic_write_text
+from uidil.version import record_stamp
 
 DISC_ACTIONS = ("clip", "raw")
 POLICY_MEANS = ("linear", "tanh")
@@ -204,7 +205,7 @@ def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstration
         "mixing": cfg.mixing, "env_kwargs": cfg.env_kwargs,
         "settings": settings_read(cfg),
         "demo_sources": demo_sources(labelled, whole) if labelled is not None else None,
-        "versions": _versions(), "host_cpus": os.cpu_count(),
+        "versions": _versions(), "host_cpus": os.cpu_count(), **record_stamp(),
     }
     return summary
 

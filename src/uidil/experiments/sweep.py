@@ -36,7 +36,7 @@ from uidil.algorithms.reads import fields_read
 from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig
 from uidil.errors import UidError
 from uidil.experiments.spec import Run, Spec, family, safe
-from uidil.runs import atomic_write_text
+from uidil.runs import METRICS_KEPT, RUN_FILES, RunDir, atomic_write_text
 
 PLAN = "sweep.json"
 STATUS = "sweep-status.json"
@@ -212,7 +212,6 @@ def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
 
 
 #: The small files of a finished run: what ``uid report --keep-runs`` keeps, and what a reused run copies.
-RUN_FILES = ("config.json", "metrics.jsonl", "summary.json", "expert.json", "reused.json")
 REUSED = "reused.json"
 
 
@@ -264,8 +263,10 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             tmp.mkdir(parents=True)
             here_demos = str(Path(cfg.demos).resolve()) if cfg.demos else stored.get("demos")
             for f in RUN_FILES:
-                if (d / f).exists() and f not in ("config.json", "summary.json", REUSED):
+                if (d / f).exists() and f not in ("config.json", "summary.json", REUSED, METRICS_KEPT):
                     shutil.copyfile(d / f, tmp / f)
+            if not (d / "metrics.jsonl").exists() and (d / METRICS_KEPT).exists():  # a kept run: plain again
+                (tmp / "metrics.jsonl").write_text(RunDir(d).metrics_text())
             # the run's records name this sweep's demonstration file (the same training set, checked above)
             if summary.get("demos") is not None:
                 summary["demos"] = here_demos

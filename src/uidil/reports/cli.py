@@ -14,7 +14,7 @@ from rich.table import Table
 
 from uidil.cli_demos import friendly
 from uidil.errors import UidError
-from uidil.experiments.sweep import RUN_FILES
+from uidil.runs import METRICS_KEPT, RUN_FILES, RunDir, kept_metrics
 
 
 def _pm(ms: tuple[float, float, int] | list | None) -> str:
@@ -31,7 +31,7 @@ def report_command(
     out: Annotated[Path, typer.Option("--out", help="Folder for the report (summary.csv, table2.md, curves/, ...).")
                    ] = Path("report"),
     title: Annotated[str, typer.Option("--title", help="Title of the report and its figures.")] = "",
-    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics.jsonl, summary.json "
+    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics (metrics.jsonl.xz, numbers at 7 significant digits), summary.json "
                                             "(and an expert's expert.json) "
                                             "into OUT/runs/ (small files: the report can be remade from OUT "
                                             "alone; checkpoints and TensorBoard files stay where they are).")
@@ -111,8 +111,14 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
                 continue
             rel = run.relative_to(root) if len(roots) == 1 else names[root] / run.relative_to(root)
             for name in RUN_FILES:
+                if name in ("metrics.jsonl", METRICS_KEPT):
+                    continue
                 if (run / name).exists():
                     with atomic_path(dest / rel / name) as tmp:
                         tmp.write_bytes((run / name).read_bytes())
+            text = RunDir(run).metrics_text()  # kept compressed (the same bytes for the same rows)
+            with atomic_path(dest / rel / METRICS_KEPT) as tmp:
+                tmp.write_bytes(kept_metrics(text))
+            (dest / rel / "metrics.jsonl").unlink(missing_ok=True)  # an older copy, now compressed
             count += 1
     return count, skipped

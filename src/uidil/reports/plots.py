@@ -28,13 +28,25 @@ def _plt():
     return plt
 
 
+def compact_png(path: str | Path) -> None:
+    """Re-encode a PNG in place with a 256-colour palette (line plots look the same at about a third of the
+    bytes: the committed figures stay small)."""
+    from PIL import Image  # matplotlib's own dependency
+
+    with Image.open(path) as im:
+        im.load()
+        small = im.convert("RGB").quantize(256)
+    small.save(path, format="PNG", optimize=True)
+
+
 def save_figure(fig: Any, out: str | Path, dpi: int = 120) -> Path:
-    """Save ``fig`` as PNG to a temporary name beside ``out``, then rename it over ``out``."""
+    """Save ``fig`` as PNG (:func:`compact_png`) to a temporary name beside ``out``, then rename it over ``out``."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.{os.getpid()}.tmp.png")
     try:
         fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
+        compact_png(tmp)
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
