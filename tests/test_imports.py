@@ -27,11 +27,12 @@ def uidil_imports(path: Path, module_level_only: bool) -> set[str]:
     return found
 
 
-def test_config_imports_nothing_of_uidil_but_its_errors():
+def test_config_imports_nothing_of_uidil_but_its_errors_and_version():
     """config.py is at the bottom: what a method reads and its defaults live on the method's row and in
     uidil.algorithms.reads, not in the configuration (a test walks every import of the file, those inside
     functions too)."""
-    assert uidil_imports(SRC / "config.py", module_level_only=False) <= {"uidil.errors"}
+    assert uidil_imports(SRC / "config.py", module_level_only=False) <= {"uidil.errors", "uidil.version"}
+    assert uidil_imports(SRC / "version.py", module_level_only=False) == set()  # a leaf itself
 
 
 def test_the_walker_sees_imports_inside_functions():

@@ -92,6 +92,10 @@ class TrainConfig:
     bc_ensemble: int = setting(1, "bc, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
                                "minibatches), played as the mean of their mean actions; 1 is one policy.", "method",
                                low=1)
+    select_clones: int = setting(3, "bc-select: clones of each kind (bc, bc-weight, bc-filter) among which it "
+                                 "chooses, with each kind's ensemble of them.", "method", low=1)
+    select_episodes: int = setting(5, "bc-select: rollouts of each candidate for its occupancy distance to the "
+                                   "best-scoring demonstrations' states.", "method", low=1)
     scorer: str = setting("bc-likelihood", "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
                           "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
                           "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).", "method")

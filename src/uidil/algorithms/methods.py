@@ -335,6 +335,13 @@ METHODS: dict[str, Method] = {
                         None, None, family="offline", fit=_offline_fit("bc_weight"),
                         reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "score_temperature"),
                         defaults=(("bc_holdout", 0.2),)),
+    "bc-select": Method("bc-select", "BC clones of every kind (all pairs, score-weighted, best-scoring episodes), "
+                        "the one chosen whose rollouts' states lie nearest the best-scoring demonstrations' (no "
+                        "reward read)", "uidil, 2026 (docs/methods/bc-select.md)", None, None, family="offline",
+                        fit=_offline_fit("bc_select"),
+                        reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "keep_share", "score_temperature",
+                               "select_clones", "select_episodes"),
+                        defaults=(("bc_holdout", 0.2),)),
     "gail-filter": Method("gail-filter", "GAIL whose demonstrations are the best-scoring episodes (scores without "
                           "labels, --scorer, --keep-share)", "uidil, 2026 (docs/methods/gail-filter.md)",
                           lambda cfg: fgan_loss("js"), _js_reward,

@@ -126,41 +126,64 @@ def holdout_rows(n: int, share: float, seed: int, block: int = HOLDOUT_BLOCK) ->
     return held
 
 
+def _split(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+    """The training rows and the held-out ones (``bc_holdout``: blocks of 50 rows, by the run's seed)."""
+    held = holdout_rows(len(obs), float(job.cfg.bc_holdout or 0.0), job.cfg.seed)
+    if not held.any():
+        return obs, act, weights, None
+    return obs[~held], act[~held], None if weights is None else weights[~held], (obs[held], act[held])
+
+
+def _clone_seed(seed: int, k: int) -> int:
+    """Clone k's seed: the run's own for k = 0, then (seed, k) drawn by a SeedSequence."""
+    return seed if k == 0 else int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+
+
+def _clone(job: OfflineJob, data: tuple, k: int,
+           on_eval: Callable[[GaussianPolicy, int, dict[str, float]], None] | None = None,
+           reseed: bool = True) -> GaussianPolicy:
+    """Clone k of ``data`` (:func:`_split`'s rows): a fresh policy (seed :func:`_clone_seed`) fitted by BC;
+    ``on_eval(policy, step, metrics)`` every ``job.every`` steps. Without ``reseed`` the initialisation
+    draws from torch's generator as it stands (a single clone: bit-identical with runs before ensembles)."""
+    obs, act, weights, validation = data
+    seed = _clone_seed(job.cfg.seed, k)
+    if reseed:
+        torch.manual_seed(seed)
+    policy = job.make_policy()
+    fit_bc(policy, obs, act, steps=job.cfg.bc_steps, seed=seed, eval_every=job.every if on_eval else 0,
+           weights=weights, validation=validation,
+           callback=None if on_eval is None else (lambda step, m: on_eval(policy, step, m)))
+    return policy
+
+
 def _fit_one(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None = None,
              extra: dict[str, float] | None = None) -> dict[str, Any]:
     """BC on (obs, act[, weights]) with the job's holdout; ``bc_ensemble`` = K > 1 trains K clones, clone k
-    with seed (seed, k) (its initialisation and minibatches; the same held-out rows), and plays the mean of
-    their mean actions (:class:`EnsemblePolicy`). Only the last clone's fit is evaluated along the way, as
-    the ensemble of the clones so far."""
+    with its own seed (:func:`_clone_seed`: its initialisation and minibatches; the same held-out rows),
+    and plays the mean of their mean actions (:class:`EnsemblePolicy`). Only the last clone's fit is
+    evaluated along the way, as the ensemble of the clones so far."""
     more = extra or {}
     steps, every = job.cfg.bc_steps, job.every
     k_total = int(job.cfg.bc_ensemble)
-    held = holdout_rows(len(obs), float(job.cfg.bc_holdout or 0.0), job.cfg.seed)
-    validation = (obs[held], act[held]) if held.any() else None
-    if validation is not None:
-        obs, act = obs[~held], act[~held]
-        weights = None if weights is None else weights[~held]
+    data = _split(job, obs, act, weights)
     done: list[GaussianPolicy] = []
+
+    def on_eval(policy: GaussianPolicy, step: int, m: dict[str, float]) -> None:
+        members = [*done, policy]
+        actor = NumpyActor(policy) if len(members) == 1 else EnsemblePolicy(members)
+        job.evaluate(step, actor, {**m, **more}, _state(members), final=step + every > steps)
+
     for k in range(k_total):
-        seed = job.cfg.seed if k == 0 else int(np.random.SeedSequence([job.cfg.seed, k]).generate_state(1)[0])
-        torch.manual_seed(seed)
-        policy = job.make_policy()
-        last = k == k_total - 1
+        done.append(_clone(job, data, k, on_eval if k == k_total - 1 else None, reseed=k_total > 1))
+    return _state(done)
 
-        def callback(step: int, m: dict[str, float], policy: GaussianPolicy = policy) -> None:
-            members = [*done, policy]
-            actor = NumpyActor(policy) if len(members) == 1 else EnsemblePolicy(members)
-            state = {"policy": policy.state_dict()}
-            if len(members) > 1:
-                state["ensemble"] = [p.state_dict() for p in members]
-            job.evaluate(step, actor, {**m, **more}, state, final=step + every > steps)
 
-        fit_bc(policy, obs, act, steps=steps, seed=seed, eval_every=every if last else 0, weights=weights,
-               validation=validation, callback=callback if last else None)
-        done.append(policy)
-    if k_total == 1:
-        return {"policy": done[0].state_dict()}
-    return {"policy": done[0].state_dict(), "ensemble": [p.state_dict() for p in done]}
+def _state(members: list[GaussianPolicy]) -> dict[str, Any]:
+    """A checkpoint's policy entries: ``policy`` (the first member) and, for more than one, ``ensemble``."""
+    if len(members) == 1:
+        return {"policy": members[0].state_dict()}
+    return {"policy": members[0].state_dict(), "ensemble": [p.state_dict() for p in members]}
 
 
 def fit_bc_method(job: OfflineJob) -> dict[str, Any]:
@@ -199,3 +222,62 @@ def fit_bc_weight_method(job: OfflineJob) -> dict[str, Any]:
 
     w = episode_weights(job.demos, _scores(job), job.cfg.score_temperature)
     return _fit_one(job, job.obs, job.act, weights=w, extra={"score/weight_ess": effective_sample_fraction(w)})
+
+
+#: the candidates' kinds of ``bc-select``: BC on every pair, on the score-weighted pairs, on the kept episodes
+SELECT_KINDS = ("bc", "bc-weight", "bc-filter")
+#: seeds of the selection rollouts start here (the evaluations' at 10,000: never the same episodes)
+SELECT_SEED = 50_000
+
+
+def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
+    """``bc-select``: ``select_clones`` clones of each kind of :data:`SELECT_KINDS` and each kind's ensemble
+    of them, the one chosen whose ``select_episodes`` rollouts lie nearest the best-scoring episodes' states
+    (:mod:`uidil.algorithms.selection`). Each candidate's criterion and, for analysis only, its rollouts'
+    mean return are in the final metrics row (``select/<kind>/<k>/criterion``, ``.../return``)."""
+    from uidil.algorithms.scoring import episode_weights, top_episodes
+    from uidil.algorithms.selection import choose, nearest_distances, occupancy_distance, state_scale
+    from uidil.envs.registry import task_spec
+    from uidil.envs.vector import record_episodes
+
+    cfg = job.cfg
+    scores = _scores(job)
+    kept = top_episodes(job.demos, scores, cfg.keep_share)
+    weights = episode_weights(job.demos, scores, cfg.score_temperature)
+    rows = {"bc": (job.obs, job.act, None), "bc-weight": (job.obs, job.act, weights),
+            "bc-filter": (job.obs[kept], job.act[kept], None)}
+    k_total, n_kinds = int(cfg.select_clones), len(SELECT_KINDS)
+    candidates: list[tuple[str, Any, dict[str, Any]]] = []
+    for i, kind in enumerate(SELECT_KINDS):
+        members = [_clone(job, _split(job, *rows[kind]), k) for k in range(k_total)]
+        candidates += [(f"{kind}/{k}", NumpyActor(p), _state([p])) for k, p in enumerate(members)]
+        if k_total > 1:
+            candidates.append((f"{kind}/ensemble", EnsemblePolicy(members), _state(members)))
+        job.evaluate(round(cfg.bc_steps * (i + 1) / (n_kinds + 1)), candidates[-1][1],
+                     {"select/kind": float(i)}, candidates[-1][2])
+    horizon = task_spec(cfg.task, cfg.env_kwargs).max_episode_steps
+    reference = job.obs[kept]
+    scale = state_scale(job.obs)
+    venv = SerialVecEnv(cfg.task, cfg.select_episodes, cfg.env_kwargs)
+    visits, returns = [], []
+    env_steps = 0
+    try:
+        for _, actor, _ in candidates:
+            states, rets, lengths = record_episodes(venv, actor, cfg.seed + SELECT_SEED)
+            visits.append([nearest_distances(s, reference, scale) for s in states])
+            returns.append(float(rets.mean()))
+            env_steps += int(lengths.sum())
+    finally:
+        venv.close()
+    d_max = max(float(d.max()) for v in visits for d in v)
+    criteria = [occupancy_distance(v, horizon, d_max) for v in visits]
+    best = choose(criteria)
+    name, actor, state = candidates[best]
+    metrics: dict[str, float] = {"select/chosen": float(best), "select/criterion": criteria[best],
+                                 "select/env_steps": float(env_steps), "select/d_max": d_max,
+                                 "score/kept_share": kept.size / job.demos.n}
+    for (cname, _, _), c, r in zip(candidates, criteria, returns, strict=True):
+        metrics[f"select/{cname}/criterion"] = c
+        metrics[f"select/{cname}/return"] = r  # analysis only: the choice above never read it
+    job.evaluate(cfg.bc_steps, actor, metrics, state, final=True)
+    return {**state, "selected": name}
