@@ -57,7 +57,6 @@ The last line is always ``table2 80x5M: paper H1 h, tail H2 h``.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import platform
 import sys

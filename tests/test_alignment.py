@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from uidil.data import Demonstrations, import_uid_h5, load, save
+from uidil.data import Demonstrations, import_uid_h5, load
 from uidil.data.alignment import realign, replay_check, shift_actions, verdict
 from uidil.errors import UidError
 

@@ -7,9 +7,9 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+from uidil.algorithms.reads import fields_read, settings_read
 from uidil.cli import app
 from uidil.cli_config import option_name
-from uidil.algorithms.reads import fields_read, settings_read
 from uidil.config import FIELDS, TrainConfig
 
 runner = CliRunner()

@@ -18,11 +18,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from helpers import RESUMABLE_SETTINGS, ScriptedBackend, wait_for_step
 from uidil.cli import app
 from uidil.data import Demonstrations, save
 from uidil.envs.toy import TASK_ID, scripted_demos
-
-from helpers import RESUMABLE_SETTINGS, ScriptedBackend, wait_for_step
 
 runner = CliRunner()
 

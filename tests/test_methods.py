@@ -363,11 +363,10 @@ def test_icgail_extra_inputs_reach_the_loss():
     scores it in the same forward pass: the loss equals icgail_loss on those logits."""
     from uidil.algorithms.methods import icgail_inputs
     from uidil.config import TrainConfig
+    from uidil.data import Demonstrations
     from uidil.envs.toy import scripted_demos
     from uidil.objectives import on_logits
     from uidil.objectives.icgail import icgail_logit_loss, icgail_loss
-
-    from uidil.data import Demonstrations
 
     demos = Demonstrations.concatenate([scripted_demos(2, 0.0, seed=1, name="good"),
                                         scripted_demos(2, 1.0, seed=2, name="bad")])

@@ -17,9 +17,8 @@ from uidil.errors import UidError
 
 minari = pytest.importorskip("minari", reason='Minari is not installed: pip install -e ".[minari]"')
 
-from uidil.data.minari_io import export_minari, import_minari  # noqa: E402
-
 from helpers import assert_same_demos  # noqa: E402
+from uidil.data.minari_io import export_minari, import_minari  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

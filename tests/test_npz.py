@@ -8,11 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import assert_same_demos  # noqa: E402
 from uidil.data import Demonstrations, import_uid_h5
 from uidil.data.npz_io import export_npz, import_npz
 from uidil.errors import UidError
-
-from helpers import assert_same_demos  # noqa: E402
 
 
 def small(rewards: bool = True) -> Demonstrations:
@@ -148,7 +147,7 @@ def test_the_command_line_exports_and_imports_npz(tmp_path):
     from typer.testing import CliRunner
 
     from uidil.cli import app
-    from uidil.data import load, save
+    from uidil.data import load
     from uidil.quickstart import shipped_dataset
 
     runner = CliRunner()

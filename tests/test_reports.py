@@ -12,8 +12,7 @@ import scipy.stats
 import typer
 from typer.testing import CliRunner
 
-from uidil.reports import collect_summaries, make_report, plot_learning_curves, write_summary_csv
-from uidil.reports import paper, stats
+from uidil.reports import collect_summaries, make_report, paper, plot_learning_curves, stats, write_summary_csv
 from uidil.reports.cli import report_command
 from uidil.reports.groups import collect
 from uidil.reports.plots import cell_curves, figure1_data, figure3_data, figure3_markdown, plot_source_verdicts

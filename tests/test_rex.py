@@ -230,7 +230,6 @@ def test_a_resumed_trex_run_keeps_its_reward_instead_of_fitting_a_new_one(tmp_pa
     """The learned reward goes into the checkpoint: resuming (on another machine, where a new fit can
     differ) optimises the reward the run started with, and does not fit again."""
     import json
-
     from dataclasses import replace
 
     import uidil.algorithms.reward_learning as reward_learning

@@ -24,8 +24,8 @@ from uidil.envs.robosuite_nut import (
     FILE_VELOCITY_SHARE,
     INIT_QPOS,
     JOINT_VELOCITY_RANGE,
-    NutAssemblyRoundEnv,
     TASK_ID,
+    NutAssemblyRoundEnv,
     relative_quat,
 )
 from uidil.errors import UidError

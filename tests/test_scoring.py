@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
 from tests.test_train import uid
+
 from uidil.algorithms.scoring import (
     Scores,
     bc_disagreement,
@@ -154,8 +154,8 @@ def test_discriminator_scores_from_a_run(d2_demos, tmp_path):
     from uidil.config import TrainConfig
     from uidil.data import load
 
-    gail = train_run(TrainConfig.from_preset("fast", method="gail", demos=str(d2_demos), out=str(tmp_path / "g")),
-                     progress=False)
+    train_run(TrainConfig.from_preset("fast", method="gail", demos=str(d2_demos), out=str(tmp_path / "g")),
+              progress=False)
     demos = load(d2_demos)
     s = score(demos, "discriminator", run=tmp_path / "g")
     assert s.transition.shape == (demos.n,) and s.episode.shape == (len(demos.episode_bounds()),)
@@ -239,7 +239,6 @@ def test_gail_filter_draws_its_discriminator_batches_from_the_kept_pairs_only(d2
     from uidil.algorithms.adversarial import AdversarialImitation
     from uidil.algorithms.methods import get_method
     from uidil.config import TrainConfig
-
     from uidil.data import build_training_set, load
 
     demos = build_training_set(load(d2_demos), "authors").without_labels()

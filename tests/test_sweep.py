@@ -13,14 +13,13 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from helpers import RESUMABLE_SETTINGS, ScriptedBackend, wait_for_step
 from uidil.cli import app
 from uidil.data import Demonstrations, save
 from uidil.envs.toy import TASK_ID, scripted_demos
 from uidil.experiments.spec import load_spec
 from uidil.experiments.sweep import read_plan, run_sweep, sweep_status
 from uidil.runs import RunDir
-
-from helpers import RESUMABLE_SETTINGS, ScriptedBackend, wait_for_step
 
 runner = CliRunner()
 

@@ -57,9 +57,9 @@ def report(root: Path) -> str:
     cells = sorted({(t, d) for t, d, _ in runs})
     heads = " | ".join(f"{lo / 1e6:g}-{hi / 1e6:g}M" for lo, hi in WINDOWS)
     lines = ["## Return over training: UID / backbone (p)", "",
-             f"Mean over seeds of each run's mean return in the window; eval: the mean action (the paper's "
-             f"evaluation); sampled: the training episodes' return (actions sampled from the policy). Four equal "
-             f"windows of 0.5M steps, every one shown; p: t-test per window, not corrected for the many tests.", "",
+             "Mean over seeds of each run's mean return in the window; eval: the mean action (the paper's "
+             "evaluation); sampled: the training episodes' return (actions sampled from the policy). Four equal "
+             "windows of 0.5M steps, every one shown; p: t-test per window, not corrected for the many tests.", "",
              f"| cell | pair | return | {heads} |", "|---|---|---|" + "---|" * len(WINDOWS)]
     for task, demos in cells:
         for u, b in PAIRS:

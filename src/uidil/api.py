@@ -131,7 +131,7 @@ class Policy:
         self._actors = [NumpyActor(net) for net in networks]
         self._rng = np.random.default_rng(seed)
         first = networks[0]
-        self.obs_dim = int(first.mu[0].in_features)
+        self.obs_dim = int(first.obs_dim)
         self.act_dim = int(first.log_std.shape[0])
 
     def __repr__(self) -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -97,11 +97,11 @@ def evaluate(
                                              "evaluation).", show_default=False)] = False,
     checkpoint: Annotated[str, typer.Option(help="latest (the end of training) or best (the best evaluation "
                                             "during training).")] = "latest",
-    video: Annotated[Optional[Path], typer.Option(help="Render --video-episodes episodes into this .mp4 instead "
+    video: Annotated[Path | None, typer.Option(help="Render --video-episodes episodes into this .mp4 instead "
                                                   "(offscreen MuJoCo: pip install 'uidil\\[video]', and EGL or OSMesa: "
                                                   "see docs/formats.md).")] = None,
     video_episodes: Annotated[int, typer.Option(help="Episodes in the video.")] = 1,
-    video_steps: Annotated[Optional[int], typer.Option(help="Stop each video episode after this many steps "
+    video_steps: Annotated[int | None, typer.Option(help="Stop each video episode after this many steps "
                                                        "(default: the task's limit).")] = None,
     size: Annotated[str, typer.Option(help="Video frame size WIDTHxHEIGHT.")] = "480x480",
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --video file.", show_default=False)] = False,
@@ -144,7 +144,7 @@ def methods() -> None:
 @app.command()
 @friendly
 def quickstart(
-    demos_dir: Annotated[Optional[Path], typer.Argument(help="Folder of the UID authors' D2 HalfCheetah .h5 files.")
+    demos_dir: Annotated[Path | None, typer.Argument(help="Folder of the UID authors' D2 HalfCheetah .h5 files.")
                          ] = None,
     out: Annotated[Path, typer.Option(help="Folder for the runs and the plot.")] = Path("runs/quickstart"),
     steps: Annotated[int, typer.Option(help="Steps per method.")] = 1_000_000,
@@ -176,7 +176,7 @@ def expert_train(
     eval_every: Annotated[int, typer.Option(help="Evaluate every this many steps.")] = 25_000,
     torch_threads: Annotated[int, typer.Option(help="Torch threads for the updates (0: all cores; 1 on a shared "
                                                "machine).")] = 0,
-    env_kwarg: Annotated[Optional[list[str]], typer.Option(help="Gymnasium keyword KEY=VALUE (repeatable).")] = None,
+    env_kwarg: Annotated[list[str] | None, typer.Option(help="Gymnasium keyword KEY=VALUE (repeatable).")] = None,
     preset: Annotated[str, typer.Option(help="paper or fast.")] = "paper",
     overwrite: Annotated[bool, typer.Option(help="Replace an expert already in --out.")] = False,
     resume: Annotated[bool, typer.Option(help="Continue the expert in --out from its last checkpoint.")] = False,

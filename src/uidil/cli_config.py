@@ -58,12 +58,12 @@ def _param(field: dataclasses.Field) -> inspect.Parameter:
     if field.name == "hidden":
         hint, default = str, ",".join(str(h) for h in field.default)
     elif field.name == "env_kwargs":
-        hint, default = Optional[list[str]], None
+        hint, default = Optional[list[str]], None  # noqa: UP045 - typer reads typing.Optional
         extra["metavar"] = "KEY=VALUE"
     elif hint is bool:  # an on/off pair: --obs-norm / --no-obs-norm
         decls = [f"{option_name(field.name)}/--no-{option_name(field.name)[2:]}"]
         extra["metavar"] = ""
-    elif hint in (Optional[float], Optional[int], Optional[str]):
+    elif hint in (Optional[float], Optional[int], Optional[str]):  # noqa: UP045 - equal to X | None
         pass
     elif hint not in (str, int, float):  # pragma: no cover - a new field type needs a parser here
         raise TypeError(f"no command-line type for TrainConfig.{field.name}: {hint}")

@@ -252,7 +252,7 @@ def resume_changes(stored: TrainConfig, given: dict[str, Any]) -> list[str]:
             continue
         ov = old.get(k)
         if k == "hidden":
-            ov, v = tuple(ov), tuple(v)
+            ov, v = tuple(ov or ()), tuple(v)
         if ov != v:
             bad.append(f"{k} (the run has {ov!r}, given {v!r})")
     return bad

@@ -93,6 +93,7 @@ class GaussianPolicy(nn.Module):
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (100, 100),
                  log_std_init: float = 0.0, obs_norm: bool = True, tanh_mean: bool = False) -> None:
         super().__init__()
+        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
         self.tanh_mean = bool(tanh_mean)
         self.norm = RunningNorm(obs_dim) if obs_norm else nn.Identity()
         self.mu = mlp(obs_dim, act_dim, hidden, out_gain=0.01)

@@ -19,7 +19,6 @@ A new loss is therefore one function in :mod:`uidil.objectives.losses` plus one 
 from __future__ import annotations
 
 import dataclasses
-
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any

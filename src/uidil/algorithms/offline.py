@@ -25,9 +25,9 @@ from uidil.algorithms.methods import get_method
 from uidil.algorithms.progress import ProgressReporter
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
-from uidil.errors import UidError
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import SerialVecEnv, run_episodes
+from uidil.errors import UidError
 from uidil.nets import GaussianPolicy, NumpyActor
 from uidil.runs import MetricsLog, RunDir, atomic_torch_save
 

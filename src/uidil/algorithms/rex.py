@@ -176,7 +176,7 @@ def sample_snippet_pairs(trajectories: Sequence[np.ndarray], ranks: Sequence[flo
     valid = np.abs(r[:, None] - r[None, :]) > min_rank_gap
     if not valid.any():
         raise UidError(
-            f"no two trajectories{' of at least %d rows' % length if short == 'skip' else ''} have ranks "
+            f"no two trajectories{f' of at least {length} rows' if short == 'skip' else ''} have ranks "
             f"more than {min_rank_gap} apart: snippet pairs need trajectories of different quality"
         )
     flat = np.flatnonzero(valid.ravel())

@@ -55,10 +55,14 @@ def scripted_demos(episodes: int, noise: float = 0.0, seed: int = 0, name: str |
     obs_l, act_l, nxt_l, rew_l, trunc_l = [], [], [], [], []
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed * 1000 + ep)
-        for t in range(HORIZON):
+        for _ in range(HORIZON):
             act = expert_action(obs) + noise * rng.standard_normal(2)
             nxt, r, term, trunc, _ = env.step(act)
-            obs_l.append(obs); act_l.append(act); nxt_l.append(nxt); rew_l.append(r); trunc_l.append(trunc)
+            obs_l.append(obs)
+            act_l.append(act)
+            nxt_l.append(nxt)
+            rew_l.append(r)
+            trunc_l.append(trunc)
             obs = nxt
     n = len(obs_l)
     return Demonstrations(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -19,32 +19,32 @@ BACKENDS = ("local", "ray")
 @friendly
 def sweep_command(
     spec: Annotated[str, typer.Argument(help="Spec file (TOML, see experiments/), or 'status' to show a sweep folder.")],
-    folder: Annotated[Optional[Path], typer.Argument(help="With 'status': the sweep folder.")] = None,
-    out: Annotated[Optional[Path], typer.Option(help="Sweep folder: one run folder per run, resumable. Required "
+    folder: Annotated[Path | None, typer.Argument(help="With 'status': the sweep folder.")] = None,
+    out: Annotated[Path | None, typer.Option(help="Sweep folder: one run folder per run, resumable. Required "
                                                 "to run a spec (not with --dry-run or status).")] = None,
     backend: Annotated[str, typer.Option(help="local (subprocesses of this machine) or ray (a Ray cluster).")
                        ] = "local",
-    workers: Annotated[Optional[int], typer.Option(help="Runs at once (local default 1; ray default: the cluster's "
+    workers: Annotated[int | None, typer.Option(help="Runs at once (local default 1; ray default: the cluster's "
                                                    "CPUs / --cpus-per-run).")] = None,
-    address: Annotated[Optional[str], typer.Option(help="ray: address of a running cluster (default: start a local "
+    address: Annotated[str | None, typer.Option(help="ray: address of a running cluster (default: start a local "
                                                    "Ray).")] = None,
     cpus_per_run: Annotated[float, typer.Option(help="ray: CPUs each run holds (size it to the run's "
                                                 "--num-workers).")] = 2.0,
     retries: Annotated[int, typer.Option(help="Attempts after the first for a failed run.")] = 2,
     retry_failed: Annotated[bool, typer.Option(help="Give runs recorded as failed a fresh round of attempts (once "
                                                "the cause, e.g. a full disk, is fixed).")] = False,
-    preset: Annotated[Optional[str], typer.Option(help="fast: every run at the fast preset's tiny budget (a smoke "
+    preset: Annotated[str | None, typer.Option(help="fast: every run at the fast preset's tiny budget (a smoke "
                                                   "test of a spec).")] = None,
     dry_run: Annotated[bool, typer.Option(help="List the runs and the projected hours; run nothing.")] = False,
-    only: Annotated[Optional[list[str]], typer.Option(help="Only the runs whose folder name matches this glob, e.g. "
+    only: Annotated[list[str] | None, typer.Option(help="Only the runs whose folder name matches this glob, e.g. "
                                                       "'HalfCheetah-v5/*' (repeatable).")] = None,
-    seeds: Annotated[Optional[str], typer.Option(help="Only these of the spec's seeds, e.g. 0,1,2 (a smaller "
+    seeds: Annotated[str | None, typer.Option(help="Only these of the spec's seeds, e.g. 0,1,2 (a smaller "
                                                  "sweep first; the rest later into the same --out).")] = None,
-    reuse: Annotated[Optional[list[Path]], typer.Option(help="A folder of finished runs (an earlier sweep, or a "
+    reuse: Annotated[list[Path] | None, typer.Option(help="A folder of finished runs (an earlier sweep, or a "
                                                      "report's runs/ kept with --keep-runs) whose runs of the same "
                                                      "name, budget and settings are copied in instead of trained: "
                                                      "a sweep continued on a new machine (repeatable).")] = None,
-    steps: Annotated[Optional[int], typer.Option(help="Every online run's budget instead of the spec's (recorded "
+    steps: Annotated[int | None, typer.Option(help="Every online run's budget instead of the spec's (recorded "
                                                  "in sweep.json; a later call with more steps extends the same "
                                                  "runs by resuming them).")] = None,
 ) -> None:

@@ -22,8 +22,8 @@ import dataclasses
 import json
 import os
 import shutil
-import socket
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -332,7 +332,7 @@ class LocalBackend:
     def submit(self, root: Path, name: str) -> Any:
         d = Path(root) / name
         d.mkdir(parents=True, exist_ok=True)
-        log = open(d / LOG, "a")
+        log = open(d / LOG, "a")  # noqa: SIM115 - the worker writes it until it ends; closed below
         log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} attempt on {socket.gethostname()}\n")
         log.flush()
         from uidil.fileio import die_with_parent

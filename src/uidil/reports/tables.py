@@ -104,8 +104,8 @@ def pairs(groups: list[Group]) -> list[tuple[Group, Group]]:
             continue
 
         def agreement(h: Group) -> int:
-            shared = (set(g.settings) & set(h.settings)) - {"method"}
-            return sum(g.settings[k] == h.settings[k] for k in shared)
+            shared = (set(g.settings) & set(h.settings)) - {"method"}  # noqa: B023 - called in this iteration
+            return sum(g.settings[k] == h.settings[k] for k in shared)  # noqa: B023
 
         out.append((g, max(cands, key=agreement)))  # max keeps the first of equals
     return out
