@@ -108,3 +108,31 @@ def test_info_errors(tmp_path):
 def test_no_args_shows_help():
     res = runner.invoke(app, [])
     assert res.exit_code != 0 and "import" in res.output and "info" in res.output
+
+
+def test_import_refuses_files_of_another_task_with_the_same_sizes(tmp_path, d2):
+    """HalfCheetah and Walker2d both have 17-dim observations and 6-dim actions: only the replay tells them apart."""
+    from uidil.data.alignment import fits, replay_check
+    from uidil.data.formats import import_uid_h5
+
+    out = tmp_path / "w.h5"
+    res = runner.invoke(app, ["import", d2[2], "--task", "Walker2d-v5", "--out", str(out)])
+    assert res.exit_code == 2 and "not demonstrations of Walker2d-v5" in res.output and "--skip-replay-check" in res.output
+    assert not out.exists()
+    res = runner.invoke(app, ["import", d2[2], "--task", "Walker2d-v5", "--out", str(out), "--skip-replay-check"])
+    assert res.exit_code == 0 and out.exists()  # asked for: written as given
+    # the genuine file fits its own task, by a wide margin
+    rows = replay_check(import_uid_h5([d2[2]], task="HalfCheetah-v5"), rows_per_source=50)
+    assert all(fits(r) for r in rows) and rows[0]["errors"][rows[0]["best"]] < 0.05 * rows[0]["scale"]
+
+
+def test_observations_stored_as_bytes_get_one_error_line(tmp_path):
+    from uidil.data import Demonstrations, save
+
+    path = tmp_path / "ok.h5"
+    save(Demonstrations.from_arrays(np.zeros((4, 3)), np.zeros((4, 1)), task=None, episode_ends=[3]), path)
+    with h5py.File(path, "a") as f:
+        del f["observations"]
+        f["observations"] = np.array([b"x" * 8] * 4)
+    res = runner.invoke(app, ["info", str(path)])
+    assert res.exit_code == 2 and "observations must be numbers" in res.output and "Traceback" not in res.output

@@ -57,3 +57,49 @@ def test_the_command_line_refuses_out_of_range_numbers_in_one_line(d2_demos, tmp
     res = uid("train", "--demos", d2_demos, "--preset", "fast", "--out", tmp_path / "run", "--quiet", *args)
     assert res.exit_code == 2 and message in res.output and "Traceback" not in res.output
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("value", ["nan", "NaN", "inf", "-Infinity", "[1, NaN]"])
+def test_a_non_finite_env_kwarg_is_refused_before_anything_is_written(tmp_path, value):
+    from uidil.config import TrainConfig
+    from uidil.envs.registry import parse_env_kwargs
+    from uidil.errors import UidError
+
+    with pytest.raises(UidError, match="not a finite number"):
+        parse_env_kwargs([f"ctrl_cost_weight={value}"])
+    import uidil
+
+    with pytest.raises(UidError, match="finite numbers"):
+        uidil.train(TrainConfig.from_preset("fast", method="bc", env_kwargs={"ctrl_cost_weight": float("nan")},
+                                            out=str(tmp_path / "r")))
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_start_that_fails_after_writing_its_configuration_leaves_nothing_that_blocks_the_next_try(tmp_path):
+    import numpy as np
+
+    import uidil
+    from uidil.config import TrainConfig
+    from uidil.data import Demonstrations, save
+    from uidil.errors import UidError
+
+    rng = np.random.default_rng(0)
+
+    def demos(n: int):
+        path = tmp_path / f"d{n}.h5"
+        save(Demonstrations.from_arrays(rng.normal(size=(n, 17)), rng.uniform(-1, 1, (n, 6)), task="HalfCheetah-v5",
+                                        episode_ends=[n - 1]), path)
+        return str(path)
+
+    out = tmp_path / "run"
+    with pytest.raises(UidError, match="at least 5 transitions"):  # BCND's ensemble fails inside training
+        uidil.train(TrainConfig.from_preset("fast", method="bcnd", demos=demos(1), out=str(out)))
+    assert not out.exists()
+    keep = tmp_path / "mine"
+    keep.mkdir()
+    (keep / "notes.txt").write_text("mine")
+    with pytest.raises(UidError):
+        uidil.train(TrainConfig.from_preset("fast", method="bcnd", demos=demos(1), out=str(keep)))
+    assert [p.name for p in keep.iterdir()] == ["notes.txt"]  # only what the start wrote is removed
+    summary = uidil.train(TrainConfig.from_preset("fast", method="bcnd", demos=demos(8), out=str(out)))
+    assert summary["steps"] > 0  # the next try, without --overwrite

@@ -273,3 +273,23 @@ def test_a_kept_runs_metrics_are_read_appended_and_refused_when_corrupt(tmp_path
     (run.path / "metrics.jsonl.xz").write_bytes(b"not xz")
     with pytest.raises(UidError, match="not a readable xz file"):
         run.read_metrics()
+
+
+@pytest.mark.parametrize("body, message", [
+    ('methods = ["uid-gail"]\nseeds = [0]\n[settings]\nalpha = 1.5\n', "alpha must be in"),
+    ('methods = ["gail"]\nseeds = [-1]\n', "seed must be in"),
+    ('methods = ["gail"]\nseeds = [0]\n[settings]\ngamma = 2.0\n', "gamma must be in"),
+    ('methods = ["gail"]\nseeds = [0]\ndemos = ["gone"]\n[demo_sets.gone]\npath = "missing.h5"\n', "gives no .h5 file"),
+])
+def test_a_dry_run_refuses_what_the_sweep_would_and_neither_writes_anything(tmp_path, toy_demos, body, message):
+    spec = write_spec(tmp_path, body)
+    out = tmp_path / "sweep"
+    for extra in (["--dry-run"], []):
+        res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", *extra], terminal_width=300)
+        assert res.exit_code == 2 and message in res.output, res.output
+        assert not out.exists()
+    a_file = tmp_path / "a-file"
+    a_file.write_text("x")
+    res = runner.invoke(app, ["sweep", str(write_spec(tmp_path, SMALL, "ok.toml")), "--out", str(a_file), "--preset",
+                              "fast"], terminal_width=300)
+    assert res.exit_code == 2 and "is a file, not a folder" in res.output and a_file.read_text() == "x"

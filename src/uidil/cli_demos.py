@@ -168,10 +168,15 @@ def import_(
         "--realign", help="Re-pair the sources whose actions are stored a row late or early (found by replaying "
                           "them in the task, MuJoCo locomotion tasks; `uid demos check`). Without it such a source "
                           "is kept as stored, with a warning.")] = False,
+    skip_replay_check: Annotated[bool, typer.Option(
+        "--skip-replay-check", help="Do not replay the sources in the task (a task whose simulator state cannot be "
+                                    "set from an observation). Without it a source whose transitions the task does "
+                                    "not reproduce is refused.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
     """Import demonstration files into one uidil demonstration file: uid-h5 gives one source per
-    file, robomimic one per mask (or per file). MuJoCo locomotion sets are replay-checked."""
+    file, robomimic one per mask (or per file). MuJoCo locomotion sets are replay-checked: a source the
+    task does not reproduce (a file of another task with the same sizes) is refused."""
     if format not in FORMATS:
         raise unknown_name("format", format, FORMATS)
     extra = {"obs_keys": _split(obs_keys), "masks": _split(masks)}
@@ -183,7 +188,10 @@ def import_(
     kwargs = {k: v for k, v in extra.items() if v}
     env_kwargs = parse_env_kwargs(env_kwarg)
     demos = FORMATS[format](paths, task=task, env_kwargs=env_kwargs, **kwargs)
-    demos = _replay_checked(demos, task, env_kwargs, realign)
+    if skip_replay_check and realign:
+        raise UidError("--realign replays the sources: it cannot go with --skip-replay-check")
+    if not skip_replay_check:
+        demos = _replay_checked(demos, task, env_kwargs, realign)
     save(demos, out, overwrite=overwrite)
     typer.echo(
         f"wrote {out}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
@@ -196,7 +204,7 @@ def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any]
                     realign: bool) -> Demonstrations:
     """Replay-check a MuJoCo locomotion set at import: warn about (or, with ``realign``, re-pair) the
     sources whose actions sit a row late or early. Tasks without a settable MuJoCo state are skipped."""
-    from uidil.data.alignment import apply_shifts, is_shifted, replay_check, verdict
+    from uidil.data.alignment import apply_shifts, fits, is_shifted, replay_check, verdict
 
     if task.startswith(("robosuite/", "uidil/")):
         if realign:
@@ -209,6 +217,14 @@ def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any]
             raise
         typer.echo(f"(no replay check: {exc})")
         return demos
+    wrong = [r for r in rows if not fits(r)]
+    if wrong:
+        _console(stderr=True).print(check_table(rows, "replay check: error with each row's action"))
+        worst = wrong[0]
+        raise UidError(f"{', '.join(r['source'] for r in wrong)}: not demonstrations of {task} (replayed in {task}, "
+                       f"the best pairing's error is {worst['errors'][worst['best']]:.2f} against velocities of "
+                       f"about {worst['scale']:.2f}; a genuine source's is a few percent). Check --task, or pass "
+                       f"--skip-replay-check for a task whose simulator state an observation does not set")
     shifted = [r for r in rows if is_shifted(r)]
     if not shifted:
         return demos

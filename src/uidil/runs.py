@@ -206,6 +206,26 @@ class RunDir:
             pass
         _HELD[key] = fd
 
+    def discard_failed_start(self, had_files: bool) -> bool:
+        """After a start that failed before the run had anything to keep (no checkpoint, no summary): remove
+        what the start wrote (configuration, inputs, progress, metrics, TensorBoard files, a best
+        checkpoint, the lock), and the folder itself when it held nothing before (``had_files`` False),
+        so that the next try is not refused as "a run already there". Never touches other files.
+        Returns whether it removed anything."""
+        if self.checkpoint_path.exists() or self.summary_path.exists() or not self.path.is_dir():
+            return False
+        for p in (self.config_path, self.inputs_path, self.progress_path, self.metrics_path, self.best_path):
+            p.unlink(missing_ok=True)
+        shutil.rmtree(self.tensorboard_path, ignore_errors=True)
+        for d in (self.checkpoint_path.parent,):
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
+        self.release()
+        (self.path / LOCK_FILE).unlink(missing_ok=True)
+        if not had_files and not any(self.path.iterdir()):
+            self.path.rmdir()
+        return True
+
     def release(self) -> None:
         fd = _HELD.pop(str(self.path.resolve()), None)
         if fd is not None:

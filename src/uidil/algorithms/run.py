@@ -27,27 +27,31 @@ from uidil.algorithms.reads import fields_read, settings_read
 from uidil.config import EVAL_SCHEDULES, TrainConfig, check_ranges
 from uidil.data import Demonstrations, build_training_set, load
 from uidil.device import resolve_device
-from uidil.envs.registry import check_fits, check_steps, task_spec
+from uidil.envs.registry import check_fits, check_steps, not_finite, task_spec
 from uidil.errors import UidError, unknown_name
 from uidil.objectives.losses import CORRECTIONS, check_alpha
 from uidil.rl import LEARNERS
-from uidil.runs import RunDir, atomic_write_text
+from uidil.runs import LOCK_FILE, RunDir, atomic_write_text
 from uidil.version import record_stamp
 
 DISC_ACTIONS = ("clip", "raw")
 POLICY_MEANS = ("linear", "tanh")
 
 
-def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | None, Demonstrations | None]:
+def validate(cfg: TrainConfig, demos: bool = True
+             ) -> tuple[Demonstrations | None, Demonstrations | None, Demonstrations | None]:
     """Every check that can fail on bad input, before anything is built or written.
 
     Returns (training set with its hidden labels, for analyses; the same, unlabeled, for learners;
     the whole demonstration file it was drawn from, for the summary's per-source returns), all None
-    for RL on the environment's reward.
+    for RL on the environment's reward, and all None without ``demos`` (the settings and the task
+    checked, the demonstration file not read: a sweep's plan before its files are made).
     """
     method = get_method(cfg.method)
     check_ranges(cfg)  # every number against its field's declared range (config.setting)
     check_alpha(cfg.alpha)
+    if not isinstance(cfg.env_kwargs, dict) or not_finite(cfg.env_kwargs):
+        raise UidError(f"env_kwargs must be a dict of keyword arguments with finite numbers, got {cfg.env_kwargs!r}")
     resolve_device(cfg.device)  # an unknown device, or cuda on a machine without one
     if cfg.correction is not None and cfg.correction not in CORRECTIONS:
         raise unknown_name("correction", cfg.correction, CORRECTIONS)
@@ -73,17 +77,17 @@ def validate(cfg: TrainConfig) -> tuple[Demonstrations | None, Demonstrations | 
     log_seconds()  # a bad UIDIL_LOG_SECONDS fails here, not after the run folder exists
     spec = task_spec(cfg.task, cfg.env_kwargs)
     check_steps(cfg.task, cfg.env_kwargs)
-    if method.family == "rl":
+    if method.family == "rl" or not demos:
         return None, None, None  # the environment's reward: no demonstrations
     if not cfg.demos:
         raise UidError("--demos is required: a demonstration file made by 'uid demos import' or 'uid demos collect'")
-    demos = load(cfg.demos)
-    check_fits(spec, demos.obs_dim, demos.act_dim, what=f"demonstration set {cfg.demos}")
-    if demos.task and demos.task != cfg.task:
-        raise UidError(f"demonstration set {cfg.demos} was recorded on {demos.task}, but this run's task is "
-                       f"{cfg.task}: pass --task {demos.task}, or leave --task out to use the file's task")
-    train = build_training_set(demos, cfg.mixing, cfg.per_source)
-    return train, train.without_labels(), demos
+    whole = load(cfg.demos)
+    check_fits(spec, whole.obs_dim, whole.act_dim, what=f"demonstration set {cfg.demos}")
+    if whole.task and whole.task != cfg.task:
+        raise UidError(f"demonstration set {cfg.demos} was recorded on {whole.task}, but this run's task is "
+                       f"{cfg.task}: pass --task {whole.task}, or leave --task out to use the file's task")
+    train = build_training_set(whole, cfg.mixing, cfg.per_source)
+    return train, train.without_labels(), whole
 
 
 def warn_unbounded(cfg: TrainConfig) -> bool:
@@ -124,8 +128,13 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
         run.check_inputs(cfg.demos)  # the same demonstrations, by content
     else:
         run.check_new(overwrite)  # refuses a folder another process is writing, even with --overwrite
+    had_files = run.path.is_dir() and any(p.name != LOCK_FILE for p in run.path.iterdir())
     try:
         return _train(cfg, run, method, overwrite, resume, progress)
+    except Exception:
+        if not resume:  # a start that failed before it had anything to keep does not block the next try
+            run.discard_failed_start(had_files)
+        raise
     finally:
         run.release()
 

@@ -51,7 +51,9 @@ def replay_check(demos: Demonstrations, task: str | None = None, lags: tuple[int
     For each lag k, row t is stepped with the action of row t + k (inside the same episode) and the
     velocities of the observation reached are compared with the stored next observation (mean
     absolute difference, median over rows). Returns one dict per source: ``source``, ``rows``
-    (replayed), ``errors`` {k: median error} and ``best`` (the k with the smallest error).
+    (replayed), ``errors`` {k: median error}, ``best`` (the k with the smallest error) and ``scale``
+    (the median over rows of the stored next velocities' mean absolute value: the size of what is
+    predicted, for :data:`FIT_SHARE`).
     """
     from uidil.envs.registry import make_env
 
@@ -92,19 +94,37 @@ def replay_check(demos: Demonstrations, task: str | None = None, lags: tuple[int
                     err.append(np.abs(np.asarray(nxt)[k:k + nv] - target[i]).mean())
                 errors[lag] = float(np.median(err)) if err else float("nan")
             best = min(errors, key=lambda g: np.inf if np.isnan(errors[g]) else errors[g])
-            out.append({"source": name, "rows": len(ok), "errors": errors, "best": int(best)})
+            scale = float(np.median(np.abs(target).mean(1))) if len(ok) else float("nan")
+            out.append({"source": name, "rows": len(ok), "errors": errors, "best": int(best), "scale": scale})
         return out
     finally:
         env.close()
 
 
+#: a source does not fit the task when even its best pairing's replay error exceeds this share of the size of
+#: the velocities it predicts (the authors' files: at most 0.08 against velocities of about 1-4, i.e. a few
+#: percent; HalfCheetah files replayed as Walker2d, of the same sizes: 5.6-7.8, over 100%)
+FIT_SHARE = 0.25
+
+
+def fits(row: dict[str, Any]) -> bool:
+    """Whether a :func:`replay_check` row's source is of this task: its best pairing's error is within
+    :data:`FIT_SHARE` of the velocities' size (a source not replayed, or a row without ``scale``, fits)."""
+    scale = row.get("scale")
+    if not row["rows"] or scale is None or not np.isfinite(scale):
+        return True
+    return bool(row["errors"][row["best"]] <= FIT_SHARE * max(scale, 1e-6))
+
+
 def verdict(row: dict[str, Any], margin: float = 0.5) -> str:
-    """``'consistent'``, ``'actions N row(s) late'`` / ``'early'``, or ``'inconsistent'`` for one
-    :func:`replay_check` row: another lag must explain the file at least 1 / ``margin`` times better
-    than the stored pairing to count as a shift."""
+    """``'consistent'``, ``'actions N row(s) late'`` / ``'early'``, ``'inconsistent'`` or ``'does not fit
+    the task'`` (:func:`fits`) for one :func:`replay_check` row: another lag must explain the file at
+    least 1 / ``margin`` times better than the stored pairing to count as a shift."""
     errors, best = row["errors"], row["best"]
     if not row["rows"]:
         return "not checked (no episode long enough)"
+    if not fits(row):
+        return "does not fit the task"
     if best == 0:
         return "consistent"
     if errors[best] < margin * errors[0]:

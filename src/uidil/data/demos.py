@@ -23,7 +23,11 @@ LABEL_METADATA = ("sources", "quality", "collection", "mixing")
 
 
 def _floats(name: str, value: Any, ndim: int) -> np.ndarray:
-    arr = np.ascontiguousarray(value, dtype=np.float32)
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "biuf":  # bytes, strings, objects: not numbers (a bool array is 0/1)
+        raise UidError(f"{name} must be numbers, got an array of {raw.dtype} (e.g. {raw.flat[0]!r:.40})"
+                       if raw.size else f"{name} must be numbers, got an empty array of {raw.dtype}")
+    arr = np.ascontiguousarray(raw, dtype=np.float32)
     if arr.ndim != ndim:
         raise UidError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
     bad = ~np.isfinite(arr)

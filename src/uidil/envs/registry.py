@@ -14,6 +14,7 @@ import difflib
 import functools
 import importlib
 import json
+import math
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
@@ -69,8 +70,22 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
                 value = ast.literal_eval(raw)
             except (ValueError, SyntaxError):
                 value = raw
+        if not_finite(value) or raw.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
+            raise UidError(f"--env-kwarg {key.strip()}={raw}: not a finite number (NaN and infinity are refused: "
+                           f"they would not survive config.json)")
         out[key.strip()] = value
     return out
+
+
+def not_finite(value: Any) -> bool:
+    """A float that is NaN or infinite, anywhere inside lists, tuples and dicts."""
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, (list, tuple)):
+        return any(not_finite(v) for v in value)
+    if isinstance(value, dict):
+        return any(not_finite(v) for v in value.values())
+    return False
 
 
 def gym_id(name: str) -> str:

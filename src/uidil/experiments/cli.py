@@ -77,6 +77,9 @@ def sweep_command(
                            f"their names")
         s = dataclasses.replace(s, runs=runs)
     if dry_run:
+        from uidil.experiments.sweep import check_plan
+
+        check_plan(s, s.runs)  # what the real sweep would refuse, refused here
         show_plan(s, out)
         return
     if out is None:

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from uidil.algorithms.reads import fields_read
 from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig
 from uidil.errors import UidError
@@ -76,10 +78,7 @@ def prepare_demos(spec: Spec, root: Path, runs: list[Run],
                 optimal = (ds.optimal or "").format(task=task, family=family(task))
                 demos = ratio_mix(base, optimal, ds.ratio, **ds.options)
             else:
-                src = _resolve(spec, ds.path or "", task)
-                files = sorted(src.glob("*.h5")) if src.is_dir() else sorted(src.parent.glob(src.name))
-                if not files:
-                    raise UidError(f"[demo_sets.{name}] path {ds.path!r} gives no .h5 file for {task} (looked in {src})")
+                files = source_files(spec, name, task)
                 fmt = ds.format
                 if fmt == "auto":
                     fmt = "uidil" if len(files) == 1 and _is_uidil(files[0]) else "uid-h5"
@@ -99,6 +98,67 @@ def prepare_demos(spec: Spec, root: Path, runs: list[Run],
         if run.config.method != "rl":
             make(run.demo_set, run.config.task)
     return made
+
+
+def source_files(spec: Spec, name: str, task: str) -> list[Path]:
+    """The .h5 files a path-given demonstration set reads for ``task`` (refused when there are none)."""
+    ds = spec.demo_sets[name]
+    src = _resolve(spec, ds.path or "", task)
+    files = sorted(src.glob("*.h5")) if src.is_dir() else sorted(src.parent.glob(src.name))
+    if not files:
+        raise UidError(f"[demo_sets.{name}] path {ds.path!r} gives no .h5 file for {task} (looked in {src}); "
+                       f"the UID authors' files are in their public repository (imitation_data/): see ../shared/data "
+                       f"or README 'Install'")
+    return files
+
+
+def check_plan(spec: Spec, runs: list[Run]) -> None:
+    """What the sweep would refuse, found before anything is written (``uid sweep --dry-run`` and the start of
+    :func:`run_sweep`): every run's settings and task (:func:`uidil.algorithms.run.validate` without its
+    demonstrations), and every demonstration set's source files, opened and checked against each task."""
+    from uidil.algorithms.run import validate
+    from uidil.data import load
+    from uidil.envs.registry import check_fits, task_spec
+
+    for r in runs:
+        try:
+            validate(r.config, demos=False)
+        except UidError as exc:
+            raise UidError(f"run {r.name}: {exc}") from None
+    seen: set[tuple[str, str]] = set()
+
+    def check(name: str, task: str) -> None:
+        if (name, task) in seen:
+            return
+        seen.add((name, task))
+        ds = spec.demo_sets[name]
+        if ds.source is not None:
+            check(ds.source, task)
+            return
+        files = source_files(spec, name, task)
+        spec_ = task_spec(task)
+        for f in files:
+            if _is_uidil(f):
+                d = load(f)
+                dims = (d.obs_dim, d.act_dim)
+            else:
+                dims = _uid_h5_dims(f)
+            check_fits(spec_, *dims, what=f"[demo_sets.{name}] file {f}")
+
+    for r in runs:
+        if r.config.method != "rl":
+            check(r.demo_set, r.config.task)
+
+
+def _uid_h5_dims(path: Path) -> tuple[int, int]:
+    """(obs_dim, act_dim) of a UID authors' .h5 file (read and checked as ``uid demos import`` reads it)."""
+    from uidil.data.formats import _read_uid
+
+    d = _read_uid(path)
+    obs, act = np.asarray(d["expert_states"]), np.asarray(d["expert_actions"])
+    if obs.ndim != 2 or act.ndim != 2 or obs.shape[0] != act.shape[0]:
+        raise UidError(f"{path}: expert_states {obs.shape} and expert_actions {act.shape} must be [N, dim] of one N")
+    return int(obs.shape[1]), int(act.shape[1])
 
 
 def _is_uidil(path: Path) -> bool:
@@ -395,7 +455,13 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
     ``reuse``: folders whose finished runs stand in for planned runs that ``root`` does not have yet
     (:func:`reuse_runs`; a sweep moved to a new machine resumes from a report's kept runs)."""
     root = Path(root)
-    root.mkdir(parents=True, exist_ok=True)
+    if root.exists() and not root.is_dir():
+        raise UidError(f"--out {root} is a file, not a folder: give a folder for the sweep (e.g. --out sweeps/NAME)")
+    check_plan(spec, spec.runs)  # nothing is written for a plan the runs would refuse
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UidError(f"cannot make the sweep folder {root}: {exc.strerror or exc}; choose another --out") from None
     files = prepare_demos(spec, root, spec.runs, say=say)
     configs = {r.name: (r.config if r.config.method == "rl" else
                         r.with_root(root, str(files[(r.demo_set, r.config.task)]))) for r in spec.runs}
