@@ -386,3 +386,35 @@ def test_icgail_extra_inputs_reach_the_loss():
     loss, _ = on_logits(icgail_logit_loss())(d, x[:5], x[5:9], None, batch)
     expected, _ = icgail_loss(d(batch.x), batch.kwargs["confidence"], d(x[:5]), d(x[5:9]), extra.constants["prior"])
     assert float(loss.detach()) == pytest.approx(float(expected.detach()), rel=1e-6)
+
+
+def test_a_method_added_at_run_time_trains_under_the_fast_preset(d2_demos, tmp_path, monkeypatch):
+    """A new method is its registry row and its functions: nothing else in the library names it (an offline
+    row with its own fit, an online row with its own discriminator loss), and the CLI's --method takes it."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from uidil.algorithms.methods import METHODS, Method, _js_reward
+    from uidil.algorithms.offline import _fit_one
+    from uidil.cli import app
+    from uidil.objectives.losses import fgan_loss
+
+    calls = []
+
+    def fit_every_other(job):  # BC on every other pair: a method the library does not know
+        calls.append(job.obs.shape[0])
+        return _fit_one(job, job.obs[::2], job.act[::2])
+
+    monkeypatch.setitem(METHODS, "bc-half", Method("bc-half", "BC on every other pair", "test", None, None,
+                                                   family="offline", fit=fit_every_other, reads=("bc_steps",)))
+    monkeypatch.setitem(METHODS, "gail-kl", Method("gail-kl", "GAIL with the KL game", "test",
+                                                   lambda cfg: fgan_loss("kl"), _js_reward))
+    for method in ("bc-half", "gail-kl"):
+        out = tmp_path / method
+        res = CliRunner().invoke(app, ["train", "--method", method, "--demos", str(d2_demos), "--preset", "fast",
+                                       "--out", str(out), "--quiet"])
+        assert res.exit_code == 0, res.output
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["method"] == method and summary["final_return"] is not None
+    assert len(calls) == 1 and calls[0] > 0
