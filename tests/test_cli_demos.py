@@ -20,7 +20,7 @@ runner = CliRunner()
 def d2() -> list[str]:
     files = sorted(DATA.glob("TRAJ_h5_D2/HalfCheetah-v2/*.h5"))
     if not files:
-        pytest.skip(f"real demonstration files not found under {DATA}")
+        pytest.skip(f"real demonstration files not found under {DATA} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)")
     return [str(f) for f in files]
 
 
@@ -136,3 +136,36 @@ def test_observations_stored_as_bytes_get_one_error_line(tmp_path):
         f["observations"] = np.array([b"x" * 8] * 4)
     res = runner.invoke(app, ["info", str(path)])
     assert res.exit_code == 2 and "observations must be numbers" in res.output and "Traceback" not in res.output
+
+
+def test_fetch_downloads_and_checks_every_file_by_checksum(tmp_path):
+    import shutil
+
+    from uidil.data.fetch import UID_OFFICIAL
+
+    if not (DATA / "TRAJ_h5_D2").is_dir():
+        pytest.skip(f"the UID authors' files are not under {DATA} (uid demos fetch uid-official --out DIR)")
+    out = tmp_path / "got"
+    res = runner.invoke(app, ["fetch", "uid-official", "--out", str(out), "--base-url", DATA.as_uri() + "/"])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("[fetched]") == len(UID_OFFICIAL) == 16
+    for rel in UID_OFFICIAL:
+        assert (out / rel).read_bytes() == (DATA / rel).read_bytes()
+    res = runner.invoke(app, ["fetch", "uid-official", "--out", str(out), "--base-url", DATA.as_uri() + "/"])
+    assert res.exit_code == 0 and res.output.count("[present]") == 16  # kept, not downloaded again
+    # a mirror with one altered file: refused, and nothing of it kept
+    mirror = tmp_path / "mirror"
+    shutil.copytree(DATA, mirror)
+    first = next(iter(UID_OFFICIAL))
+    (mirror / first).write_bytes((mirror / first).read_bytes()[:-1] + b"\0")
+    res = runner.invoke(app, ["fetch", "uid-official", "--out", str(tmp_path / "bad"), "--base-url",
+                              mirror.as_uri() + "/"])
+    assert res.exit_code == 2 and "not the published file" in res.output
+    assert not (tmp_path / "bad" / first).exists() and not list((tmp_path / "bad").rglob("*.part"))
+
+
+def test_fetch_without_a_network_says_what_to_do_in_one_line(tmp_path):
+    res = runner.invoke(app, ["fetch", "uid-official", "--out", str(tmp_path / "x"), "--base-url",
+                              "http://127.0.0.1:9/imitation_data/"])
+    assert res.exit_code == 2 and "cannot download" in res.output and "by hand" in res.output
+    assert "Traceback" not in res.output

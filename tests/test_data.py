@@ -27,7 +27,7 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "uid-off
 def real(pattern: str) -> list[Path]:
     files = sorted(DATA.glob(pattern))
     if not files:
-        pytest.skip(f"real demonstration files not found under {DATA}")
+        pytest.skip(f"real demonstration files not found under {DATA} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)")
     return files
 
 

@@ -15,7 +15,7 @@ for d in sweeps/label-free/*/*; do
   [ -d "$d" ] && roots+=("$d")
 done
 for t in HalfCheetah-v5/D2-realigned Walker2d-v5/D1; do
-  for g in bc bc-filter-keep_share=0.25 bc-weight-score_temperature=1; do
+  for g in bc bc-filter-keep_share=0.25 bc-weight-score_temperature=1 bc-select; do
     [ -d "$S/$t/$g" ] && roots+=("$S/$t/$g")
   done
 done

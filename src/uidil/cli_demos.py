@@ -272,6 +272,24 @@ def export(
                f"{len(demos.source_names)} sources ({format})")
 
 
+@app.command("fetch")
+@friendly
+def fetch_(
+    name: Annotated[str, typer.Argument(help="The set: uid-official (the UID authors' HalfCheetah and Walker2d D1 / "
+                                             "D2 files, from github.com/yunke-wang/UID, imitation_data/).")],
+    out: Annotated[Path, typer.Option("--out", help="Folder to put them in (laid out as imitation_data/: "
+                                                     "TRAJ_h5_D1/HalfCheetah-v2/..., TRAJ_h5_D2/...).")],
+    base_url: Annotated[str | None, typer.Option("--base-url", help="Download from here instead (a mirror, or "
+                                                                     "file:///path/to/imitation_data/).")] = None,
+) -> None:
+    """Download a published demonstration set, checking every file by SHA-256 (files already there with the
+    right checksum are kept). Then: uid demos import OUT/TRAJ_h5_D2/HalfCheetah-v2/*.h5 --task HalfCheetah-v5 ..."""
+    from uidil.data.fetch import fetch
+
+    files = fetch(name, out, base_url, on_file=lambda rel, what: typer.echo(f"[{what}] {rel}"))
+    typer.echo(f"{len(files)} files of {name} in {out}, each checked by SHA-256")
+
+
 @app.command("info")
 @friendly
 def info(path: Annotated[Path, typer.Argument(help="uidil demonstration file.")]) -> None:

@@ -34,8 +34,10 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import os
 import warnings
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -81,6 +83,12 @@ GRIPPER_OPEN_QPOS = np.array([0.0115, -0.0115])
 #: the 0/1 reward stored in the files is 1 where 10 x reach reward >= this (checked on all 5,060 steps)
 FILE_REWARD_THRESHOLD = 0.3
 REWARDS = ("reach", "binary")
+#: where an episode starts: robosuite 0.3's initial pose (``default``) or a demonstration's first state
+STARTS = ("default", "demos")
+#: the ``start_file`` hint shown when ``start=demos`` lacks one or cannot use it
+START_FILE_HINT = ("--env-kwarg start_file=PATH, PATH a uidil demonstration file of this task (uid demos import "
+                   "../shared/data/roboturk-nutassembly-round/*.h5 --format uid-h5 --task robosuite/NutAssemblyRound "
+                   "--out nut.h5) or the folder of the RoboTurk .h5 files (../shared/data/roboturk-nutassembly-round)")
 
 
 def require_robosuite() -> Any:
@@ -220,6 +228,53 @@ def relative_quat(eef_wxyz: np.ndarray, obj_wxyz: np.ndarray) -> np.ndarray:
     return -q if q[3] < 0 else q
 
 
+# ----------------------------------------------------------------------------- start states
+
+
+def load_start_observations(path: str | os.PathLike[str]) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The first observation of every episode in a demonstration set (float64, [episodes, 44]) and
+    the name of the source each episode belongs to, for ``start=demos``.
+
+    ``path``: a uidil demonstration file (``uid demos import``), a UID-authors' HDF5 file such as one
+    of the RoboTurk files, or a folder of those (every ``*.h5`` in it, in name order: the RoboTurk
+    folder gives its ten demonstrations). Episodes are read off the files' episode ends exactly as
+    ``uid demos import --format uid-h5`` reads them, so a folder and the file imported from it give
+    the same starts (the imported file's observations are float32, the raw files' float64).
+    """
+    import h5py
+
+    from uidil.data import import_uid_h5, load
+
+    where = Path(path).expanduser()
+    if where.is_dir():
+        files = sorted(where.glob("*.h5"))
+        if not files:
+            raise UidError(f"start_file {where} is a folder without .h5 files; give {START_FILE_HINT}")
+        demos = import_uid_h5(files)
+    elif where.is_file():
+        try:
+            with h5py.File(where, "r") as f:
+                authors = "expert_states" in f
+        except OSError as exc:
+            raise UidError(f"start_file {where} is not an HDF5 file ({exc}); give {START_FILE_HINT}") from None
+        demos = import_uid_h5([where]) if authors else load(where)
+    else:
+        raise UidError(f"start_file {where} does not exist; give {START_FILE_HINT}")
+    if demos.task is not None and demos.task != TASK_ID:
+        raise UidError(f"start_file {where} holds demonstrations of {demos.task}, not {TASK_ID}")
+    if demos.obs_dim != OBS_DIM:
+        raise UidError(f"start_file {where} has observations of {demos.obs_dim} values; {TASK_ID}'s have {OBS_DIM} "
+                       f"(docs/tasks/nutassembly.md lists them)")
+    firsts = np.array([demos.observations[a] for a, _ in demos.episode_bounds()], dtype=np.float64)
+    norm = firsts[:, 0:7] ** 2 + firsts[:, 7:14] ** 2
+    if not np.allclose(norm, 1.0, atol=1e-3):
+        raise UidError(f"start_file {where}: values 0-13 of its first observations are not the sines and cosines of "
+                       f"7 joint angles (sin^2 + cos^2 = {norm.min():.3g}..{norm.max():.3g}), so they are not "
+                       f"{TASK_ID}'s observations")
+    names = tuple(demos.source_names[int(demos.source[a])] for a, _ in demos.episode_bounds())
+    return firsts, names
+
+
 # ----------------------------------------------------------------------------- the environment
 
 
@@ -229,6 +284,10 @@ class NutAssemblyRoundEnv(gym.Env):
 
     ``reward="reach"`` (default): 10 x NutAssembly's reach-stage reward, in [0, 1];
     ``reward="binary"``: 1 where that is at least 0.3, else 0, which is what the files store.
+    ``start="default"``: robosuite 0.3's initial pose with robosuite's noise and a random nut;
+    ``start="demos"``: the first state of one of the episodes in ``start_file``
+    (:func:`load_start_observations`), drawn from the reset's generator, so a reset seed always
+    gives the same one; ``reset``'s info then says which (``start``, its index; ``start_source``).
     ``kp`` is the joint-velocity controller's gain (:data:`KP`). ``fast`` (default): step with
     :meth:`_fast_step`, which computes what robosuite's ``env.step`` computes for this task, bit for
     bit, at about twice its speed; ``fast=False``: robosuite's own ``env.step``.
@@ -264,13 +323,26 @@ class NutAssemblyRoundEnv(gym.Env):
                            mujoco.mjtState.mjSTATE_INTEGRATION)
 
     def __init__(self, reward: str = "reach", kp: float | list[float] | tuple[float, ...] = KP,
-                 fast: bool = True) -> None:
+                 fast: bool = True, start: str = "default", start_file: str | os.PathLike[str] | None = None) -> None:
         if reward not in REWARDS:
             raise UidError(f"reward must be one of {', '.join(REWARDS)}, got {reward!r} "
                            f"(e.g. --env-kwarg reward=binary)")
         if isinstance(kp, list | tuple) and len(kp) != ACT_DIM:
             raise UidError(f"kp must be one number or {ACT_DIM} (one per joint), got {len(kp)}")
+        if start not in STARTS:
+            raise UidError(f"start must be one of {', '.join(STARTS)}, got {start!r} "
+                           f"(e.g. --env-kwarg start=demos --env-kwarg start_file=PATH)")
+        if start == "demos" and start_file is None:
+            raise UidError(f"start=demos needs the demonstrations' first states: {START_FILE_HINT}")
+        if start == "default" and start_file is not None:
+            raise UidError(f"start_file={start_file} is read only with start=demos (--env-kwarg start=demos); "
+                           f"this task starts from robosuite 0.3's initial pose otherwise")
+        firsts, names = load_start_observations(start_file) if start_file is not None else (np.zeros((0, OBS_DIM)), ())
         suite = require_robosuite()
+        self.start = start
+        #: a tuple, not an array, so that snapshots (which copy array attributes) leave it alone
+        self._start_obs = tuple(firsts)
+        self._start_names = names
         self.reward_kind = reward
         self.fast = bool(fast)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
@@ -300,6 +372,7 @@ class NutAssemblyRoundEnv(gym.Env):
         self._qvel = np.array(robot._ref_joint_vel_indexes)
         self._grip_qpos = np.array(robot._ref_gripper_joint_pos_indexes["right"])
         self._grip_qvel = np.array(robot._ref_gripper_joint_vel_indexes["right"])
+        self._arm_joints = np.array([self.mj_model.joint(j).id for j in robot.robot_model.joints])
         self._site = int(robot.eef_site_id["right"])
         self._hand = self.mj_model.body(robot.robot_model.eef_name["right"]).id
         self._base = self.mj_model.body(robot.robot_model.root_body).id
@@ -362,7 +435,12 @@ class NutAssemblyRoundEnv(gym.Env):
         self._place_nut()
         self._open_gripper()
         self._record_state()
-        return self.observation(), {}
+        info: dict[str, Any] = {}
+        if self.start == "demos":
+            i = int(self.np_random.integers(len(self._start_obs)))
+            self.set_from_observation(self._start_obs[i])
+            info = {"start": i, "start_source": self._start_names[i]}
+        return self.observation(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(ACT_DIM), -1.0, 1.0)
@@ -478,13 +556,14 @@ class NutAssemblyRoundEnv(gym.Env):
     def set_from_observation(self, obs: np.ndarray) -> None:
         """Put the arm, gripper and nut where a file's observation says, at rest otherwise.
 
-        Joint angles come from their sin and cos, so joint 6 (range +-4.71) is known only modulo
-        2 pi: past +-pi the end-effector quaternion comes out negated (the same rotation). The
-        joint-velocity controller's PID memory is cleared.
+        Joint angles come from their sin and cos, i.e. modulo 2 pi (:meth:`_joint_angles` picks
+        the turn: within the joint's range, and for joint 6, whose range +-4.71 holds two turns past
+        +-pi/2, the one whose hand quaternion has the observation's sign). The joint-velocity
+        controller's PID memory is cleared.
         """
         obs = np.asarray(obs, dtype=np.float64).reshape(OBS_DIM)
         d, to_v15 = self.mj_data, self.mj_data.xpos[self._base] - BASE_POS_V03
-        d.qpos[self._qpos] = np.arctan2(obs[0:7], obs[7:14])
+        d.qpos[self._qpos] = self._joint_angles(obs)
         d.qvel[self._qvel] = obs[14:21]
         d.qpos[self._grip_qpos] = obs[21:23]
         d.qvel[self._grip_qvel] = 0.0
@@ -498,6 +577,30 @@ class NutAssemblyRoundEnv(gym.Env):
         arm.saturated = False
         self.rs.sim.forward()
         self._record_state()
+
+    def _joint_angles(self, obs: np.ndarray) -> np.ndarray:
+        """The arm's joint angles an observation's sin (0-6) and cos (7-13) give, each turned by
+        2 pi into its joint's range where atan2's (-pi, pi] lies outside it. Where a second turn
+        also fits (joint 6 beyond +-pi/2), the quaternion decides: a turn of 2 pi negates the hand's
+        quaternion, and the files' (26-29) follows the true angle (docs/tasks/nutassembly.md), so
+        the turn whose forward kinematics gives the observation's sign is the arm's (a state set
+        from atan2 alone put file 291's joint 6 at -3.10 instead of 3.19, 1.6 rad from its limit
+        where the demonstration turns it by 3.1)."""
+        import mujoco
+
+        q = np.arctan2(obs[0:7], obs[7:14])
+        lo, hi = self.mj_model.jnt_range[self._arm_joints].T
+        q = np.where(q < lo, q + 2 * np.pi, np.where(q > hi, q - 2 * np.pi, q))
+        alt = np.where(q - 2 * np.pi >= lo, q - 2 * np.pi, np.where(q + 2 * np.pi <= hi, q + 2 * np.pi, np.nan))
+        turnable = np.flatnonzero(np.isfinite(alt))
+        if turnable.size == 0 or not np.any(obs[26:30]):
+            return q
+        d = self.mj_data
+        d.qpos[self._qpos] = q
+        mujoco.mj_kinematics(self.mj_model, d)
+        if float(quat_xyzw(d.xquat[self._hand]) @ obs[26:30]) < 0:
+            q[turnable[-1]] = alt[turnable[-1]]  # the wrist's last joint: only joint 6 has two turns
+        return q
 
     def reach_reward(self) -> float:
         """NutAssembly's reach stage (``staged_rewards()[0]``): 0.1 x (1 - tanh(10 d)), d the distance
@@ -523,3 +626,86 @@ class NutAssemblyRoundEnv(gym.Env):
             rel_pos, relative_quat(eef_quat, nut_quat),
         ])
 
+
+
+# ----------------------------------------------------------------------------- replaying a file
+
+#: fractions of an episode at which :func:`replay_demonstration` reports the end-effector error
+REPLAY_FRACTIONS = (0.25, 0.5, 1.0)
+
+
+def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
+                         rewards: np.ndarray | None = None, name: str = "") -> dict[str, Any]:
+    """Replay one demonstration open loop and compare it with what it recorded.
+
+    ``env``: this task (wrapped or not; its unwrapped environment is stepped, so no time limit
+    cuts a 511-step file). ``states`` [N, 44] are the file's observations, ``actions`` [N, 7] its
+    actions as stored (the environment clips them to [-1, 1], as the recording simulator received
+    them), ``rewards`` [N] its stored 0/1 rewards (optional). The simulation is reset (seed 0), put
+    in ``states[0]`` (:meth:`NutAssemblyRoundEnv.set_from_observation`) and stepped with
+    ``actions[0..N-2]``, giving a replayed observation for every stored row. Row t's reward is the
+    reach reward at row t's state (that is how the files' 0/1 was made: docs/tasks/nutassembly.md);
+    "stored" reach is computed from each stored row's state by the same code.
+
+    Returns one row (floats and ints; distances in metres): ``steps`` (N), ``state_error`` (largest
+    absolute difference between ``states[0]`` and the observation after setting it), ``reach_stored``
+    / ``reach_replayed`` (mean 10 x reach per row), ``within_file`` (sum of ``rewards``, or None),
+    ``within_stored`` / ``within_replayed`` (rows with 10 x reach >= 0.3, the ``reward=binary``
+    indicator), ``indicator_agreement`` (share of rows where the two indicators agree),
+    ``eef_error_25`` / ``_50`` / ``_100`` (grip-site distance between replay and file at that share of
+    the rows), ``eef_error_mean``, ``eef_error_max``, ``first_row_over_5cm`` (first row whose
+    grip-site error exceeds 5 cm, or None), ``eef_travel`` (how far the file's grip site gets from
+    where it starts, for scale), ``nut_moved`` (largest distance between the replayed and stored nut
+    positions), and the per-row arrays ``eef_error``, ``reach_stored_rows`` and
+    ``reach_replayed_rows``.
+    """
+    raw = env.unwrapped
+    if not isinstance(raw, NutAssemblyRoundEnv):
+        raise UidError(f"replay_demonstration needs {TASK_ID}, got {type(raw).__name__}")
+    s = np.asarray(states, dtype=np.float64)
+    a = np.asarray(actions, dtype=np.float64)
+    n = s.shape[0] if s.ndim == 2 else 0
+    if s.shape != (n, OBS_DIM) or a.shape != (n, ACT_DIM) or n < 2:
+        raise UidError(f"replay_demonstration needs states [N, {OBS_DIM}] and actions [N, {ACT_DIM}] with N >= 2, "
+                       f"got {s.shape} and {a.shape}")
+    raw.reset(seed=0)
+    stored = np.empty(n)
+    for t, row in enumerate(s):
+        raw.set_from_observation(row)
+        stored[t] = 10.0 * raw.reach_reward()
+    raw.set_from_observation(s[0])
+    replayed_obs = np.empty_like(s)
+    replayed = np.empty(n)
+    replayed_obs[0] = raw.observation()
+    replayed[0] = 10.0 * raw.reach_reward()
+    for t in range(n - 1):
+        obs, _, _, _, info = raw.step(a[t])
+        replayed_obs[t + 1] = obs
+        replayed[t + 1] = info["reach"]
+    eef = np.linalg.norm(replayed_obs[:, 23:26] - s[:, 23:26], axis=1)
+    over = np.flatnonzero(eef > 0.05)
+    in_stored, in_replayed = stored >= FILE_REWARD_THRESHOLD, replayed >= FILE_REWARD_THRESHOLD
+    row: dict[str, Any] = {
+        "name": name,
+        "steps": n,
+        "state_error": float(np.abs(replayed_obs[0] - s[0]).max()),
+        "reach_stored": float(stored.mean()),
+        "reach_replayed": float(replayed.mean()),
+        "within_file": None if rewards is None else int(np.asarray(rewards).sum()),
+        "within_stored": int(in_stored.sum()),
+        "within_replayed": int(in_replayed.sum()),
+        "indicator_agreement": float((in_stored == in_replayed).mean()),
+    }
+    for f in REPLAY_FRACTIONS:
+        row[f"eef_error_{round(100 * f)}"] = float(eef[int(round(f * (n - 1)))])
+    row.update({
+        "eef_error_mean": float(eef.mean()),
+        "eef_error_max": float(eef.max()),
+        "first_row_over_5cm": int(over[0]) if over.size else None,
+        "eef_travel": float(np.linalg.norm(s[:, 23:26] - s[0, 23:26], axis=1).max()),
+        "nut_moved": float(np.linalg.norm(replayed_obs[:, 30:33] - s[:, 30:33], axis=1).max()),
+        "eef_error": eef,
+        "reach_stored_rows": stored,
+        "reach_replayed_rows": replayed,
+    })
+    return row
