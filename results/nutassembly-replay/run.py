@@ -4,7 +4,7 @@ For each file: put the simulation in its first state (``set_from_observation``),
 actions (clipped to [-1, 1] by the task), and compare the replay with the file row by row
 (:func:`uidil.envs.robosuite_nut.replay_demonstration`). Prints a markdown table and writes it into
 README.md between the ``replay-table`` markers (the text around them is kept; a missing README gets
-a skeleton). Takes about 20 s.
+a skeleton). Takes about 30 s on a busy 2-core machine.
 
     python results/nutassembly-replay/run.py            # from the repository root
     python results/nutassembly-replay/run.py --no-write # print only
@@ -47,7 +47,7 @@ def cm(x: float) -> str:
 def table(rows: list[dict[str, Any]]) -> str:
     head = ("| demo | rows | state-set error | reach stored | reach replayed | within reach stored | "
             "within reach replayed | indicator agrees | eef error 25% | 50% | 100% | mean | max | "
-            "first row > 5 cm | file's eef travel | nut moved |")
+            "first row > 5 cm | one-step eef error (mm) | file's eef step (mm) | file's eef travel | nut moved |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         over = "-" if r["first_row_over_5cm"] is None else str(r["first_row_over_5cm"])
@@ -56,16 +56,19 @@ def table(rows: list[dict[str, Any]]) -> str:
             f"{r['reach_replayed']:.3f} | {r['within_stored']} | {r['within_replayed']} | "
             f"{100 * r['indicator_agreement']:.0f}% | {cm(r['eef_error_25'])} | {cm(r['eef_error_50'])} | "
             f"{cm(r['eef_error_100'])} | {cm(r['eef_error_mean'])} | {cm(r['eef_error_max'])} | {over} | "
+            f"{1000 * r['eef_error_one_step']:.2f} | {1000 * r['eef_step_stored']:.2f} | "
             f"{cm(r['eef_travel'])} | {cm(r['nut_moved'])} |")
     mean = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]
-            if isinstance(rows[0][k], int | float) and not isinstance(rows[0][k], bool) and k != "within_file"}
+            if isinstance(rows[0][k], int | float) and not isinstance(rows[0][k], bool) and k not in ("within_file", "first_row_over_5cm")}
     n_over = sum(r["first_row_over_5cm"] is not None for r in rows)
     lines.append(
         f"| **mean** | {mean['steps']:.1f} | (max) {max(r['state_error'] for r in rows):.1e} | "
         f"{mean['reach_stored']:.3f} | {mean['reach_replayed']:.3f} | {mean['within_stored']:.1f} | "
         f"{mean['within_replayed']:.1f} | {100 * mean['indicator_agreement']:.0f}% | {cm(mean['eef_error_25'])} | "
         f"{cm(mean['eef_error_50'])} | {cm(mean['eef_error_100'])} | {cm(mean['eef_error_mean'])} | "
-        f"{cm(mean['eef_error_max'])} | {n_over} of {len(rows)} files | {cm(mean['eef_travel'])} | "
+        f"{cm(mean['eef_error_max'])} | {n_over} of {len(rows)} files | {1000 * mean['eef_error_one_step']:.2f} | "
+        f"{1000 * mean['eef_step_stored']:.2f} | "
+        f"{cm(mean['eef_travel'])} | "
         f"{cm(mean['nut_moved'])} |")
     return "\n".join(lines)
 

@@ -57,6 +57,9 @@ def _param(field: dataclasses.Field) -> inspect.Parameter:
     extra: dict[str, Any] = {}
     if field.name == "hidden":
         hint, default = str, ",".join(str(h) for h in field.default)
+    elif field.name == "alpha":  # a number, or 'auto'
+        hint, default = str, str(field.default)
+        extra["metavar"] = "FLOAT|auto"
     elif field.name == "env_kwargs":
         hint, default = Optional[list[str]], None  # noqa: UP045 - typer reads typing.Optional
         extra["metavar"] = "KEY=VALUE"
@@ -69,6 +72,16 @@ def _param(field: dataclasses.Field) -> inspect.Parameter:
         raise TypeError(f"no command-line type for TrainConfig.{field.name}: {hint}")
     option = typer.Option(*decls, help=help_, rich_help_panel=panel_of(field.name), **extra)
     return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=Annotated[hint, option])
+
+
+def parse_alpha(text: str) -> float | str:
+    """``--alpha``: a number (checked against its range later) or ``auto``."""
+    if str(text).strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise UidError(f"--alpha expects a number in [0, 1] or 'auto', got {text!r}") from None
 
 
 def parse_hidden(text: str) -> tuple[int, ...]:
@@ -93,6 +106,8 @@ def values_from_options(params: dict[str, Any]) -> dict[str, Any]:
         v = params[opt]
         if name == "hidden":
             v = parse_hidden(v)
+        elif name == "alpha":
+            v = parse_alpha(v)
         elif name == "env_kwargs":
             v = parse_env_kwargs(v)
         out[name] = v
@@ -146,7 +161,9 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
         recorded = read_task(given["demos"])
         if recorded:  # the demonstration file says which task it was recorded on
             given["task"] = recorded
-    cfg = apply_preset(TrainConfig(**given), given.get("preset", "paper"), explicit)
+    if given.get("alpha") == "auto":  # --alpha auto: the estimator on, alpha its starting value
+        explicit |= {"alpha_estimate"}
+    cfg = apply_preset(TrainConfig.from_fields(given), given.get("preset", "paper"), explicit)
     check_reads(cfg, explicit)
     check_ranges(cfg)  # before anything computes with them (the batch rounding divides by --num-envs)
     return cfg

@@ -54,7 +54,12 @@ class TrainConfig:
     seed: int = setting(0, "Random seed.", low=0, high=2**63 - 1)
     out: str = setting("", "Run folder to create.")
     # ---------------------------------------------------------------- objective (method-specific)
-    alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best).", "method", low=0.0, high=1.0)
+    alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best); 'auto' estimates it as training "
+                           "goes (--alpha-estimate bbe, starting from 0.7).", "method", low=0.0, high=1.0)
+    alpha_estimate: str = setting("fixed", "uid-gail, uid-f, uid-wail: fixed (alpha is --alpha) or bbe (alpha "
+                                  "re-estimated every iteration by Best Bin Estimation: the share of the "
+                                  "demonstrations the discriminator finds like this iteration's agent batch; "
+                                  "docs/methods/uid-gail.md).", "method")
     correction: str | None = setting(None, "The bracket's non-negativity: none (the risk as written, the UID "
                                      "authors' code; the default of the UID methods, chosen by measurement: "
                                      "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
@@ -181,6 +186,9 @@ class TrainConfig:
         if unknown:
             raise unknown_name("setting", sorted(unknown)[0], names)
         fields = dict(fields)
+        if isinstance(fields.get("alpha"), str) and fields["alpha"].strip().lower() == "auto":
+            del fields["alpha"]  # --alpha auto: estimated from data, starting at the default
+            fields["alpha_estimate"] = "bbe"
         if "hidden" in fields:
             fields["hidden"] = tuple(fields["hidden"])
         return cls(**fields)
@@ -193,6 +201,8 @@ class TrainConfig:
 
 
 FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
+#: --alpha-estimate: the class prior as given, or re-estimated by Best Bin Estimation (--alpha auto)
+ALPHA_ESTIMATES = ("fixed", "bbe")
 
 
 def check_ranges(cfg: TrainConfig) -> None:

@@ -29,6 +29,10 @@ from uidil.data import Demonstrations
 from uidil.nets import Discriminator, FixedNorm, GaussianPolicy
 from uidil.objectives.losses import ExtraInputs
 
+#: demonstration pairs scored per alpha estimate (``--alpha-estimate bbe``)
+ALPHA_SAMPLE = 5000
+#: weight of each new estimate in alpha (an exponential moving average over iterations)
+ALPHA_MOMENTUM = 0.2
 #: ``disc_input(obs [B, d], actions [B, a]) -> x [B, d + a]``: pairs as the discriminator sees them
 DiscInput = Callable[[np.ndarray, np.ndarray], torch.Tensor]
 
@@ -74,6 +78,8 @@ class AdversarialImitation:
         self.disc = Discriminator(demos.obs_dim, demos.act_dim, cfg.hidden,
                                   norm=FixedNorm(x.mean(0), x.std(0))).to(device)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
+        #: the class prior the loss uses: --alpha, re-estimated every iteration with --alpha-estimate bbe
+        self.alpha = float(cfg.alpha)
         objective, reward_map = build_objective(cfg), build_reward(cfg)
         assert objective is not None and reward_map is not None, f"{method.name} has no discriminator loss"
         self.objective, self.reward_map = objective, reward_map
@@ -110,6 +116,29 @@ class AdversarialImitation:
         self.weights, metrics = spec.update(logits, logp, self.cfg)
         return {frozen_key: 0.0, **metrics}
 
+    @torch.no_grad()
+    def estimate_alpha(self, agent_x: torch.Tensor) -> dict[str, float]:
+        """``--alpha-estimate bbe``: the share of the demonstrations like the agent, by Best Bin Estimation
+        (:func:`uidil.objectives.mpe.bbe`) on the discriminator's agent-ness (minus its logit) of this
+        iteration's agent batch (not yet trained on) and of up to :data:`ALPHA_SAMPLE` demonstration pairs;
+        the loss then uses alpha <- (1 - ALPHA_MOMENTUM) alpha + ALPHA_MOMENTUM * estimate."""
+        import dataclasses
+
+        from uidil.objectives.mpe import bbe
+
+        if self.cfg.alpha_estimate != "bbe":
+            return {}
+        n = len(self.demo_x)
+        idx = self.rng.choice(n, min(n, ALPHA_SAMPLE), replace=False) if n > ALPHA_SAMPLE else np.arange(n)
+        demo = -self.disc(self.demo_x[torch.as_tensor(idx, device=self.demo_x.device)]).cpu().numpy()
+        agent = -self.disc(agent_x).cpu().numpy()
+        est = bbe(agent, demo)
+        self.alpha = float(np.clip((1 - ALPHA_MOMENTUM) * self.alpha + ALPHA_MOMENTUM * est, 0.0, 1.0))
+        objective = build_objective(dataclasses.replace(self.cfg, alpha=self.alpha))
+        assert objective is not None
+        self.objective = objective
+        return {"uid/alpha_estimate": est, "uid/alpha": self.alpha}
+
     def update_discriminator(self, agent_x: torch.Tensor) -> dict[str, float]:
         """``disc_updates`` steps, each on ``disc_batch`` demonstration pairs against the agent batch.
         A method whose weights declare ``sample_kept`` (gail-filter) draws them from the pairs of positive
@@ -135,6 +164,7 @@ class AdversarialImitation:
     def update(self, agent_x: torch.Tensor, policy: GaussianPolicy, step: int) -> dict[str, float]:
         """One iteration's discriminator work on the agent batch ``agent_x`` [B, d + a]."""
         metrics = self.update_weights(policy, step)
+        metrics.update(self.estimate_alpha(agent_x))
         metrics.update(self.update_discriminator(agent_x))
         return metrics
 
@@ -149,9 +179,17 @@ class AdversarialImitation:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        return {"disc": self.disc.state_dict(), "disc_opt": self.disc_opt.state_dict(), "demo_w": self.weights}
+        return {"disc": self.disc.state_dict(), "disc_opt": self.disc_opt.state_dict(), "demo_w": self.weights,
+                "alpha": self.alpha}
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
         self.disc.load_state_dict(s["disc"])
         self.disc_opt.load_state_dict(s["disc_opt"])
         self.weights = s["demo_w"]
+        if self.cfg.alpha_estimate == "bbe" and "alpha" in s:
+            import dataclasses
+
+            self.alpha = float(s["alpha"])
+            objective = build_objective(dataclasses.replace(self.cfg, alpha=self.alpha))
+            assert objective is not None
+            self.objective = objective

@@ -287,16 +287,17 @@ METHODS: dict[str, Method] = {
     "uid-gail": Method("uid-gail", "UID, Jensen-Shannon: PU discriminator with agent prior alpha (eq. 8), "
                        "reward -log(1-D)", "Wang, Du & Xu, AAAI 2023",
                        lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js"), _js_reward,
-                       reads=("alpha", "correction")),
+                       reads=("alpha", "alpha_estimate", "correction")),
     "uid-f": Method("uid-f", "UID for any f-divergence (Theorem 1; --divergence), reward f*(T)",
                     "Wang, Du & Xu, AAAI 2023", lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), cfg.divergence),
-                    lambda cfg: get_divergence(cfg.divergence).reward, reads=("alpha", "correction", "divergence")),
+                    lambda cfg: get_divergence(cfg.divergence).reward, reads=("alpha", "alpha_estimate", "correction", "divergence")),
     "wail": Method("wail", "Wasserstein adversarial imitation: 1-Lipschitz critic (gradient penalty), reward r(s,a)",
                    "Xiao et al., arXiv 2019 (WGAN-GP critic: Gulrajani et al. 2017)",
                    _wail_loss, _critic_reward, default_grad_penalty=10.0, reads=("critic_bound",)),
     "uid-wail": Method("uid-wail", "UID, Wasserstein / total variation (eq. 10): PU critic with gradient penalty, "
                        "reward r(s,a)", "Wang, Du & Xu, AAAI 2023", _uid_wail_loss, _critic_reward,
-                       default_grad_penalty=10.0, reads=("alpha", "correction", "wail_form", "critic_bound")),
+                       default_grad_penalty=10.0, reads=("alpha", "alpha_estimate", "correction", "wail_form",
+                                                         "critic_bound")),
     "pu-gail": Method("pu-gail", "Positive-unlabeled GAIL: demonstrations positive (prior eta), agent unlabeled, "
                       "non-negative risk", "Xu & Denil, arXiv 2019 / CoRL 2020",
                       lambda cfg: pu_gail_loss(cfg.pu_prior, correction_of(cfg)), _js_reward,

@@ -653,7 +653,9 @@ def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
     ``within_stored`` / ``within_replayed`` (rows with 10 x reach >= 0.3, the ``reward=binary``
     indicator), ``indicator_agreement`` (share of rows where the two indicators agree),
     ``eef_error_25`` / ``_50`` / ``_100`` (grip-site distance between replay and file at that share of
-    the rows), ``eef_error_mean``, ``eef_error_max``, ``first_row_over_5cm`` (first row whose
+    the rows), ``eef_error_mean``, ``eef_error_max``, ``eef_error_one_step`` (mean grip-site error
+    after one step from each stored row with its action), ``eef_step_stored`` (the file's mean
+    grip-site movement per step, for scale), ``first_row_over_5cm`` (first row whose
     grip-site error exceeds 5 cm, or None), ``eef_travel`` (how far the file's grip site gets from
     where it starts, for scale), ``nut_moved`` (largest distance between the replayed and stored nut
     positions), and the per-row arrays ``eef_error``, ``reach_stored_rows`` and
@@ -670,9 +672,12 @@ def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
                        f"got {s.shape} and {a.shape}")
     raw.reset(seed=0)
     stored = np.empty(n)
+    one_step = np.empty(n - 1)
     for t, row in enumerate(s):
         raw.set_from_observation(row)
         stored[t] = 10.0 * raw.reach_reward()
+        if t < n - 1:  # one step from the file's own state: the error that the replay accumulates
+            one_step[t] = np.linalg.norm(raw.step(a[t])[0][23:26] - s[t + 1, 23:26])
     raw.set_from_observation(s[0])
     replayed_obs = np.empty_like(s)
     replayed = np.empty(n)
@@ -700,6 +705,8 @@ def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
         row[f"eef_error_{round(100 * f)}"] = float(eef[int(round(f * (n - 1)))])
     row.update({
         "eef_error_mean": float(eef.mean()),
+        "eef_error_one_step": float(one_step.mean()),
+        "eef_step_stored": float(np.linalg.norm(np.diff(s[:, 23:26], axis=0), axis=1).mean()),
         "eef_error_max": float(eef.max()),
         "first_row_over_5cm": int(over[0]) if over.size else None,
         "eef_travel": float(np.linalg.norm(s[:, 23:26] - s[0, 23:26], axis=1).max()),
