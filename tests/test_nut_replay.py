@@ -148,6 +148,8 @@ def test_bad_start_values_are_one_clear_error(tmp_path):
         NutAssemblyRoundEnv(start="foo")
     with pytest.raises(UidError, match=r"start=demos needs the demonstrations' first states: --env-kwarg start_file="):
         NutAssemblyRoundEnv(start="demos")
+    with pytest.raises(UidError, match=r"start_file must be a path, got 5"):
+        NutAssemblyRoundEnv(start="demos", start_file=5)
     with pytest.raises(UidError, match=r"read only with start=demos"):
         NutAssemblyRoundEnv(start_file=str(tmp_path))
     with pytest.raises(UidError, match=r"does not exist"):

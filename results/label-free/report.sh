@@ -18,6 +18,15 @@ for t in HalfCheetah-v5/D2-realigned Walker2d-v5/D1; do
   for g in bc bc-filter-keep_share=0.25 bc-weight-score_temperature=1 bc-select; do
     [ -d "$S/$t/$g" ] && roots+=("$S/$t/$g")
   done
+  # from the 5-seed plan on these cells: the online methods, and seeds 3-4 of the offline ones (seeds 0-2 are
+  # the selection's runs above: the same code and settings, not counted twice)
+  for g in sweeps/label-free/$t/*; do
+    case "$(basename "$g")" in
+      bc|bc-filter|bc-weight|bc-select)
+        for d in "$g"/seed3 "$g"/seed4; do [ -f "$d/summary.json" ] && roots+=("$d"); done ;;
+      *) [ -d "$g" ] && roots+=("$g") ;;
+    esac
+  done
 done
 for t in HalfCheetah-v5 Walker2d-v5; do
   roots+=("results/gail-no-penalty/runs/$t/D1" "results/table2-5seeds/runs/$t/D1/gail" "results/table2-5seeds/runs/$t/D1/uid-gail"

@@ -271,7 +271,7 @@ def load_start_observations(path: str | os.PathLike[str]) -> tuple[np.ndarray, t
         raise UidError(f"start_file {where}: values 0-13 of its first observations are not the sines and cosines of "
                        f"7 joint angles (sin^2 + cos^2 = {norm.min():.3g}..{norm.max():.3g}), so they are not "
                        f"{TASK_ID}'s observations")
-    names = tuple(demos.source_names[int(demos.source[a])] for a, _ in demos.episode_bounds())
+    names = tuple(demos.source_names[int(i)] for i in demos.episode_sources())
     return firsts, names
 
 
@@ -334,6 +334,8 @@ class NutAssemblyRoundEnv(gym.Env):
                            f"(e.g. --env-kwarg start=demos --env-kwarg start_file=PATH)")
         if start == "demos" and start_file is None:
             raise UidError(f"start=demos needs the demonstrations' first states: {START_FILE_HINT}")
+        if start_file is not None and not isinstance(start_file, str | os.PathLike):
+            raise UidError(f"start_file must be a path, got {start_file!r}: {START_FILE_HINT}")
         if start == "default" and start_file is not None:
             raise UidError(f"start_file={start_file} is read only with start=demos (--env-kwarg start=demos); "
                            f"this task starts from robosuite 0.3's initial pose otherwise")
@@ -673,8 +675,8 @@ def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
     raw.reset(seed=0)
     stored = np.empty(n)
     one_step = np.empty(n - 1)
-    for t, row in enumerate(s):
-        raw.set_from_observation(row)
+    for t, state in enumerate(s):
+        raw.set_from_observation(state)
         stored[t] = 10.0 * raw.reach_reward()
         if t < n - 1:  # one step from the file's own state: the error that the replay accumulates
             one_step[t] = np.linalg.norm(raw.step(a[t])[0][23:26] - s[t + 1, 23:26])
