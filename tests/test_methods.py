@@ -418,3 +418,43 @@ def test_a_method_added_at_run_time_trains_under_the_fast_preset(d2_demos, tmp_p
         summary = json.loads((out / "summary.json").read_text())
         assert summary["method"] == method and summary["final_return"] is not None
     assert len(calls) == 1 and calls[0] > 0
+
+
+def test_init_policy_bc_starts_the_policy_as_a_clone_on_a_mujoco_task(d2_demos, tmp_path):
+    """--init-policy bc: the first evaluation (before any policy update) is a clone's, far above a random
+    policy's on HalfCheetah; the std starts where it would; an offline method or RL refuses the option."""
+    import json
+
+    import torch
+
+    from uidil.algorithms.online import OnlineTrainer, init_policy_by_bc
+    from uidil.algorithms.run import train_run
+    from uidil.config import TrainConfig
+    from uidil.data import build_training_set, load
+    from uidil.errors import UidError
+    from uidil.nets import GaussianPolicy
+
+    demos = build_training_set(load(d2_demos), "authors").without_labels()
+    cfg = TrainConfig.from_preset("fast", method="gail", init_policy="bc", bc_steps=2000)
+    policy = GaussianPolicy(demos.obs_dim, demos.act_dim, cfg.hidden, cfg.log_std_init)
+    fresh = GaussianPolicy(demos.obs_dim, demos.act_dim, cfg.hidden, cfg.log_std_init)
+    m = init_policy_by_bc(policy, demos, cfg, -1.0, 1.0)
+    obs = torch.as_tensor(demos.observations)
+    act = torch.as_tensor(np.clip(demos.actions, -1, 1))
+    with torch.no_grad():
+        err = ((policy(obs)[0] - act) ** 2).sum(-1).mean()
+        err_fresh = ((fresh(obs)[0] - act) ** 2).sum(-1).mean()
+    assert err < 0.5 * err_fresh and m["init/val_mse"] > 0
+    assert torch.equal(policy.log_std.detach(), fresh.log_std.detach())  # the std as without
+    trainer = OnlineTrainer(cfg, None, demos)
+    assert "init/val_mse" in trainer.evaluation_metrics()
+    out = tmp_path / "g"
+    summary = train_run(TrainConfig.from_preset("fast", method="gail", init_policy="bc", demos=str(d2_demos),
+                                                out=str(out)), progress=False)
+    assert summary["settings"]["init_policy"] == "bc"
+    rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    assert "init/val_mse" in rows[0]
+    for method in ("bc", "rl"):
+        with pytest.raises(UidError, match="init-policy bc"):
+            train_run(TrainConfig.from_preset("fast", method=method, init_policy="bc", demos=str(d2_demos),
+                                              out=str(tmp_path / method)), progress=False)

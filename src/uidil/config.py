@@ -124,6 +124,9 @@ class TrainConfig:
     hidden: tuple[int, ...] = setting((100, 100), "Hidden layer sizes of every network, comma-separated.")
     # ---------------------------------------------------------------- generator
     learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online")
+    init_policy: str = setting("none", "Online imitation: none (the policy starts at random) or bc (its mean starts "
+                               "as a behavioural clone of the demonstrations: --bc-steps gradient steps, stopped at "
+                               "the best held-out error on 20% of blocks of 50 rows; its std as without).", "online")
     batch_size: int = setting(5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).",
                               "online", low=1)
     num_envs: int = setting(20, "Environments stepped together.", "online", low=1)
@@ -201,6 +204,8 @@ class TrainConfig:
 
 
 FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
+#: --init-policy: a random policy, or a behavioural clone of the demonstrations
+INIT_POLICIES = ("none", "bc")
 #: --alpha-estimate: the class prior as given, or re-estimated by Best Bin Estimation (--alpha auto)
 ALPHA_ESTIMATES = ("fixed", "bbe")
 

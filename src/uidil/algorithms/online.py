@@ -64,6 +64,11 @@ class OnlineTrainer:
         self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
                                      cfg.policy_mean == "tanh").to(self.device)
         self.value = ValueNet(d, cfg.hidden, norm=self.policy.norm).to(self.device)
+        #: metrics of the policy's initialisation (--init-policy bc), logged with every evaluation
+        self.init_metrics: dict[str, float] = {}
+        if cfg.init_policy == "bc" and checkpoint is None:  # resuming: the checkpoint's policy instead
+            assert demos is not None
+            self.init_metrics = init_policy_by_bc(self.policy, demos, cfg, self.spec.action_low, self.spec.action_high)
         self.low = np.asarray(self.spec.action_low, np.float32)
         self.high = np.asarray(self.spec.action_high, np.float32)
         #: adversarial methods: the discriminator and the method's pieces
@@ -149,7 +154,7 @@ class OnlineTrainer:
     def evaluation_metrics(self) -> dict[str, float]:
         """What every evaluation row adds besides the returns: analyses and setup metrics."""
         out = self.imitation.evaluation_metrics() if self.imitation is not None else {}
-        return {**out, **self.prepare_metrics}
+        return {**out, **self.prepare_metrics, **self.init_metrics}
 
     @property
     def steps_per_second(self) -> float:
@@ -168,6 +173,8 @@ class OnlineTrainer:
         if isinstance(self.fixed_reward, LearnedReward):
             s["learned_reward"] = self.fixed_reward.state_dict()
             s["prepare_metrics"] = dict(self.prepare_metrics)
+        if self.init_metrics:
+            s["init_metrics"] = dict(self.init_metrics)
         return s
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
@@ -182,10 +189,39 @@ class OnlineTrainer:
         for k in ("step", "iteration", "train_time", "eval_returns", "next_ckpt"):
             setattr(self, k, s[k])
         self.train_episode_returns = list(s.get("train_episode_returns", []))
+        self.init_metrics = dict(s.get("init_metrics", {}))
         #: the environments' snapshot (``Collector.get_state``), restored by the loop
         self.collector_state = s.get("collector")
         # the schedule may depend on the budget, which a resumed run may extend
         self.next_eval = next_eval_step(self.cfg, self.step)
+
+
+#: share of the demonstrations held out (blocks of 50 rows) to stop the cloning of --init-policy bc
+INIT_HOLDOUT = 0.2
+
+
+def init_policy_by_bc(policy: GaussianPolicy, demos: Demonstrations, cfg: TrainConfig, low: Any, high: Any
+                      ) -> dict[str, float]:
+    """``--init-policy bc``: fit ``policy``'s mean (and observation normaliser) to the demonstrations by
+    behavioural cloning (:func:`uidil.algorithms.bc.fit_bc`, ``bc_steps`` steps, early stopping on
+    :data:`INIT_HOLDOUT` of the blocks), then put its log std back where it started, so that the learner
+    explores as it would from a random policy. Returns ``init/val_mse`` and ``init/selected_step``."""
+    from uidil.algorithms.bc import fit_bc
+    from uidil.algorithms.offline import holdout_rows
+
+    obs = demos.observations
+    act = np.clip(demos.actions, low, high).astype(np.float32)
+    held = holdout_rows(len(obs), INIT_HOLDOUT, cfg.seed)
+    validation = (obs[held], act[held]) if held.any() else None
+    start_std = policy.log_std.detach().clone()
+    device = policy.log_std.device
+    policy.to("cpu")
+    info = fit_bc(policy, obs[~held], act[~held], steps=cfg.bc_steps, seed=cfg.seed, validation=validation)
+    with torch.no_grad():
+        policy.log_std.copy_(start_std.cpu())
+    policy.to(device)
+    return {"init/val_mse": float(info.get("bc/val_mse", float("nan"))),
+            "init/selected_step": float(info.get("bc/selected_step", cfg.bc_steps))}
 
 
 def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter, resumed: bool = False

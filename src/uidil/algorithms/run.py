@@ -24,7 +24,7 @@ import torch
 from uidil.algorithms.methods import build_objective, build_reward, get_method, resolve_defaults
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.algorithms.reads import fields_read, settings_read
-from uidil.config import ALPHA_ESTIMATES, EVAL_SCHEDULES, TrainConfig, check_ranges
+from uidil.config import ALPHA_ESTIMATES, EVAL_SCHEDULES, INIT_POLICIES, TrainConfig, check_ranges
 from uidil.data import Demonstrations, build_training_set, load
 from uidil.device import resolve_device
 from uidil.envs.registry import check_fits, check_steps, not_finite, task_spec
@@ -61,6 +61,11 @@ def validate(cfg: TrainConfig, demos: bool = True
         raise unknown_name("learner", cfg.learner, LEARNERS)
     if cfg.policy_mean not in POLICY_MEANS:
         raise unknown_name("policy mean", cfg.policy_mean, POLICY_MEANS)
+    if cfg.init_policy not in INIT_POLICIES:
+        raise unknown_name("policy initialisation", cfg.init_policy, INIT_POLICIES)
+    if cfg.init_policy == "bc" and method.family in ("rl", "offline"):
+        raise UidError(f"--init-policy bc clones the demonstrations into an online imitation learner's policy; "
+                       f"{cfg.method} has " + ("no demonstrations" if method.family == "rl" else "no online policy"))
     if cfg.alpha_estimate not in ALPHA_ESTIMATES:
         raise unknown_name("alpha estimate", cfg.alpha_estimate, ALPHA_ESTIMATES)
     if cfg.eval_schedule not in EVAL_SCHEDULES:
