@@ -458,3 +458,32 @@ def test_init_policy_bc_starts_the_policy_as_a_clone_on_a_mujoco_task(d2_demos, 
         with pytest.raises(UidError, match="init-policy bc"):
             train_run(TrainConfig.from_preset("fast", method=method, init_policy="bc", demos=str(d2_demos),
                                               out=str(tmp_path / method)), progress=False)
+
+
+def test_disc_obs_shows_the_discriminator_only_the_chosen_columns(d2_demos, tmp_path):
+    import torch
+
+    from uidil.algorithms.adversarial import obs_columns
+    from uidil.algorithms.run import train_run
+    from uidil.algorithms.scoring import score
+    from uidil.config import TrainConfig
+    from uidil.data import load
+    from uidil.errors import UidError
+
+    assert list(obs_columns("0:3, 5, -2:", 10)) == [0, 1, 2, 5, 8, 9]
+    assert obs_columns("", 10) is None
+    for bad, message in (("12", "outside"), ("a:b", "indices and slices"), ("5:5", "selects no")):
+        with pytest.raises(UidError, match=message):
+            obs_columns(bad, 10)
+    out = tmp_path / "g"
+    summary = train_run(TrainConfig.from_preset("fast", method="gail", disc_obs="0:5", demos=str(d2_demos),
+                                                out=str(out)), progress=False)
+    assert summary["settings"]["disc_obs"] == "0:5"
+    state = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    assert state["disc"]["norm.mean"].shape[0] == 5 + 6  # 5 observation columns and HalfCheetah's 6 actions
+    s = score(load(d2_demos), "discriminator", run=out)  # read back with the run's columns
+    assert np.isfinite(s.transition).all()
+    with pytest.raises(UidError, match="outside the 17"):
+        train_run(TrainConfig.from_preset("fast", method="gail", disc_obs="0,17", demos=str(d2_demos),
+                                          out=str(tmp_path / "bad")), progress=False)
+    assert not (tmp_path / "bad").exists()

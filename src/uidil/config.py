@@ -110,6 +110,9 @@ class TrainConfig:
                                 "episodes first.", "method", low=0.0, high=1.0, open_low=True)
     score_temperature: float = setting(1.0, "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
                                        "episode's score s; small T keeps the best episodes only.", "method", low=0.0, open_low=True)
+    disc_obs: str = setting("", "Adversarial methods: the observation columns the discriminator sees, as Python "
+                            "indices and slices, comma-separated (e.g. 0:7,14:21; empty: all): features that can "
+                            "match between the demonstrators' simulator and the agent's.", "disc")
     disc_actions: str = setting("clip", "Actions the discriminator sees: clip (to the action space) or raw (as "
                                 "sampled: the authors' code).", "disc")
     # ---------------------------------------------------------------- demonstrations

@@ -37,6 +37,37 @@ ALPHA_MOMENTUM = 0.2
 DiscInput = Callable[[np.ndarray, np.ndarray], torch.Tensor]
 
 
+def obs_columns(text: str, obs_dim: int) -> np.ndarray | None:
+    """``--disc-obs``: the sorted, distinct observation columns that ``text`` names (Python indices and
+    slices, comma-separated: ``0:7,14,-3:``), or None for all of them (empty text)."""
+    from uidil.errors import UidError
+
+    if not str(text).strip():
+        return None
+    cols: list[int] = []
+    for part in str(text).replace(" ", "").split(","):
+        if not part:
+            continue
+        try:
+            bits = [int(b) if b else None for b in part.split(":")]
+        except ValueError:
+            bits = []
+        if not 1 <= len(bits) <= 3 or (len(bits) == 1 and bits[0] is None):
+            raise UidError(f"--disc-obs expects indices and slices such as 0:7,14 (of {obs_dim} observation "
+                           f"columns), got {text!r}")
+        if len(bits) > 1:
+            cols.extend(range(obs_dim)[slice(*bits)])
+            continue
+        i = int(bits[0])  # type: ignore[arg-type]
+        if not -obs_dim <= i < obs_dim:
+            raise UidError(f"--disc-obs {text}: column {i} is outside the {obs_dim} observation columns")
+        cols.append(i % obs_dim)
+    out = np.array(sorted(set(cols)), dtype=np.int64)
+    if out.size == 0:
+        raise UidError(f"--disc-obs {text!r} selects no observation column (of {obs_dim})")
+    return out
+
+
 class SourceAnalysis:
     """Discriminator verdicts per demonstration source; reads hidden labels, never trains anything."""
 
@@ -75,7 +106,7 @@ class AdversarialImitation:
         self.demo_obs = torch.as_tensor(demos.observations, device=device)
         self.demo_act = torch.as_tensor(demos.actions, device=device)
         x = self.demo_x.cpu().numpy()
-        self.disc = Discriminator(demos.obs_dim, demos.act_dim, cfg.hidden,
+        self.disc = Discriminator(self.demo_x.shape[1] - demos.act_dim, demos.act_dim, cfg.hidden,
                                   norm=FixedNorm(x.mean(0), x.std(0))).to(device)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
         #: the class prior the loss uses: --alpha, re-estimated every iteration with --alpha-estimate bbe

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from uidil.algorithms.adversarial import AdversarialImitation
+from uidil.algorithms.adversarial import AdversarialImitation, obs_columns
 from uidil.algorithms.methods import get_method
 from uidil.algorithms.progress import ProgressReporter
 from uidil.algorithms.rex import LearnedReward
@@ -69,6 +69,7 @@ class OnlineTrainer:
         if cfg.init_policy == "bc" and checkpoint is None:  # resuming: the checkpoint's policy instead
             assert demos is not None
             self.init_metrics = init_policy_by_bc(self.policy, demos, cfg, self.spec.action_low, self.spec.action_high)
+        self.disc_cols = obs_columns(cfg.disc_obs, d)
         self.low = np.asarray(self.spec.action_low, np.float32)
         self.high = np.asarray(self.spec.action_high, np.float32)
         #: adversarial methods: the discriminator and the method's pieces
@@ -116,6 +117,8 @@ class OnlineTrainer:
         """(s, a) pairs ``[B, obs_dim + act_dim]`` as the discriminator sees them."""
         if self.cfg.disc_actions == "clip":
             actions = np.clip(actions, self.low, self.high)
+        if self.disc_cols is not None:  # --disc-obs: the columns it sees
+            obs = obs[:, self.disc_cols]
         return torch.as_tensor(np.concatenate([obs, actions], 1), dtype=torch.float32, device=self.device)
 
     def collect(self, collector: Collector) -> Rollout:

@@ -84,6 +84,10 @@ def validate(cfg: TrainConfig, demos: bool = True
     log_seconds()  # a bad UIDIL_LOG_SECONDS fails here, not after the run folder exists
     spec = task_spec(cfg.task, cfg.env_kwargs)
     check_steps(cfg.task, cfg.env_kwargs)
+    if cfg.disc_obs:
+        from uidil.algorithms.adversarial import obs_columns
+
+        obs_columns(cfg.disc_obs, spec.obs_dim)  # names columns the task's observations have
     if method.family == "rl" or not demos:
         return None, None, None  # the environment's reward: no demonstrations
     if not cfg.demos:

@@ -177,18 +177,22 @@ def discriminator_logits(demos: Demonstrations, run_dir: str | Path) -> Scores:
     if not isinstance(state, dict) or "disc" not in state:
         raise UidError(f"the run in {run.path} has no discriminator (method {run.read_config().get('method')!r}); "
                        f"score with an adversarial run (uid-gail, gail, ...)")
+    from uidil.algorithms.adversarial import obs_columns
+
     cfg = TrainConfig.from_dict(run.read_config())
+    cols = obs_columns(cfg.disc_obs, demos.obs_dim)  # the columns that run's discriminator saw
+    obs = demos.observations if cols is None else demos.observations[:, cols]
     x_dim = int(state["disc"]["norm.mean"].shape[0])
-    if x_dim != demos.obs_dim + demos.act_dim:
+    if x_dim != obs.shape[1] + demos.act_dim:
         raise UidError(f"the discriminator in {run.path} reads {x_dim} numbers per pair, this set has "
-                       f"{demos.obs_dim} + {demos.act_dim}: score a set of the run's task")
-    disc = Discriminator(demos.obs_dim, demos.act_dim, cfg.hidden, norm=FixedNorm(np.zeros(x_dim), np.ones(x_dim)))
+                       f"{obs.shape[1]} + {demos.act_dim}: score a set of the run's task")
+    disc = Discriminator(obs.shape[1], demos.act_dim, cfg.hidden, norm=FixedNorm(np.zeros(x_dim), np.ones(x_dim)))
     disc.load_state_dict(state["disc"])
     act = demos.actions
     if cfg.disc_actions == "clip":  # the pairs as that run's discriminator saw them
         spec = task_spec(cfg.task, cfg.env_kwargs)
         act = np.clip(act, spec.action_low, spec.action_high)
-    x = torch.as_tensor(np.concatenate([demos.observations, act], 1), dtype=torch.float32)
+    x = torch.as_tensor(np.concatenate([obs, act], 1), dtype=torch.float32)
     t = disc(x).double().numpy()
     return Scores(t, episode_means(t, demos), "discriminator")
 
