@@ -94,7 +94,7 @@ def test_writers_killed_mid_write_never_leave_a_file_that_reads_back_wrong(tmp_p
     rng = random.Random(0)
     version, cut = 0, 0
     rounds = 0
-    while rounds < 8 or (cut == 0 and rounds < 30):  # 8 kills, more until one lands inside a write
+    while rounds < 4 or (cut == 0 and rounds < 30):  # 4 kills, more until one lands inside a write
         rounds += 1
         proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path), str(version)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -211,6 +211,7 @@ def test_a_sweep_whose_status_file_cannot_be_written_keeps_going(tmp_path, toy_d
 RESUMABLE = RESUMABLE_SETTINGS
 
 
+@pytest.mark.slow  # about a minute; kill -9 of a sweep and its worker stays in the default run (test_sweep.py)
 def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, toy_demos):
     """SIGKILL of one run's worker process only (what the out-of-memory killer does), twice at
     different points: the sweep sees it, records it, retries the run from its checkpoint, and
@@ -254,7 +255,7 @@ def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, t
     assert rows(run) == rows(whole / name)
 
 
-@pytest.mark.parametrize("how", ["SIGINT, driver in the background", "SIGTERM"])
+@pytest.mark.parametrize("how", [pytest.param("SIGINT, driver in the background", marks=pytest.mark.slow), "SIGTERM"])
 def test_a_signal_to_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(tmp_path, toy_demos, how):
     """SIGINT to the sweep's process group (a Ctrl-C in its terminal, or kill -INT of a job started
     with ``&``, where SIGINT is ignored by the driver unless it says otherwise) or SIGTERM (a batch

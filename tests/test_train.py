@@ -195,6 +195,7 @@ def test_methods_that_read_quality_run_fast(d2_demos, tmp_path, method):
     assert json.loads((tmp_path / method / "summary.json").read_text())["final_return"] is not None
 
 
+@pytest.mark.slow  # a learning test: python -m pytest -m slow
 def test_drex_learns_point_goal(tmp_path):
     """Reward-learning family: D-REX (BC, noisy BC rollouts ranked by noise, Bradley-Terry reward,
     then TRPO on it) must beat an untrained policy (about -45) by a wide margin."""

@@ -310,7 +310,7 @@ PRESETS: dict[str, dict[str, Any]] = {
              "eval_episodes": 2, "hidden": (32, 32), "disc_updates": 2, "checkpoint_every": 1000,
              "env_kwargs": {"max_episode_steps": 200},
              "rex_pairs": 200, "rex_snippet": 20, "rex_iterations": 100, "drex_episodes": 1, "bc_steps": 200,
-             "score_steps": 50,
+             "score_steps": 50, "select_episodes": 2,
              "conf_steps": 100},
 }
 
