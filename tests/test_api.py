@@ -196,3 +196,22 @@ def test_predict_refuses_what_is_not_an_observation(d2_demos, tmp_path):
     policy = uidil.load_policy(summary["run_dir"])
     with pytest.raises(uidil.UidError, match="predict expects numbers"):
         policy.predict("abc")
+
+
+def test_command_lists_show_each_summary_on_one_paragraph():
+    """`uid --help` and `uid demos --help` list each command's first docstring paragraph joined, not broken
+    where the source breaks its lines."""
+    from uidil.cli import app
+
+    def commands(group):
+        for info in group.registered_commands:
+            yield info
+        for sub in group.registered_groups:
+            yield from commands(sub.typer_instance)
+
+    infos = list(commands(app))
+    assert len(infos) > 15
+    assert all(info.short_help and "\n" not in info.short_help for info in infos if info.callback.__doc__)
+    res = CliRunner().invoke(app, ["demos", "--help"], env={"COLUMNS": "250"})
+    line = next(x for x in res.output.splitlines() if " import " in x)
+    assert "one source per file, robomimic one per mask" in line

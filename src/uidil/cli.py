@@ -144,7 +144,9 @@ def methods() -> None:
 @app.command()
 @friendly
 def quickstart(
-    demos_dir: Annotated[Path | None, typer.Argument(help="Folder of the UID authors' D2 HalfCheetah .h5 files.")
+    demos_dir: Annotated[Path | None, typer.Argument(
+        help="Folder of the UID authors' D2 HalfCheetah .h5 files, or a uidil demonstration file; without it, the "
+             "D2 set shipped with uidil (halfcheetah-v5-d2).")
                          ] = None,
     out: Annotated[Path, typer.Option(help="Folder for the runs and the plot.")] = Path("runs/quickstart"),
     steps: Annotated[int, typer.Option(help="Steps per method.")] = 1_000_000,
@@ -219,6 +221,24 @@ def _mount_demos() -> None:
 
 
 _mount_demos()
+
+
+def one_line_summaries(group: typer.Typer) -> None:
+    """Give every command of ``group`` (and of its sub-groups) without a ``short_help`` the first paragraph of
+    its docstring on one line: the command lists of ``uid --help`` and ``uid demos --help`` would otherwise break
+    it where the source breaks its lines."""
+    import inspect
+
+    for info in group.registered_commands:
+        doc = info.help or (info.callback.__doc__ if info.callback else None)
+        if info.short_help is None and doc:
+            info.short_help = " ".join(inspect.cleandoc(doc).split("\n\n")[0].split())
+    for sub in group.registered_groups:
+        if sub.typer_instance is not None:
+            one_line_summaries(sub.typer_instance)
+
+
+one_line_summaries(app)
 
 
 def main() -> None:
