@@ -204,8 +204,7 @@ def test_command_lists_show_each_summary_on_one_paragraph():
     from uidil.cli import app
 
     def commands(group):
-        for info in group.registered_commands:
-            yield info
+        yield from group.registered_commands
         for sub in group.registered_groups:
             yield from commands(sub.typer_instance)
 
