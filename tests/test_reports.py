@@ -478,3 +478,21 @@ def test_legacy_functions(tmp_path: Path) -> None:
     dirs = [Path(r["run"]) for r in rows]
     assert plot_learning_curves(dirs, tmp_path / "lc.png", title="x").is_file()
     assert plot_source_verdicts(dirs, tmp_path / "v.png") is None  # no verdicts logged
+
+
+def test_a_pair_equal_as_printed_bolds_neither(tmp_path: Path) -> None:
+    for method, v in (("uid-gail", -0.2), ("gail", -0.4)):  # both print as -0
+        for seed in range(2):
+            make_run(tmp_path, f"{method}-{seed}", method=method, seed=seed, returns=flat(v))
+    t = table2(collect(tmp_path))
+    cell = ("HalfCheetah-v5", "D2")
+    assert not t.entries[("uid-gail", cell)].bold and not t.entries[("gail", cell)].bold
+
+
+def test_fast_preset_runs_get_no_paper_numbers_beside_them(tmp_path: Path) -> None:
+    for seed in range(2):
+        make_run(tmp_path, f"gail-{seed}", method="gail", seed=seed, returns=flat(100.0))
+        cfg = json.loads((tmp_path / f"gail-{seed}" / "config.json").read_text())
+        (tmp_path / f"gail-{seed}" / "config.json").write_text(json.dumps({**cfg, "preset": "fast"}))
+    t = table2(collect(tmp_path))
+    assert t.entries[("gail", ("HalfCheetah-v5", "D2"))].paper is None

@@ -143,11 +143,15 @@ def table2(grouping: Grouping) -> Table2:
     t = Table2(labels, grouping.cells())
     for g in groups:
         m, s, n = stats.mean_std(g.final_values())
-        t.entries[(g.label, g.cell)] = Entry(m, s, n, g.measure, paper.paper_result(g.task, g.demos_name, g.method))
+        smoke = any((r.config or {}).get("preset") == "fast" for r in g.runs)  # the paper's numbers mean nothing there
+        t.entries[(g.label, g.cell)] = Entry(m, s, n, g.measure,
+                                             None if smoke else paper.paper_result(g.task, g.demos_name, g.method))
     for cell in t.cells:
         for a, b in pairs([g for g in groups if g.cell == cell]):
             ea, eb = t.entries[(a.label, cell)], t.entries[(b.label, cell)]
             if math.isnan(ea.mean) or math.isnan(eb.mean):
+                continue
+            if _num(ea.mean) == _num(eb.mean):  # equal as printed (-0 and -0): neither is better
                 continue
             (ea if ea.mean >= eb.mean else eb).bold = True
     return t
