@@ -2,7 +2,8 @@
 # Regenerate the results folders from their specs: uid sweep (resumable: run it again after an
 # interruption and it continues where it stopped), then uid report. From the repository root, with
 # ../shared/data present. Sweep folders (checkpoints, TensorBoard files) go to sweeps/ (not committed);
-# each report keeps its runs' config.json / metrics.jsonl.xz / summary.json under results/<name>/runs/, and
+# each report keeps its runs' config.json / metrics.jsonl / summary.json in results/<name>/runs.tar.xz (read as
+# results/<name>/runs/ by uid report and uid sweep --reuse), and
 # each sweep takes those finished runs back with --reuse (a new machine trains only what is missing).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -59,7 +60,7 @@ if [ "$step" = all ] || [ "$step" = table2-baselines ]; then
 fi
 if [ "$step" = all ] || [ "$step" = ratios ]; then
   # Figure 1 on HalfCheetah-v5: the authors' D2 files mixed 1:1, 1:3, 1:5 (2 seeds x 1M, the spec)
-  reuse=(); if [ -d results/ratios/runs ]; then reuse=(--reuse results/ratios/runs); fi
+  reuse=(); if [ -e results/ratios/runs.tar.xz ] || [ -d results/ratios/runs ]; then reuse=(--reuse results/ratios/runs); fi
   uid sweep experiments/ratios.toml --out sweeps/ratios "${reuse[@]}"
   uid report sweeps/ratios --out results/ratios --keep-runs --title "Figure 1 on HalfCheetah-v5: optimal share and alpha"
 fi
@@ -73,7 +74,7 @@ if [ "$step" = all ] || [ "$step" = d2-realigned ]; then
 fi
 if [ "$step" = all ] || [ "$step" = ratios-realigned ]; then
   # Figure 1 on the re-paired files (2 seeds x 1M, the spec)
-  reuse=(); if [ -d results/ratios-realigned/runs ]; then reuse=(--reuse results/ratios-realigned/runs); fi
+  reuse=(); if [ -e results/ratios-realigned/runs.tar.xz ] || [ -d results/ratios-realigned/runs ]; then reuse=(--reuse results/ratios-realigned/runs); fi
   uid sweep experiments/ratios-realigned.toml --out sweeps/ratios-realigned "${reuse[@]}"
   uid report sweeps/ratios-realigned --out results/ratios-realigned --keep-runs \
     --title "Figure 1 on HalfCheetah-v5, optimal file re-paired: optimal share and alpha, 2 seeds x 1M"
@@ -93,7 +94,7 @@ if [ "$step" = stability ]; then
 fi
 if [ "$step" = authors-recipe ]; then
   # not in "all": the UID authors' whole recipe on UID-GAIL and GAIL, D2 (3 seeds x 2M)
-  reuse=(); if [ -d results/authors-recipe/runs ]; then reuse=(--reuse results/authors-recipe/runs); fi
+  reuse=(); if [ -e results/authors-recipe/runs.tar.xz ] || [ -d results/authors-recipe/runs ]; then reuse=(--reuse results/authors-recipe/runs); fi
   uid sweep experiments/authors-recipe.toml --out sweeps/authors-recipe "${reuse[@]}"
   uid report sweeps/authors-recipe --out results/authors-recipe --keep-runs \
     --title "The UID authors' whole recipe, the authors' D2 files, 3 seeds x 2M steps"
@@ -105,7 +106,7 @@ if [ "$step" = authors-recipe ]; then
 fi
 if [ "$step" = recipe-levers ]; then
   # not in "all": the authors' recipe one lever at a time on GAIL and UID-GAIL, HalfCheetah D2 (3 seeds x 2M)
-  reuse=(); if [ -d results/recipe-levers/runs/recipe-levers ]; then reuse=(--reuse results/recipe-levers/runs/recipe-levers); fi
+  reuse=(); if [ -e results/recipe-levers/runs.tar.xz ]; then reuse=(--reuse results/recipe-levers/runs/recipe-levers); fi
   uid sweep experiments/recipe-levers.toml --out sweeps/recipe-levers "${reuse[@]}"
   a=results/ablation-discriminator/runs/HalfCheetah-v5/D2; t=results/table2/runs/HalfCheetah-v5/D2
   r=results/authors-recipe/runs/HalfCheetah-v5/D2
@@ -116,14 +117,14 @@ if [ "$step" = recipe-levers ]; then
 fi
 if [ "$step" = authors-recipe-table2 ]; then
   # not in "all": Table 2 (every method and cell) under the authors' whole recipe (3 seeds x 2M)
-  reuse=(--reuse results/authors-recipe/runs); if [ -d results/authors-recipe-table2/runs ]; then reuse+=(--reuse results/authors-recipe-table2/runs); fi
+  reuse=(--reuse results/authors-recipe/runs); if [ -e results/authors-recipe-table2/runs.tar.xz ] || [ -d results/authors-recipe-table2/runs ]; then reuse+=(--reuse results/authors-recipe-table2/runs); fi
   uid sweep experiments/authors-recipe-table2.toml --out sweeps/authors-recipe-table2 "${reuse[@]}"
   uid report sweeps/authors-recipe-table2 --out results/authors-recipe-table2 --keep-runs \
     --title "Table 2 under the UID authors' whole recipe, 3 seeds x 2M steps"
 fi
 if [ "$step" = gail-no-penalty ]; then
   # not in "all": GAIL without the gradient penalty on every Table 2 cell (3 seeds x 2M; the D2 runs are the ablation's)
-  reuse=(--reuse results/ablation-discriminator/runs); if [ -d results/gail-no-penalty/runs ]; then reuse+=(--reuse results/gail-no-penalty/runs); fi
+  reuse=(--reuse results/ablation-discriminator/runs); if [ -e results/gail-no-penalty/runs.tar.xz ] || [ -d results/gail-no-penalty/runs ]; then reuse+=(--reuse results/gail-no-penalty/runs); fi
   uid sweep experiments/gail-no-penalty.toml --out sweeps/gail-no-penalty "${reuse[@]}"
   uid report sweeps/gail-no-penalty --out results/gail-no-penalty --keep-runs \
     --title "GAIL without the gradient penalty on every Table 2 cell, 3 seeds x 2M"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Remake every report under results/ from the run folders committed there (no training, no sweep folder
 # needed): the same `uid report` as results/regenerate.sh, with each report's own kept runs
-# (results/<name>/runs) as its root. Run it after a change to how reports compute their numbers.
+# (results/<name>/runs, kept as results/<name>/runs.tar.xz) as its root. Run it after a change to how reports compute their numbers.
 #   bash results/rereport.sh            # from the repository root; takes a few minutes
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,7 +11,7 @@ report() {  # report DIR TITLE: DIR/runs -> DIR
   echo "remade $dir"
 }
 title() { head -1 "$1/report.md" | sed -e 's/^# Report: //' -e 's/^# //'; }
-for dir in $(find results -name runs -type d -prune | sed 's#/runs$##' | sort); do
+for dir in $( (find results -name runs -type d -prune; find results -name runs.tar.xz | sed 's#\.tar\.xz$##') | sed 's#/runs$##' | sort -u); do
   [ -f "$dir/report.md" ] || continue
   report "$dir" "$(title "$dir")"
 done

@@ -19,7 +19,7 @@ from uidil.data import Demonstrations, save
 from uidil.envs.toy import TASK_ID, scripted_demos
 from uidil.experiments.spec import load_spec
 from uidil.experiments.sweep import read_plan, run_sweep, sweep_status
-from uidil.runs import RunDir
+from uidil.runs import RunDir, open_runs
 
 runner = CliRunner()
 
@@ -81,13 +81,14 @@ def test_local_sweep_runs_skips_and_reports_status(tmp_path, toy_demos):
     rep = tmp_path / "report"
     res = runner.invoke(app, ["report", str(out), "--out", str(rep), "--keep-runs"], terminal_width=200)
     assert res.exit_code == 0, res.output
-    assert (rep / "table2.md").exists() and len(list((rep / "runs").rglob("summary.json"))) == 4
-    assert not (rep / "runs" / "still-going").exists() and "1 unfinished not kept" in res.output
-    assert not list((rep / "runs").rglob("*.pt"))
-    # kept compressed (metrics.jsonl.xz, 7 significant digits), read back by the report as they were
-    assert not list((rep / "runs").rglob("metrics.jsonl")) and len(list((rep / "runs").rglob("metrics.jsonl.xz"))) == 4
+    # kept as one archive beside the report (runs.tar.xz, metrics at 7 significant digits), read as runs/
+    assert (rep / "runs.tar.xz").is_file() and not (rep / "runs").exists()
+    kept_runs = open_runs(rep / "runs")
+    assert (rep / "table2.md").exists() and len(list(kept_runs.rglob("summary.json"))) == 4
+    assert not (kept_runs / "still-going").exists() and "1 unfinished not kept" in res.output
+    assert not list(kept_runs.rglob("*.pt"))
     for name in plan:
-        live, kept = RunDir(out / name).read_metrics(), RunDir(rep / "runs" / name).read_metrics()
+        live, kept = RunDir(out / name).read_metrics(), RunDir(open_runs(rep / "runs" / name)).read_metrics()
         assert [r["step"] for r in kept] == [r["step"] for r in live]
         assert [r["eval/return_mean"] for r in kept] == pytest.approx([r["eval/return_mean"] for r in live], rel=1e-6)
     again = tmp_path / "again"
@@ -205,9 +206,9 @@ def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the
             assert {**a, "demos": None, "settings": None} == {**b, "demos": None, "settings": None}
             assert a["settings"] == {**b["settings"], "demos": str(plan_demos(out, name).resolve())}
             assert not (out / name / "log.txt").exists()
-            # plain metrics again (a sweep folder's runs append to them), the kept rows
+            # plain metrics (a sweep folder's runs append to them), the kept rows
             assert (out / name / "metrics.jsonl").exists() and not (out / name / "metrics.jsonl.xz").exists()
-            assert RunDir(out / name).read_metrics() == RunDir(rep / "runs" / name).read_metrics()
+            assert RunDir(out / name).read_metrics() == RunDir(open_runs(rep / "runs" / name)).read_metrics()
             # the reused run names this sweep's demonstration file, and says where it came from
             cfg = json.loads((out / name / "config.json").read_text())
             assert cfg["demos"] == str(plan_demos(out, name).resolve())
@@ -252,9 +253,12 @@ def test_kept_runs_of_roots_with_the_same_name_do_not_overwrite_each_other(tmp_p
         roots.append(run.parent)
     n, skipped = copy_run_files(roots + [roots[0]], tmp_path / "kept")  # the same root twice counts once
     assert (n, skipped) == (2, 0)
-    kept = sorted((tmp_path / "kept").rglob("summary.json"))
+    from uidil.runs import unpack_runs
+
+    base = unpack_runs(tmp_path / "kept.tar.xz")
+    kept = sorted(base.rglob("summary.json"))
     assert [json.loads(p.read_text())["final_return"] for p in kept] == [2.0, 1.0]
-    assert {p.relative_to(tmp_path / "kept").parts[0] for p in kept} == {"table2", "recipe"}
+    assert {p.relative_to(base).parts[0] for p in kept} == {"table2", "recipe"}
 
 
 def test_a_kept_runs_metrics_are_read_appended_and_refused_when_corrupt(tmp_path):
@@ -293,3 +297,43 @@ def test_a_dry_run_refuses_what_the_sweep_would_and_neither_writes_anything(tmp_
     res = runner.invoke(app, ["sweep", str(write_spec(tmp_path, SMALL, "ok.toml")), "--out", str(a_file), "--preset",
                               "fast"], terminal_width=300)
     assert res.exit_code == 2 and "is a file, not a folder" in res.output and a_file.read_text() == "x"
+
+
+def test_kept_runs_archive_is_deterministic_merges_and_migrates_the_older_layout(tmp_path, monkeypatch):
+    from uidil.reports.cli import copy_run_files
+    from uidil.runs import RUNS_ARCHIVE, kept_metrics, pack_runs, unpack_runs
+
+    monkeypatch.setenv("UIDIL_CACHE", str(tmp_path / "cache"))
+
+    def run(root: Path, name: str, ret: float) -> None:
+        d = root / name
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"method": "bc", "task": TASK_ID}))
+        (d / "summary.json").write_text(json.dumps({"final_return": ret}))
+        (d / "metrics.jsonl").write_text(json.dumps({"step": 1, "eval/return_mean": ret}) + "\n")
+
+    a = tmp_path / "a"
+    run(a, "bc/seed0", 1.0)
+    out = tmp_path / "report"
+    assert copy_run_files([a], out / "runs") == (1, 0)
+    first = (out / RUNS_ARCHIVE).read_bytes()
+    assert copy_run_files([a], out / "runs") == (1, 0) and (out / RUNS_ARCHIVE).read_bytes() == first  # same bytes
+    b = tmp_path / "b"
+    run(b, "bc/seed1", 2.0)
+    copy_run_files([b], out / "runs")  # merged: both seeds
+    assert sorted(p.parent.name for p in open_runs(out / "runs").rglob("summary.json")) == ["seed0", "seed1"]
+    # a report folder of the older layout (runs/ with metrics.jsonl.xz) is packed, and the folder goes
+    old = tmp_path / "old"
+    run(old / "runs", "gail/seed0", 3.0)
+    xz = old / "runs" / "gail" / "seed0"
+    (xz / "metrics.jsonl.xz").write_bytes(kept_metrics((xz / "metrics.jsonl").read_text()))
+    (xz / "metrics.jsonl").unlink()
+    copy_run_files([b], old / "runs")
+    assert not (old / "runs").exists() and (old / RUNS_ARCHIVE).is_file()
+    assert RunDir(open_runs(old / "runs" / "gail" / "seed0")).read_metrics() == [{"step": 1, "eval/return_mean": 3.0}]
+    (tmp_path / "bad.tar.xz").write_bytes(b"not an archive")
+    from uidil.errors import UidError
+
+    with pytest.raises(UidError, match="not a readable kept-runs archive"):
+        unpack_runs(tmp_path / "bad.tar.xz")
+    assert pack_runs(tmp_path / "a", tmp_path / "x.tar.xz") == 1

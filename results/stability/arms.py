@@ -21,12 +21,15 @@ from pathlib import Path
 
 from scipy import stats
 
+from uidil.runs import open_runs
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "table2"))
 from stability import rows as run_rows  # noqa: E402
 
 
 def standing(run: Path) -> int | None:
     """How many of the run's last 100 evaluations stood still (None where its folder is gone)."""
+    run = open_runs(run)  # a kept run's folder inside its study's runs.tar.xz
     got = run_rows(run) if (run / "config.json").is_file() else []
     return got[0]["standing"] if got else None
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from uidil.runs import RunDir
+from uidil.runs import RunDir, open_runs
 
 WINDOWS = [(0, 500_000), (500_000, 1_000_000), (1_000_000, 1_500_000), (1_500_000, 2_000_000)]
 PAIRS = [("uid-gail", "gail"), ("uid-wail", "wail")]
@@ -40,7 +40,7 @@ def tail(rows: list[dict], key: str, n: int = 40) -> float:
 
 def cell_runs(root: Path) -> dict[tuple[str, str, str], list[list[dict]]]:
     out: dict[tuple[str, str, str], list[list[dict]]] = {}
-    for m in sorted(root.glob("*/*/*/seed*/config.json")):
+    for m in sorted(open_runs(root).glob("*/*/*/seed*/config.json")):  # runs/ or runs.tar.xz
         task, demos, method = m.parts[-5:-2]
         out.setdefault((task, demos, method), []).append(load(m.parent))
     return out
@@ -97,10 +97,12 @@ def main() -> None:
     ap.add_argument("runs", nargs="?", type=Path, default=here / "runs")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
+    default = args.runs == here / "runs"
+    args.runs = open_runs(args.runs)  # runs/ or the runs.tar.xz kept beside it
     if not args.runs.is_dir():
         raise SystemExit(f"{args.runs} is not a folder of TASK/DEMOS/METHOD/seedN runs")
     text = report(args.runs)
-    out = args.out or (here / "dynamics.md" if args.runs == here / "runs" else None)
+    out = args.out or (here / "dynamics.md" if default else None)
     if out:
         out.write_text(text)
     print(text)

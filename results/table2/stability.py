@@ -16,12 +16,13 @@ import statistics
 import sys
 from pathlib import Path
 
-from uidil.runs import RunDir
+from uidil.runs import RunDir, open_runs
 
 
 def rows(runs: Path) -> list[dict]:
     out = []
-    for f in sorted(runs.rglob("config.json")):  # metrics.jsonl or a kept run's metrics.jsonl.xz
+    runs = open_runs(runs)  # a kept runs/ folder, or runs.tar.xz beside where it was
+    for f in sorted(runs.rglob("config.json")):
         lines = RunDir(f.parent).read_metrics()
         ev = [x for x in lines if "eval/return_mean" in x][-100:]
         if not ev or "Walker2d" not in str(f):

@@ -35,10 +35,16 @@ KEPT_DIGITS = 7
 
 
 def kept_metrics(text: str) -> bytes:
-    """``metrics.jsonl`` text as a study keeps it: every float at :data:`KEPT_DIGITS` significant digits,
-    xz-compressed (the same bytes for the same rows). Rows that do not parse (a line cut by an
-    interruption) are dropped, as :meth:`RunDir.read_metrics` drops them."""
+    """``metrics.jsonl`` text as a study keeps it (:func:`kept_metrics_text`), xz-compressed (the same bytes for
+    the same rows)."""
     import lzma
+
+    return lzma.compress(kept_metrics_text(text).encode(), preset=9)
+
+
+def kept_metrics_text(text: str) -> str:
+    """``metrics.jsonl`` text with every float at :data:`KEPT_DIGITS` significant digits. Rows that do not parse
+    (a line cut by an interruption) are dropped, as :meth:`RunDir.read_metrics` drops them."""
 
     def short(v: Any) -> Any:
         return float(f"{v:.{KEPT_DIGITS}g}") if isinstance(v, float) and math.isfinite(v) else v
@@ -51,7 +57,91 @@ def kept_metrics(text: str) -> bytes:
             continue
         if isinstance(row, dict):
             rows.append(json.dumps({k: short(v) for k, v in row.items()}) + "\n")
-    return lzma.compress("".join(rows).encode(), preset=9)
+    return "".join(rows)
+#: a study's kept runs, one archive beside its report (``uid report --keep-runs``): ``runs/<run>/...`` inside,
+#: read wherever a ``runs/`` folder is (:func:`open_runs`)
+RUNS_ARCHIVE = "runs.tar.xz"
+
+
+def open_runs(path: str | os.PathLike) -> Path:
+    """``path`` as a folder that can be read: itself when it exists, else, when it lies under a ``runs/`` folder
+    kept as ``runs.tar.xz`` beside it, the same place in that archive unpacked (once per archive's content,
+    into a cache folder). Other paths come back as given (the caller says they do not exist)."""
+    p = Path(path)
+    if p.exists():
+        return p
+    for up in (p, *p.parents):
+        archive = up.parent / RUNS_ARCHIVE
+        if up.name == "runs" and archive.is_file():
+            return unpack_runs(archive) / p.relative_to(up)
+    return p
+
+
+def _cache_root() -> Path:
+    import tempfile
+
+    base = os.environ.get("UIDIL_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
+                                                         os.path.expanduser("~/.cache"), "uidil")
+    try:
+        Path(base).mkdir(parents=True, exist_ok=True)
+        return Path(base)
+    except OSError:
+        return Path(tempfile.gettempdir()) / "uidil-cache"
+
+
+def unpack_runs(archive: Path) -> Path:
+    """The ``runs/`` folder of a kept-runs archive, unpacked into the cache (keyed by the archive's SHA-256)."""
+    import tarfile
+
+    digest = file_sha256(archive)[:16]
+    dest = _cache_root() / "kept-runs" / digest
+    if not (dest / ".complete").exists():
+        tmp = dest.with_name(f".{digest}.{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        try:
+            with tarfile.open(archive, "r:xz") as tar:
+                tar.extractall(tmp, filter="data")
+        except (tarfile.TarError, OSError, EOFError) as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise UidError(f"{archive} is not a readable kept-runs archive ({exc}); restore it from git") from None
+        (tmp / "runs").mkdir(exist_ok=True)
+        (tmp / ".complete").write_text(str(archive) + "\n")
+        shutil.rmtree(dest, ignore_errors=True)
+        try:
+            os.replace(tmp, dest)
+        except OSError:  # another process unpacked it first
+            shutil.rmtree(tmp, ignore_errors=True)
+    return dest / "runs"
+
+
+def pack_runs(folder: Path, archive: Path) -> int:
+    """Write ``folder`` (a ``runs/`` tree) into ``archive`` as ``runs/...``, keeping the members of an existing
+    archive that ``folder`` does not replace; deterministic (sorted, no times or owners: the same bytes for
+    the same files). Returns the number of run folders (``config.json``) in the archive."""
+    import io
+    import tarfile
+
+    files: dict[str, bytes] = {}
+    if archive.is_file():
+        base = unpack_runs(archive)
+        for f in sorted(base.rglob("*")):
+            if f.is_file():
+                files[str(Path("runs") / f.relative_to(base))] = f.read_bytes()
+    for f in sorted(Path(folder).rglob("*")):
+        if f.is_file():
+            files[str(Path("runs") / f.relative_to(folder))] = f.read_bytes()
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:xz", preset=9) as tar:
+        for name in sorted(files):
+            info = tarfile.TarInfo(name)
+            info.size, info.mtime, info.mode = len(files[name]), 0, 0o644
+            tar.addfile(info, io.BytesIO(files[name]))
+    with atomic_path(archive) as tmp:
+        tmp.write_bytes(buf.getvalue())
+    return sum(1 for n in files if n.endswith("/config.json"))
+
+
 #: the small files of a finished run: what a report keeps and a sweep takes back (``--reuse``)
 RUN_FILES = ("config.json", "metrics.jsonl", METRICS_KEPT, "summary.json", "expert.json", "reused.json")
 #: run folders this process holds the lock of (resolved path -> file descriptor)

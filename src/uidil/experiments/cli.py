@@ -85,7 +85,10 @@ def sweep_command(
     if out is None:
         raise UidError("--out is required: the sweep folder (e.g. --out sweeps/table2)")
     from uidil.experiments.sweep import LocalBackend, RayBackend, run_sweep
-    for folder in reuse or []:
+    from uidil.runs import open_runs
+
+    reuse = [open_runs(f) for f in reuse or []]  # a report's runs/ kept as runs.tar.xz reads as the folder
+    for folder in reuse:
         if not folder.is_dir():
             raise UidError(f"--reuse {folder}: no such folder (give an earlier sweep folder or a report's runs/)")
 

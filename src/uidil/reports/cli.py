@@ -14,7 +14,7 @@ from rich.table import Table
 
 from uidil.cli_demos import friendly
 from uidil.errors import UidError
-from uidil.runs import METRICS_KEPT, RUN_FILES, RunDir, kept_metrics
+from uidil.runs import METRICS_KEPT, RUN_FILES, RUNS_ARCHIVE, RunDir, kept_metrics_text, open_runs, pack_runs
 
 
 def _pm(ms: tuple[float, float, int] | list | None) -> str:
@@ -43,13 +43,14 @@ def report_command(
     verdicts), IQM with bootstrap intervals, and a report.md holding them."""
     from uidil.reports.report import make_report
 
+    roots = [open_runs(r) for r in roots]  # a study's kept runs.tar.xz reads as its runs/ folder
     for root in roots:
         if not root.exists():
             raise UidError(f"{root} does not exist (pass folders that hold run folders)")
     result = make_report(list(roots), out, title=title)
     if keep_runs:
         n, skipped = copy_run_files(list(roots), out / "runs")
-        result["files"].append(f"{out / 'runs'}/ ({n} finished run folders"
+        result["files"].append(f"{out / RUNS_ARCHIVE} ({n} finished run folders"
                                + (f"; {skipped} unfinished not kept)" if skipped else ")"))
     console = Console()
     groups = result["groups"]
@@ -93,11 +94,37 @@ def root_names(roots: list[Path]) -> dict[Path, Path]:
 
 
 def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
-    """Copy the small files of every finished run folder under ``roots`` to ``dest``, keeping their relative
-    paths; return (runs copied, unfinished runs skipped). A run still going (or interrupted) has no
-    summary.json: a copy of its half-written metrics would be neither a result nor resumable."""
-    from uidil.fileio import atomic_path
+    """Keep the small files of every finished run folder under ``roots`` in ``dest``'s archive
+    (``dest`` = ``OUT/runs``: ``OUT/runs.tar.xz``, :func:`uidil.runs.pack_runs`, merged with what it holds),
+    under their relative paths, metrics at 7 significant digits; return (runs kept, unfinished runs skipped).
+    A run still going (or interrupted) has no summary.json: a copy of its half-written metrics would be
+    neither a result nor resumable. A ``runs/`` folder of the older layout at ``dest`` goes into the archive."""
+    import shutil
+    import tempfile
 
+    dest = Path(dest)
+    staging = Path(tempfile.mkdtemp(prefix=".kept-runs-", dir=dest.parent if dest.parent.exists() else None))
+    try:
+        kept, skipped = _stage_run_files(roots, dest, staging)
+        if dest.is_dir():  # the older layout: every file into the archive, then the folder goes
+            for f in sorted(dest.rglob("*")):
+                if f.is_file() and not (staging / f.relative_to(dest)).exists():
+                    target = staging / f.relative_to(dest)
+                    target.parent.mkdir(parents=True, exist_ok=True)
+                    if f.name == METRICS_KEPT:
+                        target.with_name("metrics.jsonl").write_text(RunDir(f.parent).metrics_text())
+                    else:
+                        shutil.copyfile(f, target)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        pack_runs(staging, dest.with_name(dest.name + ".tar.xz"))  # OUT/runs -> OUT/runs.tar.xz
+        if dest.is_dir():
+            shutil.rmtree(dest)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return kept, skipped
+
+
+def _stage_run_files(roots: list[Path], dest: Path, staging: Path) -> tuple[int, int]:
     count = skipped = 0
     roots = list(dict.fromkeys(Path(r).resolve() for r in roots))
     names = root_names(roots)
@@ -110,15 +137,10 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
                 skipped += 1
                 continue
             rel = run.relative_to(root) if len(roots) == 1 else names[root] / run.relative_to(root)
+            (staging / rel).mkdir(parents=True, exist_ok=True)
             for name in RUN_FILES:
-                if name in ("metrics.jsonl", METRICS_KEPT):
-                    continue
-                if (run / name).exists():
-                    with atomic_path(dest / rel / name) as tmp:
-                        tmp.write_bytes((run / name).read_bytes())
-            text = RunDir(run).metrics_text()  # kept compressed (the same bytes for the same rows)
-            with atomic_path(dest / rel / METRICS_KEPT) as tmp:
-                tmp.write_bytes(kept_metrics(text))
-            (dest / rel / "metrics.jsonl").unlink(missing_ok=True)  # an older copy, now compressed
+                if name not in ("metrics.jsonl", METRICS_KEPT) and (run / name).exists():
+                    (staging / rel / name).write_bytes((run / name).read_bytes())
+            (staging / rel / "metrics.jsonl").write_text(kept_metrics_text(RunDir(run).metrics_text()))
             count += 1
     return count, skipped

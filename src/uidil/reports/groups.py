@@ -382,8 +382,10 @@ def find_run_dirs(roots: list[Path] | list[str] | Path | str) -> list[Path]:
     without repeats, sorted. Raises UidError for a root that does not exist."""
     if isinstance(roots, (str, Path)):
         roots = [roots]
+    from uidil.runs import open_runs
+
     found: dict[Path, None] = {}
-    for root in map(Path, roots):
+    for root in map(open_runs, roots):
         if not root.exists():
             raise UidError(f"{root} does not exist (pass folders that hold run folders)")
         if root.is_file():
