@@ -160,18 +160,18 @@ def test_bad_start_values_are_one_clear_error(tmp_path):
     with pytest.raises(UidError, match=r"not an HDF5 file"):
         NutAssemblyRoundEnv(start="demos", start_file=str(tmp_path / "notes.txt"))
     n = 4
-    small = tmp_path / "small.h5"
-    save(Demonstrations(observations=np.zeros((n, 10)), actions=np.zeros((n, 7)), next_observations=np.zeros((n, 10)),
-                        next_known=np.ones(n, bool), terminated=np.zeros(n, bool), truncated=np.arange(n) == n - 1),
-         small)
+
+    def zeros_file(name: str, obs_dim: int) -> str:  # a uidil file of n zero observations
+        path = tmp_path / name
+        save(Demonstrations(observations=np.zeros((n, obs_dim)), actions=np.zeros((n, 7)),
+                            next_observations=np.zeros((n, obs_dim)), next_known=np.ones(n, bool),
+                            terminated=np.zeros(n, bool), truncated=np.arange(n) == n - 1), path)
+        return str(path)
+
     with pytest.raises(UidError, match=r"observations of 10 values; robosuite/NutAssemblyRound's have 44"):
-        NutAssemblyRoundEnv(start="demos", start_file=str(small))
-    wrong = tmp_path / "wrong.h5"
-    save(Demonstrations(observations=np.zeros((n, 44)), actions=np.zeros((n, 7)), next_observations=np.zeros((n, 44)),
-                        next_known=np.ones(n, bool), terminated=np.zeros(n, bool), truncated=np.arange(n) == n - 1),
-         wrong)
+        NutAssemblyRoundEnv(start="demos", start_file=zeros_file("small.h5", 10))
     with pytest.raises(UidError, match=r"not the sines and cosines"):
-        NutAssemblyRoundEnv(start="demos", start_file=str(wrong))
+        NutAssemblyRoundEnv(start="demos", start_file=zeros_file("wrong.h5", 44))
 
 
 @pytest.mark.skipif(not HAVE_ROBOSUITE, reason=INSTALL)

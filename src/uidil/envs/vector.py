@@ -171,38 +171,34 @@ def run_rollout(venv: SerialVecEnv, actor, rng: np.random.Generator, obs: np.nda
 
 def run_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """One episode per copy with the mean action; returns (returns, lengths) ``[n]``."""
-    obs = venv.reset(seed)
-    n = venv.num_envs
-    returns = np.full(n, np.nan)
-    lengths = np.zeros(n, dtype=np.int64)
-    while np.isnan(returns).any():
-        res = venv.step(actor.mean_action(obs))
-        for i, ret, length in res.episodes:
-            i -= venv._offset
-            if np.isnan(returns[i]):
-                returns[i], lengths[i] = ret, length
-        obs = res.obs
+    _, returns, lengths = _episodes(venv, actor, seed, keep_states=False)
     return returns, lengths
 
 
 def record_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     """Like :func:`run_episodes`, also returning each copy's visited observations ``[T_i, obs_dim]`` (the
     states its actions were chosen at, the reset state first)."""
+    return _episodes(venv, actor, seed, keep_states=True)
+
+
+def _episodes(venv: SerialVecEnv, actor, seed: int, keep_states: bool
+              ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     obs = venv.reset(seed)
     n = venv.num_envs
     returns = np.full(n, np.nan)
     lengths = np.zeros(n, dtype=np.int64)
     seen: list[list[np.ndarray]] = [[] for _ in range(n)]
     while np.isnan(returns).any():
-        for i in np.flatnonzero(np.isnan(returns)):
-            seen[i].append(np.array(obs[i], np.float64))
+        if keep_states:
+            for i in np.flatnonzero(np.isnan(returns)):
+                seen[i].append(np.array(obs[i], np.float64))
         res = venv.step(actor.mean_action(obs))
         for i, ret, length in res.episodes:
             i -= venv._offset
             if np.isnan(returns[i]):
                 returns[i], lengths[i] = ret, length
         obs = res.obs
-    return [np.stack(x) for x in seen], returns, lengths
+    return [np.stack(x) for x in seen] if keep_states else [], returns, lengths
 
 
 _COLLECT, _EVAL, _CLOSE, _GET_STATE, _SET_STATE = 0, 1, 2, 3, 4
