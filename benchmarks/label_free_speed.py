@@ -11,7 +11,7 @@ Target (issue 24): every new online method trains at >= 80% of GAIL's steps/s.
     python benchmarks/label_free_speed.py                      # 100,000 steps each
     python benchmarks/label_free_speed.py --steps 20000        # a quick check
 
-The last line is ``gail N steps/s; gail-filter M (ratio R); gail-weight M (ratio R)``. Numbers depend on
+The last line is ``gail N steps/s; gail-filter M (ratio R); ...; --alpha auto against uid-gail: ratio R``. Numbers depend on
 the machine and on whatever else it runs: compare runs made in one call on an idle machine.
 """
 
@@ -24,7 +24,10 @@ import tempfile
 import time
 from pathlib import Path
 
-METHODS = ("gail", "gail-filter", "gail-weight")
+#: (label, method, extra settings): UID-GAIL with --alpha auto against UID-GAIL at a fixed alpha
+ARMS = (("gail", "gail", {}), ("gail-filter", "gail-filter", {}), ("gail-weight", "gail-weight", {}),
+        ("uid-gail", "uid-gail", {}), ("uid-gail --alpha auto", "uid-gail", {"alpha_estimate": "bbe"}))
+METHODS = tuple(a[0] for a in ARMS)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,18 +48,20 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         demos = Path(tmp) / "d2.h5"
         save(import_uid_h5([str(f) for f in files], task="HalfCheetah-v5"), demos)
-        for method in METHODS:
-            cfg = TrainConfig(method=method, demos=str(demos), steps=args.steps, out=str(Path(tmp) / method),
-                              eval_every=10 * args.steps, torch_threads=1)
+        for label, method, extra in ARMS:
+            cfg = TrainConfig(method=method, demos=str(demos), steps=args.steps, out=str(Path(tmp) / label.split()[0]
+                                                                                         + str(len(speed))),
+                              eval_every=10 * args.steps, torch_threads=1, **extra)
             t0 = time.perf_counter()
             s = train_run(cfg, progress=False)
             wall = time.perf_counter() - t0
-            speed[method] = float(s["steps_per_second"])
-            print(f"{method}: {speed[method]:,.0f} steps/s over {s['steps']:,} steps; the whole call {wall:.1f} s "
+            speed[label] = float(s["steps_per_second"])
+            print(f"{label}: {speed[label]:,.0f} steps/s over {s['steps']:,} steps; the whole call {wall:.1f} s "
                   f"(with the one-time scoring of the demonstrations)", flush=True)
     base = speed["gail"]
     print(f"gail {base:,.0f} steps/s; " + "; ".join(f"{m} {speed[m]:,.0f} (ratio {speed[m] / base:.2f})"
-                                                  for m in METHODS[1:]))
+                                                  for m in METHODS[1:])
+          + f"; --alpha auto against uid-gail: ratio {speed['uid-gail --alpha auto'] / speed['uid-gail']:.2f}")
     return 0
 
 
