@@ -26,6 +26,7 @@ import torch
 from uidil.algorithms.methods import Method, build_objective, build_reward
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
+from uidil.errors import UidError
 from uidil.nets import Discriminator, FixedNorm, GaussianPolicy
 from uidil.objectives.losses import ExtraInputs
 
@@ -40,8 +41,6 @@ DiscInput = Callable[[np.ndarray, np.ndarray], torch.Tensor]
 def obs_columns(text: str, obs_dim: int) -> np.ndarray | None:
     """``--disc-obs``: the sorted, distinct observation columns that ``text`` names (Python indices and
     slices, comma-separated: ``0:7,14,-3:``), or None for all of them (empty text)."""
-    from uidil.errors import UidError
-
     if not str(text).strip():
         return None
     cols: list[int] = []
@@ -153,8 +152,6 @@ class AdversarialImitation:
         (:func:`uidil.objectives.mpe.bbe`) on the discriminator's agent-ness (minus its logit) of this
         iteration's agent batch (not yet trained on) and of up to :data:`ALPHA_SAMPLE` demonstration pairs;
         the loss then uses alpha <- (1 - ALPHA_MOMENTUM) alpha + ALPHA_MOMENTUM * estimate."""
-        import dataclasses
-
         from uidil.objectives.mpe import bbe
 
         if self.cfg.alpha_estimate != "bbe":
@@ -164,11 +161,17 @@ class AdversarialImitation:
         demo = -self.disc(self.demo_x[torch.as_tensor(idx, device=self.demo_x.device)]).cpu().numpy()
         agent = -self.disc(agent_x).cpu().numpy()
         est = bbe(agent, demo)
-        self.alpha = float(np.clip((1 - ALPHA_MOMENTUM) * self.alpha + ALPHA_MOMENTUM * est, 0.0, 1.0))
-        objective = build_objective(dataclasses.replace(self.cfg, alpha=self.alpha))
+        self.use_alpha(float(np.clip((1 - ALPHA_MOMENTUM) * self.alpha + ALPHA_MOMENTUM * est, 0.0, 1.0)))
+        return {"uid/alpha_estimate": est, "uid/alpha": self.alpha}
+
+    def use_alpha(self, alpha: float) -> None:
+        """The loss from now on with class prior ``alpha`` (the objective rebuilt from the configuration)."""
+        import dataclasses
+
+        self.alpha = alpha
+        objective = build_objective(dataclasses.replace(self.cfg, alpha=alpha))
         assert objective is not None
         self.objective = objective
-        return {"uid/alpha_estimate": est, "uid/alpha": self.alpha}
 
     def update_discriminator(self, agent_x: torch.Tensor) -> dict[str, float]:
         """``disc_updates`` steps, each on ``disc_batch`` demonstration pairs against the agent batch.
@@ -218,9 +221,4 @@ class AdversarialImitation:
         self.disc_opt.load_state_dict(s["disc_opt"])
         self.weights = s["demo_w"]
         if self.cfg.alpha_estimate == "bbe" and "alpha" in s:
-            import dataclasses
-
-            self.alpha = float(s["alpha"])
-            objective = build_objective(dataclasses.replace(self.cfg, alpha=self.alpha))
-            assert objective is not None
-            self.objective = objective
+            self.use_alpha(float(s["alpha"]))

@@ -126,13 +126,19 @@ def holdout_rows(n: int, share: float, seed: int, block: int = HOLDOUT_BLOCK) ->
     return held
 
 
-def _split(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
-    """The training rows and the held-out ones (``bc_holdout``: blocks of 50 rows, by the run's seed)."""
-    held = holdout_rows(len(obs), float(job.cfg.bc_holdout or 0.0), job.cfg.seed)
+def split_holdout(obs: np.ndarray, act: np.ndarray, share: float, seed: int, weights: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+    """(training obs, act, weights, held-out (obs, act) or None): :func:`holdout_rows`'s blocks held out."""
+    held = holdout_rows(len(obs), share, seed)
     if not held.any():
         return obs, act, weights, None
     return obs[~held], act[~held], None if weights is None else weights[~held], (obs[held], act[held])
+
+
+def _split(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+    """The training rows and the held-out ones (``bc_holdout``: blocks of 50 rows, by the run's seed)."""
+    return split_holdout(obs, act, float(job.cfg.bc_holdout or 0.0), job.cfg.seed, weights)
 
 
 def _clone_seed(seed: int, k: int) -> int:
@@ -237,7 +243,6 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     mean return are in the final metrics row (``select/<kind>/<k>/criterion``, ``.../return``)."""
     from uidil.algorithms.scoring import episode_weights, top_episodes
     from uidil.algorithms.selection import choose, nearest_distances, occupancy_distance, state_scale
-    from uidil.envs.registry import task_spec
     from uidil.envs.vector import record_episodes
 
     cfg = job.cfg
@@ -249,7 +254,8 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     k_total, n_kinds = int(cfg.select_clones), len(SELECT_KINDS)
     candidates: list[tuple[str, Any, dict[str, Any]]] = []
     for i, kind in enumerate(SELECT_KINDS):
-        members = [_clone(job, _split(job, *rows[kind]), k) for k in range(k_total)]
+        data = _split(job, *rows[kind])
+        members = [_clone(job, data, k) for k in range(k_total)]
         candidates += [(f"{kind}/{k}", NumpyActor(p), _state([p])) for k, p in enumerate(members)]
         if k_total > 1:
             candidates.append((f"{kind}/ensemble", EnsemblePolicy(members), _state(members)))

@@ -210,16 +210,14 @@ def init_policy_by_bc(policy: GaussianPolicy, demos: Demonstrations, cfg: TrainC
     :data:`INIT_HOLDOUT` of the blocks), then put its log std back where it started, so that the learner
     explores as it would from a random policy. Returns ``init/val_mse`` and ``init/selected_step``."""
     from uidil.algorithms.bc import fit_bc
-    from uidil.algorithms.offline import holdout_rows
+    from uidil.algorithms.offline import split_holdout
 
-    obs = demos.observations
     act = np.clip(demos.actions, low, high).astype(np.float32)
-    held = holdout_rows(len(obs), INIT_HOLDOUT, cfg.seed)
-    validation = (obs[held], act[held]) if held.any() else None
+    obs, act, _, validation = split_holdout(demos.observations, act, INIT_HOLDOUT, cfg.seed)
     start_std = policy.log_std.detach().clone()
     device = policy.log_std.device
     policy.to("cpu")
-    info = fit_bc(policy, obs[~held], act[~held], steps=cfg.bc_steps, seed=cfg.seed, validation=validation)
+    info = fit_bc(policy, obs, act, steps=cfg.bc_steps, seed=cfg.seed, validation=validation)
     with torch.no_grad():
         policy.log_std.copy_(start_std.cpu())
     policy.to(device)

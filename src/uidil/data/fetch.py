@@ -9,7 +9,6 @@ values below (measured on the files the paper's reproduction in ``results/`` use
 
 from __future__ import annotations
 
-import hashlib
 import os
 import urllib.error
 import urllib.request
@@ -17,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from uidil.errors import UidError
+from uidil.runs import file_sha256
 
 #: the authors' repository at the commit that added the demonstration files
 UID_OFFICIAL_URL = "https://raw.githubusercontent.com/yunke-wang/UID/d0685ea986ea530cad0d4ba45b11b7f4366d234d/imitation_data/"
@@ -48,14 +48,6 @@ SETS: dict[str, tuple[str, dict[str, tuple[str, int]], str]] = {
 }
 
 
-def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def fetch(name: str, out: str | os.PathLike, base_url: str | None = None, timeout: float = 30.0,
           on_file: Callable[[str, str], None] | None = None) -> list[Path]:
     """Download the set ``name`` into ``out`` (its files under their relative paths), checking each file's
@@ -75,7 +67,7 @@ def fetch(name: str, out: str | os.PathLike, base_url: str | None = None, timeou
     for rel, (digest, size) in manifest.items():
         dest = root / rel
         if dest.exists():
-            if sha256_of(dest) != digest:
+            if file_sha256(dest) != digest:
                 raise UidError(f"{dest} exists but is not the published file (its SHA-256 differs); move it away "
                                f"and fetch again")
             done.append(dest)
@@ -93,7 +85,7 @@ def fetch(name: str, out: str | os.PathLike, base_url: str | None = None, timeou
                 reason = getattr(exc, "reason", None) or exc
                 raise UidError(f"cannot download {base + rel} ({reason}); without a network, copy the files of "
                                f"{page} into {root} by hand (same layout)") from None
-            got = sha256_of(tmp)
+            got = file_sha256(tmp)
             if got != digest or tmp.stat().st_size != size:
                 raise UidError(f"{base + rel} is not the published file (SHA-256 {got[:12]}..., {tmp.stat().st_size} "
                                f"bytes; expected {digest[:12]}..., {size}); nothing was kept")
