@@ -184,6 +184,21 @@ def test_a_full_disk_fails_the_new_run_cleanly_and_touches_no_finished_run(tmp_p
         subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
 
 
+def test_a_runs_error_line_is_reported_over_a_library_traceback_printed_after_it(tmp_path):
+    """On a full disk TensorBoard's writer thread prints its own OSError traceback after the
+    worker's 'error:' line (seen in CI): the sweep must still report the line that says what to do."""
+    from uidil.experiments.sweep import _last_lines
+
+    log = tmp_path / "log.txt"
+    log.write_text("gail seed 1: start\n"
+                   "error: no space left on the device: free some space, then run the same command again\n"
+                   "Exception in thread Thread-1:\nTraceback (most recent call last):\n"
+                   "  File \"gfile.py\", line 171, in _write\nOSError: [Errno 28] No space left on device\n")
+    assert _last_lines(log).startswith("error: no space left on the device")
+    log.write_text("step 10\nTraceback (most recent call last):\nValueError: bad\n")
+    assert _last_lines(log) == "ValueError: bad"
+
+
 def test_a_sweep_whose_status_file_cannot_be_written_keeps_going(tmp_path, toy_demos, monkeypatch):
     """Without root: the status writes of the sweep driver fail as on a full disk; the failing run is
     retried and recorded in memory, the other run finishes, and nothing raises."""

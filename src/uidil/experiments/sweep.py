@@ -434,7 +434,9 @@ def _last_lines(path: Path, n: int = 3) -> str:
         lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
     except OSError:
         return ""
-    errors = [ln for ln in lines if ln.startswith("error:") or "Error" in ln]
+    # our own "error:" line says what to do; a library thread's traceback may be printed after it
+    ours = [ln for ln in lines if ln.startswith("error:")]
+    errors = ours or [ln for ln in lines if "Error" in ln]
     return (errors[-1] if errors else " | ".join(lines[-n:]))[:500]
 
 
