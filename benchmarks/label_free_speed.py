@@ -1,4 +1,4 @@
-"""Training speed of the score-using online methods against GAIL, in the same process.
+"""Training speed of the label-free online methods against GAIL, in the same process.
 
 Each method trains ``--steps`` environment steps on HalfCheetah-v5 from the UID authors' D2 HalfCheetah
 files (imported into a temporary file), at the defaults but with evaluation effectively off, one torch
@@ -11,7 +11,9 @@ Target (issue 24): every new online method trains at >= 80% of GAIL's steps/s.
     python benchmarks/label_free_speed.py                      # 100,000 steps each
     python benchmarks/label_free_speed.py --steps 20000        # a quick check
 
-The last line is ``gail N steps/s; gail-filter M (ratio R); ...; --alpha auto against uid-gail: ratio R``. Numbers depend on
+uid-ref runs with --alpha auto (as in experiments/label-free.toml); its reference (BC and the noisy rollouts)
+is built before training, like the filter methods' scores. The last line is
+``gail N steps/s; gail-filter M (ratio R); ...; --alpha auto against uid-gail: ratio R``. Numbers depend on
 the machine and on whatever else it runs: compare runs made in one call on an idle machine.
 """
 
@@ -26,7 +28,8 @@ from pathlib import Path
 
 #: (label, method, extra settings): UID-GAIL with --alpha auto against UID-GAIL at a fixed alpha
 ARMS = (("gail", "gail", {}), ("gail-filter", "gail-filter", {}), ("gail-weight", "gail-weight", {}),
-        ("uid-gail", "uid-gail", {}), ("uid-gail --alpha auto", "uid-gail", {"alpha_estimate": "bbe"}))
+        ("uid-gail", "uid-gail", {}), ("uid-gail --alpha auto", "uid-gail", {"alpha_estimate": "bbe"}),
+        ("uid-ref", "uid-ref", {"alpha_estimate": "bbe"}), ("ril-co", "ril-co", {}))
 METHODS = tuple(a[0] for a in ARMS)
 
 
@@ -49,15 +52,15 @@ def main(argv: list[str] | None = None) -> int:
         demos = Path(tmp) / "d2.h5"
         save(import_uid_h5([str(f) for f in files], task="HalfCheetah-v5"), demos)
         for label, method, extra in ARMS:
-            cfg = TrainConfig(method=method, demos=str(demos), steps=args.steps, out=str(Path(tmp) / label.split()[0]
-                                                                                         + str(len(speed))),
+            out = Path(tmp) / f"{label.split()[0]}-{len(speed)}"
+            cfg = TrainConfig(method=method, demos=str(demos), steps=args.steps, out=str(out),
                               eval_every=10 * args.steps, torch_threads=1, **extra)
             t0 = time.perf_counter()
             s = train_run(cfg, progress=False)
             wall = time.perf_counter() - t0
             speed[label] = float(s["steps_per_second"])
             print(f"{label}: {speed[label]:,.0f} steps/s over {s['steps']:,} steps; the whole call {wall:.1f} s "
-                  f"(with the one-time scoring of the demonstrations)", flush=True)
+                  f"(with the one-time scoring or reference before training)", flush=True)
     base = speed["gail"]
     print(f"gail {base:,.0f} steps/s; " + "; ".join(f"{m} {speed[m]:,.0f} (ratio {speed[m] / base:.2f})"
                                                   for m in METHODS[1:])

@@ -56,7 +56,7 @@ class TrainConfig:
     # ---------------------------------------------------------------- objective (method-specific)
     alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best); 'auto' estimates it as training "
                            "goes (--alpha-estimate bbe, starting from 0.7).", "method", low=0.0, high=1.0)
-    alpha_estimate: str = setting("fixed", "uid-gail, uid-f, uid-wail: fixed (alpha is --alpha) or bbe (alpha "
+    alpha_estimate: str = setting("fixed", "uid-gail, uid-ref, uid-f, uid-wail: fixed (alpha is --alpha) or bbe (alpha "
                                   "re-estimated every iteration by Best Bin Estimation: the share of the "
                                   "demonstrations the discriminator finds like this iteration's agent batch; "
                                   "docs/methods/uid-gail.md).", "method")
@@ -88,7 +88,14 @@ class TrainConfig:
     rex_pairs: int = setting(5000, "t-rex, d-rex: snippet pairs for the reward model.", "method", low=1)
     rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method", low=1)
     rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method", low=1)
-    drex_episodes: int = setting(5, "d-rex: BC rollouts per noise level.", "method", low=1)
+    drex_episodes: int = setting(5, "d-rex, uid-ref: BC rollouts per noise level.", "method", low=1)
+    ref_share: float = setting(0.5, "uid-ref: share of the reference (rollouts of a BC policy with D-REX's noise "
+                               "levels 0.25 to 1) in UID's negative class; the agent is the rest.", "method",
+                               low=0.0, high=1.0)
+    ril_loss: str = setting("apl", "ril-co: the symmetric loss of both classifiers: apl (active-passive: normalised "
+                            "logistic + sigmoid, the authors'), sigmoid or unhinged.", "method")
+    ril_prior: float = setting(0.5, "ril-co: lambda, the pseudo-negatives' share of each classifier's negative term "
+                               "(the authors' 0.5).", "method", low=0.0, high=1.0)
     bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1)
     bc_holdout: float | None = setting(None, "bc, bc-filter, bc-weight: share of the pairs (blocks of 50 "
                                        "consecutive rows) held out to stop cloning at the best held-out likelihood; "

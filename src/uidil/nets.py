@@ -160,14 +160,26 @@ class Discriminator(nn.Module):
     """
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (100, 100),
-                 norm: nn.Module | None = None) -> None:
+                 norm: nn.Module | None = None, heads: int = 1) -> None:
+        """``heads`` > 1: as many independent networks on the same input (RIL-Co's two classifiers); the
+        first one's logit is the discriminator's output (reward, analyses), :meth:`all_heads` gives all."""
         super().__init__()
         self.norm = norm if norm is not None else nn.Identity()
         self.net = mlp(obs_dim + act_dim, 1, hidden)
+        self.more = nn.ModuleList([mlp(obs_dim + act_dim, 1, hidden) for _ in range(heads - 1)])
+
+    @property
+    def heads(self) -> int:
+        return 1 + len(self.more)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``x``: concatenated (s, a) ``[B, obs_dim + act_dim]``; returns logits ``[B]``."""
+        """``x``: concatenated (s, a) ``[B, obs_dim + act_dim]``; returns logits ``[B]`` (the first head)."""
         return self.net(self.norm(x)).squeeze(-1)
+
+    def all_heads(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits of every head ``[B, heads]``."""
+        h = self.norm(x)
+        return torch.cat([self.net(h), *(m(h) for m in self.more)], -1)
 
 
 class NumpyActor:

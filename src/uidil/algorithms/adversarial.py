@@ -106,7 +106,7 @@ class AdversarialImitation:
         self.demo_act = torch.as_tensor(demos.actions, device=device)
         x = self.demo_x.cpu().numpy()
         self.disc = Discriminator(self.demo_x.shape[1] - demos.act_dim, demos.act_dim, cfg.hidden,
-                                  norm=FixedNorm(x.mean(0), x.std(0))).to(device)
+                                  norm=FixedNorm(x.mean(0), x.std(0)), heads=method.heads).to(device)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
         #: the class prior the loss uses: --alpha, re-estimated every iteration with --alpha-estimate bbe
         self.alpha = float(cfg.alpha)
@@ -130,6 +130,9 @@ class AdversarialImitation:
         self.extra: ExtraInputs | None = None
         if method.extra_inputs is not None:
             self.extra = method.extra_inputs(cfg, quality, self.demo_x)
+        elif method.extra_from_demos is not None:  # built from the unlabeled set (uid-ref, ril-co)
+            self.extra = method.extra_from_demos(cfg, demos, self.demo_x, disc_input)
+        if self.extra is not None:
             self.setup_metrics.update(self.extra.metrics)
 
     @torch.no_grad()
@@ -159,6 +162,14 @@ class AdversarialImitation:
         n = len(self.demo_x)
         idx = self.rng.choice(n, min(n, ALPHA_SAMPLE), replace=False) if n > ALPHA_SAMPLE else np.arange(n)
         demo = -self.disc(self.demo_x[torch.as_tensor(idx, device=self.demo_x.device)]).cpu().numpy()
+        share = 0.0 if self.extra is None else self.extra.negative_share
+        if share > 0:  # uid-ref: the negative class is (1 - share) agent + share reference
+            assert self.extra is not None
+            n_ref = int(round(share * len(agent_x)))
+            ref = self.extra.x[torch.as_tensor(self.rng.integers(0, len(self.extra.x), n_ref), device=agent_x.device)]
+            keep = torch.as_tensor(self.rng.choice(len(agent_x), len(agent_x) - n_ref, replace=False),
+                                   device=agent_x.device)  # at random: the batch is time-major
+            agent_x = torch.cat([agent_x[keep], ref])
         agent = -self.disc(agent_x).cpu().numpy()
         est = bbe(agent, demo)
         self.use_alpha(float(np.clip((1 - ALPHA_MOMENTUM) * self.alpha + ALPHA_MOMENTUM * est, 0.0, 1.0)))
@@ -188,7 +199,7 @@ class AdversarialImitation:
             if pool is not None:
                 idx = pool[idx]
             w = None if self.weights is None else self.weights[idx]
-            extra = None if self.extra is None else self.extra.sample(self.rng, len(idx))
+            extra = None if self.extra is None else self.extra.sample(self.rng, len(idx), demo_idx=idx)
             loss, metrics = self.objective(self.disc, self.demo_x[idx], agent_x, w, extra)
             self.disc_opt.zero_grad()
             loss.backward()

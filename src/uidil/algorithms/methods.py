@@ -38,6 +38,7 @@ from uidil.objectives.losses import (
     pu_gail_loss,
     uid_wail_authors_loss,
 )
+from uidil.objectives.rilco import ril_co_loss, ril_co_reward
 
 if TYPE_CHECKING:
     from uidil.config import TrainConfig
@@ -97,6 +98,11 @@ class Method:
     #: further inputs of the loss, built once: ``extra_inputs(cfg, labelled, demo_x) -> ExtraInputs`` (IC-GAIL;
     #: ``labelled`` is None unless ``reads_quality``)
     extra_inputs: Callable[[Any, Any, Tensor], ExtraInputs] | None = None
+    #: further inputs of the loss built once from the *unlabeled* set:
+    #: ``extra_from_demos(cfg, demos, demo_x, disc_input) -> ExtraInputs`` (uid-ref's reference, RIL-Co's split)
+    extra_from_demos: Callable[[Any, Any, Tensor, Any], ExtraInputs] | None = None
+    #: independent networks of the discriminator (RIL-Co: 2); the loss then sees every head's logits
+    heads: int = 1
     #: whether the method reads demonstration quality (hidden labels) to train
     reads_quality: bool = False
     #: "adversarial" (a discriminator trained in the loop), "reward" (a reward learned before RL),
@@ -166,6 +172,54 @@ def score_weights(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor) -> tu
         w = episode_weights(demos, scores, cfg.score_temperature)
     return (torch.as_tensor(w, dtype=torch.float32, device=demo_x.device),
             {"score/weight_ess": effective_sample_fraction(w), "score/kept_share": float((w > 0).mean())})
+
+
+#: uid-ref's reference: rollouts of the BC policy at D-REX's noise levels, less the noiseless one (which
+#: is the whole mixture again, the fixed point the reference is there to move away from)
+REFERENCE_NOISE = (0.25, 0.5, 0.75, 1.0)
+
+
+def reference_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, disc_input: Any) -> ExtraInputs:
+    """``uid-ref``: the reference half of UID's negative class, built once without labels: behavioural
+    cloning on the unlabeled demonstrations (as D-REX), ``drex_episodes`` rollouts of it at each epsilon of
+    :data:`REFERENCE_NOISE` (epsilon-greedy uniform actions), their (s, a) pairs as the discriminator sees
+    them. The rollouts' returns are logged (``ref/return_eps*``) and never read."""
+    import numpy as np
+
+    from uidil.algorithms.reward_learning import bc_policy
+    from uidil.algorithms.rex import drex_rollouts
+    from uidil.nets import NumpyActor
+
+    policy, _ = bc_policy(cfg, demos)
+    r = drex_rollouts(NumpyActor(policy), cfg.task, REFERENCE_NOISE, cfg.drex_episodes, cfg.env_kwargs,
+                      seed=cfg.seed, use_actions=True)
+    rows = np.concatenate(r.trajectories)
+    x = disc_input(rows[:, :demos.obs_dim], rows[:, demos.obs_dim:])
+    metrics = {"ref/pairs": float(len(rows))}
+    for eps in REFERENCE_NOISE:
+        metrics[f"ref/return_eps{eps:g}"] = float(np.mean([g for e, g in zip(r.noise, r.returns) if e == eps]))
+    return ExtraInputs(x=x, metrics=metrics, negative_share=float(cfg.ref_share))
+
+
+#: RIL-Co: pseudo-label candidates drawn per demonstration pair of an update (the authors' 5)
+RIL_CANDIDATES = 5
+
+
+def ril_co_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, disc_input: Any) -> ExtraInputs:
+    """``ril-co``: a random split of the demonstration pairs into two halves (seeded by the run's seed),
+    the half of each row passed with every demonstration batch (``half``), and the whole set as the
+    pseudo-label candidates, :data:`RIL_CANDIDATES` per demonstration pair, with their halves (``half_extra``)."""
+    import numpy as np
+
+    n = len(demo_x)
+    if n < 2:
+        raise UidError("ril-co splits the demonstrations into two halves: it needs at least 2 pairs")
+    perm = np.random.default_rng([cfg.seed, 2021]).permutation(n)
+    half = np.ones(n, np.int64)
+    half[perm[: n // 2]] = 0
+    h = torch.as_tensor(half, device=demo_x.device)
+    return ExtraInputs(x=demo_x, per_row={"half_extra": h}, demo_rows={"half": h}, batch_factor=RIL_CANDIDATES,
+                       metrics={"rilco/half_1_share": float((half == 0).mean())})
 
 
 def _prepare(name: str):
@@ -288,6 +342,17 @@ METHODS: dict[str, Method] = {
                        "reward -log(1-D)", "Wang, Du & Xu, AAAI 2023",
                        lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js"), _js_reward,
                        reads=("alpha", "alpha_estimate", "correction")),
+    "uid-ref": Method("uid-ref", "UID whose negative class is the agent mixed with a reference of bad behaviour "
+                      "(noise-injected BC rollouts, --ref-share), so that the game's fixed point moves from the "
+                      "whole mixture to its residual", "uidil, 2026 (docs/methods/uid-ref.md)",
+                      lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js", cfg.ref_share), _js_reward,
+                      extra_from_demos=reference_inputs,
+                      reads=("alpha", "alpha_estimate", "correction", "ref_share", "drex_episodes", "bc_steps")),
+    "ril-co": Method("ril-co", "Robust imitation with co-pseudo-labelling: two classifiers with a symmetric loss, "
+                     "each taking the other's agent-like demonstrations as negatives", "Tangkaratt, Charoenphakdee & "
+                     "Sugiyama, AISTATS 2021", lambda cfg: ril_co_loss(cfg.ril_loss, cfg.ril_prior),
+                     lambda cfg: ril_co_reward(cfg.ril_loss), extra_from_demos=ril_co_inputs, heads=2,
+                     reads=("ril_loss", "ril_prior")),
     "uid-f": Method("uid-f", "UID for any f-divergence (Theorem 1; --divergence), reward f*(T)",
                     "Wang, Du & Xu, AAAI 2023", lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), cfg.divergence),
                     lambda cfg: get_divergence(cfg.divergence).reward, reads=("alpha", "alpha_estimate", "correction", "divergence")),
@@ -408,7 +473,7 @@ def build_objective(cfg: TrainConfig) -> Objective | None:
     weight = grad_penalty_weight(cfg)
     if method.loss is None:
         return None
-    obj = on_logits(method.loss(cfg))
+    obj = on_logits(method.loss(cfg), all_heads=method.heads > 1)
     if weight > 0:
         obj = with_gradient_penalty(obj, weight, cfg.gp_target)
     return obj

@@ -39,16 +39,9 @@ def prepare_trex(cfg, labelled: Demonstrations, demos: Demonstrations):
 def prepare_drex(cfg, labelled: Demonstrations | None, demos: Demonstrations):
     """D-REX: behavioural cloning on the unlabeled demonstrations, rollouts of the BC policy with
     epsilon-greedy noise, ranked by noise level; no labels are read."""
-    from uidil.algorithms.bc import fit_bc
-    from uidil.envs.registry import task_spec
-    from uidil.nets import GaussianPolicy, NumpyActor
+    from uidil.nets import NumpyActor
 
-    spec = task_spec(cfg.task, cfg.env_kwargs)
-    torch.manual_seed(cfg.seed)
-    policy = GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
-                            cfg.policy_mean == "tanh")
-    act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
-    bc_metrics = fit_bc(policy, demos.observations, act, steps=cfg.bc_steps, seed=cfg.seed)
+    policy, bc_metrics = bc_policy(cfg, demos)
     rollouts = drex_rollouts(NumpyActor(policy), cfg.task, episodes_per_level=cfg.drex_episodes,
                              env_kwargs=cfg.env_kwargs, seed=cfg.seed)
     reward, metrics = _fit(cfg, rollouts.trajectories, rollouts.ranks)
@@ -57,3 +50,19 @@ def prepare_drex(cfg, labelled: Demonstrations | None, demos: Demonstrations):
         rets = [r for e, r in zip(rollouts.noise, rollouts.returns) if e == eps]
         metrics[f"drex/return_eps{eps:g}"] = float(np.mean(rets))
     return reward, metrics
+
+
+def bc_policy(cfg, demos: Demonstrations):
+    """The policy D-REX (and uid-ref's reference) clones from the unlabeled demonstrations: ``cfg``'s
+    network, ``bc_steps`` steps of behavioural cloning on the actions clipped to the task's bounds.
+    Returns (policy, the cloning's metrics)."""
+    from uidil.algorithms.bc import fit_bc
+    from uidil.envs.registry import task_spec
+    from uidil.nets import GaussianPolicy
+
+    spec = task_spec(cfg.task, cfg.env_kwargs)
+    torch.manual_seed(cfg.seed)
+    policy = GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
+                            cfg.policy_mean == "tanh")
+    act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
+    return policy, fit_bc(policy, demos.observations, act, steps=cfg.bc_steps, seed=cfg.seed)

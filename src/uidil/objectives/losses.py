@@ -56,23 +56,35 @@ class ExtraInputs:
     - ``x`` [n, d]: pairs in the discriminator's input space, sampled with replacement for every update;
     - ``per_row``: values [n] sampled with the same rows (IC-GAIL: ``confidence``);
     - ``constants``: passed to the loss as they are (IC-GAIL: ``prior``);
-    - ``metrics``: logged with every evaluation (not fed to training).
+    - ``metrics``: logged with every evaluation (not fed to training);
+    - ``demo_rows``: values [N] per *demonstration* row, passed with the rows of each update's
+      demonstration batch (RIL-Co: which half of the split a demonstration is in);
+    - ``batch_factor``: extra rows drawn per demonstration row of an update (RIL-Co: 5 candidates);
+    - ``negative_share``: the share of the loss's negative class these pairs stand for (uid-ref's
+      reference: the rest is the agent), which an estimate of the class prior must sample too; 0: none.
     """
 
     x: Tensor
     per_row: dict[str, Tensor] = field(default_factory=dict)
     constants: dict[str, Any] = field(default_factory=dict)
     metrics: dict[str, float] = field(default_factory=dict)
+    demo_rows: dict[str, Tensor] = field(default_factory=dict)
+    batch_factor: int = 1
+    negative_share: float = 0.0
 
     def __post_init__(self) -> None:
         for name, v in self.per_row.items():
             if v.shape[:1] != self.x.shape[:1]:
                 raise UidError(f"extra input {name!r} has {v.shape[0]} rows, x has {self.x.shape[0]}")
+        if len(self.x) == 0:
+            raise UidError("a method's extra inputs hold no pairs")
 
-    def sample(self, rng: np.random.Generator, n: int) -> ExtraBatch:
-        """``n`` rows drawn uniformly with replacement by ``rng`` (the loop's generator)."""
-        j = torch.as_tensor(rng.integers(0, len(self.x), n), device=self.x.device)
-        return ExtraBatch(self.x[j], {**{k: v[j] for k, v in self.per_row.items()}, **self.constants})
+    def sample(self, rng: np.random.Generator, n: int, demo_idx: Tensor | None = None) -> ExtraBatch:
+        """``n * batch_factor`` rows drawn uniformly with replacement by ``rng`` (the loop's generator), with
+        the ``demo_rows`` values of the demonstration batch's rows ``demo_idx`` [n]."""
+        j = torch.as_tensor(rng.integers(0, len(self.x), n * self.batch_factor), device=self.x.device)
+        rows = {} if demo_idx is None else {k: v[demo_idx] for k, v in self.demo_rows.items()}
+        return ExtraBatch(self.x[j], {**{k: v[j] for k, v in self.per_row.items()}, **rows, **self.constants})
 
 
 class Objective(Protocol):
@@ -106,7 +118,8 @@ def gail_loss() -> LogitLoss:
     return fgan_loss("js")
 
 
-def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergence = "js") -> LogitLoss:
+def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergence = "js",
+             reference_share: float = 0.0) -> LogitLoss:
     """UID for an f-divergence (paper Theorem 1; eq. 8 for ``js``), as a loss to minimise.
 
     The discriminator maximises  min{0, E_e[T] - alpha E_theta[T]} - alpha E_theta[f*(T)],
@@ -124,8 +137,14 @@ def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergen
     ``clip`` and ``nnpu`` need a divergence whose T has a known sign (``FDivergence.sign``); for the
     others (kl, pearson, squared-hellinger, tv, an unbounded critic) they are refused.
     The reported ``loss`` metric is always the clipped value.
+
+    ``reference_share`` r > 0 (uid-ref): the negative class is the mixture (1 - r) agent + r reference,
+    every E_theta above becoming (1 - r) E_theta + r E_ref over the reference pairs' logits
+    ``logits_extra``, so that the demonstrations' residual is what neither the agent nor the reference
+    explains. r = 0 is UID as printed.
     """
     check_alpha(alpha)
+    check_alpha(reference_share, "the reference's share of the negative class", "uid-ref: --ref-share")
     if correction not in CORRECTIONS:
         raise unknown_name("correction", correction, CORRECTIONS)
     f = get_divergence(divergence)
@@ -135,12 +154,24 @@ def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergen
                        f"divergence has no fixed sign; use --correction none (or a divergence with a signed T: "
                        f"js, reverse-kl, or a bounded critic)")
 
-    def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None) -> tuple[Tensor, Metrics]:
-        t_demo, t_agent = f.T(logits_demo), f.T(logits_agent)
+    r = float(reference_share)
+
+    def negatives(values_agent: Tensor, values_ref: Tensor | None) -> Tensor:
+        # E over the negative class: E_theta, or (1 - r) E_theta + r E_ref
+        if r == 0.0:
+            return values_agent.mean()
+        if values_ref is None:
+            raise UidError("uid-ref's loss needs the reference pairs' logits (logits_extra)")
+        return (1 - r) * values_agent.mean() + r * values_ref.mean()
+
+    def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None,
+             logits_extra: Tensor | None = None) -> tuple[Tensor, Metrics]:
+        t_demo = f.T(logits_demo)
+        ref = logits_extra if r > 0 else None
         # B = E_e[T] - alpha E_theta[T]
-        bracket = wmean(t_demo, w_demo) - alpha * t_agent.mean()
+        bracket = wmean(t_demo, w_demo) - alpha * negatives(f.T(logits_agent), None if ref is None else f.T(ref))
         # alpha E_theta[f*(T)]   (for js: -alpha E_theta[log(1 - D)])
-        agent_term = alpha * f.f_star_T(logits_agent).mean()
+        agent_term = alpha * negatives(f.f_star_T(logits_agent), None if ref is None else f.f_star_T(ref))
         s = float(sign or -1)
         # the bracket clipped to its sign: min{0, B} for js (s = -1), max{0, B} for a bounded critic
         clipped = -s * torch.clamp(s * bracket, min=0.0) + agent_term
@@ -206,24 +237,27 @@ def check_alpha(alpha: float, name: str = "alpha",
         raise UidError(f"{name} must be in [0, 1] ({meaning}), got {alpha}")
 
 
-def on_logits(loss: LogitLoss) -> Objective:
+def on_logits(loss: LogitLoss, all_heads: bool = False) -> Objective:
     """Lift a logit loss to an objective on (discriminator, demonstration inputs, agent inputs, and
-    the method's extra batch). One forward pass scores ``[extra.x, x_demo, x_agent]``."""
+    the method's extra batch). One forward pass scores ``[extra.x, x_demo, x_agent]``. With
+    ``all_heads`` the loss receives every head's logits ``[B, heads]`` (``Discriminator.all_heads``)."""
 
     def objective(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
                   extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]:
         kwargs: dict[str, Any] = {} if extra is None else dict(extra.kwargs)
+        score = disc.all_heads if all_heads else disc
         if extra is not None and extra.x is not None:
             n = len(extra.x)
-            logits = disc(torch.cat([extra.x, x_demo, x_agent]))
+            logits = score(torch.cat([extra.x, x_demo, x_agent]))
             kwargs["logits_extra"], logits = logits[:n], logits[n:]
         else:
-            logits = disc(torch.cat([x_demo, x_agent]))
+            logits = score(torch.cat([x_demo, x_agent]))
         logits_demo, logits_agent = logits[: len(x_demo)], logits[len(x_demo):]
         total, metrics = loss(logits_demo, logits_agent, w_demo, **kwargs)
-        with torch.no_grad():
-            metrics["acc_demo"] = float((logits_demo > 0).float().mean())
-            metrics["acc_agent"] = float((logits_agent < 0).float().mean())
+        with torch.no_grad():  # the first head's verdicts (the reward's)
+            first_demo, first_agent = (logits_demo[:, 0], logits_agent[:, 0]) if all_heads else (logits_demo, logits_agent)
+            metrics["acc_demo"] = float((first_demo > 0).float().mean())
+            metrics["acc_agent"] = float((first_agent < 0).float().mean())
         return total, metrics
 
     return objective
@@ -242,13 +276,20 @@ def penalty_pairs(x_demo: Tensor, x_agent: Tensor, generator: torch.Generator | 
 def gradient_penalty(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, target: float = 1.0,
                      generator: torch.Generator | None = None) -> Tensor:
     """E_xhat[(||grad_x disc(xhat)|| - target)^2], xhat uniform on lines between paired samples
-    (Gulrajani et al. 2017)."""
+    (Gulrajani et al. 2017); summed over the heads of a discriminator with several (each its own network)."""
     x_demo, x_agent = penalty_pairs(x_demo, x_agent, generator)
     u = torch.rand(len(x_demo), 1, generator=generator).to(x_demo.device)
     xhat = (u * x_demo + (1 - u) * x_agent).requires_grad_(True)
-    out = disc(xhat)
-    (grad,) = torch.autograd.grad(out.sum(), xhat, create_graph=True)
-    return (grad.norm(dim=1) - target).pow(2).mean()
+    if getattr(disc, "heads", 1) == 1:
+        outs = [disc(xhat)]
+    else:
+        every = disc.all_heads(xhat)  # type: ignore[operator]
+        outs = [every[:, k] for k in range(every.shape[1])]
+    total = torch.zeros((), device=xhat.device)
+    for out in outs:
+        (grad,) = torch.autograd.grad(out.sum(), xhat, create_graph=True)
+        total = total + (grad.norm(dim=1) - target).pow(2).mean()
+    return total
 
 
 def with_gradient_penalty(objective: Objective, weight: float = 10.0, target: float = 1.0) -> Objective:
