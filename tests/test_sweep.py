@@ -299,6 +299,23 @@ def test_a_dry_run_refuses_what_the_sweep_would_and_neither_writes_anything(tmp_
     assert res.exit_code == 2 and "is a file, not a folder" in res.output and a_file.read_text() == "x"
 
 
+def test_a_dry_run_over_runs_of_other_settings_refuses_them_as_the_sweep_does(tmp_path, toy_demos):
+    """Fast-preset runs in the folder of a full-budget plan: the sweep refuses them, so the dry run must too
+    (it called them "interrupted" and projected hours from their speed); with the preset, they are done."""
+    spec = write_spec(tmp_path, 'methods = ["gail"]\nseeds = [0]\n')
+    out = tmp_path / "sweep"
+    assert runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast"]).exit_code == 0
+    before = sorted(p.name for p in out.rglob("*"))
+    for extra in (["--dry-run"], []):
+        res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), *extra], terminal_width=300)
+        assert res.exit_code == 2 and "holds a run with other settings" in res.output, res.output
+        assert "batch_size: 500 -> 5000" in res.output
+    assert sorted(p.name for p in out.rglob("*")) == before
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--dry-run"],
+                        terminal_width=300)
+    assert res.exit_code == 0 and "done" in res.output and "projected 0.0 hours" in res.output, res.output
+
+
 def test_kept_runs_archive_is_deterministic_merges_and_migrates_the_older_layout(tmp_path, monkeypatch):
     from uidil.reports.cli import copy_run_files
     from uidil.runs import RUNS_ARCHIVE, kept_metrics, pack_runs, unpack_runs

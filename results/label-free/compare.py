@@ -20,7 +20,7 @@ from pathlib import Path
 
 from uidil.reports.stats import holm, mean_std, welch
 
-LABEL_FREE = ("bc-filter", "bc-weight", "bc-select", "gail-filter", "gail-weight")
+LABEL_FREE = ("bc-filter", "bc-weight", "bc-select", "gail-filter", "gail-weight", "uid-ref", "ril-co")
 REFERENCE = {"bc": "BC on everything", "gail": "GAIL"}
 CEILINGS = {"2iwil": "2IWIL (20% labels)"}
 

@@ -2,7 +2,7 @@
 # The label-free report: the runs of sweeps/label-free (experiments/label-free.toml), the selection cells' runs
 # at the chosen settings from sweeps/label-free-select (the same code and settings: not run twice), and the
 # GAIL / UID-GAIL runs of earlier studies on the same cells (results/gail-no-penalty, results/table2-5seeds,
-# results/d2-realigned), then compare.md. From the repository root.
+# results/d2-realigned), uid-ref and ril-co from sweeps/label-free-online, then compare.md. From the repository root.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 S=sweeps/label-free-select
@@ -27,6 +27,11 @@ for t in HalfCheetah-v5/D2-realigned Walker2d-v5/D1; do
       *) [ -d "$g" ] && roots+=("$g") ;;
     esac
   done
+done
+# uid-ref and ril-co (experiments/label-free-online.toml)
+for d in sweeps/label-free-online/*/*; do
+  case "$d" in */demos) continue ;; esac
+  [ -d "$d" ] && roots+=("$d")
 done
 for t in HalfCheetah-v5 Walker2d-v5; do
   roots+=("results/gail-no-penalty/runs/$t/D1" "results/table2-5seeds/runs/$t/D1/gail" "results/table2-5seeds/runs/$t/D1/uid-gail"

@@ -79,7 +79,7 @@ def sweep_command(
     if dry_run:
         from uidil.experiments.sweep import check_plan
 
-        check_plan(s, s.runs)  # what the real sweep would refuse, refused here
+        check_plan(s, s.runs, out)  # what the real sweep would refuse, refused here
         show_plan(s, out)
         return
     if out is None:

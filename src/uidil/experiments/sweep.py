@@ -112,10 +112,11 @@ def source_files(spec: Spec, name: str, task: str) -> list[Path]:
     return files
 
 
-def check_plan(spec: Spec, runs: list[Run]) -> None:
+def check_plan(spec: Spec, runs: list[Run], root: Path | None = None) -> None:
     """What the sweep would refuse, found before anything is written (``uid sweep --dry-run`` and the start of
     :func:`run_sweep`): every run's settings and task (:func:`uidil.algorithms.run.validate` without its
-    demonstrations), and every demonstration set's source files, opened and checked against each task."""
+    demonstrations), every demonstration set's source files, opened and checked against each task, and, with
+    the sweep folder ``root``, a run folder there that holds a run with other settings."""
     from uidil.algorithms.run import validate
     from uidil.data import load
     from uidil.envs.registry import check_fits, task_spec
@@ -125,6 +126,8 @@ def check_plan(spec: Spec, runs: list[Run]) -> None:
             validate(r.config, demos=False)
         except UidError as exc:
             raise UidError(f"run {r.name}: {exc}") from None
+        if root is not None:
+            refuse_other_settings(root, r.name, r.config)
     seen: set[tuple[str, str]] = set()
 
     def check(name: str, task: str) -> None:
@@ -218,6 +221,17 @@ def config_differences(stored: TrainConfig, planned: TrainConfig) -> list[str]:
     read = fields_read(stored.method, stored.learner) | fields_read(planned.method, planned.learner) | {"method"}
     return [f"{k}: {a[k]!r} -> {b[k]!r}" for k in sorted(a) if k in read and k not in skip and a.get(k) != b.get(k)
             and not (k == "hidden" and tuple(a[k]) == tuple(b[k]))]
+
+
+def refuse_other_settings(root: Path, name: str, cfg: TrainConfig) -> None:
+    """A run folder of the sweep that already holds a run of other settings (a fast-preset run under a
+    full-budget plan, say) is refused, naming the settings: resuming it would mix the two."""
+    stored = _read_json(Path(root) / name / "config.json")
+    if stored is None:
+        return
+    diff = config_differences(TrainConfig.from_dict(stored), cfg)
+    if diff:
+        raise UidError(f"{Path(root) / name} holds a run with other settings ({'; '.join(diff)}); use another --out")
 
 
 def _read_json(path: Path) -> dict[str, Any] | None:
@@ -477,11 +491,7 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
             validate(cfg)
         except UidError as exc:
             raise UidError(f"run {name}: {exc}") from None
-        stored = _read_json(root / name / "config.json")
-        if stored is not None:
-            diff = config_differences(TrainConfig.from_dict(stored), cfg)
-            if diff:
-                raise UidError(f"{root / name} holds a run with other settings ({'; '.join(diff)}); use another --out")
+        refuse_other_settings(root, name, cfg)
     # the plan names paths relative to the sweep folder, so that the folder can be moved or mounted
     # elsewhere (a Ray node) and still resume
     write_plan(root, spec, {n: dataclasses.replace(c, out=n, demos=_relative(c.demos, root))
