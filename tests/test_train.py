@@ -163,10 +163,25 @@ def test_quickstart_says_what_to_pass(tmp_path, monkeypatch):
 
 
 def test_quickstart_fast(d2_files, tmp_path):
-    res = uid("quickstart", d2_files[0].parent, "--out", tmp_path / "q", "--preset", "fast")
+    """Methods side by side under the demonstrators' returns, with % of the optimal one; a second call reuses
+    the finished runs; a typo in --methods fails before anything trains."""
+    out = tmp_path / "q"
+    res = uid("quickstart", d2_files[0].parent, "--out", out, "--preset", "fast", "--methods", "bc,gail,uid-gail",
+              "--quiet")
     assert res.exit_code == 0, res.output
-    assert "uid-gail" in res.output and "gail" in res.output
-    assert (tmp_path / "q" / "learning-curves.png").stat().st_size > 0
+    text = " ".join(res.output.split())
+    assert "normal0.00 │ 4129.0" in text and "normal0.60 │ 567.9" in text  # the demonstrators, best first
+    for method in ("bc", "gail", "uid-gail"):
+        assert f"{method} done" in res.output
+    summary = json.loads((out / "HalfCheetah-v5/D2/bc/seed0/summary.json").read_text())
+    share = f"{100 * summary['final_return'] / 4129.034184807655:.0f}%"
+    assert f"│ bc │ {summary['final_return']:.1f} │ {share} │" in text, text
+    assert (out / "learning-curves.png").stat().st_size > 0
+    stamp = (out / "HalfCheetah-v5/D2/gail/seed0/summary.json").stat().st_mtime_ns
+    res = uid("quickstart", d2_files[0].parent, "--out", out, "--preset", "fast", "--methods", "bc,gail", "--quiet")
+    assert res.exit_code == 0 and (out / "HalfCheetah-v5/D2/gail/seed0/summary.json").stat().st_mtime_ns == stamp
+    res = uid("quickstart", d2_files[0].parent, "--out", tmp_path / "typo", "--preset", "fast", "--methods", "bc,gial")
+    assert res.exit_code == 2 and "gail" in res.output and not (tmp_path / "typo" / "HalfCheetah-v5").exists()
 
 
 def test_uid_gail_learns_point_goal(tmp_path):

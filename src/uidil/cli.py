@@ -148,16 +148,32 @@ def quickstart(
         help="Folder of the UID authors' D2 HalfCheetah .h5 files, or a uidil demonstration file; without it, the "
              "D2 set shipped with uidil (halfcheetah-v5-d2).")
                          ] = None,
-    out: Annotated[Path, typer.Option(help="Folder for the runs and the plot.")] = Path("runs/quickstart"),
-    steps: Annotated[int, typer.Option(help="Steps per method.")] = 1_000_000,
+    out: Annotated[Path, typer.Option(help="Folder for the runs, the table and the plot (a second call resumes "
+                                           "or reuses what is there).")] = Path("runs/quickstart"),
+    methods: Annotated[str, typer.Option(help="Comma-separated methods to train ('uid methods' lists them).")
+                       ] = "bc,bc-select,gail,uid-gail",
+    steps: Annotated[int, typer.Option(help="Environment steps of each online method (offline methods train "
+                                            "their own gradient-step budget).")] = 1_000_000,
     seed: Annotated[int, typer.Option(help="Seed.")] = 0,
-    preset: Annotated[str, typer.Option(help="paper or fast.")] = "paper",
+    workers: Annotated[int, typer.Option(help="Methods trained at once, each in its own process (one per core).")
+                       ] = 2,
+    torch_threads: Annotated[int, typer.Option(help="Torch threads per method (1: one core each).")] = 1,
+    preset: Annotated[str, typer.Option(help="paper or fast (every method end to end in seconds).")] = "paper",
     overwrite: Annotated[bool, typer.Option(help="Replace earlier quickstart runs in --out.")] = False,
+    quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
-    """Train UID-GAIL and GAIL on HalfCheetah-v5 from a D2 demonstration set and compare them."""
+    """Train BC, bc-select, GAIL and UID-GAIL on HalfCheetah-v5 from one unlabeled D2 set, side by side.
+
+    Prints the demonstrators' returns, then each method's return, its share of the optimal demonstrator's and
+    its wall time; writes OUT/learning-curves.png (every method's curve, the demonstrators as dashed lines).
+    """
     from uidil.quickstart import run_quickstart
 
-    run_quickstart(demos_dir, out, steps, seed, preset, overwrite, console)
+    names = tuple(m.strip() for m in methods.split(",") if m.strip())
+    if not names:
+        raise UidError("--methods names no method; e.g. --methods bc,gail")
+    run_quickstart(demos_dir, out, steps, seed, preset, overwrite, console, methods=names, workers=workers,
+                   torch_threads=torch_threads, progress=not quiet)
 
 
 expert_app = typer.Typer(name="expert", help="Train experts by RL on the environment's reward.", no_args_is_help=True)

@@ -16,7 +16,7 @@ from rich.table import Table
 from uidil.data.demos import Demonstrations
 from uidil.data.formats import import_uid_h5, load, save
 from uidil.data.robomimic import import_robomimic
-from uidil.envs.registry import parse_env_kwargs, task_spec
+from uidil.envs.registry import check_fits, parse_env_kwargs, task_spec
 from uidil.errors import RunInterrupted, UidError, unknown_name
 from uidil.fileio import disk_full, disk_full_message
 
@@ -414,6 +414,8 @@ def score_(
     whole = load(path)
     demos = build_training_set(whole, mixing)
     spec = task_spec(demos.task) if demos.task else None
+    if spec is not None:  # the task's action bounds are applied to the file's actions
+        check_fits(spec, demos.obs_dim, demos.act_dim, what=f"demonstration file {path}")
     low, high = (spec.action_low, spec.action_high) if spec is not None else (-np.inf, np.inf)
     scores = score(demos, by, low, high, run=run, steps=steps, seed=seed)
     rho = spearman(scores, demos)

@@ -1,14 +1,25 @@
-"""``uid quickstart``: UID-GAIL vs GAIL on HalfCheetah-v5 from a D2 demonstration set."""
+"""``uid quickstart``: several methods learning from one unlabeled imperfect D2 set, side by side.
+
+BC, bc-select (the label-free method README's "Which method for my data?" recommends), GAIL and UID-GAIL
+train on HalfCheetah-v5 from a D2 demonstration set (the one shipped with uidil by default), two at a time
+(each its own process, the sweep machinery: an interrupted quickstart resumes where it stopped), then one
+table gives each method's return, its share of the optimal demonstrator's and its wall time, under the
+demonstrators' own returns; one plot gives every method's learning curve with the demonstrators' returns
+as dashed lines.
+"""
 
 from __future__ import annotations
 
-import dataclasses
+import json
+import shutil
+import threading
+import time
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
-from uidil.config import TrainConfig, apply_preset
 from uidil.data.shipped import shipped_dataset
 from uidil.errors import UidError
 
@@ -17,41 +28,182 @@ SHIPPED = "halfcheetah-v5-d2.h5"
 HINT = ("pass a uidil demonstration file or the folder of the UID authors' D2 HalfCheetah files, e.g. "
         "'uid quickstart ../shared/data/uid-official/TRAJ_h5_D2/HalfCheetah-v2' (four files, "
         "*_normal0.00.h5 ... *_normal0.60.h5)")
+#: the methods a quickstart trains unless --methods says otherwise
+METHODS = ("bc", "bc-select", "gail", "uid-gail")
+#: environment steps of each online method (offline ones train their own gradient-step budget)
+STEPS = 1_000_000
+#: evaluations of each online run (the last quarter's mean is its number), episodes per evaluation
+EVALUATIONS, EPISODES = 20, 5
 
 
-def run_quickstart(demos_dir: Path | None, out: Path, steps: int, seed: int, preset: str, overwrite: bool,
-                   console: Console) -> dict[str, dict]:
-    from uidil.algorithms.run import train_run
+def resolve_demos(demos: Path | None, out: Path) -> tuple[Path, str]:
+    """The demonstration file to train on and where it came from: ``demos`` (a uidil file, or a folder of
+    the UID authors' .h5 files, imported into ``out``), else the set shipped with uidil."""
     from uidil.data import import_uid_h5, save
-    from uidil.reports import plot_learning_curves
 
     shipped = shipped_dataset(SHIPPED)
-    if demos_dir is None and shipped is None:
+    if demos is None and shipped is None:
         raise UidError(f"no demonstration set given and none shipped with this installation: {HINT}")
-    source = Path(demos_dir) if demos_dir is not None else shipped
-    files = sorted(source.glob("*.h5")) if source.is_dir() else []
-    if source.is_dir() and not files:
+    source = Path(demos) if demos is not None else Path(shipped)  # type: ignore[arg-type]
+    if not source.exists():
+        raise UidError(f"{source} does not exist: {HINT}")
+    if not source.is_dir():
+        return source, str(source)
+    files = sorted(source.glob("*.h5"))
+    if not files:
         raise UidError(f"no .h5 files in {source}: {HINT}")
-    base = apply_preset(TrainConfig(task=TASK, steps=steps, seed=seed), preset,
-                        explicit={"steps"} if preset == "paper" or steps != 1_000_000 else set())
-    runs = {m: out / m for m in ("uid-gail", "gail")}
-    for d in runs.values():
-        if (d / "config.json").exists() and not overwrite:
-            raise UidError(f"{d} already holds a run; pass --overwrite or another --out")
-    if files:
-        demo_file = out / "demos-d2.h5"
-        save(import_uid_h5([str(f) for f in files], task=TASK), demo_file, overwrite=True)
+    out.mkdir(parents=True, exist_ok=True)
+    demo_file = out / "demos-d2.h5"
+    save(import_uid_h5([str(f) for f in files], task=TASK), demo_file, overwrite=True)
+    return demo_file, str(source)
+
+
+def quickstart_spec(demo_file: Path, out: Path, methods: tuple[str, ...], steps: int, seed: int, preset: str,
+                    torch_threads: int):
+    """The quickstart as a sweep spec: one cell (HalfCheetah-v5, the D2 file), one seed, ``methods``."""
+    from uidil.algorithms.methods import get_method
+    from uidil.experiments.spec import parse_spec
+
+    for m in methods:
+        get_method(m)  # a typo fails here, with the closest names
+    if steps < 1:
+        raise UidError(f"--steps must be >= 1, got {steps}")
+    raw: dict[str, Any] = {
+        "description": "uid quickstart", "tasks": [TASK], "demos": ["D2"], "seeds": [seed], "steps": steps,
+        "settings": {"eval_schedule": "paper", "torch_threads": torch_threads},
+        "demo_sets": {"D2": {"path": str(Path(demo_file).resolve())}},
+        "arms": [{"methods": list(methods)}],
+    }
+    if preset == "paper":  # the fast preset sets its own evaluations
+        raw["settings"].update(eval_every=max(1, steps // EVALUATIONS), eval_episodes=EPISODES,
+                               final_window=max(1, EVALUATIONS // 4))
+    return parse_spec(raw, out / "quickstart.toml", preset)
+
+
+def demonstrator_returns(summary: dict[str, Any]) -> list[tuple[str, float]]:
+    """(source, mean return over its whole file) of each demonstrator of a run's summary, best first; the
+    names without the prefix they all share (``HalfCheetah-v2_TRAJ-N1000_normal0.25`` -> ``normal0.25``)."""
+    import os
+
+    rows = [(d["name"], float(d.get("file_mean_return") or d["mean_return"]))
+            for d in summary.get("demo_sources") or [] if d.get("mean_return") is not None]
+    common = os.path.commonprefix([n for n, _ in rows]) if len(rows) > 1 else ""
+    cut = common.rfind("_") + 1 if "_" in common else 0
+    return sorted(((n[cut:] or n, r) for n, r in rows), key=lambda r: -r[1])
+
+
+class _Progress:
+    """One progress bar over the whole job: the mean over runs of (step / budget), from their heartbeats."""
+
+    def __init__(self, root: Path, names: list[str], budgets: dict[str, int], console: Console) -> None:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.root, self.names, self.budgets = root, names, budgets
+        self.bar = Progress(TextColumn("quickstart"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                            TimeElapsedColumn(), console=console, transient=True)
+        self.task = self.bar.add_task("runs", total=1.0)
+        self.done: set[str] = set()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def fraction(self) -> float:
+        parts = []
+        for n in self.names:
+            if n in self.done:
+                parts.append(1.0)
+                continue
+            try:
+                beat = json.loads((self.root / n / "progress.json").read_text())
+                parts.append(min(1.0, float(beat["step"]) / max(1, self.budgets[n])))
+            except (OSError, ValueError, KeyError):
+                parts.append(0.0)
+        return sum(parts) / max(1, len(parts))
+
+    def _loop(self) -> None:
+        while not self._stop.wait(1.0):
+            self.bar.update(self.task, completed=self.fraction())
+
+    def __enter__(self) -> _Progress:
+        self.bar.start()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.bar.stop()
+
+
+def run_quickstart(demos: Path | None, out: Path, steps: int = STEPS, seed: int = 0, preset: str = "paper",
+                   overwrite: bool = False, console: Console | None = None, methods: tuple[str, ...] = METHODS,
+                   workers: int = 2, torch_threads: int = 1, progress: bool = True) -> dict[str, dict]:
+    """Train ``methods`` on the D2 set into ``out`` (``workers`` at a time), print the table, write the plot
+    ``out/learning-curves.png``; returns each method's run summary."""
+    from uidil.experiments.sweep import LocalBackend, budget, run_sweep
+    from uidil.reports.plots import plot_learning_curves
+
+    console = console or Console()
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UidError(f"--out {out} is a file, not a folder")
+    demo_file, origin = resolve_demos(demos, out)
+    spec = quickstart_spec(demo_file, out, tuple(methods), steps, seed, preset, torch_threads)
+    if overwrite:
+        for r in spec.runs:
+            if (out / r.name).exists():
+                shutil.rmtree(out / r.name)
+    console.print(f"demonstrations: {origin}; {len(spec.runs)} methods, {workers} at a time -> {out}")
+    names = [r.name for r in spec.runs]
+    method_of = {r.name: r.config.method for r in spec.runs}
+    started: dict[str, float] = {}
+    wall: dict[str, float] = {}
+
+    def event(kind: str, state) -> None:
+        if state is None:
+            return
+        if kind == "start":
+            started[state.name] = time.perf_counter()
+        elif kind == "done":
+            wall[state.name] = time.perf_counter() - started.get(state.name, time.perf_counter())
+            if progress_bar is not None:
+                progress_bar.done.add(state.name)
+            ret = "" if state.final_return is None else f": return {state.final_return:.1f}"
+            console.print(f"{method_of[state.name]} done{ret}")
+        elif kind in ("failed", "retry"):
+            console.print(f"{method_of[state.name]} {kind}: {state.error}")
+
+    t0 = time.perf_counter()
+    progress_bar: _Progress | None = None
+    if progress:
+        progress_bar = _Progress(out, names, {r.name: budget(r.config) for r in spec.runs}, console)
+        with progress_bar:
+            states = run_sweep(spec, out, LocalBackend(workers), on_event=event)
     else:
-        demo_file = source  # a uidil demonstration file (checked when training starts)
-    console.print(f"demonstrations: {source}")
-    summaries = {}
-    for method, d in runs.items():
-        cfg = dataclasses.replace(base, method=method, demos=str(demo_file), out=str(d))
-        summaries[method] = train_run(cfg, overwrite=overwrite)
-    table = Table("method", "final return", "steps", "train steps/s", title=f"{TASK}, D2 demonstrations, seed {seed}")
-    for method, s in summaries.items():
-        table.add_row(method, f"{s['final_return']:.1f}", f"{s['steps']:,}", f"{s['steps_per_second']:,.0f}")
+        states = run_sweep(spec, out, LocalBackend(workers), on_event=event)
+    failed = [s for s in states if s.state != "done"]
+    if failed:
+        raise UidError(f"{', '.join(method_of[s.name] for s in failed)} did not finish ({failed[0].error or failed[0].state}"
+                       f"); its log: {out / failed[0].name / 'log.txt'}; run the same command again to resume")
+    summaries = {method_of[n]: json.loads((out / n / "summary.json").read_text()) for n in names}
+    for n in names:  # a run finished by an earlier call: its own wall time
+        wall.setdefault(n, float(summaries[method_of[n]].get("wall_seconds") or 0.0))
+    demonstrators = demonstrator_returns(next(iter(summaries.values())))
+    optimal = demonstrators[0][1] if demonstrators else None
+    head = Table("demonstrator", "return", title=f"{TASK}: the demonstrators (their files' mean returns)")
+    for name, ret in demonstrators:
+        head.add_row(name, f"{ret:.1f}")
+    console.print(head)
+    table = Table("method", "return", "% of optimal", "budget", "wall time",
+                  title=f"{TASK}, D2 demonstrations, seed {seed} (return: the last quarter of the evaluations)")
+    for n in names:
+        s = summaries[method_of[n]]
+        share = "-" if not optimal else f"{100 * s['final_return'] / optimal:.0f}%"
+        unit = "gradient steps" if s.get("steps_per_second") is None else "steps"
+        table.add_row(method_of[n], f"{s['final_return']:.1f}", share, f"{s['steps']:,} {unit}",
+                      f"{wall[n] / 60:.1f} min")
     console.print(table)
-    plot = plot_learning_curves(list(runs.values()), out / "learning-curves.png", title=f"{TASK}, D2")
-    console.print(f"learning curves: {plot}")
+    plot = plot_learning_curves([out / n for n in names], out / "learning-curves.png",
+                                title=f"{TASK}, D2 (seed {seed}); dashed grey: the demonstrators",
+                                references=demonstrators)
+    console.print(f"whole job {(time.perf_counter() - t0) / 60:.1f} min; learning curves: {plot}")
     return summaries

@@ -104,6 +104,9 @@ class OnlineTrainer:
         self.step = 0
         self.iteration = 0
         self.train_time = 0.0
+        #: CPU seconds of this process in the training iterations (with in-process environments, num_workers 0,
+        #: the whole cost of training, whatever else the machine runs: benchmarks/label_free_speed.py)
+        self.train_cpu = 0.0
         #: wall seconds of earlier sessions of this run (resume adds them up)
         self.wall_time = 0.0
         self.eval_returns: list[float] = []
@@ -167,7 +170,7 @@ class OnlineTrainer:
     def state_dict(self) -> dict[str, Any]:
         s = {"policy": self.policy.state_dict(), "value": self.value.state_dict(), "learner": self.learner.state_dict(),
              "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-             "step": self.step, "iteration": self.iteration, "train_time": self.train_time,
+             "step": self.step, "iteration": self.iteration, "train_time": self.train_time, "train_cpu": self.train_cpu,
              "wall_time": self.wall_time, "eval_returns": self.eval_returns,
              "next_eval": self.next_eval, "next_ckpt": self.next_ckpt, "config": dataclasses.asdict(self.cfg),
              "train_episode_returns": self.train_episode_returns[-20:]}
@@ -189,6 +192,7 @@ class OnlineTrainer:
         self.rng.bit_generator.state = s["rng"]
         torch.set_rng_state(s["torch_rng"])
         self.wall_time = s.get("wall_time", 0.0)
+        self.train_cpu = s.get("train_cpu", 0.0)
         for k in ("step", "iteration", "train_time", "eval_returns", "next_ckpt"):
             setattr(self, k, s[k])
         self.train_episode_returns = list(s.get("train_episode_returns", []))
@@ -252,9 +256,10 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
         while trainer.step < cfg.steps:
             if stop.signum is not None:
                 _stop_with_checkpoint(trainer, collector, run, wall_before + time.perf_counter() - started, stop.signum)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             metrics = trainer.iterate(collector)
             trainer.train_time += time.perf_counter() - t0
+            trainer.train_cpu += time.process_time() - c0
             check_finite(trainer, metrics, run)
             if trainer.step >= trainer.next_eval or trainer.step >= cfg.steps:
                 t1 = time.perf_counter()
@@ -288,6 +293,7 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
         log.close()
     return {"steps": trainer.step, "eval_returns": list(trainer.eval_returns),
             "steps_per_second": trainer.steps_per_second, "train_seconds": trainer.train_time,
+            "train_cpu_seconds": trainer.train_cpu,
             "wall_seconds": wall_before + time.perf_counter() - started, "eval_seconds": eval_time}
 
 

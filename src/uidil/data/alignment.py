@@ -66,10 +66,12 @@ def replay_check(demos: Demonstrations, task: str | None = None, lags: tuple[int
     try:
         obs0, _ = env.reset(seed=0)
         base = env.unwrapped
+        # both sizes, before anything is stepped: an action of another size fails inside the simulator
+        obs_dim, act_dim = np.asarray(obs0).size, int(np.prod(env.action_space.shape))
+        if (demos.obs_dim, demos.act_dim) != (obs_dim, act_dim):
+            raise UidError(f"the demonstrations do not fit task {task}: they have observation size {demos.obs_dim} "
+                           f"and action size {demos.act_dim}, the task has {obs_dim} and {act_dim}")
         skip, nq, nv = _layout(base, np.asarray(obs0, np.float64))
-        if demos.obs_dim != np.asarray(obs0).size:
-            raise UidError(f"the demonstrations have {demos.obs_dim}-dim observations, {task} has "
-                           f"{np.asarray(obs0).size}")
         k = nq - skip
         low, high = env.action_space.low, env.action_space.high
         span = max(abs(min(lags)), abs(max(lags)))

@@ -110,12 +110,17 @@ def sweep_command(
         console.print(f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}",
                       soft_wrap=True)
         raise typer.Exit(130) from None
-    counts = {k: sum(st.state == k for st in states) for k in ("done", "failed", "pending", "interrupted")}
+    counts = {k: sum(st.state == k for st in states) for k in ("done", "failed", "running", "pending", "interrupted")}
     console.print(", ".join(f"{v} {k}" for k, v in counts.items() if v) + f" -> uid sweep status {out}", soft_wrap=True)
     if counts["failed"]:
         console.print(f"{counts['failed']} failed (their errors: uid sweep status {out}); once the cause is fixed, "
                       f"run them again with: uid sweep {spec} --out {out} --retry-failed",
                       soft_wrap=True)
+        raise typer.Exit(1)
+    left = len(states) - counts["done"]
+    if left:  # a run another process still holds, or one that stopped without finishing: not a finished sweep
+        console.print(f"{left} not finished by this sweep (uid sweep status {out}); run the same command again to "
+                      f"resume them", soft_wrap=True)
         raise typer.Exit(1)
 
 

@@ -531,6 +531,7 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
                 if not finished:
                     continue
                 del active[name]
+                release_ended(root / name)
                 state = state_of(name)
                 if error is None and state.state == "done":
                     record(name, {"state": "done", "attempts": state.attempts})
@@ -569,6 +570,17 @@ def lock(d: Path) -> None:
 
 def unlock(d: Path) -> None:
     (d / LOCK).unlink(missing_ok=True)
+
+
+def release_ended(d: Path) -> None:
+    """Remove the lock of run folder ``d`` once the driver's own attempt on it has ended, unless a live
+    process of this machine holds it. A worker killed with SIGKILL (by the out-of-memory killer, or by Ray
+    with the children of a dead task) cannot remove its lock, and the driver trusts a lock of another node
+    for an hour (it cannot see that node's processes): the retry was then skipped as "running", and the
+    sweep ended with the run neither retried nor done."""
+    held = _read_json(d / LOCK)
+    if held is not None and not (held.get("host") == socket.gethostname() and _alive(held)):
+        unlock(d)
 
 
 class RayBackend:

@@ -151,13 +151,19 @@ def offline_levels(curves: dict[str, dict[str, Any]]) -> dict[str, tuple[float, 
 
 
 def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str = "",
-                ylabel: str = "evaluation return (mean action)") -> Path:
+                ylabel: str = "evaluation return (mean action)",
+                references: list[tuple[str, float]] | tuple = ()) -> Path:
     """One line per curve (mean over seeds), shaded +- sample std (ddof=1) over seeds. Where online curves
     are present, an offline method's (behavioural cloning: its steps are gradient steps, not
     environment steps) is drawn as a dashed level at its seeds' mean final return, across the online
-    curves' range."""
+    curves' range. ``references``: (name, return) levels drawn as thin grey dashed lines, labelled at
+    the right (the demonstrators' returns)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    for name, level in references:
+        ax.axhline(level, color="0.55", linewidth=0.8, linestyle=(0, (4, 3)), zorder=0)
+        ax.annotate(f"{name} {level:.0f}", xy=(0.01, level), xycoords=("axes fraction", "data"), xytext=(0, 2),
+                    textcoords="offset points", fontsize=7, color="0.4", va="bottom")
     if len(curves) > 10:  # matplotlib's default cycle repeats after 10 colours
         ax.set_prop_cycle(color=[plt.get_cmap("tab20")(i) for i in range(20)])
     levels = offline_levels(curves)
@@ -178,8 +184,10 @@ def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str =
     return save_figure(fig, out)
 
 
-def plot_learning_curves(run_dirs: list[Path], out: str | Path, title: str = "", key: str = RETURN_KEY) -> Path:
-    """Learning curves of the finished runs among ``run_dirs``: one line per group of seeds."""
+def plot_learning_curves(run_dirs: list[Path], out: str | Path, title: str = "", key: str = RETURN_KEY,
+                         references: list[tuple[str, float]] | tuple = ()) -> Path:
+    """Learning curves of the finished runs among ``run_dirs``: one line per group of seeds (``references``:
+    levels such as the demonstrators' returns, :func:`plot_curves`)."""
     grouping = group_runs([load_run(Path(d)) for d in run_dirs])
     multi = len(grouping.cells()) > 1
     curves = {}
@@ -187,7 +195,7 @@ def plot_learning_curves(run_dirs: list[Path], out: str | Path, title: str = "",
         c = group_curve(g, key)
         if c is not None:
             curves[f"{g.label}, {g.task} {g.demos_name}" if multi else g.label] = c
-    return plot_curves(curves, out, title)
+    return plot_curves(curves, out, title, references=references)
 
 
 # ----------------------------------------------------------------------------- Figure 3
