@@ -13,8 +13,8 @@ from uidil.algorithms.methods import RIL_CANDIDATES, ril_co_inputs
 from uidil.config import TrainConfig
 from uidil.errors import UidError
 from uidil.nets import Discriminator
-from uidil.objectives.losses import ExtraInputs, gradient_penalty, on_logits, uid_loss
-from uidil.objectives.rilco import SYMMETRIC_LOSSES, pseudo_negatives, ril_co_loss, ril_co_reward
+from uidil.objectives.losses import ExtraBatch, ExtraInputs, gradient_penalty, on_logits, uid_loss
+from uidil.objectives.rilco import SYMMETRIC_LOSSES, pseudo_negatives, ril_co_loss, ril_co_objective, ril_co_reward
 
 Z = torch.linspace(-6, 6, 25)
 
@@ -50,30 +50,50 @@ def _by_hand(ell, demo, agent, extra, half, half_extra, prior):
     return total
 
 
+def _pseudo(extra, half_extra, n):
+    chosen = [pseudo_negatives(extra[:, 1 - k].detach(), half_extra == 1 - k, n) for k in (0, 1)]
+    return (extra[chosen[0], 0], extra[chosen[1], 1])
+
+
 @pytest.mark.parametrize("name", ["apl", "sigmoid"])
 def test_ril_co_loss_is_both_classifiers_risks_with_their_pseudo_negatives(name):
     g = torch.Generator().manual_seed(0)
     demo, agent, extra = torch.randn(6, 2, generator=g), torch.randn(5, 2, generator=g), torch.randn(30, 2, generator=g)
     half, half_extra = torch.tensor([0, 1, 0, 1, 1, 0]), torch.randint(0, 2, (30,), generator=g)
-    loss, metrics = ril_co_loss(name, 0.5)(demo, agent, None, logits_extra=extra, half=half, half_extra=half_extra)
+    pseudo = _pseudo(extra, half_extra, len(demo))
+    loss, metrics = ril_co_loss(name, 0.5)(demo, agent, None, logits_pseudo=pseudo, half=half)
     assert float(loss) == pytest.approx(_by_hand(SYMMETRIC_LOSSES[name], demo, agent, extra, half, half_extra, 0.5),
                                         rel=1e-6)
     assert 0 < metrics["pseudo_share_1"] <= 1
     # lambda = 0: the pseudo-negatives drop out, each classifier's risk is the plain symmetric one
-    plain, _ = ril_co_loss(name, 0.0)(demo, agent, None, logits_extra=extra, half=half, half_extra=half_extra)
+    plain, _ = ril_co_loss(name, 0.0)(demo, agent, None, logits_pseudo=pseudo, half=half)
     ell = SYMMETRIC_LOSSES[name]
     expected = sum(float(ell(demo[half == k, k]).mean() + ell(-agent[:, k]).mean()) for k in (0, 1))
     assert float(plain) == pytest.approx(expected, rel=1e-6)
-    # the other classifier only chooses the pseudo-negatives: no gradient reaches it through them
-    extra = extra.clone().requires_grad_(True)
-    loss, _ = ril_co_loss(name, 1.0)(demo, agent, None, logits_extra=extra, half=half, half_extra=half_extra)
-    loss.backward()
-    chosen = pseudo_negatives(extra[:, 1].detach(), half_extra == 1, len(demo))
-    assert bool((extra.grad[chosen, 1] == 0).all()) and bool((extra.grad[chosen, 0] != 0).all())
     with pytest.raises(UidError, match="weights"):
-        ril_co_loss()(demo, agent, torch.ones(6), logits_extra=extra, half=half, half_extra=half_extra)
+        ril_co_loss()(demo, agent, torch.ones(6), logits_pseudo=pseudo, half=half)
     with pytest.raises(UidError, match="symmetric loss"):
         ril_co_loss("logistic")
+
+
+def test_ril_co_objective_trains_each_head_on_the_pseudo_negatives_the_other_head_chose():
+    """The objective scores the candidates without gradients and trains on the chosen rows only: its loss is
+    the loss of the logits of one forward pass over everything, its gradient reaches no candidate left out."""
+    torch.manual_seed(0)
+    disc = Discriminator(3, 2, (8,), heads=2)
+    g = torch.Generator().manual_seed(5)
+    xd, xa, xc = torch.randn(6, 5, generator=g), torch.randn(7, 5, generator=g), torch.randn(40, 5, generator=g)
+    half, half_extra = torch.tensor([0, 1, 0, 1, 1, 0]), torch.randint(0, 2, (40,), generator=g)
+    batch = ExtraBatch(xc, {"half": half, "half_extra": half_extra})
+    loss, metrics = ril_co_objective(ril_co_loss("apl", 0.5))(disc, xd, xa, None, batch)
+    with torch.no_grad():
+        every = disc.all_heads(torch.cat([xd, xa, xc]))
+    ld, la, lc = every[:6], every[6:13], every[13:]
+    expected = _by_hand(SYMMETRIC_LOSSES["apl"], ld, la, lc, half, half_extra, 0.5)
+    assert float(loss.detach()) == pytest.approx(expected, rel=1e-5)
+    assert {"acc_demo", "acc_agent", "pseudo_share_1", "pseudo_share_2"} <= set(metrics)
+    with pytest.raises(UidError, match="candidates"):
+        ril_co_objective(ril_co_loss())(disc, xd, xa, None, None)
 
 
 def test_uid_ref_loss_puts_the_reference_in_the_negative_class():

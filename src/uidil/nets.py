@@ -181,6 +181,12 @@ class Discriminator(nn.Module):
         h = self.norm(x)
         return torch.cat([self.net(h), *(m(h) for m in self.more)], -1)
 
+    def each_head(self, xs: list[torch.Tensor]) -> list[torch.Tensor]:
+        """Head k's logits ``[B_k]`` on ``xs[k]`` (one input per head: the gradient penalty takes every head's
+        input gradient in one backward pass)."""
+        nets = [self.net, *self.more]
+        return [net(self.norm(x)).squeeze(-1) for net, x in zip(nets, xs, strict=True)]
+
 
 class NumpyActor:
     """A frozen copy of a :class:`GaussianPolicy` that samples with NumPy.

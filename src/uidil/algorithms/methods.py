@@ -38,7 +38,7 @@ from uidil.objectives.losses import (
     pu_gail_loss,
     uid_wail_authors_loss,
 )
-from uidil.objectives.rilco import ril_co_loss, ril_co_reward
+from uidil.objectives.rilco import ril_co_loss, ril_co_objective, ril_co_reward
 
 if TYPE_CHECKING:
     from uidil.config import TrainConfig
@@ -103,6 +103,9 @@ class Method:
     extra_from_demos: Callable[[Any, Any, Tensor, Any], ExtraInputs] | None = None
     #: independent networks of the discriminator (RIL-Co: 2); the loss then sees every head's logits
     heads: int = 1
+    #: lifts the logit loss to the objective on the discriminator (None: ``on_logits``; RIL-Co chooses its
+    #: pseudo-negatives before the forward pass that trains)
+    lift: Callable[[Any], Objective] | None = None
     #: whether the method reads demonstration quality (hidden labels) to train
     reads_quality: bool = False
     #: "adversarial" (a discriminator trained in the loop), "reward" (a reward learned before RL),
@@ -352,6 +355,7 @@ METHODS: dict[str, Method] = {
                      "each taking the other's agent-like demonstrations as negatives", "Tangkaratt, Charoenphakdee & "
                      "Sugiyama, AISTATS 2021", lambda cfg: ril_co_loss(cfg.ril_loss, cfg.ril_prior),
                      lambda cfg: ril_co_reward(cfg.ril_loss), extra_from_demos=ril_co_inputs, heads=2,
+                     lift=ril_co_objective,
                      reads=("ril_loss", "ril_prior")),
     "uid-f": Method("uid-f", "UID for any f-divergence (Theorem 1; --divergence), reward f*(T)",
                     "Wang, Du & Xu, AAAI 2023", lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), cfg.divergence),
@@ -473,7 +477,8 @@ def build_objective(cfg: TrainConfig) -> Objective | None:
     weight = grad_penalty_weight(cfg)
     if method.loss is None:
         return None
-    obj = on_logits(method.loss(cfg), all_heads=method.heads > 1)
+    loss = method.loss(cfg)
+    obj = method.lift(loss) if method.lift is not None else on_logits(loss, all_heads=method.heads > 1)
     if weight > 0:
         obj = with_gradient_penalty(obj, weight, cfg.gp_target)
     return obj

@@ -280,16 +280,15 @@ def gradient_penalty(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, target: f
     x_demo, x_agent = penalty_pairs(x_demo, x_agent, generator)
     u = torch.rand(len(x_demo), 1, generator=generator).to(x_demo.device)
     xhat = (u * x_demo + (1 - u) * x_agent).requires_grad_(True)
-    if getattr(disc, "heads", 1) == 1:
-        outs = [disc(xhat)]
-    else:
-        every = disc.all_heads(xhat)  # type: ignore[operator]
-        outs = [every[:, k] for k in range(every.shape[1])]
-    total = torch.zeros((), device=xhat.device)
-    for out in outs:
-        (grad,) = torch.autograd.grad(out.sum(), xhat, create_graph=True)
-        total = total + (grad.norm(dim=1) - target).pow(2).mean()
-    return total
+    heads = getattr(disc, "heads", 1)
+    if heads == 1:
+        (grad,) = torch.autograd.grad(disc(xhat).sum(), xhat, create_graph=True)
+        return (grad.norm(dim=1) - target).pow(2).mean()
+    # one copy of the points per head, all heads' input gradients in one backward pass
+    xs = [xhat] + [xhat.detach().clone().requires_grad_(True) for _ in range(heads - 1)]
+    outs = disc.each_head(xs)  # type: ignore[operator]
+    grads = torch.autograd.grad(sum(o.sum() for o in outs), xs, create_graph=True)
+    return sum((g.norm(dim=1) - target).pow(2).mean() for g in grads)  # type: ignore[return-value]
 
 
 def with_gradient_penalty(objective: Objective, weight: float = 10.0, target: float = 1.0) -> Objective:

@@ -13,6 +13,7 @@ calls agent-like, so that the non-optimal demonstrations stop counting as positi
 
 The policy's reward is l(-g_1) (the loss of calling the pair the agent's: high on demonstration-like
 pairs). Every function here is pure; the heads are :class:`uidil.nets.Discriminator`'s.
+:func:`ril_co_objective` lifts the loss to the discriminator (the method row's ``lift``).
 """
 
 from __future__ import annotations
@@ -70,35 +71,60 @@ def pseudo_negatives(z_other: Tensor, candidates: Tensor, limit: int) -> Tensor:
 
 def ril_co_loss(loss_name: str = "apl", prior: float = 0.5) -> Callable[..., tuple[Tensor, dict[str, float]]]:
     """RIL-Co's two risks R_1 + R_2 (module docstring) as a logit loss over a two-headed discriminator:
-    ``logits_demo`` [Bd, 2], ``logits_agent`` [Ba, 2], ``logits_extra`` [Bx, 2] (the pseudo-label
-    candidates, demonstration pairs), ``half`` [Bd] / ``half_extra`` [Bx] (0 or 1: the half of the split
-    each demonstration row is in). Fewer than two pseudo-negatives: that classifier's negative term is the
+    ``logits_demo`` [Bd, 2], ``logits_agent`` [Ba, 2], ``half`` [Bd] (0 or 1: the half of the split each
+    demonstration row is in), ``logits_pseudo`` (head k's logits [P_k] on its pseudo-negatives, chosen by
+    :func:`pseudo_negatives`). Fewer than two pseudo-negatives: that classifier's negative term is the
     agent's alone (as the authors' code)."""
     ell = symmetric_loss(loss_name)
     if not 0.0 <= prior <= 1.0:
         raise UidError(f"--ril-prior is lambda, the pseudo-negatives' share in [0, 1], got {prior}")
 
     def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None, *,
-             logits_extra: Tensor, half: Tensor, half_extra: Tensor) -> tuple[Tensor, dict[str, float]]:
+             logits_pseudo: tuple[Tensor, Tensor], half: Tensor) -> tuple[Tensor, dict[str, float]]:
         if w_demo is not None:
             raise UidError("ril-co does not take demonstration weights")
         total = torch.zeros((), device=logits_agent.device)
         metrics: dict[str, float] = {}
         for k in (0, 1):
-            other = 1 - k
             own = half == k
             positive = ell(logits_demo[own, k]).mean() if bool(own.any()) else torch.zeros((), device=total.device)
             negative = ell(-logits_agent[:, k]).mean()
-            chosen = pseudo_negatives(logits_extra[:, other].detach(), half_extra == other, len(logits_demo))
-            if len(chosen) > 1:
-                negative = (1 - prior) * negative + prior * ell(-logits_extra[chosen, k]).mean()
+            if len(logits_pseudo[k]) > 1:
+                negative = (1 - prior) * negative + prior * ell(-logits_pseudo[k]).mean()
             total = total + positive + negative
-            metrics[f"pseudo_share_{k + 1}"] = float(len(chosen)) / max(1, len(logits_demo))
+            metrics[f"pseudo_share_{k + 1}"] = float(len(logits_pseudo[k])) / max(1, len(logits_demo))
             metrics[f"risk_{k + 1}"] = float((positive + negative).detach())
         metrics["loss"] = float(total.detach())
         return total, metrics
 
     return loss
+
+
+def ril_co_objective(loss: Callable[..., tuple[Tensor, dict[str, float]]]) -> Callable[..., tuple[Tensor, dict]]:
+    """Lift :func:`ril_co_loss` to an objective on the two-headed discriminator (``Discriminator.all_heads``):
+    the candidates ``extra.x`` are scored without gradients, each head's pseudo-negatives chosen by the other
+    head among the other half's candidates (at most one demonstration batch), and one forward pass with
+    gradients scores the demonstration and agent batches and the chosen rows only (as the authors' code:
+    the candidates, five per demonstration pair, would otherwise triple the discriminator's work)."""
+
+    def objective(disc, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None, extra=None
+                  ) -> tuple[Tensor, dict[str, float]]:
+        if extra is None or extra.x is None:
+            raise UidError("ril-co's objective needs its pseudo-label candidates (the method's extra inputs)")
+        half_extra = extra.kwargs["half_extra"]
+        with torch.no_grad():
+            scored = disc.all_heads(extra.x)
+        chosen = [pseudo_negatives(scored[:, 1 - k], half_extra == 1 - k, len(x_demo)) for k in (0, 1)]
+        sizes = [len(x_demo), len(x_agent), len(chosen[0]), len(chosen[1])]
+        logits = disc.all_heads(torch.cat([x_demo, x_agent, extra.x[chosen[0]], extra.x[chosen[1]]]))
+        ld, la, p0, p1 = torch.split(logits, sizes)
+        total, metrics = loss(ld, la, w_demo, logits_pseudo=(p0[:, 0], p1[:, 1]), half=extra.kwargs["half"])
+        with torch.no_grad():  # the first head's verdicts (the reward's)
+            metrics["acc_demo"] = float((ld[:, 0] > 0).float().mean())
+            metrics["acc_agent"] = float((la[:, 0] < 0).float().mean())
+        return total, metrics
+
+    return objective
 
 
 def ril_co_reward(loss_name: str = "apl") -> Callable[[Tensor], Tensor]:
