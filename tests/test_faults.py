@@ -342,3 +342,37 @@ def test_environment_workers_die_with_a_killed_run(d2_demos, tmp_path):
         time.sleep(0.1)
         alive = [c for c in children if os.path.exists(f"/proc/{c}") and "Z" not in open(f"/proc/{c}/stat").read().split()[2]]
     assert not alive, f"workers {alive} outlived their run"
+
+
+def test_a_run_dies_with_a_sweep_driver_killed_in_its_first_second(tmp_path, toy_demos):
+    """Issue 26: kill -9 of the `uid sweep` driver in a run's first 1.5 s (before the worker had set its own
+    signal handlers) left the worker training to the end as an orphan. The driver's child gets SIGTERM from the
+    kernel when the driver dies (set before the worker's slow imports), whenever that is."""
+    p = tmp_path / "spec.toml"
+    p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = [0]\nsteps = 400000\n'
+                 f'[demo_sets.toy]\npath = "{toy_demos}"\n')
+    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(p), "--out", str(tmp_path / "sweep")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    children: list[int] = []
+    deadline = time.time() + 60
+    while time.time() < deadline and not children:
+        time.sleep(0.05)
+        try:
+            children = [int(c) for c in open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()]
+        except OSError:
+            break
+    assert children, "the sweep did not start its worker"
+    os.kill(proc.pid, signal.SIGKILL)  # at once: the worker is still importing
+    proc.wait()
+
+    def alive(pid: int) -> bool:
+        try:
+            return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+        except OSError:
+            return False
+
+    deadline = time.time() + 15
+    while any(alive(c) for c in children) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(c) for c in children), f"worker {children} outlived its sweep driver"
+    assert not list((tmp_path / "sweep").rglob("summary.json"))

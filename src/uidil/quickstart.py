@@ -194,7 +194,8 @@ def run_quickstart(demos: Path | None, out: Path, steps: int = STEPS, seed: int 
         head.add_row(name, f"{ret:.1f}")
     console.print(head)
     table = Table("method", "return", "% of optimal", "budget", "wall time",
-                  title=f"{TASK}, D2 demonstrations, seed {seed} (return: the last quarter of the evaluations)")
+                  title=f"{TASK}, D2 demonstrations, seed {seed} (return: an online method's mean over its "
+                        f"last evaluations, an offline one's final policy)")
     for n in names:
         s = summaries[method_of[n]]
         share = "-" if not optimal else f"{100 * s['final_return'] / optimal:.0f}%"
