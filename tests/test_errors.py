@@ -103,3 +103,25 @@ def test_a_start_that_fails_after_writing_its_configuration_leaves_nothing_that_
     assert [p.name for p in keep.iterdir()] == ["notes.txt"]  # only what the start wrote is removed
     summary = uidil.train(TrainConfig.from_preset("fast", method="bcnd", demos=demos(8), out=str(out)))
     assert summary["steps"] > 0  # the next try, without --overwrite
+
+
+def test_out_on_a_read_only_file_system_is_one_error_line(tmp_path):
+    """Issue 26: `--out` on a read-only file system gave a traceback (needs root to mount one; skipped
+    otherwise)."""
+    import subprocess
+
+    from uidil.data import Demonstrations, save
+    from uidil.envs.toy import TASK_ID, scripted_demos
+
+    save(Demonstrations.concatenate([scripted_demos(2, 0.0, seed=1, name="e")]), tmp_path / "toy.h5")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", str(ro)], capture_output=True).returncode:
+        pytest.skip("cannot mount a read-only tmpfs here (needs root)")
+    try:
+        res = runner.invoke(app, ["train", "--task", TASK_ID, "--demos", str(tmp_path / "toy.h5"), "--preset",
+                                       "fast", "--quiet", "--out", str(ro / "run")])
+    finally:
+        subprocess.run(["umount", "-l", str(ro)], capture_output=True)
+    assert res.exit_code == 2 and res.output.startswith("error:") and "Read-only file system" in res.output, res.output
+    assert "Traceback" not in res.output
