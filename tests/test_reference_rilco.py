@@ -13,7 +13,7 @@ from uidil.algorithms.methods import RIL_CANDIDATES, ril_co_inputs
 from uidil.config import TrainConfig
 from uidil.errors import UidError
 from uidil.nets import Discriminator
-from uidil.objectives.losses import ExtraBatch, ExtraInputs, gradient_penalty, on_logits, uid_loss
+from uidil.objectives.losses import ExtraBatch, ExtraInputs, gradient_penalty, uid_loss
 from uidil.objectives.rilco import SYMMETRIC_LOSSES, pseudo_negatives, ril_co_loss, ril_co_objective, ril_co_reward
 
 Z = torch.linspace(-6, 6, 25)
@@ -137,15 +137,6 @@ def test_a_two_headed_discriminator_gives_every_head_and_penalises_each():
     first.net = disc.net
     parts = [gradient_penalty(d, xd, xa, generator=torch.Generator().manual_seed(3)) for d in (first, second)]
     assert float(total.detach()) == pytest.approx(float(sum(p.detach() for p in parts)), rel=1e-5)
-    # on_logits hands a multi-head loss every head's logits
-    seen = {}
-
-    def loss(ld, la, w=None):
-        seen["shapes"] = (tuple(ld.shape), tuple(la.shape))
-        return ld.sum() * 0, {}
-
-    on_logits(loss, all_heads=True)(disc, xd, xa)
-    assert seen["shapes"] == ((6, 2), (6, 2))
 
 
 def test_ril_co_splits_the_demonstrations_and_passes_each_rows_half():

@@ -101,7 +101,7 @@ class Method:
     #: further inputs of the loss built once from the *unlabeled* set:
     #: ``extra_from_demos(cfg, demos, demo_x, disc_input) -> ExtraInputs`` (uid-ref's reference, RIL-Co's split)
     extra_from_demos: Callable[[Any, Any, Tensor, Any], ExtraInputs] | None = None
-    #: independent networks of the discriminator (RIL-Co: 2); the loss then sees every head's logits
+    #: independent networks of the discriminator (RIL-Co: 2; its ``lift`` scores every head)
     heads: int = 1
     #: lifts the logit loss to the objective on the discriminator (None: ``on_logits``; RIL-Co chooses its
     #: pseudo-negatives before the forward pass that trains)
@@ -129,6 +129,7 @@ class Method:
         assert self.family in FAMILIES, self.family
         assert (self.loss is not None) == (self.family == "adversarial"), self.name
         assert (self.fit is not None) == (self.family == "offline"), self.name
+        assert self.heads == 1 or self.lift is not None, f"{self.name}: a multi-head discriminator needs its lift"
         if self.reward is _js_reward and "gail_reward" not in self.reads:  # every GAIL-type method
             object.__setattr__(self, "reads", (*self.reads, "gail_reward"))
 
@@ -478,7 +479,7 @@ def build_objective(cfg: TrainConfig) -> Objective | None:
     if method.loss is None:
         return None
     loss = method.loss(cfg)
-    obj = method.lift(loss) if method.lift is not None else on_logits(loss, all_heads=method.heads > 1)
+    obj = (method.lift or on_logits)(loss)
     if weight > 0:
         obj = with_gradient_penalty(obj, weight, cfg.gp_target)
     return obj

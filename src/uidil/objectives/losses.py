@@ -237,27 +237,25 @@ def check_alpha(alpha: float, name: str = "alpha",
         raise UidError(f"{name} must be in [0, 1] ({meaning}), got {alpha}")
 
 
-def on_logits(loss: LogitLoss, all_heads: bool = False) -> Objective:
+def on_logits(loss: LogitLoss) -> Objective:
     """Lift a logit loss to an objective on (discriminator, demonstration inputs, agent inputs, and
-    the method's extra batch). One forward pass scores ``[extra.x, x_demo, x_agent]``. With
-    ``all_heads`` the loss receives every head's logits ``[B, heads]`` (``Discriminator.all_heads``)."""
+    the method's extra batch). One forward pass scores ``[extra.x, x_demo, x_agent]``. (A method with
+    several discriminator heads lifts its loss itself: ``Method.lift``.)"""
 
     def objective(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
                   extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]:
         kwargs: dict[str, Any] = {} if extra is None else dict(extra.kwargs)
-        score = disc.all_heads if all_heads else disc
         if extra is not None and extra.x is not None:
             n = len(extra.x)
-            logits = score(torch.cat([extra.x, x_demo, x_agent]))
+            logits = disc(torch.cat([extra.x, x_demo, x_agent]))
             kwargs["logits_extra"], logits = logits[:n], logits[n:]
         else:
-            logits = score(torch.cat([x_demo, x_agent]))
+            logits = disc(torch.cat([x_demo, x_agent]))
         logits_demo, logits_agent = logits[: len(x_demo)], logits[len(x_demo):]
         total, metrics = loss(logits_demo, logits_agent, w_demo, **kwargs)
-        with torch.no_grad():  # the first head's verdicts (the reward's)
-            first_demo, first_agent = (logits_demo[:, 0], logits_agent[:, 0]) if all_heads else (logits_demo, logits_agent)
-            metrics["acc_demo"] = float((first_demo > 0).float().mean())
-            metrics["acc_agent"] = float((first_agent < 0).float().mean())
+        with torch.no_grad():
+            metrics["acc_demo"] = float((logits_demo > 0).float().mean())
+            metrics["acc_agent"] = float((logits_agent < 0).float().mean())
         return total, metrics
 
     return objective
