@@ -141,3 +141,24 @@ def test_entropy_bonus_keeps_the_policy_wider(learner):
     assert stds[bonus] > stds[0.0] + 0.05, stds
     mean, log_std = pol(torch.zeros(4, 1))
     assert torch.allclose(gaussian_entropy(mean, log_std), log_std.expand(4, 1).sum(-1) + 0.5 * math.log(2 * math.pi * math.e))
+
+
+def test_adam_is_the_per_tensor_update_bit_for_bit():
+    """uidil's optimisers (nets.adam: the multi-tensor update) change no result: after many steps of value
+    fitting on the training's network the parameters equal those of torch's default per-tensor Adam exactly."""
+    from uidil.nets import adam
+    from uidil.rl.common import fit_value
+
+    final = []
+    for make in (lambda p: adam(p, lr=3e-4), lambda p: torch.optim.Adam(p, lr=3e-4, foreach=False)):
+        torch.manual_seed(0)
+        value = ValueNet(17, (100, 100))
+        start = torch.cat([p.detach().reshape(-1) for p in value.parameters()])
+        opt = make(value.parameters())
+        g = torch.Generator().manual_seed(1)
+        obs, ret = torch.randn(1000, 17), 10 * torch.randn(1000)
+        fit_value(value, opt, obs, ret, epochs=10, minibatch=64, generator=g)
+        final.append(torch.cat([p.detach().reshape(-1) for p in value.parameters()]))
+    assert opt.defaults["foreach"] is False and adam([torch.zeros(1, requires_grad=True)], 1e-3).defaults["foreach"]
+    assert (final[0] - start).abs().max() > 1e-3  # the fit moved the parameters
+    assert torch.equal(final[0], final[1])

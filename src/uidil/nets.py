@@ -12,6 +12,13 @@ import torch
 from torch import nn
 
 
+def adam(params, lr: float, eps: float = 1e-8) -> torch.optim.Adam:
+    """Adam with its multi-tensor ("foreach") update: the same arithmetic as the per-tensor loop that torch
+    picks by default on the CPU, bit for bit (tests/test_rl.py), in fewer kernel calls: the small networks'
+    updates are dominated by per-call overhead (benchmarks/update_path.py)."""
+    return torch.optim.Adam(params, lr=lr, eps=eps, foreach=True)
+
+
 def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (100, 100), out_gain: float = 1.0) -> nn.Sequential:
     """Tanh MLP with orthogonal initialisation (last layer scaled by ``out_gain``)."""
     layers: list[nn.Module] = []

@@ -27,7 +27,7 @@ from uidil.algorithms.methods import Method, build_objective, build_reward
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
 from uidil.errors import UidError
-from uidil.nets import Discriminator, FixedNorm, GaussianPolicy
+from uidil.nets import Discriminator, FixedNorm, GaussianPolicy, adam
 from uidil.objectives.losses import ExtraInputs
 
 #: demonstration pairs scored per alpha estimate (``--alpha-estimate bbe``)
@@ -107,7 +107,7 @@ class AdversarialImitation:
         x = self.demo_x.cpu().numpy()
         self.disc = Discriminator(self.demo_x.shape[1] - demos.act_dim, demos.act_dim, cfg.hidden,
                                   norm=FixedNorm(x.mean(0), x.std(0)), heads=method.heads).to(device)
-        self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
+        self.disc_opt = adam(self.disc.parameters(), lr=cfg.disc_lr)
         #: the class prior the loss uses: --alpha, re-estimated every iteration with --alpha-estimate bbe
         self.alpha = float(cfg.alpha)
         objective, reward_map = build_objective(cfg), build_reward(cfg)

@@ -41,7 +41,7 @@ import torch
 from torch import Tensor
 
 from uidil.errors import UidError
-from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm
+from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm, adam
 
 #: rows per forward pass when scoring a whole data set (bounds memory on large sets)
 _CHUNK = 65_536
@@ -142,7 +142,7 @@ def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: i
     o, a = torch.from_numpy(o_np), torch.from_numpy(a_np)
     bs = min(batch_size, n)
     gen = torch.Generator().manual_seed(int(seed))
-    opt = torch.optim.Adam(policy.parameters(), lr=lr)
+    opt = adam(policy.parameters(), lr=lr)
     window = eval_every if eval_every > 0 else min(steps, 100)
     perm, pos = torch.randperm(n, generator=gen), 0
     loss_sum, loss_count = 0.0, 0

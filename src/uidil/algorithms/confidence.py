@@ -28,7 +28,7 @@ from torch import Tensor, nn
 
 from uidil.data.demos import UNLABELED, Demonstrations
 from uidil.errors import UidError, unknown_name
-from uidil.nets import FixedNorm, mlp
+from uidil.nets import FixedNorm, adam, mlp
 
 UNLABELLED_SIDES = ("negative", "positive")
 TRAINER_SIDES = ("auto", *UNLABELLED_SIDES)
@@ -220,7 +220,7 @@ def fit_confidence_classifier(x_labelled: np.ndarray, confidence: np.ndarray, x_
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         net = nn.Sequential(FixedNorm(both.mean(0), both.std(0)), mlp(x_l.shape[1], 1, tuple(hidden), out_gain=0.1))
-        opt = torch.optim.Adam(net.parameters(), lr=lr)
+        opt = adam(net.parameters(), lr=lr)
         for step in range(steps):
             i_l = torch.as_tensor(rng.integers(0, n_c, b_l))
             z_l = net(t_l[i_l]).squeeze(-1)

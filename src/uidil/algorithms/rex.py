@@ -42,7 +42,7 @@ from torch import nn
 
 from uidil.data.demos import Demonstrations
 from uidil.errors import UidError
-from uidil.nets import FixedNorm, mlp
+from uidil.nets import FixedNorm, adam, mlp
 
 __all__ = [
     "DrexRollouts",
@@ -260,7 +260,7 @@ def train_reward(net: RewardNet, obs_i: np.ndarray, obs_j: np.ndarray, prefer_j:
         raise UidError(f"snippet rows have size {xi.shape[2]} but the reward network expects {net.in_dim}")
     n = xi.shape[0]
     gen = torch.Generator().manual_seed(seed)
-    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    opt = adam(net.parameters(), lr=lr)
     net.train()
     init_loss, init_acc = _evaluate(net, xi, xj, y)
     history: list[tuple[int, float]] = []

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from uidil.nets import GaussianPolicy, ValueNet, gaussian_entropy
+from uidil.nets import GaussianPolicy, ValueNet, adam, gaussian_entropy
 from uidil.rl.common import Rollout, update_inputs
 
 
@@ -31,7 +31,7 @@ class PPO:
     def __init__(self, policy: GaussianPolicy, value: ValueNet, config: PPOConfig, seed: int = 0) -> None:
         self.policy, self.value, self.cfg = policy, value, config
         self.params = list(policy.parameters()) + list(value.v.parameters())
-        self.opt = torch.optim.Adam(self.params, lr=config.lr, eps=1e-5)
+        self.opt = adam(self.params, lr=config.lr, eps=1e-5)
         self.gen = torch.Generator().manual_seed(seed)
 
     def update(self, batch: Rollout) -> dict[str, float]:

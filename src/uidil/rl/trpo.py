@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from uidil.nets import GaussianPolicy, ValueNet, gaussian_entropy, gaussian_kl, gaussian_log_prob
+from uidil.nets import GaussianPolicy, ValueNet, adam, gaussian_entropy, gaussian_kl, gaussian_log_prob
 from uidil.rl.common import Rollout, fit_value, update_inputs
 
 
@@ -69,7 +69,7 @@ class TRPO:
 
     def __init__(self, policy: GaussianPolicy, value: ValueNet, config: TRPOConfig, seed: int = 0) -> None:
         self.policy, self.value, self.cfg = policy, value, config
-        self.value_opt = torch.optim.Adam(value.v.parameters(), lr=config.value_lr)
+        self.value_opt = adam(value.v.parameters(), lr=config.value_lr)
         self.gen = torch.Generator().manual_seed(seed)
 
     def update(self, batch: Rollout) -> dict[str, float]:
