@@ -31,26 +31,45 @@ import time
 from pathlib import Path
 
 #: (label, method, extra settings): UID-GAIL with --alpha auto against UID-GAIL at a fixed alpha
-ARMS = (("gail", "gail", {}), ("gail-filter", "gail-filter", {}), ("gail-weight", "gail-weight", {}),
-        ("uid-gail", "uid-gail", {}), ("uid-gail --alpha auto", "uid-gail", {"alpha_estimate": "bbe"}),
-        ("uid-ref", "uid-ref", {"alpha_estimate": "bbe"}), ("ril-co", "ril-co", {}))
+ARMS = (
+    ("gail", "gail", {}),
+    ("gail-filter", "gail-filter", {}),
+    ("gail-weight", "gail-weight", {}),
+    ("uid-gail", "uid-gail", {}),
+    ("uid-gail --alpha auto", "uid-gail", {"alpha_estimate": "bbe"}),
+    ("uid-ref", "uid-ref", {"alpha_estimate": "bbe"}),
+    ("ril-co", "ril-co", {}),
+)
 METHODS = tuple(a[0] for a in ARMS)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=100_000)
-    ap.add_argument("--repeats", type=int, default=1,
-                    help="rounds over the arms, one arm after another in each; each arm's median is reported "
-                         "(on a busy machine the load then falls on every arm alike)")
-    ap.add_argument("--arms", default=",".join(METHODS),
-                    help=f"comma-separated labels of the arms to run (gail always runs); default: all of {METHODS}")
-    ap.add_argument("--num-workers", type=int, default=0,
-                    help="environment worker processes per run; 0 (default): the environments in the run's own "
-                         "process, so that its CPU time is the whole cost of training and the ratios hold on a busy "
-                         "machine (the ratios are then of steps per CPU second); > 0: of steps per wall second")
-    ap.add_argument("--data", default=os.environ.get("UIDIL_SHARED_DATA", str(Path(__file__).resolve().parents[2]
-                                                                             / "shared" / "data")))
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="rounds over the arms, one arm after another in each; each arm's median is reported "
+        "(on a busy machine the load then falls on every arm alike)",
+    )
+    ap.add_argument(
+        "--arms",
+        default=",".join(METHODS),
+        help=f"comma-separated labels of the arms to run (gail always runs); default: all of {METHODS}",
+    )
+    ap.add_argument(
+        "--num-workers",
+        type=int,
+        default=0,
+        help="environment worker processes per run; 0 (default): the environments in the run's own "
+        "process, so that its CPU time is the whole cost of training and the ratios hold on a busy "
+        "machine (the ratios are then of steps per CPU second); > 0: of steps per wall second",
+    )
+    ap.add_argument(
+        "--data",
+        default=os.environ.get("UIDIL_SHARED_DATA", str(Path(__file__).resolve().parents[2] / "shared" / "data")),
+    )
     args = ap.parse_args(argv)
     wanted = {a.strip() for a in args.arms.split(",") if a.strip()} | {"gail"}
     unknown = wanted - set(METHODS)
@@ -73,21 +92,33 @@ def main(argv: list[str] | None = None) -> int:
         for rep in range(args.repeats):
             for label, method, extra in arms:
                 out = Path(tmp) / f"{label.split()[0]}-{len(runs[label])}-{rep}-{len(extra)}"
-                cfg = TrainConfig(method=method, demos=str(demos), steps=args.steps, out=str(out),
-                                  eval_every=10 * args.steps, torch_threads=1, num_workers=args.num_workers, **extra)
+                cfg = TrainConfig(
+                    method=method,
+                    demos=str(demos),
+                    steps=args.steps,
+                    out=str(out),
+                    eval_every=10 * args.steps,
+                    torch_threads=1,
+                    num_workers=args.num_workers,
+                    **extra,
+                )
                 t0 = time.perf_counter()
                 s = train_run(cfg, progress=False)
                 wall = time.perf_counter() - t0
                 cpu = s["steps"] / max(float(s["train_cpu_seconds"]), 1e-9)
                 runs[label].append(cpu if args.num_workers == 0 else float(s["steps_per_second"]))
-                print(f"round {rep + 1}, {label}: {float(s['steps_per_second']):,.0f} steps/s of wall time, {cpu:,.0f} "
-                      f"per CPU second of training, over {s['steps']:,} steps; the whole call {wall:.1f} s (with the "
-                      f"one-time scoring or reference before training)", flush=True)
+                print(
+                    f"round {rep + 1}, {label}: {float(s['steps_per_second']):,.0f} steps/s of wall time, {cpu:,.0f} "
+                    f"per CPU second of training, over {s['steps']:,} steps; the whole call {wall:.1f} s (with the "
+                    f"one-time scoring or reference before training)",
+                    flush=True,
+                )
     speed = {label: statistics.median(v) for label, v in runs.items()}
     unit = "steps per CPU second" if args.num_workers == 0 else "steps/s of wall time"
     base = speed["gail"]
-    line = f"gail {base:,.0f} {unit}; " + "; ".join(f"{m} {speed[m]:,.0f} (ratio {speed[m] / base:.2f})"
-                                                    for m in speed if m != "gail")
+    line = f"gail {base:,.0f} {unit}; " + "; ".join(
+        f"{m} {speed[m]:,.0f} (ratio {speed[m] / base:.2f})" for m in speed if m != "gail"
+    )
     if "uid-gail" in speed and "uid-gail --alpha auto" in speed:
         line += f"; --alpha auto against uid-gail: ratio {speed['uid-gail --alpha auto'] / speed['uid-gail']:.2f}"
     print(f"medians over {args.repeats} round(s): " + line)

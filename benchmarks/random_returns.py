@@ -22,11 +22,12 @@ import numpy as np
 
 from uidil.envs.registry import make_env
 
-TASKS = ["HalfCheetah-v5", "Walker2d-v5", "Hopper-v5", "Ant-v5",
-         "HalfCheetah-v4", "Walker2d-v4", "Hopper-v4", "Ant-v4"]
+TASKS = ["HalfCheetah-v5", "Walker2d-v5", "Hopper-v5", "Ant-v5", "HalfCheetah-v4", "Walker2d-v4", "Hopper-v4", "Ant-v4"]
 
 
-def random_returns(task: str, episodes: int = 10, seed: int = 0, max_steps: int = 1000) -> tuple[np.ndarray, np.ndarray]:
+def random_returns(
+    task: str, episodes: int = 10, seed: int = 0, max_steps: int = 1000
+) -> tuple[np.ndarray, np.ndarray]:
     """Returns and lengths of ``episodes`` episodes of uniform random actions."""
     env = make_env(task)
     rng = np.random.default_rng(seed)
@@ -57,8 +58,11 @@ def main() -> None:
     for task in args.task or TASKS:
         r, n = random_returns(task, args.episodes, args.seed)
         table[task] = round(float(r.mean()), 1)
-        print(f"{task:16s} mean {r.mean():9.1f} std {r.std():8.1f} min {r.min():9.1f} max {r.max():9.1f} "
-              f"mean_length {n.mean():7.1f}", flush=True)
+        print(
+            f"{task:16s} mean {r.mean():9.1f} std {r.std():8.1f} min {r.min():9.1f} max {r.max():9.1f} "
+            f"mean_length {n.mean():7.1f}",
+            flush=True,
+        )
     print("RANDOM_RETURNS = {" + ", ".join(f'"{k}": {v}' for k, v in table.items()) + "}")
 
 

@@ -44,9 +44,27 @@ def env_rate(env, steps: int, rng: np.random.Generator) -> float:
 
 def train_rate(tmp: Path, demos: Path, steps: int, fast: bool) -> float:
     out = tmp / f"run-{'fast' if fast else 'robosuite'}"
-    cmd = [sys.executable, "-m", "uidil.cli", "train", "--method", "uid-gail", "--task", "robosuite/NutAssemblyRound",
-           "--demos", str(demos), "--steps", str(steps), "--torch-threads", "1", "--eval-every", str(10 * steps),
-           "--out", str(out), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "uidil.cli",
+        "train",
+        "--method",
+        "uid-gail",
+        "--task",
+        "robosuite/NutAssemblyRound",
+        "--demos",
+        str(demos),
+        "--steps",
+        str(steps),
+        "--torch-threads",
+        "1",
+        "--eval-every",
+        str(10 * steps),
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     if not fast:
         cmd += ["--env-kwarg", "fast=false"]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -76,12 +94,29 @@ def main() -> None:
             sys.exit(f"B needs the ten RoboTurk files in {FILES.parent}")
         with tempfile.TemporaryDirectory() as tmp:
             demos = Path(tmp) / "roboturk.h5"
-            subprocess.run([sys.executable, "-m", "uidil.cli", "demos", "import", *files, "--format", "uid-h5",
-                            "--task", "robosuite/NutAssemblyRound", "--out", str(demos)], check=True,
-                           stdout=subprocess.DEVNULL)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "uidil.cli",
+                    "demos",
+                    "import",
+                    *files,
+                    "--format",
+                    "uid-h5",
+                    "--task",
+                    "robosuite/NutAssemblyRound",
+                    "--out",
+                    str(demos),
+                ],
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
             rates = {fast: train_rate(Path(tmp), demos, args.train, fast) for fast in (True, False)}
-        print(f"B: uid train (uid-gail, {args.train:,} steps): fast {rates[True]:.0f} steps/s, "
-              f"robosuite {rates[False]:.0f} steps/s, ratio {rates[True] / rates[False]:.2f}")
+        print(
+            f"B: uid train (uid-gail, {args.train:,} steps): fast {rates[True]:.0f} steps/s, "
+            f"robosuite {rates[False]:.0f} steps/s, ratio {rates[True] / rates[False]:.2f}"
+        )
     print(f"fast {best[True]:.0f} steps/s, robosuite {best[False]:.0f} steps/s, ratio {best[True] / best[False]:.2f}")
 
 

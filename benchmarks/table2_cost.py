@@ -85,8 +85,9 @@ EPISODE_STEPS = 1000
 NO_TERMINATION = {"Walker2d-v5": {"terminate_when_unhealthy": False}}
 
 
-def evaluation_steps(steps: int, schedule: str, eval_every: int = EVAL_EVERY, window: int = EVAL_WINDOW,
-                     sparse_every: int = SPARSE_EVERY) -> list[int]:
+def evaluation_steps(
+    steps: int, schedule: str, eval_every: int = EVAL_EVERY, window: int = EVAL_WINDOW, sparse_every: int = SPARSE_EVERY
+) -> list[int]:
     """The learner steps at which a run of ``steps`` steps evaluates.
 
     ``paper``: every ``eval_every`` steps (``eval_every, 2 eval_every, ... <= steps``).
@@ -114,8 +115,9 @@ def evaluation_steps(steps: int, schedule: str, eval_every: int = EVAL_EVERY, wi
     return at
 
 
-def evaluations(steps: int, schedule: str, eval_every: int = EVAL_EVERY, window: int = EVAL_WINDOW,
-                sparse_every: int = SPARSE_EVERY) -> int:
+def evaluations(
+    steps: int, schedule: str, eval_every: int = EVAL_EVERY, window: int = EVAL_WINDOW, sparse_every: int = SPARSE_EVERY
+) -> int:
     """How many evaluations a run of ``steps`` steps makes (5M steps: paper 1,000, tail 190)."""
     return len(evaluation_steps(steps, schedule, eval_every, window, sparse_every))
 
@@ -128,8 +130,17 @@ def config_evaluations(steps: int, schedule: str) -> int | None:
     except ImportError:
         return None
     try:
-        return int(count(TrainConfig(steps=steps, eval_schedule=schedule, eval_every=EVAL_EVERY,
-                                     eval_window=EVAL_WINDOW, eval_sparse_every=SPARSE_EVERY)))
+        return int(
+            count(
+                TrainConfig(
+                    steps=steps,
+                    eval_schedule=schedule,
+                    eval_every=EVAL_EVERY,
+                    eval_window=EVAL_WINDOW,
+                    eval_sparse_every=SPARSE_EVERY,
+                )
+            )
+        )
     except TypeError:  # an older TrainConfig without these fields
         return None
 
@@ -144,24 +155,40 @@ def train_function():
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--steps", type=int, default=100_000, help="training steps of each measurement (default 100,000)")
-    p.add_argument("--repeats", type=int, default=1,
-                   help="train each (task, method) this many times and keep the fastest, the least disturbed by "
-                        "other work on the machine (default 1)")
-    p.add_argument("--evals", type=int, default=3,
-                   help="evaluations (of 10 episodes) timed per task; the median rate is used (default 3)")
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="train each (task, method) this many times and keep the fastest, the least disturbed by "
+        "other work on the machine (default 1)",
+    )
+    p.add_argument(
+        "--evals",
+        type=int,
+        default=3,
+        help="evaluations (of 10 episodes) timed per task; the median rate is used (default 3)",
+    )
     p.add_argument("--ref-steps", type=int, default=20_000, help="steps of the raw env.step reference (default 20,000)")
     p.add_argument("--quick", action="store_true", help="smoke run: 10,000 steps, 1 evaluation, 2,000 reference steps")
     p.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS)
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
-    p.add_argument("--data", type=Path, default=REPO_ROOT.parent / "shared" / "data",
-                   help="data folder holding uid-official/TRAJ_h5_D2/<Task>-v2/*.h5")
-    p.add_argument("--concurrent", action="store_true",
-                   help="also time two runs at once, each on one core (num_workers 0, torch threads 1), and "
-                        "project the grid run two at a time (printed before the last line, which stays the "
-                        "default settings one after another)")
+    p.add_argument(
+        "--data",
+        type=Path,
+        default=REPO_ROOT.parent / "shared" / "data",
+        help="data folder holding uid-official/TRAJ_h5_D2/<Task>-v2/*.h5",
+    )
+    p.add_argument(
+        "--concurrent",
+        action="store_true",
+        help="also time two runs at once, each on one core (num_workers 0, torch threads 1), and "
+        "project the grid run two at a time (printed before the last line, which stays the "
+        "default settings one after another)",
+    )
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     if args.quick:
@@ -207,8 +234,18 @@ def train_once(task: str, method: str, demos: Path, out: Path, steps: int, seed:
     from uidil.config import TrainConfig
 
     train = train_function()
-    cfg = TrainConfig(method=method, task=task, demos=str(demos), steps=steps, seed=seed, out=str(out),
-                      eval_every=steps + 1, eval_episodes=1, checkpoint_every=10 * steps, **overrides)
+    cfg = TrainConfig(
+        method=method,
+        task=task,
+        demos=str(demos),
+        steps=steps,
+        seed=seed,
+        out=str(out),
+        eval_every=steps + 1,
+        eval_episodes=1,
+        checkpoint_every=10 * steps,
+        **overrides,
+    )
     t0 = time.perf_counter()
     summary = train(cfg, overwrite=False, resume=False, progress=False)
     summary["outer_seconds"] = time.perf_counter() - t0  # wall time of the call, start-up included
@@ -234,8 +271,12 @@ def train_pair(task: str, method: str, demos: Path, out: Path, steps: int, seed:
 
     ctx = mp.get_context("spawn")
     barrier, queue = ctx.Barrier(2), ctx.Queue()
-    procs = [ctx.Process(target=_concurrent_child, args=(barrier, queue, task, method, demos, out / f"pair{k}",
-                                                         steps, seed + k)) for k in range(2)]
+    procs = [
+        ctx.Process(
+            target=_concurrent_child, args=(barrier, queue, task, method, demos, out / f"pair{k}", steps, seed + k)
+        )
+        for k in range(2)
+    ]
     for p in procs:
         p.start()
     results = [queue.get() for _ in procs]
@@ -256,8 +297,16 @@ def eval_throughput(task: str, run_dir: Path, evals: int, seed: int, env_kwargs:
     d = TrainConfig()
     workers = d.num_workers
     bounds = np.linspace(0, d.eval_episodes, workers + 1).astype(int)  # the Collector's split of the episodes
-    with Collector(task, workers, 1, eval_episodes=d.eval_episodes, env_kwargs=env_kwargs, seed=seed,
-                   eval_seed=seed + 10_000, num_workers=workers) as col:
+    with Collector(
+        task,
+        workers,
+        1,
+        eval_episodes=d.eval_episodes,
+        env_kwargs=env_kwargs,
+        seed=seed,
+        eval_seed=seed + 10_000,
+        num_workers=workers,
+    ) as col:
         col.evaluate(actor)  # warm-up: the workers build their environments
         rates, seconds, lengths = [], [], []
         for _ in range(evals):
@@ -267,9 +316,15 @@ def eval_throughput(task: str, run_dir: Path, evals: int, seed: int, env_kwargs:
             simulated = sum(int(length[lo:hi].max()) * (hi - lo) for lo, hi in zip(bounds[:-1], bounds[1:]))
             rates.append(simulated / seconds[-1])
             lengths.extend(length.tolist())
-    return {"steps_per_second": float(np.median(rates)), "rates": rates, "seconds_per_eval": float(np.median(seconds)),
-            "mean_length": float(np.mean(lengths)), "min_length": int(np.min(lengths)),
-            "episodes": d.eval_episodes, "workers": workers}
+    return {
+        "steps_per_second": float(np.median(rates)),
+        "rates": rates,
+        "seconds_per_eval": float(np.median(seconds)),
+        "mean_length": float(np.mean(lengths)),
+        "min_length": int(np.min(lengths)),
+        "episodes": d.eval_episodes,
+        "workers": workers,
+    }
 
 
 def _rates(e: dict) -> str:
@@ -287,8 +342,11 @@ def stepping() -> str:
         return "gymnasium env.step (no uidil.envs.fast)"
     if not fast.enabled():
         return "gymnasium env.step (UIDIL_DIRECT_STEP=0)"
-    return ("direct MuJoCo stepping for " + ", ".join(fast.SUPPORTED_KWARGS)
-            + " (uidil.envs.fast; UIDIL_DIRECT_STEP=0: gymnasium)")
+    return (
+        "direct MuJoCo stepping for "
+        + ", ".join(fast.SUPPORTED_KWARGS)
+        + " (uidil.envs.fast; UIDIL_DIRECT_STEP=0: gymnasium)"
+    )
 
 
 def versions() -> str:
@@ -296,8 +354,10 @@ def versions() -> str:
     import mujoco
     import torch
 
-    return (f"python {platform.python_version()}, torch {torch.__version__}, gymnasium {gymnasium.__version__}, "
-            f"mujoco {mujoco.__version__}, numpy {np.__version__}")
+    return (
+        f"python {platform.python_version()}, torch {torch.__version__}, gymnasium {gymnasium.__version__}, "
+        f"mujoco {mujoco.__version__}, numpy {np.__version__}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -306,18 +366,22 @@ def main(argv: list[str] | None = None) -> int:
     out("Table 2 cost benchmark (uidil)")
     out(f"  versions     {versions()}")
     out(f"  machine      {platform.machine()}, {os.cpu_count()} CPUs, {load()} at start")
-    out(f"  measurement  {args.steps:,} training steps per method, {args.evals} timed evaluations per task, "
-        f"{args.ref_steps:,} reference steps, seed {args.seed}" + ("  [--quick: smoke run]" if args.quick else ""))
+    out(
+        f"  measurement  {args.steps:,} training steps per method, {args.evals} timed evaluations per task, "
+        f"{args.ref_steps:,} reference steps, seed {args.seed}" + ("  [--quick: smoke run]" if args.quick else "")
+    )
     n_eval = {s: evaluations(RUN_STEPS, s) for s in SCHEDULES}
     from_config = {s: config_evaluations(RUN_STEPS, s) for s in SCHEDULES}
     if all(v is not None for v in from_config.values()):
         agree = "agrees" if from_config == n_eval else f"DISAGREES: {from_config}"
         out(f"  schedules    uidil.config.evaluations {agree} with this script's evaluations()")
     out(f"  stepping     {stepping()}")
-    out(f"  grid         {len(TASKS)} tasks x {len(DEMO_SETS)} demo sets x {len(METHODS)} methods x {SEEDS} seeds "
+    out(
+        f"  grid         {len(TASKS)} tasks x {len(DEMO_SETS)} demo sets x {len(METHODS)} methods x {SEEDS} seeds "
         f"x {RUN_STEPS:,} steps = {len(TASKS) * len(DEMO_SETS) * len(METHODS) * SEEDS} runs; evaluations per run: "
         + ", ".join(f"{s} {n:,}" for s, n in n_eval.items())
-        + f" (x {EVAL_EPISODES} episodes x {EPISODE_STEPS:,} steps)")
+        + f" (x {EVAL_EPISODES} episodes x {EPISODE_STEPS:,} steps)"
+    )
 
     ref: dict[str, float] = {}
     runs: dict[tuple[str, str], dict] = {}
@@ -336,34 +400,48 @@ def main(argv: list[str] | None = None) -> int:
                     s = train_once(task, method, demos, tmp / f"{task}-{method}-{r}", args.steps, args.seed)
                     s["overhead_seconds"] = max(0.0, s["outer_seconds"] - s["train_seconds"] - s["eval_seconds"])
                     tries.append(s)
-                    out(f"  train {method:<9}{s['steps_per_second']:>8,.0f} steps/s  ({s['steps']:,} steps in "
-                        f"{s['train_seconds']:.1f} s, overhead {s['overhead_seconds']:.1f} s; {load()})", flush=True)
+                    out(
+                        f"  train {method:<9}{s['steps_per_second']:>8,.0f} steps/s  ({s['steps']:,} steps in "
+                        f"{s['train_seconds']:.1f} s, overhead {s['overhead_seconds']:.1f} s; {load()})",
+                        flush=True,
+                    )
                 runs[task, method] = max(tries, key=lambda x: x["steps_per_second"])
                 if args.repeats > 1:
-                    out(f"  train {method:<9}{runs[task, method]['steps_per_second']:>8,.0f} steps/s  kept (fastest of "
-                        f"{args.repeats})")
+                    out(
+                        f"  train {method:<9}{runs[task, method]['steps_per_second']:>8,.0f} steps/s  kept (fastest of "
+                        f"{args.repeats})"
+                    )
                 if args.concurrent:
                     pair = train_pair(task, method, demos, tmp / f"{task}-{method}-pair", args.steps, args.seed)
                     pairs[task, method] = pair
-                    out(f"  2 at once {method:<9}" + " + ".join(f"{x['steps_per_second']:,.0f}" for x in pair)
+                    out(
+                        f"  2 at once {method:<9}"
+                        + " + ".join(f"{x['steps_per_second']:,.0f}" for x in pair)
                         + f" = {sum(x['steps_per_second'] for x in pair):,.0f} steps/s  (each: "
                         + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in CONCURRENT_SETTINGS.items())
-                        + f"; {load()})", flush=True)
+                        + f"; {load()})",
+                        flush=True,
+                    )
             trained = tmp / f"{task}-{args.methods[-1]}-0"
             e = eval_throughput(task, trained, args.evals, args.seed)
-            out(f"  evaluation   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
+            out(
+                f"  evaluation   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
                 f"({e['seconds_per_eval']:.2f} s per "
                 f"evaluation of {e['episodes']} episodes in {e['workers']} workers, {args.methods[-1]} policy after "
                 f"{args.steps:,} steps: episode length mean {e['mean_length']:.0f}, min {e['min_length']}; {load()})",
-                flush=True)
+                flush=True,
+            )
             if e["min_length"] < EPISODE_STEPS and task in NO_TERMINATION:
                 # episodes that end early cost resets and idle copies, not 1,000-step episodes: time
                 # full episodes of the same policy with termination off (same physics per step)
                 e = eval_throughput(task, trained, args.evals, args.seed, NO_TERMINATION[task])
-                out(f"  eval, full   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
+                out(
+                    f"  eval, full   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
                     f"({e['seconds_per_eval']:.2f} s "
                     f"per evaluation, {NO_TERMINATION[task]}: episode length mean {e['mean_length']:.0f}; "
-                    f"used for the projection; {load()})", flush=True)
+                    f"used for the projection; {load()})",
+                    flush=True,
+                )
             evals[task] = e
 
     # ----------------------------------------------------------------------------- tables
@@ -371,15 +449,21 @@ def main(argv: list[str] | None = None) -> int:
     out(f"  {'task':<15}{'method':<10}{'family':<11}{'train':>9}{'ratio':>7}{'eval':>9}{'ratio':>7}{'env.step':>10}")
     for (task, method), s in runs.items():
         sps, e = s["steps_per_second"], evals[task]["steps_per_second"]
-        out(f"  {task:<15}{method:<10}{FAMILY[method]:<11}{sps:>9,.0f}{sps / ref[task]:>6.2f}x{e:>9,.0f}"
-            f"{e / ref[task]:>6.2f}x{ref[task]:>10,.0f}")
+        out(
+            f"  {task:<15}{method:<10}{FAMILY[method]:<11}{sps:>9,.0f}{sps / ref[task]:>6.2f}x{e:>9,.0f}"
+            f"{e / ref[task]:>6.2f}x{ref[task]:>10,.0f}"
+        )
 
     per_run = len(DEMO_SETS) * SEEDS
     eval_steps = {s: n * EVAL_EPISODES * EPISODE_STEPS for s, n in n_eval.items()}
-    out(f"\nProjected hours per 5M run (full {EPISODE_STEPS:,}-step evaluation episodes; training + evaluation "
-        f"+ overhead)")
-    out(f"  {'task':<15}{'method':<10}{'train h':>9}" + "".join(f"{s + ' eval h':>14}{s + ' run h':>13}"
-                                                              for s in SCHEDULES))
+    out(
+        f"\nProjected hours per 5M run (full {EPISODE_STEPS:,}-step evaluation episodes; training + evaluation "
+        f"+ overhead)"
+    )
+    out(
+        f"  {'task':<15}{'method':<10}{'train h':>9}"
+        + "".join(f"{s + ' eval h':>14}{s + ' run h':>13}" for s in SCHEDULES)
+    )
     total = {s: 0.0 for s in SCHEDULES}
     train_total = 0.0
     eval_total = {s: 0.0 for s in SCHEDULES}
@@ -396,13 +480,17 @@ def main(argv: list[str] | None = None) -> int:
         out(row)
     measured = len(runs)
     full = len(TASKS) * len(METHODS)
-    out(f"\nGrid: {per_run} runs per (task, method) ({len(DEMO_SETS)} demo sets x {SEEDS} seeds), "
-        f"{measured * per_run} runs, one after another")
+    out(
+        f"\nGrid: {per_run} runs per (task, method) ({len(DEMO_SETS)} demo sets x {SEEDS} seeds), "
+        f"{measured * per_run} runs, one after another"
+    )
     if measured < full:
         out(f"  (only {measured} of {full} task-method pairs measured: the totals cover {measured * per_run} runs)")
     for sched in SCHEDULES:
-        out(f"  {sched:<6} training {train_total:6.1f} h + evaluation {eval_total[sched]:6.1f} h "
-            f"({n_eval[sched]:,} evaluations per run) + overhead = {total[sched]:6.1f} h")
+        out(
+            f"  {sched:<6} training {train_total:6.1f} h + evaluation {eval_total[sched]:6.1f} h "
+            f"({n_eval[sched]:,} evaluations per run) + overhead = {total[sched]:6.1f} h"
+        )
     out(f"  target: tail <= 8 h on this 2-core machine: {'met' if total['tail'] <= 8 else 'MISSED'}")
     if pairs:
         # two at a time: each run's training at its concurrent rate, two runs per slot; evaluation on
@@ -413,14 +501,20 @@ def main(argv: list[str] | None = None) -> int:
         for (task, method), pair in pairs.items():
             sps = float(np.mean([x["steps_per_second"] for x in pair]))
             t_h = per_run * RUN_STEPS / sps / 3600 / 2
-            over_h = per_run * float(np.mean([x["outer_seconds"] - x["train_seconds"] - x["eval_seconds"]
-                                              for x in pair])) / 3600 / 2
+            over_h = (
+                per_run
+                * float(np.mean([x["outer_seconds"] - x["train_seconds"] - x["eval_seconds"] for x in pair]))
+                / 3600
+                / 2
+            )
             conc_train += t_h
             for sched in SCHEDULES:
                 conc[sched] += t_h + over_h + per_run * eval_steps[sched] / evals[task]["steps_per_second"] / 3600
-        out(f"  two runs at a time ({', '.join(f'{k} {v}' for k, v in CONCURRENT_SETTINGS.items())} each; other "
+        out(
+            f"  two runs at a time ({', '.join(f'{k} {v}' for k, v in CONCURRENT_SETTINGS.items())} each; other "
             f"random streams than 2 workers, as reproducible): training {conc_train:.1f} h; "
-            + ", ".join(f"{sched} {conc[sched]:.1f} h" for sched in SCHEDULES))
+            + ", ".join(f"{sched} {conc[sched]:.1f} h" for sched in SCHEDULES)
+        )
     out(f"  {load()} at end; other work on the CPUs skews every number")
     out(f"table2 80x5M: paper {total['paper']:.1f} h, tail {total['tail']:.1f} h")
     return 0

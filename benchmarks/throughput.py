@@ -58,13 +58,22 @@ GIB = 1024**3
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--steps", type=int, default=200_000, help="environment steps of each UID-GAIL run")
-    p.add_argument("--sb3-steps", type=int, default=None,
-                   help="environment steps of the sb3-contrib TRPO run (default: same as --steps)")
-    p.add_argument("--data", type=Path, default=REPO_ROOT.parent / "shared" / "data",
-                   help="data folder holding uid-official/TRAJ_h5_D2/HalfCheetah-v2/*.h5")
+    p.add_argument(
+        "--sb3-steps",
+        type=int,
+        default=None,
+        help="environment steps of the sb3-contrib TRPO run (default: same as --steps)",
+    )
+    p.add_argument(
+        "--data",
+        type=Path,
+        default=REPO_ROOT.parent / "shared" / "data",
+        help="data folder holding uid-official/TRAJ_h5_D2/HalfCheetah-v2/*.h5",
+    )
     p.add_argument("--skip-eval-run", action="store_true", help="skip run C (evaluation protocol on)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
@@ -96,8 +105,16 @@ def run_uid(demos: Path, out: Path, steps: int, seed: int, eval_every: int, eval
     from uidil.algorithms.run import train_run
     from uidil.config import TrainConfig
 
-    cfg = TrainConfig(method="uid-gail", task=TASK, demos=str(demos), steps=steps, seed=seed, out=str(out),
-                      eval_every=eval_every, eval_episodes=eval_episodes)
+    cfg = TrainConfig(
+        method="uid-gail",
+        task=TASK,
+        demos=str(demos),
+        steps=steps,
+        seed=seed,
+        out=str(out),
+        eval_every=eval_every,
+        eval_episodes=eval_episodes,
+    )
     summary = train_run(cfg, overwrite=False, resume=False, progress=False)
     summary["config"] = dataclasses.asdict(cfg)
     return summary
@@ -112,9 +129,20 @@ def run_sb3(steps: int, seed: int) -> dict:
     with warnings.catch_warnings():
         # 5000 % 128 != 0: SB3 warns about one truncated critic minibatch per update, harmless here
         warnings.filterwarnings("ignore", message=".*mini-batch size.*")
-        model = TRPO("MlpPolicy", env, n_steps=5000, batch_size=128, n_critic_updates=3, gamma=0.995,
-                     gae_lambda=0.97, target_kl=0.01, seed=seed, verbose=0, device="cpu",
-                     policy_kwargs=dict(net_arch=dict(pi=[100, 100], vf=[100, 100]), activation_fn=torch.nn.Tanh))
+        model = TRPO(
+            "MlpPolicy",
+            env,
+            n_steps=5000,
+            batch_size=128,
+            n_critic_updates=3,
+            gamma=0.995,
+            gae_lambda=0.97,
+            target_kl=0.01,
+            seed=seed,
+            verbose=0,
+            device="cpu",
+            policy_kwargs=dict(net_arch=dict(pi=[100, 100], vf=[100, 100]), activation_fn=torch.nn.Tanh),
+        )
     threads = torch.get_num_threads()
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
@@ -131,9 +159,15 @@ def versions() -> dict[str, str]:
     import sb3_contrib
     import stable_baselines3
 
-    return {"python": platform.python_version(), "torch": torch.__version__, "gymnasium": gymnasium.__version__,
-            "mujoco": mujoco.__version__, "numpy": numpy.__version__,
-            "stable-baselines3": stable_baselines3.__version__, "sb3-contrib": sb3_contrib.__version__}
+    return {
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "mujoco": mujoco.__version__,
+        "numpy": numpy.__version__,
+        "stable-baselines3": stable_baselines3.__version__,
+        "sb3-contrib": sb3_contrib.__version__,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,10 +177,14 @@ def main(argv: list[str] | None = None) -> int:
     out("uidil throughput benchmark")
     out(f"  task              {TASK}")
     out("  versions          " + ", ".join(f"{k} {v}" for k, v in versions().items()))
-    out(f"  machine           {platform.machine()}, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} "
-        f"(1 min) at start")
-    out(f"  budgets           uid-gail {args.steps:,} steps per run, sb3-contrib TRPO {args.sb3_steps:,} steps, "
-        f"seed {args.seed}")
+    out(
+        f"  machine           {platform.machine()}, {os.cpu_count()} CPUs, load average {load_before[0]:.2f} "
+        f"(1 min) at start"
+    )
+    out(
+        f"  budgets           uid-gail {args.steps:,} steps per run, sb3-contrib TRPO {args.sb3_steps:,} steps, "
+        f"seed {args.seed}"
+    )
 
     with tempfile.TemporaryDirectory(prefix="uidil-bench-") as tmp:
         tmp = Path(tmp)
@@ -158,21 +196,27 @@ def main(argv: list[str] | None = None) -> int:
         a = run_uid(demos, tmp / "run-a", args.steps, args.seed, eval_every=args.steps + 1, eval_episodes=1)
         rss_after_a = maxrss_mib(resource.RUSAGE_SELF)
         c_cfg = a["config"]
-        out(f"    settings        batch {c_cfg['batch_size']}, {c_cfg['num_envs']} envs, "
+        out(
+            f"    settings        batch {c_cfg['batch_size']}, {c_cfg['num_envs']} envs, "
             f"{c_cfg['num_workers']} workers, disc updates {c_cfg['disc_updates']}, hidden {c_cfg['hidden']}, "
-            f"torch threads 1 collecting / {torch.get_num_threads()} updating (set by uidil)")
+            f"torch threads 1 collecting / {torch.get_num_threads()} updating (set by uidil)"
+        )
         out(f"    steps           {a['steps']:,}")
-        out(f"    training time   {a['train_seconds']:.2f} s (wall {a['wall_seconds']:.2f} s, "
-            f"evaluation {a['eval_seconds']:.2f} s)")
+        out(
+            f"    training time   {a['train_seconds']:.2f} s (wall {a['wall_seconds']:.2f} s, "
+            f"evaluation {a['eval_seconds']:.2f} s)"
+        )
         out(f"    throughput      {a['steps_per_second']:,.0f} steps/s of training time")
         out(f"    final return    {a['final_return']:.1f} (mean action, 1 episode)")
 
         # B: the reference
         out("\n[B] sb3-contrib TRPO (MlpPolicy, 1 env in a DummyVecEnv, environment reward) ...", flush=True)
         b = run_sb3(args.sb3_steps, args.seed)
-        out(f"    settings        n_steps 5000, batch_size 128, n_critic_updates 3, gamma 0.995, "
+        out(
+            f"    settings        n_steps 5000, batch_size 128, n_critic_updates 3, gamma 0.995, "
             f"gae_lambda 0.97, target_kl 0.01, pi/vf [100, 100] tanh, device cpu, torch threads {b['threads']} "
-            f"(torch's default)")
+            f"(torch's default)"
+        )
         out(f"    steps           {b['steps']:,}")
         out(f"    learn() time    {b['seconds']:.2f} s")
         out(f"    throughput      {b['steps_per_second']:,.0f} steps/s")
@@ -183,11 +227,15 @@ def main(argv: list[str] | None = None) -> int:
             out("\n[C] UID-GAIL + TRPO, evaluation on (10 episodes every 5,000 steps) ...", flush=True)
             c = run_uid(demos, tmp / "run-c", args.steps, args.seed, eval_every=5000, eval_episodes=10)
             out(f"    steps           {c['steps']:,}")
-            out(f"    wall time       {c['wall_seconds']:.2f} s "
-                f"(training {c['train_seconds']:.2f} s, evaluation {c['eval_seconds']:.2f} s)")
+            out(
+                f"    wall time       {c['wall_seconds']:.2f} s "
+                f"(training {c['train_seconds']:.2f} s, evaluation {c['eval_seconds']:.2f} s)"
+            )
             out(f"    wall(C) / training time(A)  {c['wall_seconds'] / max(a['train_seconds'], 1e-9):.2f}")
-            out(f"    wall throughput {c['steps'] / max(c['wall_seconds'], 1e-9):,.0f} steps/s "
-                f"(training-time throughput {c['steps_per_second']:,.0f} steps/s)")
+            out(
+                f"    wall throughput {c['steps'] / max(c['wall_seconds'], 1e-9):,.0f} steps/s "
+                f"(training-time throughput {c['steps_per_second']:,.0f} steps/s)"
+            )
             out(f"    final return    {c['final_return']:.1f} (mean of the last {c['final_window']} evaluations)")
         else:
             out("\n[C] skipped (--skip-eval-run)")

@@ -40,16 +40,19 @@ def build(default_adam: bool, seed: int = 0):
     from uidil.config import TrainConfig
     from uidil.data.shipped import shipped_dataset
 
-    cfg = resolve_defaults(TrainConfig(method="gail", task="HalfCheetah-v5", demos=str(shipped_dataset("halfcheetah-v5-d2.h5")),
-                                       seed=seed))
+    cfg = resolve_defaults(
+        TrainConfig(method="gail", task="HalfCheetah-v5", demos=str(shipped_dataset("halfcheetah-v5-d2.h5")), seed=seed)
+    )
     labelled, demos, _ = validate(cfg)
     trainer = OnlineTrainer(cfg, labelled, demos)
     if default_adam:
         assert trainer.imitation is not None
-        trainer.imitation.disc_opt = torch.optim.Adam(trainer.imitation.disc.parameters(), lr=cfg.disc_lr,
-                                                      foreach=False)
-        trainer.learner.value_opt = torch.optim.Adam(trainer.value.v.parameters(), lr=trainer.learner.cfg.value_lr,
-                                                     foreach=False)
+        trainer.imitation.disc_opt = torch.optim.Adam(
+            trainer.imitation.disc.parameters(), lr=cfg.disc_lr, foreach=False
+        )
+        trainer.learner.value_opt = torch.optim.Adam(
+            trainer.value.v.parameters(), lr=trainer.learner.cfg.value_lr, foreach=False
+        )
     return cfg, demos, trainer
 
 
@@ -62,10 +65,15 @@ def rollout(demos, T: int, N: int, seed: int):
     obs = (demos.observations[idx] + 0.1 * rng.standard_normal(demos.observations[idx].shape)).astype(np.float32)
     act = (demos.actions[idx] + 0.1 * rng.standard_normal(demos.actions[idx].shape)).astype(np.float32)
     shape = (T, N)
-    return Rollout(obs=obs.reshape(T, N, -1), actions=act.reshape(T, N, -1),
-                   log_probs=np.zeros(shape, np.float32), next_obs=obs.reshape(T, N, -1).copy(),
-                   env_rewards=np.zeros(shape, np.float32), terminated=np.zeros(shape, bool),
-                   truncated=np.zeros(shape, bool))
+    return Rollout(
+        obs=obs.reshape(T, N, -1),
+        actions=act.reshape(T, N, -1),
+        log_probs=np.zeros(shape, np.float32),
+        next_obs=obs.reshape(T, N, -1).copy(),
+        env_rewards=np.zeros(shape, np.float32),
+        terminated=np.zeros(shape, bool),
+        truncated=np.zeros(shape, bool),
+    )
 
 
 def one_iteration(trainer, buf) -> dict[str, float]:

@@ -14,7 +14,9 @@ D2_HALFCHEETAH = SHARED / "uid-official" / "TRAJ_h5_D2" / "HalfCheetah-v2"
 def d2_files() -> list[Path]:
     files = sorted(D2_HALFCHEETAH.glob("*.h5"))
     if len(files) != 4:
-        pytest.skip(f"the UID authors' D2 files are not in {D2_HALFCHEETAH} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)")
+        pytest.skip(
+            f"the UID authors' D2 files are not in {D2_HALFCHEETAH} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)"
+        )
     return files
 
 

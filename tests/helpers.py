@@ -62,8 +62,15 @@ def assert_same_demos(a, b) -> None:
     assert a.task == b.task
 
 
-def wait_for_step(run: Path, lo: int, hi: int, proc, what: str = "stopped", timeout: float = 120.0,
-                  accept: Callable[[dict], bool] = lambda progress: True) -> dict:
+def wait_for_step(
+    run: Path,
+    lo: int,
+    hi: int,
+    proc,
+    what: str = "stopped",
+    timeout: float = 120.0,
+    accept: Callable[[dict], bool] = lambda progress: True,
+) -> dict:
     """Poll ``run/progress.json`` until its step is in [lo, hi) and ``accept(progress)``; returns it.
     Fails when ``proc`` (the process training the run) ends first."""
     deadline = time.time() + timeout

@@ -35,8 +35,13 @@ def two_sources() -> tuple[Demonstrations, np.ndarray, np.ndarray]:
     late_a = np.concatenate([a2[:1] * 0 + 0.5, a2[:-1]])
     late_r = np.concatenate([[0.0], r2[:-1]])
     demos = Demonstrations.from_arrays(
-        np.concatenate([o1, o2]), np.concatenate([a1, late_a]), task="HalfCheetah-v5",
-        sources=["good"] * 60 + ["late"] * 60, episode_ends=[59, 119], rewards=np.concatenate([r1, late_r]))
+        np.concatenate([o1, o2]),
+        np.concatenate([a1, late_a]),
+        task="HalfCheetah-v5",
+        sources=["good"] * 60 + ["late"] * 60,
+        episode_ends=[59, 119],
+        rewards=np.concatenate([r1, late_r]),
+    )
     return demos, a2, r2
 
 

@@ -20,11 +20,13 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 def test_the_readme_python_example_runs(tmp_path, monkeypatch):
     text = README.read_text()
-    section = text[text.index("## Python"):]
+    section = text[text.index("## Python") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
-    assert (tmp_path / "runs/api-uid/summary.json").exists() and (tmp_path / "runs/api-uid/checkpoints/best.pt").exists()
+    assert (tmp_path / "runs/api-uid/summary.json").exists() and (
+        tmp_path / "runs/api-uid/checkpoints/best.pt"
+    ).exists()
     assert (tmp_path / "runs/api-uid-policy.pt").exists()
     assert (tmp_path / "runs/api-gail/demos.h5").exists()  # a Demonstrations object is kept with its run
 
@@ -38,8 +40,14 @@ def test_public_names():
 
 def test_from_arrays_episodes_next_observations_and_sources():
     obs = np.arange(12, dtype=np.float32).reshape(6, 2)
-    d = uidil.Demonstrations.from_arrays(obs, np.zeros((6, 1)), task="t", sources=["b", "b", "a", "a", "a", 7],
-                                         episode_ends=[1, 4, 5], terminated=[True, False, False])
+    d = uidil.Demonstrations.from_arrays(
+        obs,
+        np.zeros((6, 1)),
+        task="t",
+        sources=["b", "b", "a", "a", "a", 7],
+        episode_ends=[1, 4, 5],
+        terminated=[True, False, False],
+    )
     assert d.source_names == ("b", "a", "7") and d.source.tolist() == [0, 0, 1, 1, 1, 2]
     assert d.next_known.tolist() == [True, False, True, True, False, False]
     assert d.next_observations[0].tolist() == obs[1].tolist() and d.next_observations[2].tolist() == obs[3].tolist()
@@ -113,20 +121,48 @@ def _demos_of_size(path: Path, obs_dim: int, act_dim: int, task: str | None) -> 
     from uidil.data import save
 
     rng = np.random.default_rng(0)
-    d = uidil.Demonstrations.from_arrays(rng.normal(size=(400, obs_dim)), rng.uniform(-0.3, 0.3, (400, act_dim)),
-                                         task=task, episode_ends=[199, 399])
+    d = uidil.Demonstrations.from_arrays(
+        rng.normal(size=(400, obs_dim)), rng.uniform(-0.3, 0.3, (400, act_dim)), task=task, episode_ends=[199, 399]
+    )
     return save(d, path)
 
 
 def test_any_gymnasium_task_humanoid_with_the_size_check(tmp_path):
     good = _demos_of_size(tmp_path / "h.h5", 348, 17, "Humanoid-v5")
-    res = runner.invoke(app, ["train", "--method", "gail", "--demos", str(good), "--preset", "fast", "--quiet",
-                              "--out", str(tmp_path / "run")])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "gail",
+            "--demos",
+            str(good),
+            "--preset",
+            "fast",
+            "--quiet",
+            "--out",
+            str(tmp_path / "run"),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "Humanoid-v5" in res.output
     small = _demos_of_size(tmp_path / "s.h5", 17, 6, None)
-    res = runner.invoke(app, ["train", "--method", "gail", "--task", "Humanoid-v5", "--demos", str(small), "--preset",
-                              "fast", "--out", str(tmp_path / "run2")])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "gail",
+            "--task",
+            "Humanoid-v5",
+            "--demos",
+            str(small),
+            "--preset",
+            "fast",
+            "--out",
+            str(tmp_path / "run2"),
+        ],
+    )
     assert res.exit_code == 2 and "does not fit task Humanoid-v5" in res.output
     assert not (tmp_path / "run2").exists()
     res = runner.invoke(app, ["train", "--task", "Humanoidd-v5", "--demos", str(small), "--out", str(tmp_path / "x")])
@@ -135,19 +171,37 @@ def test_any_gymnasium_task_humanoid_with_the_size_check(tmp_path):
 
 def test_module_colon_env_id_imports_the_module_that_registers_it(tmp_path, monkeypatch):
     pkg = tmp_path / "mytasks.py"
-    pkg.write_text(textwrap.dedent("""
+    pkg.write_text(
+        textwrap.dedent("""
         import gymnasium as gym
         gym.register("MyPendulum-v0", entry_point="gymnasium.envs.classic_control:PendulumEnv",
                      max_episode_steps=200)
-    """))
+    """)
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.setenv("PYTHONPATH", f"{tmp_path}:{':'.join(sys.path)}")  # the environment workers import it too
     demos = _demos_of_size(tmp_path / "p.h5", 3, 1, None)
-    res = runner.invoke(app, ["train", "--method", "gail", "--task", "mytasks:MyPendulum-v0", "--demos", str(demos),
-                              "--preset", "fast", "--quiet", "--out", str(tmp_path / "run")])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "gail",
+            "--task",
+            "mytasks:MyPendulum-v0",
+            "--demos",
+            str(demos),
+            "--preset",
+            "fast",
+            "--quiet",
+            "--out",
+            str(tmp_path / "run"),
+        ],
+    )
     assert res.exit_code == 0, res.output
-    res = runner.invoke(app, ["train", "--task", "nosuch_module:X-v0", "--demos", str(demos), "--out",
-                              str(tmp_path / "r2")])
+    res = runner.invoke(
+        app, ["train", "--task", "nosuch_module:X-v0", "--demos", str(demos), "--out", str(tmp_path / "r2")]
+    )
     assert res.exit_code == 2 and "cannot import module 'nosuch_module'" in res.output
 
 
@@ -166,22 +220,47 @@ def test_help_reads_right():
 def test_no_flag_turns_a_setting_off(tmp_path):
     import json
 
-    res = runner.invoke(app, ["train", "--method", "gail", "--demos", "src/uidil/datasets/halfcheetah-v5-d2.h5",
-                              "--no-bootstrap-truncation", "--preset", "fast", "--quiet", "--out", str(tmp_path / "r")])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "gail",
+            "--demos",
+            "src/uidil/datasets/halfcheetah-v5-d2.h5",
+            "--no-bootstrap-truncation",
+            "--preset",
+            "fast",
+            "--quiet",
+            "--out",
+            str(tmp_path / "r"),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "r/config.json").read_text())["bootstrap_truncation"] is False
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda d, o: uidil.train(uidil.TrainConfig(method="gail", divergence="kl", demos=str(d), out=o)),
-     "--divergence was set in the TrainConfig but method 'gail' does not read it"),
-    (lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", alpha="0.7", demos=str(d), out=o)),
-     "--alpha must be a number"),
-    (lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", hidden="32,32", demos=str(d), out=o)),
-     "hidden must be layer sizes"),
-    (lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", demos=str(d), out=o), 42),
-     "demos must be a uidil.Demonstrations"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (
+            lambda d, o: uidil.train(uidil.TrainConfig(method="gail", divergence="kl", demos=str(d), out=o)),
+            "--divergence was set in the TrainConfig but method 'gail' does not read it",
+        ),
+        (
+            lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", alpha="0.7", demos=str(d), out=o)),
+            "--alpha must be a number",
+        ),
+        (
+            lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", hidden="32,32", demos=str(d), out=o)),
+            "hidden must be layer sizes",
+        ),
+        (
+            lambda d, o: uidil.train(uidil.TrainConfig.from_preset("fast", demos=str(d), out=o), 42),
+            "demos must be a uidil.Demonstrations",
+        ),
+    ],
+)
 def test_the_api_refuses_what_the_command_line_refuses_before_writing(d2_demos, tmp_path, make, message):
     """Issue 26: these trained, or failed inside torch after writing a folder, or raised raw TypeErrors."""
     out = str(tmp_path / "run")
@@ -191,8 +270,9 @@ def test_the_api_refuses_what_the_command_line_refuses_before_writing(d2_demos, 
 
 
 def test_predict_refuses_what_is_not_an_observation(d2_demos, tmp_path):
-    summary = uidil.train(uidil.TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos),
-                                                        out=str(tmp_path / "bc")))
+    summary = uidil.train(
+        uidil.TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos), out=str(tmp_path / "bc"))
+    )
     policy = uidil.load_policy(summary["run_dir"])
     with pytest.raises(uidil.UidError, match="predict expects numbers"):
         policy.predict("abc")

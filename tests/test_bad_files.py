@@ -19,8 +19,9 @@ runner = CliRunner()
 
 
 def _valid(path: Path) -> Path:
-    demos = Demonstrations.concatenate([scripted_demos(2, 0.0, seed=1, name="expert"),
-                                        scripted_demos(2, 1.0, seed=2, name="noisy")])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(2, 0.0, seed=1, name="expert"), scripted_demos(2, 1.0, seed=2, name="noisy")]
+    )
     return save(demos, path)
 
 
@@ -39,6 +40,7 @@ def _edit(**datasets) -> Callable[[Path], None]:
                 del f[key]
                 if value is not None:
                     f[key] = value(old) if callable(value) else value
+
     return make
 
 
@@ -47,6 +49,7 @@ def _set(row: int, col: int, x: float) -> Callable[[np.ndarray], np.ndarray]:
         a = a.copy()
         a[row, col] = x
         return a
+
     return put
 
 
@@ -72,9 +75,18 @@ def _halfcheetah_with_wide_actions(path: Path) -> None:
     pytest.importorskip("mujoco")
     n, rng = 60, np.random.default_rng(0)
     obs = rng.standard_normal((n, 17)).astype(np.float32)
-    save(Demonstrations(observations=obs, actions=rng.uniform(-1, 1, (n, 12)), next_observations=obs,
-                        next_known=np.r_[np.ones(n - 1, bool), False], terminated=np.zeros(n, bool),
-                        truncated=np.r_[np.zeros(n - 1, bool), True], task="HalfCheetah-v5"), path)
+    save(
+        Demonstrations(
+            observations=obs,
+            actions=rng.uniform(-1, 1, (n, 12)),
+            next_observations=obs,
+            next_known=np.r_[np.ones(n - 1, bool), False],
+            terminated=np.zeros(n, bool),
+            truncated=np.r_[np.zeros(n - 1, bool), True],
+            task="HalfCheetah-v5",
+        ),
+        path,
+    )
 
 
 def _h5(**datasets) -> Callable[[Path], None]:
@@ -82,6 +94,7 @@ def _h5(**datasets) -> Callable[[Path], None]:
         with h5py.File(path, "w") as f:
             for k, v in datasets.items():
                 f[k] = v
+
     return make
 
 
@@ -108,20 +121,36 @@ BAD_FILES = [
     ("NaN next observation", _edit(next_observations=_set(0, 1, np.nan)), "next_observations has a non-finite"),
     ("1-D observations", _edit(observations=lambda a: a[:, 0]), "observations must have 2 dimension(s)"),
     ("actions short a row", _edit(actions=lambda a: a[:-1]), "actions has"),
-    ("observations as bytes", _edit(observations=lambda a: np.array([b"%r" % row.tolist() for row in a])),
-     "observations must be numbers"),
+    (
+        "observations as bytes",
+        _edit(observations=lambda a: np.array([b"%r" % row.tolist() for row in a])),
+        "observations must be numbers",
+    ),
     ("flags not 0/1", _edit(terminated=lambda a: a.astype(np.int8) * 0 + 2), "terminated must hold booleans"),
-    ("no transitions", _edit(observations=lambda a: a[:0], actions=lambda a: a[:0],
-                             next_observations=lambda a: a[:0], next_known=lambda a: a[:0],
-                             terminated=lambda a: a[:0], truncated=lambda a: a[:0], source=lambda a: a[:0],
-                             rewards=lambda a: a[:0]), "at least one transition"),
+    (
+        "no transitions",
+        _edit(
+            observations=lambda a: a[:0],
+            actions=lambda a: a[:0],
+            next_observations=lambda a: a[:0],
+            next_known=lambda a: a[:0],
+            terminated=lambda a: a[:0],
+            truncated=lambda a: a[:0],
+            source=lambda a: a[:0],
+            rewards=lambda a: a[:0],
+        ),
+        "at least one transition",
+    ),
 ]
 
 #: files whose arrays are sound but do not fit the task they name: refused by the commands that run on
 #: a task (``uid demos info`` reads none: it shows a file of any task, one whose simulator is not installed too)
 MISFITS = [
-    ("observations wider than the task", _edit(observations=lambda a: np.c_[a, a],
-                                               next_observations=lambda a: np.c_[a, a]), f"fit task {TASK_ID}"),
+    (
+        "observations wider than the task",
+        _edit(observations=lambda a: np.c_[a, a], next_observations=lambda a: np.c_[a, a]),
+        f"fit task {TASK_ID}",
+    ),
     ("actions wider than the task", _edit(actions=lambda a: np.c_[a, a]), f"fit task {TASK_ID}"),
     ("HalfCheetah with 12 action values", _halfcheetah_with_wide_actions, "fit task HalfCheetah-v5"),
     ("unknown task", _edit(attr_task="NoSuchTask-v9"), "NoSuchTask-v9"),
@@ -132,13 +161,20 @@ COMMANDS = [
     ("train", lambda f, out: ["train", "--demos", str(f), "--preset", "fast", "--out", str(out)], True),
     ("demos info", lambda f, out: ["demos", "info", str(f)], False),
     ("demos check", lambda f, out: ["demos", "check", str(f)], True),
-    ("demos score", lambda f, out: ["demos", "score", str(f), "--by", "bc-likelihood", "--steps", "20",
-                                    "--out", str(out)], True),
+    (
+        "demos score",
+        lambda f, out: ["demos", "score", str(f), "--by", "bc-likelihood", "--steps", "20", "--out", str(out)],
+        True,
+    ),
 ]
 
-CASES = [pytest.param(make, says, args, id=f"{name}-{command}")
-         for rows, tasks_only in ((BAD_FILES, False), (MISFITS, True)) for name, make, says in rows
-         for command, args, on_task in COMMANDS if on_task or not tasks_only]
+CASES = [
+    pytest.param(make, says, args, id=f"{name}-{command}")
+    for rows, tasks_only in ((BAD_FILES, False), (MISFITS, True))
+    for name, make, says in rows
+    for command, args, on_task in COMMANDS
+    if on_task or not tasks_only
+]
 
 
 def _tree(folder: Path) -> dict[str, tuple[int, int]]:

@@ -157,8 +157,16 @@ def test_bcnd_weights_expert_pairs_above_noisy_ones():
         w = bcnd_weights(members, train.observations, train.actions)
         ratios.append(w[is_expert].mean() / w[~is_expert].mean())
 
-    members, info = fit_bcnd(lambda: GaussianPolicy(2, 2, (32, 32)), train.observations, train.actions,
-                             ensemble=3, iterations=3, steps_per_iteration=300, seed=0, callback=record)
+    members, info = fit_bcnd(
+        lambda: GaussianPolicy(2, 2, (32, 32)),
+        train.observations,
+        train.actions,
+        ensemble=3,
+        iterations=3,
+        steps_per_iteration=300,
+        seed=0,
+        callback=record,
+    )
     w = info["weights"]
     assert len(members) == 3 and w.shape == (train.n,) and w.mean() == pytest.approx(1.0)
     assert [h["round"] for h in info["history"]] == [1.0, 2.0, 3.0]

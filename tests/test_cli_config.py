@@ -29,13 +29,16 @@ def test_every_field_is_an_option_with_its_help():
     assert "--disc-lr" in res.output and "--gae-lambda" in res.output and "--wgail-beta" in res.output
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--method", "gail", "--divergence", "kl"], "uid-f"),
-    (["--method", "gail", "--alpha", "0.5"], "uid-gail"),
-    (["--method", "bc", "--disc-lr", "0.1"], "gail"),
-    (["--method", "gail", "--learner", "ppo", "--max-kl", "0.02"], "trpo"),
-    (["--method", "uid-gail", "--wgail-beta", "2"], "wgail"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--method", "gail", "--divergence", "kl"], "uid-f"),
+        (["--method", "gail", "--alpha", "0.5"], "uid-gail"),
+        (["--method", "bc", "--disc-lr", "0.1"], "gail"),
+        (["--method", "gail", "--learner", "ppo", "--max-kl", "0.02"], "trpo"),
+        (["--method", "uid-gail", "--wgail-beta", "2"], "wgail"),
+    ],
+)
 def test_a_setting_the_method_does_not_read_is_an_error(tmp_path, args, message):
     res = runner.invoke(app, ["train", "--out", str(tmp_path / "r"), *args])
     assert res.exit_code == 2, res.output
@@ -72,9 +75,25 @@ def test_hidden_and_env_kwargs_parse(tmp_path, monkeypatch):
     import uidil.algorithms.run as run_mod
 
     monkeypatch.setattr(run_mod, "train_run", fake_train_run)
-    res = runner.invoke(app, ["train", "--out", str(tmp_path / "r"), "--demos", "d.h5", "--hidden", "64,32",
-                              "--env-kwarg", "max_episode_steps=300", "--disc-lr", "0.001", "--preset", "fast",
-                              "--quiet"])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--out",
+            str(tmp_path / "r"),
+            "--demos",
+            "d.h5",
+            "--hidden",
+            "64,32",
+            "--env-kwarg",
+            "max_episode_steps=300",
+            "--disc-lr",
+            "0.001",
+            "--preset",
+            "fast",
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     cfg = seen["cfg"]
     assert cfg.hidden == (64, 32) and cfg.disc_lr == 0.001
@@ -90,16 +109,36 @@ def test_the_task_comes_from_the_demonstration_file(tmp_path):
     from uidil.data import Demonstrations, save
 
     n = 20
-    demos = Demonstrations(observations=np.zeros((n, 17), np.float32), actions=np.zeros((n, 6), np.float32),
-                           next_observations=np.zeros((n, 17), np.float32), next_known=np.ones(n, bool),
-                           terminated=np.zeros(n, bool), truncated=np.eye(1, n, n - 1, dtype=bool)[0],
-                           task="Walker2d-v5")
+    demos = Demonstrations(
+        observations=np.zeros((n, 17), np.float32),
+        actions=np.zeros((n, 6), np.float32),
+        next_observations=np.zeros((n, 17), np.float32),
+        next_known=np.ones(n, bool),
+        terminated=np.zeros(n, bool),
+        truncated=np.eye(1, n, n - 1, dtype=bool)[0],
+        task="Walker2d-v5",
+    )
     path = save(demos, tmp_path / "walker.h5")
-    res = runner.invoke(app, ["train", "--demos", str(path), "--task", "HalfCheetah-v5", "--preset", "fast",
-                              "--out", str(tmp_path / "r"), "--quiet"])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--demos",
+            str(path),
+            "--task",
+            "HalfCheetah-v5",
+            "--preset",
+            "fast",
+            "--out",
+            str(tmp_path / "r"),
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 2 and "Walker2d-v5" in res.output and "HalfCheetah-v5" in res.output
     assert not (tmp_path / "r").exists()
-    res = runner.invoke(app, ["train", "--demos", str(path), "--preset", "fast", "--mixing", "all",
-                              "--out", str(tmp_path / "r"), "--quiet"])
+    res = runner.invoke(
+        app,
+        ["train", "--demos", str(path), "--preset", "fast", "--mixing", "all", "--out", str(tmp_path / "r"), "--quiet"],
+    )
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "r" / "config.json").read_text())["task"] == "Walker2d-v5"

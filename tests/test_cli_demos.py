@@ -20,7 +20,9 @@ runner = CliRunner()
 def d2() -> list[str]:
     files = sorted(DATA.glob("TRAJ_h5_D2/HalfCheetah-v2/*.h5"))
     if not files:
-        pytest.skip(f"real demonstration files not found under {DATA} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)")
+        pytest.skip(
+            f"real demonstration files not found under {DATA} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)"
+        )
     return [str(f) for f in files]
 
 
@@ -117,7 +119,9 @@ def test_import_refuses_files_of_another_task_with_the_same_sizes(tmp_path, d2):
 
     out = tmp_path / "w.h5"
     res = runner.invoke(app, ["import", d2[2], "--task", "Walker2d-v5", "--out", str(out)])
-    assert res.exit_code == 2 and "not demonstrations of Walker2d-v5" in res.output and "--skip-replay-check" in res.output
+    assert (
+        res.exit_code == 2 and "not demonstrations of Walker2d-v5" in res.output and "--skip-replay-check" in res.output
+    )
     assert not out.exists()
     res = runner.invoke(app, ["import", d2[2], "--task", "Walker2d-v5", "--out", str(out), "--skip-replay-check"])
     assert res.exit_code == 0 and out.exists()  # asked for: written as given
@@ -158,14 +162,16 @@ def test_fetch_downloads_and_checks_every_file_by_checksum(tmp_path):
     shutil.copytree(DATA, mirror)
     first = next(iter(UID_OFFICIAL))
     (mirror / first).write_bytes((mirror / first).read_bytes()[:-1] + b"\0")
-    res = runner.invoke(app, ["fetch", "uid-official", "--out", str(tmp_path / "bad"), "--base-url",
-                              mirror.as_uri() + "/"])
+    res = runner.invoke(
+        app, ["fetch", "uid-official", "--out", str(tmp_path / "bad"), "--base-url", mirror.as_uri() + "/"]
+    )
     assert res.exit_code == 2 and "not the published file" in res.output
     assert not (tmp_path / "bad" / first).exists() and not list((tmp_path / "bad").rglob("*.part"))
 
 
 def test_fetch_without_a_network_says_what_to_do_in_one_line(tmp_path):
-    res = runner.invoke(app, ["fetch", "uid-official", "--out", str(tmp_path / "x"), "--base-url",
-                              "http://127.0.0.1:9/imitation_data/"])
+    res = runner.invoke(
+        app, ["fetch", "uid-official", "--out", str(tmp_path / "x"), "--base-url", "http://127.0.0.1:9/imitation_data/"]
+    )
     assert res.exit_code == 2 and "cannot download" in res.output and "by hand" in res.output
     assert "Traceback" not in res.output

@@ -55,8 +55,9 @@ GAINS = (0.0, 0.3, 1.0, 2.0, 10.0)
 def expert_dir(tmp_path_factory):
     """Checkpoints of growing gain at steps 1000..5000 with their real mean-action returns."""
     path = tmp_path_factory.mktemp("expert")
-    write_expert_folder(path, TASK_ID, [(toy_policy(g), 1000 * (k + 1), mean_return(toy_policy(g)))
-                                        for k, g in enumerate(GAINS)])
+    write_expert_folder(
+        path, TASK_ID, [(toy_policy(g), 1000 * (k + 1), mean_return(toy_policy(g))) for k, g in enumerate(GAINS)]
+    )
     return path
 
 
@@ -125,8 +126,9 @@ def test_collect_episodes_whole_episodes_unclipped():
     inside = ~demos.dones
     np.testing.assert_array_equal(demos.next_observations[inside], demos.observations[1:][inside[:-1]])
     # the simulator received clipped actions: each step moves by 0.1 * clip(a)
-    np.testing.assert_allclose(demos.next_observations - demos.observations,
-                               0.1 * np.clip(demos.actions, -1, 1), atol=1e-5)
+    np.testing.assert_allclose(
+        demos.next_observations - demos.observations, 0.1 * np.clip(demos.actions, -1, 1), atol=1e-5
+    )
     np.testing.assert_allclose(demos.rewards, -np.linalg.norm(demos.next_observations, axis=1), rtol=1e-5)
     q = demos.metadata["quality"]["fast"]
     assert q["episodes"] == 3 and q["transitions"] == 150
@@ -182,16 +184,23 @@ def test_d2_returns_fall_with_xi_and_report(d2_paper):
 
 def test_choose_checkpoints_by_fraction(tmp_path):
     returns = [100.0, 400.0, 1000.0, 2000.0, 3000.0, 5000.0]
-    ex = write_expert_folder(tmp_path / "pos", TASK_ID, [(toy_policy(1.0), 10 * (k + 1), r)
-                                                         for k, r in enumerate(returns)])
+    ex = write_expert_folder(
+        tmp_path / "pos", TASK_ID, [(toy_policy(1.0), 10 * (k + 1), r) for k, r in enumerate(returns)]
+    )
     # targets 500, 1750, 3000 (fractions of the final 5000)
     picked = choose_checkpoints(ex, (0.6, 0.1, 0.35))
-    assert [(c.eval_return, f, t) for c, f, t in picked] == [(400.0, 0.1, 500.0), (2000.0, 0.35, 1750.0),
-                                                            (3000.0, 0.6, 3000.0)]
+    assert [(c.eval_return, f, t) for c, f, t in picked] == [
+        (400.0, 0.1, 500.0),
+        (2000.0, 0.35, 1750.0),
+        (3000.0, 0.6, 3000.0),
+    ]
     # one checkpoint is not picked twice: both targets are nearest to 100, the second gets 400
     assert [c.eval_return for c, _, _ in choose_checkpoints(ex, (0.0, 0.01))] == [100.0, 400.0]
-    neg = write_expert_folder(tmp_path / "neg", TASK_ID, [(toy_policy(1.0), k + 1, r) for k, r in
-                                                          enumerate([-40.0, -30.0, -25.0, -20.0, -15.0, -10.0])])
+    neg = write_expert_folder(
+        tmp_path / "neg",
+        TASK_ID,
+        [(toy_policy(1.0), k + 1, r) for k, r in enumerate([-40.0, -30.0, -25.0, -20.0, -15.0, -10.0])],
+    )
     with pytest.raises(UidError, match="baseline 'lowest'"):
         choose_checkpoints(neg)
     # from the lowest (-40): targets -37, -29.5, -22
@@ -236,8 +245,10 @@ def test_ratio_mix_is_exact(d2_paper, ratio):
     assert max(others) - min(others) <= 1  # split equally, to one transition
     assert mixed.dones[-1] and not (mixed.terminated & mixed.truncated).any()
     # every row is a row of the input, with its recorded next observation
-    key = lambda d: {tuple(np.round(np.r_[o, a, n], 5)) for o, a, n in  # noqa: E731
-                     zip(d.observations, d.actions, d.next_observations)}
+    key = lambda d: {
+        tuple(np.round(np.r_[o, a, n], 5))
+        for o, a, n in zip(d.observations, d.actions, d.next_observations)  # noqa: E731
+    }
     assert key(mixed) <= key(d2_paper)
     by_total = ratio_mix(d2_paper, "optimal", ratio, total=100 * (1 + ratio))
     assert np.bincount(by_total.source)[0] == 100 and by_total.n == 100 * (1 + ratio)
@@ -288,8 +299,27 @@ def test_share_mix_is_exact(d2_paper):
 
 def test_cli_collect_info_mix(tmp_path, expert_dir):
     d2 = tmp_path / "d2.h5"
-    res = runner.invoke(app, ["collect", str(expert_dir), "--kind", "d2", "--out", str(d2), "--transitions", "200",
-                              "--noise", "0.25", "--noise", "0.6", "--noise-model", "authors", "--seed", "4"])
+    res = runner.invoke(
+        app,
+        [
+            "collect",
+            str(expert_dir),
+            "--kind",
+            "d2",
+            "--out",
+            str(d2),
+            "--transitions",
+            "200",
+            "--noise",
+            "0.25",
+            "--noise",
+            "0.6",
+            "--noise-model",
+            "authors",
+            "--seed",
+            "4",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "600 transitions" in res.stdout.splitlines()[0]
     assert load(d2).source_names == ("optimal", "xi0.25", "xi0.60")
@@ -299,20 +329,51 @@ def test_cli_collect_info_mix(tmp_path, expert_dir):
     assert "sample + N(0, 0.6^2)" in res.stdout and "total" in res.stdout
 
     d1 = tmp_path / "d1.h5"
-    res = runner.invoke(app, ["collect", str(expert_dir), "--kind", "d1", "--out", str(d1), "--transitions", "50",
-                              "--checkpoint", "1000", "--checkpoint", "checkpoints/step_3000.pt", "--quiet"])
+    res = runner.invoke(
+        app,
+        [
+            "collect",
+            str(expert_dir),
+            "--kind",
+            "d1",
+            "--out",
+            str(d1),
+            "--transitions",
+            "50",
+            "--checkpoint",
+            "1000",
+            "--checkpoint",
+            "checkpoints/step_3000.pt",
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert load(d1).source_names == ("optimal", "step3000", "step1000") and "ckpt step" in res.stdout
 
     mixed = tmp_path / "mixed.h5"
-    res = runner.invoke(app, ["mix", str(d2), "--optimal", "optimal", "--ratio", "2", "--per-optimal", "100",
-                              "--out", str(mixed)])
+    res = runner.invoke(
+        app, ["mix", str(d2), "--optimal", "optimal", "--ratio", "2", "--per-optimal", "100", "--out", str(mixed)]
+    )
     assert res.exit_code == 0, res.output
     assert "optimal 100, xi0.25 100, xi0.60 100" in res.stdout.splitlines()[0]
     m = load(mixed)
     assert np.bincount(m.source).tolist() == [100, 100, 100] and "quality" in m.metadata
-    res = runner.invoke(app, ["mix", str(d2), "--share", "optimal=1/4", "--share", "xi0.60=0.75", "--total", "200",
-                              "--out", str(mixed), "--overwrite"])
+    res = runner.invoke(
+        app,
+        [
+            "mix",
+            str(d2),
+            "--share",
+            "optimal=1/4",
+            "--share",
+            "xi0.60=0.75",
+            "--total",
+            "200",
+            "--out",
+            str(mixed),
+            "--overwrite",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert np.bincount(load(mixed).source).tolist() == [50, 150]
 
@@ -361,7 +422,11 @@ def test_without_labels_drops_the_quality_report():
     from uidil.envs.toy import scripted_demos
 
     d = Demonstrations.concatenate([scripted_demos(1, 0.0, name="a"), scripted_demos(1, 1.0, name="b")])
-    d = Demonstrations(**{**d.__dict__, "metadata": {**d.metadata, "quality": {"a": {"mean_return": 1.0}},
-                                                     "collection": {"noise": [0.0, 1.0]}}})
+    d = Demonstrations(
+        **{
+            **d.__dict__,
+            "metadata": {**d.metadata, "quality": {"a": {"mean_return": 1.0}}, "collection": {"noise": [0.0, 1.0]}},
+        }
+    )
     stripped = d.without_labels()
     assert not set(stripped.metadata) & {"sources", "quality", "collection", "mixing"}

@@ -90,8 +90,9 @@ def test_icgail_prior_and_reward():
     assert icgail_prior(np.array([0.8, 0.2]), lower_bound=0.7) == pytest.approx(0.7)
     assert icgail_prior(np.array([1.0, 0.8]), lower_bound=0.7) == pytest.approx(0.9)
     # -log(1 - D)
-    np.testing.assert_allclose(icgail_reward(torch.tensor([0.0, 2.0])).numpy(),
-                               [-math.log(0.5), -math.log(1 - sig(2.0))], rtol=1e-6)
+    np.testing.assert_allclose(
+        icgail_reward(torch.tensor([0.0, 2.0])).numpy(), [-math.log(0.5), -math.log(1 - sig(2.0))], rtol=1e-6
+    )
 
 
 # --- the semi-conf risk -----------------------------------------------------------------------
@@ -103,8 +104,9 @@ Z_L, R_L, Z_U, BETA = torch.tensor([0.0, 2.0]), torch.tensor([0.9, 0.3]), torch.
 def test_semi_conf_risk_negative_side_by_hand():
     # E_c[r l(g)] + E_c[(1 - beta - r) l(-g)] + beta E_u[l(-g)]
     pos = (0.9 * ell(0.0) + 0.3 * ell(2.0)) / 2
-    neg = ((1 - BETA - 0.9) * ell(-0.0) + (1 - BETA - 0.3) * ell(-2.0)) / 2 \
-        + BETA * (ell(1.0) + ell(-1.0) + ell(0.0)) / 3
+    neg = ((1 - BETA - 0.9) * ell(-0.0) + (1 - BETA - 0.3) * ell(-2.0)) / 2 + BETA * (
+        ell(1.0) + ell(-1.0) + ell(0.0)
+    ) / 3
     assert neg > 0  # so the non-negative correction is inactive here
     for nonneg in (True, False):
         risk = semi_conf_risk(Z_L, R_L, Z_U, BETA, nonnegative=nonneg)
@@ -154,11 +156,13 @@ def test_semi_conf_risk_rejects_bad_input():
 
 @pytest.fixture(scope="module")
 def three_sources() -> Demonstrations:
-    return Demonstrations.concatenate([
-        scripted_demos(6, 0.0, seed=1, name="expert"),
-        scripted_demos(6, 0.5, seed=2, name="mid"),
-        scripted_demos(6, 1.5, seed=3, name="bad"),
-    ])
+    return Demonstrations.concatenate(
+        [
+            scripted_demos(6, 0.0, seed=1, name="expert"),
+            scripted_demos(6, 0.5, seed=2, name="mid"),
+            scripted_demos(6, 1.5, seed=3, name="bad"),
+        ]
+    )
 
 
 def test_label_confidence_fraction_values_and_determinism(three_sources):
@@ -200,15 +204,14 @@ def test_label_confidence_single_source_is_all_ones():
 # --- the SC classifier ------------------------------------------------------------------------
 
 
-
-
 def _inputs(demos: Demonstrations) -> np.ndarray:
     return np.concatenate([demos.observations, demos.actions], 1)
 
 
 def test_confidence_classifier_separates_expert_from_noisy(one_thread):
-    demos = Demonstrations.concatenate([scripted_demos(10, 0.0, seed=1, name="expert"),
-                                        scripted_demos(10, 1.0, seed=2, name="noisy")])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(10, 0.0, seed=1, name="expert"), scripted_demos(10, 1.0, seed=2, name="noisy")]
+    )
     x = _inputs(demos)
     conf = confidence_weights(demos, x, fraction=0.2, seed=0, hidden=(64, 64), steps=600)
     lab, known, unl = label_confidence(demos, 0.2, seed=0)

@@ -27,7 +27,9 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "uid-off
 def real(pattern: str) -> list[Path]:
     files = sorted(DATA.glob(pattern))
     if not files:
-        pytest.skip(f"real demonstration files not found under {DATA} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)")
+        pytest.skip(
+            f"real demonstration files not found under {DATA} (get them: uid demos fetch uid-official --out ../shared/data/uid-official)"
+        )
     return files
 
 
@@ -111,7 +113,10 @@ def test_source_defaults_and_no_rewards():
         (dict(actions=np.ones((4, 2))), "actions has 4 rows"),
         (dict(next_observations=np.ones((5, 2))), "next_observations has shape"),
         (dict(observations=np.ones(5)), "observations must have 2 dimension"),
-        (dict(observations=np.ones((0, 3)), actions=np.ones((0, 2)), next_observations=np.ones((0, 3))), "at least one"),
+        (
+            dict(observations=np.ones((0, 3)), actions=np.ones((0, 2)), next_observations=np.ones((0, 3))),
+            "at least one",
+        ),
         (dict(terminated=np.ones(4, bool)), r"terminated must have shape \(5,\)"),
         (dict(terminated=np.array([0, 0, 2, 0, 0])), "booleans"),
         (dict(rewards=np.ones(4)), "rewards must have shape"),
@@ -408,8 +413,9 @@ def test_shipped_sets_by_name_on_the_command_line_and_in_python(tmp_path, monkey
     res = runner.invoke(app, ["demos", "info", "halfcheetah-v5-d2"])
     assert res.exit_code == 0, res.output
     assert "HalfCheetah-v5" in res.output
-    res = runner.invoke(app, ["train", "--method", "bc", "--demos", "halfcheetah-v5-d2", "--preset", "fast",
-                              "--out", "run", "--quiet"])
+    res = runner.invoke(
+        app, ["train", "--method", "bc", "--demos", "halfcheetah-v5-d2", "--preset", "fast", "--out", "run", "--quiet"]
+    )
     assert res.exit_code == 0, res.output
     assert uidil.load_demonstrations("halfcheetah-v5-d1").task == "HalfCheetah-v5"
     res = runner.invoke(app, ["demos", "info", "halfcheetah-v5-d3"])

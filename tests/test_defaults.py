@@ -52,7 +52,8 @@ def test_runs_stored_before_the_change_read_as_what_they_used():
 
 def test_sweep_plans_record_the_defaults_as_values(tmp_path):
     p = tmp_path / "s.toml"
-    p.write_text(textwrap.dedent("""
+    p.write_text(
+        textwrap.dedent("""
         tasks = ["HalfCheetah-v5"]
         methods = ["gail", "uid-gail", "wail", "pu-gail"]
         seeds = [0]
@@ -61,7 +62,8 @@ def test_sweep_plans_record_the_defaults_as_values(tmp_path):
         critic_bound = 5       # an int where the field is a float: accepted as 5.0
         [demo_sets.D2]
         path = "demos.h5"
-    """))
+    """)
+    )
     runs = {r.config.method: r.config for r in load_spec(p).runs}
     assert runs["gail"].grad_penalty == runs["uid-gail"].grad_penalty == runs["wail"].grad_penalty == 10.0
     assert runs["uid-gail"].correction == "none" and runs["pu-gail"].correction == "nnpu"

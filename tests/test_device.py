@@ -17,8 +17,24 @@ CUDA = torch.cuda.is_available()
 
 
 def fast(tmp_path, name, *args):
-    return runner.invoke(app, ["train", "--method", "uid-gail", "--demos", DEMOS, "--preset", "fast", "--steps", "4000",
-                               "--quiet", "--out", str(tmp_path / name), *args])
+    return runner.invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "uid-gail",
+            "--demos",
+            DEMOS,
+            "--preset",
+            "fast",
+            "--steps",
+            "4000",
+            "--quiet",
+            "--out",
+            str(tmp_path / name),
+            *args,
+        ],
+    )
 
 
 def evals(run):
@@ -51,15 +67,30 @@ def test_auto_runs_and_equals_cpu_here(tmp_path):
 
 
 def test_offline_methods_do_not_read_it(tmp_path):
-    res = runner.invoke(app, ["train", "--method", "bc", "--demos", DEMOS, "--device", "auto", "--preset", "fast",
-                              "--out", str(tmp_path / "bc")])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "bc",
+            "--demos",
+            DEMOS,
+            "--device",
+            "auto",
+            "--preset",
+            "fast",
+            "--out",
+            str(tmp_path / "bc"),
+        ],
+    )
     assert res.exit_code == 2 and "does not read" in res.output
 
 
 def test_resume_may_change_the_device(tmp_path):
     assert fast(tmp_path, "r").exit_code == 0
-    res = runner.invoke(app, ["train", "--out", str(tmp_path / "r"), "--resume", "--steps", "6000", "--device", "auto",
-                              "--quiet"])
+    res = runner.invoke(
+        app, ["train", "--out", str(tmp_path / "r"), "--resume", "--steps", "6000", "--device", "auto", "--quiet"]
+    )
     assert res.exit_code == 0, res.output
 
 

@@ -16,7 +16,12 @@ def test_task_sizes_and_kwargs():
     assert task_spec("Ant-v4", {"use_contact_forces": False}).obs_dim == 27
     assert task_spec("HalfCheetah-v5", {"max_episode_steps": 50}).max_episode_steps == 50
     assert parse_env_kwargs(["a=1", "b=true", "c=0.5", "d=hello", "e=[1, 2]"]) == {
-        "a": 1, "b": True, "c": 0.5, "d": "hello", "e": [1, 2]}
+        "a": 1,
+        "b": True,
+        "c": 0.5,
+        "d": "hello",
+        "e": [1, 2],
+    }
     with pytest.raises(UidError, match="KEY=VALUE"):
         parse_env_kwargs(["oops"])
 
@@ -127,14 +132,40 @@ def test_direct_stepping_equals_gymnasium(task):
     assert ends["truncated"] + ends["terminated"] > 0
 
 
-@pytest.mark.parametrize("task, kwargs", [
-    ("HalfCheetah-v5", {"forward_reward_weight": 2.0, "ctrl_cost_weight": 0.3, "reset_noise_scale": 0.2,
-                        "exclude_current_positions_from_observation": False, "max_episode_steps": 100}),
-    ("Walker2d-v5", {"healthy_reward": 0.5, "healthy_z_range": [0.9, 2.0], "healthy_angle_range": (-0.5, 0.5),
-                     "ctrl_cost_weight": 0.01, "forward_reward_weight": 1.5, "max_episode_steps": 200}),
-    ("Walker2d-v5", {"terminate_when_unhealthy": False, "exclude_current_positions_from_observation": False,
-                     "max_episode_steps": 150}),
-])
+@pytest.mark.parametrize(
+    "task, kwargs",
+    [
+        (
+            "HalfCheetah-v5",
+            {
+                "forward_reward_weight": 2.0,
+                "ctrl_cost_weight": 0.3,
+                "reset_noise_scale": 0.2,
+                "exclude_current_positions_from_observation": False,
+                "max_episode_steps": 100,
+            },
+        ),
+        (
+            "Walker2d-v5",
+            {
+                "healthy_reward": 0.5,
+                "healthy_z_range": [0.9, 2.0],
+                "healthy_angle_range": (-0.5, 0.5),
+                "ctrl_cost_weight": 0.01,
+                "forward_reward_weight": 1.5,
+                "max_episode_steps": 200,
+            },
+        ),
+        (
+            "Walker2d-v5",
+            {
+                "terminate_when_unhealthy": False,
+                "exclude_current_positions_from_observation": False,
+                "max_episode_steps": 150,
+            },
+        ),
+    ],
+)
 def test_direct_stepping_equals_gymnasium_with_kwargs(task, kwargs):
     ends, _ = _compare_vec_envs(task, kwargs, 600, n=3, seed=11)
     assert ends["truncated"] + ends["terminated"] > 0
@@ -179,9 +210,15 @@ def test_direct_stepping_falls_back_to_gymnasium(monkeypatch):
     """Other tasks, unusual keyword arguments and UIDIL_DIRECT_STEP=0 step through gymnasium."""
     assert SerialVecEnv("HalfCheetah-v5", 1).direct and SerialVecEnv("Walker2d-v5", 1).direct
     assert SerialVecEnv("HalfCheetah-v5", 1, {"max_episode_steps": 50}).direct
-    for task, kwargs in [("Hopper-v5", None), ("HalfCheetah-v4", None), ("Walker2d-v4", None), (TASK_ID, None),
-                         ("HalfCheetah-v5", {"frame_skip": 2}), ("Walker2d-v5", {"frame_skip": 8}),
-                         ("HalfCheetah-v5", {"render_mode": "rgb_array"})]:
+    for task, kwargs in [
+        ("Hopper-v5", None),
+        ("HalfCheetah-v4", None),
+        ("Walker2d-v4", None),
+        (TASK_ID, None),
+        ("HalfCheetah-v5", {"frame_skip": 2}),
+        ("Walker2d-v5", {"frame_skip": 8}),
+        ("HalfCheetah-v5", {"render_mode": "rgb_array"}),
+    ]:
         assert not SerialVecEnv(task, 1, kwargs).direct, (task, kwargs)
     assert not SerialVecEnv("HalfCheetah-v5", 1, direct=False).direct
     monkeypatch.setenv("UIDIL_DIRECT_STEP", "0")
@@ -205,8 +242,16 @@ def test_collector_direct_equals_gymnasium_in_workers():
     actor = NumpyActor(pol)
     outs = []
     for direct in (True, False):
-        with Collector("HalfCheetah-v5", 4, 30, eval_episodes=2, env_kwargs={"max_episode_steps": 40}, seed=2,
-                       num_workers=2, direct=direct) as col:
+        with Collector(
+            "HalfCheetah-v5",
+            4,
+            30,
+            eval_episodes=2,
+            env_kwargs={"max_episode_steps": 40},
+            seed=2,
+            num_workers=2,
+            direct=direct,
+        ) as col:
             a, ep_a = col.collect(actor)
             b, ep_b = col.collect(actor)
             ev = col.evaluate(actor)

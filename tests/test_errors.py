@@ -23,20 +23,24 @@ def test_a_method_in_capitals_is_refused_with_its_lower_case_name(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("fields, message", [
-    ({"grad_penalty": float("nan")}, "--grad-penalty must be a finite number"),
-    ({"gamma": 2.0}, r"--gamma must be in \[0, 1\]"),
-    ({"max_kl": -1.0}, "--max-kl must be > 0"),
-    ({"batch_size": 0}, "--batch-size must be >= 1"),
-    ({"num_envs": 0}, "--num-envs must be >= 1"),
-    ({"disc_lr": float("nan")}, "--disc-lr must be a finite number"),
-    ({"seed": 99999999999999999999999}, "--seed must be in"),
-    ({"torch_threads": 100000}, "--torch-threads must be in"),
-    ({"alpha": "0.7"}, "--alpha must be a number"),
-    ({"keep_share": 0.0}, r"--keep-share must be in \(0, 1\]"),
-])
-def test_every_number_is_checked_against_its_fields_range_before_anything_is_written(d2_demos, tmp_path, fields,
-                                                                                    message):
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"grad_penalty": float("nan")}, "--grad-penalty must be a finite number"),
+        ({"gamma": 2.0}, r"--gamma must be in \[0, 1\]"),
+        ({"max_kl": -1.0}, "--max-kl must be > 0"),
+        ({"batch_size": 0}, "--batch-size must be >= 1"),
+        ({"num_envs": 0}, "--num-envs must be >= 1"),
+        ({"disc_lr": float("nan")}, "--disc-lr must be a finite number"),
+        ({"seed": 99999999999999999999999}, "--seed must be in"),
+        ({"torch_threads": 100000}, "--torch-threads must be in"),
+        ({"alpha": "0.7"}, "--alpha must be a number"),
+        ({"keep_share": 0.0}, r"--keep-share must be in \(0, 1\]"),
+    ],
+)
+def test_every_number_is_checked_against_its_fields_range_before_anything_is_written(
+    d2_demos, tmp_path, fields, message
+):
     """Issue 26: these ran (or crashed inside torch, or wrote invalid JSON) before the ranges were declared."""
     from uidil.algorithms.run import train_run
     from uidil.config import TrainConfig
@@ -48,9 +52,14 @@ def test_every_number_is_checked_against_its_fields_range_before_anything_is_wri
     assert not (tmp_path / "run").exists()
 
 
-@pytest.mark.parametrize("args, message", [(["--batch-size", "0"], "--batch-size must be >= 1"),
-                                           (["--num-envs", "0"], "--num-envs must be >= 1"),
-                                           (["--grad-penalty", "nan"], "--grad-penalty must be a finite number")])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--batch-size", "0"], "--batch-size must be >= 1"),
+        (["--num-envs", "0"], "--num-envs must be >= 1"),
+        (["--grad-penalty", "nan"], "--grad-penalty must be a finite number"),
+    ],
+)
 def test_the_command_line_refuses_out_of_range_numbers_in_one_line(d2_demos, tmp_path, args, message):
     from tests.test_train import uid
 
@@ -70,8 +79,11 @@ def test_a_non_finite_env_kwarg_is_refused_before_anything_is_written(tmp_path, 
     import uidil
 
     with pytest.raises(UidError, match="finite numbers"):
-        uidil.train(TrainConfig.from_preset("fast", method="bc", env_kwargs={"ctrl_cost_weight": float("nan")},
-                                            out=str(tmp_path / "r")))
+        uidil.train(
+            TrainConfig.from_preset(
+                "fast", method="bc", env_kwargs={"ctrl_cost_weight": float("nan")}, out=str(tmp_path / "r")
+            )
+        )
     assert not (tmp_path / "r").exists()
 
 
@@ -87,8 +99,12 @@ def test_a_start_that_fails_after_writing_its_configuration_leaves_nothing_that_
 
     def demos(n: int):
         path = tmp_path / f"d{n}.h5"
-        save(Demonstrations.from_arrays(rng.normal(size=(n, 17)), rng.uniform(-1, 1, (n, 6)), task="HalfCheetah-v5",
-                                        episode_ends=[n - 1]), path)
+        save(
+            Demonstrations.from_arrays(
+                rng.normal(size=(n, 17)), rng.uniform(-1, 1, (n, 6)), task="HalfCheetah-v5", episode_ends=[n - 1]
+            ),
+            path,
+        )
         return str(path)
 
     out = tmp_path / "run"
@@ -119,8 +135,21 @@ def test_out_on_a_read_only_file_system_is_one_error_line(tmp_path):
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", str(ro)], capture_output=True).returncode:
         pytest.skip("cannot mount a read-only tmpfs here (needs root)")
     try:
-        res = runner.invoke(app, ["train", "--task", TASK_ID, "--demos", str(tmp_path / "toy.h5"), "--preset",
-                                       "fast", "--quiet", "--out", str(ro / "run")])
+        res = runner.invoke(
+            app,
+            [
+                "train",
+                "--task",
+                TASK_ID,
+                "--demos",
+                str(tmp_path / "toy.h5"),
+                "--preset",
+                "fast",
+                "--quiet",
+                "--out",
+                str(ro / "run"),
+            ],
+        )
     finally:
         subprocess.run(["umount", "-l", str(ro)], capture_output=True)
     assert res.exit_code == 2 and res.output.startswith("error:") and "Read-only file system" in res.output, res.output

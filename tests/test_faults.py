@@ -96,8 +96,12 @@ def test_writers_killed_mid_write_never_leave_a_file_that_reads_back_wrong(tmp_p
     rounds = 0
     while rounds < 4 or (cut == 0 and rounds < 30):  # 4 kills, more until one lands inside a write
         rounds += 1
-        proc = subprocess.Popen([sys.executable, "-c", WRITER, str(tmp_path), str(version)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-c", WRITER, str(tmp_path), str(version)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         first = proc.stdout.readline()  # one whole round written, so every file exists from then on
         assert first.strip(), proc.stderr.read()
         time.sleep(rng.uniform(0.0, 0.6))
@@ -134,21 +138,24 @@ def test_a_write_that_fills_the_disk_says_so_and_leaves_the_old_file(tmp_path, m
 
 @pytest.fixture
 def toy_demos(tmp_path) -> Path:
-    demos = Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
-                                        scripted_demos(4, 1.0, seed=2, name="noisy")])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(4, 0.0, seed=1, name="expert"), scripted_demos(4, 1.0, seed=2, name="noisy")]
+    )
     return save(demos, tmp_path / "toy.h5")
 
 
 def _spec(folder: Path, seeds: list[int], demos: Path) -> Path:
     p = folder / f"spec{len(seeds)}.toml"
-    p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = {seeds}\n'
-                 f'[demo_sets.toy]\npath = "{demos}"\n')
+    p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = {seeds}\n[demo_sets.toy]\npath = "{demos}"\n')
     return p
 
 
 def _digest(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.md5(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.md5(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_a_full_disk_fails_the_new_run_cleanly_and_touches_no_finished_run(tmp_path, toy_demos):
@@ -190,10 +197,12 @@ def test_a_runs_error_line_is_reported_over_a_library_traceback_printed_after_it
     from uidil.experiments.sweep import _last_lines
 
     log = tmp_path / "log.txt"
-    log.write_text("gail seed 1: start\n"
-                   "error: no space left on the device: free some space, then run the same command again\n"
-                   "Exception in thread Thread-1:\nTraceback (most recent call last):\n"
-                   "  File \"gfile.py\", line 171, in _write\nOSError: [Errno 28] No space left on device\n")
+    log.write_text(
+        "gail seed 1: start\n"
+        "error: no space left on the device: free some space, then run the same command again\n"
+        "Exception in thread Thread-1:\nTraceback (most recent call last):\n"
+        '  File "gfile.py", line 171, in _write\nOSError: [Errno 28] No space left on device\n'
+    )
     assert _last_lines(log).startswith("error: no space left on the device")
     log.write_text("step 10\nTraceback (most recent call last):\nValueError: bad\n")
     assert _last_lines(log) == "ValueError: bad"
@@ -216,8 +225,9 @@ def test_a_sweep_whose_status_file_cannot_be_written_keeps_going(tmp_path, toy_d
     monkeypatch.setattr(sweep_mod, "atomic_write_text", write)
 
     be = ScriptedBackend(lambda name: name.endswith("seed1"), "exit code 2: error: no space left on the device")
-    states = {s.name.rsplit("/", 1)[1]: s for s in sweep_mod.run_sweep(spec, tmp_path / "sw", be, retries=1,
-                                                                         poll_seconds=0)}
+    states = {
+        s.name.rsplit("/", 1)[1]: s for s in sweep_mod.run_sweep(spec, tmp_path / "sw", be, retries=1, poll_seconds=0)
+    }
     assert states["seed0"].state == "done"
     assert states["seed1"].state == "failed" and "no space" in states["seed1"].error
     assert sorted(be.attempts.values()) == [1, 2]
@@ -235,19 +245,26 @@ def test_a_worker_killed_as_by_the_oom_killer_is_retried_and_resumes(tmp_path, t
 
     def spec(seeds: list[int], name: str) -> Path:
         p = tmp_path / name
-        p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = {seeds}\nsteps = 16000\n'
-                     f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE)
+        p.write_text(
+            f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = {seeds}\nsteps = 16000\n'
+            f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE
+        )
         return p
 
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     assert runner.invoke(app, ["sweep", str(spec([0], "one.toml")), "--out", str(whole)]).exit_code == 0
-    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(spec([0, 1], "two.toml")), "--out",
-                             str(killed)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uidil.cli", "sweep", str(spec([0, 1], "two.toml")), "--out", str(killed)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         name = next(n for n in read_plan(whole))
         run = killed / name
         killed_pids: list[int] = []
+
         def worker_pid() -> int:
             try:
                 return int(json.loads((run / LOCK).read_text())["pid"])
@@ -280,8 +297,10 @@ def test_a_signal_to_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(t
 
     def spec(seeds: list[int], name: str) -> Path:
         p = tmp_path / name
-        p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = {seeds}\nsteps = 16000\n'
-                     f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE)
+        p.write_text(
+            f'tasks = ["{TASK_ID}"]\nmethods = ["uid-gail"]\nseeds = {seeds}\nsteps = 16000\n'
+            f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE
+        )
         return p
 
     background = how.startswith("SIGINT")
@@ -291,9 +310,14 @@ def test_a_signal_to_a_sweep_checkpoints_its_run_and_the_next_sweep_resumes_it(t
     name = next(iter(read_plan(whole)))
     two = spec([0, 1], "two.toml")
     ignore = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if background else None
-    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(two), "--out", str(stopped)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
-                            preexec_fn=ignore)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uidil.cli", "sweep", str(two), "--out", str(stopped)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        preexec_fn=ignore,
+    )
     try:
         wait_for_step(stopped / name, 4000, 14000, proc)
         os.killpg(proc.pid, sig)
@@ -320,10 +344,32 @@ def test_environment_workers_die_with_a_killed_run(d2_demos, tmp_path):
     import time
 
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "train", "--demos", str(d2_demos), "--method",
-                             "gail", "--steps", "200000", "--batch-size", "1000", "--num-envs", "4",
-                             "--num-workers", "2", "--out", str(out), "--quiet"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uidil.cli",
+            "train",
+            "--demos",
+            str(d2_demos),
+            "--method",
+            "gail",
+            "--steps",
+            "200000",
+            "--batch-size",
+            "1000",
+            "--num-envs",
+            "4",
+            "--num-workers",
+            "2",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     children: list[int] = []
     deadline = time.time() + 60
     while time.time() < deadline and len(children) < 2:
@@ -340,7 +386,9 @@ def test_environment_workers_die_with_a_killed_run(d2_demos, tmp_path):
     alive = children
     while alive and time.time() < deadline:
         time.sleep(0.1)
-        alive = [c for c in children if os.path.exists(f"/proc/{c}") and "Z" not in open(f"/proc/{c}/stat").read().split()[2]]
+        alive = [
+            c for c in children if os.path.exists(f"/proc/{c}") and "Z" not in open(f"/proc/{c}/stat").read().split()[2]
+        ]
     assert not alive, f"workers {alive} outlived their run"
 
 
@@ -349,10 +397,16 @@ def test_a_run_dies_with_a_sweep_driver_killed_in_its_first_second(tmp_path, toy
     signal handlers) left the worker training to the end as an orphan. The driver's child gets SIGTERM from the
     kernel when the driver dies (set before the worker's slow imports), whenever that is."""
     p = tmp_path / "spec.toml"
-    p.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = [0]\nsteps = 400000\n'
-                 f'[demo_sets.toy]\npath = "{toy_demos}"\n')
-    proc = subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(p), "--out", str(tmp_path / "sweep")],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    p.write_text(
+        f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = [0]\nsteps = 400000\n'
+        f'[demo_sets.toy]\npath = "{toy_demos}"\n'
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uidil.cli", "sweep", str(p), "--out", str(tmp_path / "sweep")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     children: list[int] = []
     deadline = time.time() + 60
     while time.time() < deadline and not children:

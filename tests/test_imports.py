@@ -67,8 +67,9 @@ def module_graph() -> dict[str, set[str]]:
                     deps.update(filter(None, (resolve(a.name) for a in node.names if a.name.startswith("uidil"))))
                 elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("uidil"):
                     for a in node.names:
-                        deps.add(f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in mods
-                                 else resolve(node.module))
+                        deps.add(
+                            f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in mods else resolve(node.module)
+                        )
                 if isinstance(node, (ast.If, ast.Try, ast.With)):
                     visit([c for c in ast.iter_child_nodes(node) if isinstance(c, ast.stmt)])
 

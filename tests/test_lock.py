@@ -70,5 +70,8 @@ def test_a_finished_run_releases_its_folder(d2_demos, tmp_path):
     out = tmp_path / "run"
     train_run(TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos), out=str(out)), progress=False)
     assert RunDir(out).holder() is None
-    train_run(TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos), out=str(out), seed=1),
-              overwrite=True, progress=False)
+    train_run(
+        TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos), out=str(out), seed=1),
+        overwrite=True,
+        progress=False,
+    )

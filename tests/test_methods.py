@@ -72,8 +72,7 @@ def test_uid_wail_critic_offset_stays_bounded():
 
     def critic_mean_after(critic_bound):
         torch.manual_seed(1)
-        cfg = TrainConfig(method="uid-wail", alpha=0.7, correction="none", critic_bound=critic_bound,
-                          hidden=(32, 32))
+        cfg = TrainConfig(method="uid-wail", alpha=0.7, correction="none", critic_bound=critic_bound, hidden=(32, 32))
         disc = Discriminator(2, 1, (32, 32))
         opt = torch.optim.Adam(disc.parameters(), lr=3e-3)
         objective = build_objective(cfg)
@@ -129,12 +128,24 @@ def test_pu_gail_loss_by_hand():
 def test_uid_f_rows_by_hand(name):
     """Every row: loss = -(min{0, E_e[T] - a E_th[T]} - a E_th[f*(T)]) with the row's g and f*
     (clipped for the rows whose T <= 0; the plain risk for the others, which clip refuses)."""
-    g = {"js": lambda v: -sp(-v), "kl": lambda v: v, "reverse-kl": lambda v: -math.exp(-v),
-         "pearson": lambda v: v, "squared-hellinger": lambda v: 1 - math.exp(-v), "tv": lambda v: 0.5 * math.tanh(v),
-         "wasserstein": lambda v: v}[name]
-    fstar = {"js": lambda t: -math.log(1 - math.exp(t)), "kl": lambda t: math.exp(t - 1),
-             "reverse-kl": lambda t: -1 - math.log(-t), "pearson": lambda t: t * t / 4 + t,
-             "squared-hellinger": lambda t: t / (1 - t), "tv": lambda t: t, "wasserstein": lambda t: t}[name]
+    g = {
+        "js": lambda v: -sp(-v),
+        "kl": lambda v: v,
+        "reverse-kl": lambda v: -math.exp(-v),
+        "pearson": lambda v: v,
+        "squared-hellinger": lambda v: 1 - math.exp(-v),
+        "tv": lambda v: 0.5 * math.tanh(v),
+        "wasserstein": lambda v: v,
+    }[name]
+    fstar = {
+        "js": lambda t: -math.log(1 - math.exp(t)),
+        "kl": lambda t: math.exp(t - 1),
+        "reverse-kl": lambda t: -1 - math.log(-t),
+        "pearson": lambda t: t * t / 4 + t,
+        "squared-hellinger": lambda t: t / (1 - t),
+        "tv": lambda t: t,
+        "wasserstein": lambda t: t,
+    }[name]
     demo, agent, a = [-0.5, 0.3], [0.2, -0.1, 0.4], 0.6
     B = np.mean([g(v) for v in demo]) - a * np.mean([g(v) for v in agent])
     signed = DIVERGENCES[name].sign != 0
@@ -235,12 +246,14 @@ def test_wgail_weights_held_by_the_loop_freeze():
     def disc_input(obs, act):
         return torch.as_tensor(np.concatenate([obs, act], 1), dtype=torch.float32)
 
-    part = AdversarialImitation(cfg, METHODS["wgail"], demos, demos.without_labels(), disc_input,
-                                np.random.default_rng(0))
+    part = AdversarialImitation(
+        cfg, METHODS["wgail"], demos, demos.without_labels(), disc_input, np.random.default_rng(0)
+    )
     policy = GaussianPolicy(2, 2, (8,), obs_norm=False)
     assert part.weights is None
     assert part.update_weights(policy, step=50) == pytest.approx(
-        {"wgail/frozen": 0.0, "wgail/w_max": float(part.weights.max()), "wgail/w_min": float(part.weights.min())})
+        {"wgail/frozen": 0.0, "wgail/w_max": float(part.weights.max()), "wgail/w_min": float(part.weights.min())}
+    )
     first = part.weights.clone()
     assert first.shape == (demos.n,) and float(first.mean()) == pytest.approx(1.0, rel=1e-5)
     part.update_discriminator(disc_input(demos.observations, demos.actions))
@@ -271,8 +284,12 @@ def toy_run(tmp_path, method: str, **fields):
 
     path = tmp_path / "toy.h5"
     if not path.exists():
-        save(Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
-                                         scripted_demos(4, 1.0, seed=2, name="noisy")]), path)
+        save(
+            Demonstrations.concatenate(
+                [scripted_demos(4, 0.0, seed=1, name="expert"), scripted_demos(4, 1.0, seed=2, name="noisy")]
+            ),
+            path,
+        )
     cfg = TrainConfig(method=method, task=TASK_ID, demos=str(path), out=str(tmp_path / method), **fields)
     return apply_preset(cfg, "fast", explicit={"task", "demos", "out", *fields})
 
@@ -301,9 +318,18 @@ def test_a_new_loss_is_one_function_and_one_registry_row(tmp_path, monkeypatch):
 
         return loss
 
-    monkeypatch.setitem(METHODS, "pu-new", Method(
-        "pu-new", "a throwaway PU discriminator", "this test", lambda cfg: pu_positive_loss(cfg.pu_prior),
-        lambda cfg: get_divergence("js").reward, reads=("pu_prior",)))
+    monkeypatch.setitem(
+        METHODS,
+        "pu-new",
+        Method(
+            "pu-new",
+            "a throwaway PU discriminator",
+            "this test",
+            lambda cfg: pu_positive_loss(cfg.pu_prior),
+            lambda cfg: get_divergence("js").reward,
+            reads=("pu_prior",),
+        ),
+    )
     cfg = toy_run(tmp_path, "pu-new", pu_prior=0.3)
     summary = train_run(cfg, progress=False)
     assert summary["method"] == "pu-new" and summary["evaluations"] == 2
@@ -323,14 +349,40 @@ def test_a_new_loss_is_one_function_and_one_registry_row(tmp_path, monkeypatch):
 #: does not reproduce, the machine's numbers are not recorded and the test says so and skips. Without a
 #: gradient penalty (the default when they were first recorded; it is 10 now). Recorded on an AMD
 #: EPYC (no AVX-512) on 2026-12-17 with numpy 1.26.4 and 2.4.6 alike.
-RECORDED_BY_MACHINE = [{
-    "gail": [-0.6437824370375308, -0.6165148371223376, -0.9012614764505146, -0.7337692689645918,
-             -1.8536746829250588, -1.5783415528901956, -1.3829114905212587, -0.9030419407923145],
-    "2iwil": [-0.644095639592205, -0.49311426919519685, -1.0261468782176482, -1.0668142882100031,
-              -2.199163040359366, -1.3544387732290981, -1.1999086967465822, -0.7478629726123074],
-    "ic-gail": [-0.6443212383147282, -0.4719942277281036, -0.9889056068059358, -0.9357902048225828,
-                -1.8442345063470431, -1.2580084871018884, -1.3732290759847952, -0.8222357486059877],
-}]
+RECORDED_BY_MACHINE = [
+    {
+        "gail": [
+            -0.6437824370375308,
+            -0.6165148371223376,
+            -0.9012614764505146,
+            -0.7337692689645918,
+            -1.8536746829250588,
+            -1.5783415528901956,
+            -1.3829114905212587,
+            -0.9030419407923145,
+        ],
+        "2iwil": [
+            -0.644095639592205,
+            -0.49311426919519685,
+            -1.0261468782176482,
+            -1.0668142882100031,
+            -2.199163040359366,
+            -1.3544387732290981,
+            -1.1999086967465822,
+            -0.7478629726123074,
+        ],
+        "ic-gail": [
+            -0.6443212383147282,
+            -0.4719942277281036,
+            -0.9889056068059358,
+            -0.9357902048225828,
+            -1.8442345063470431,
+            -1.2580084871018884,
+            -1.3732290759847952,
+            -0.8222357486059877,
+        ],
+    }
+]
 
 
 def _fast_returns(demos, out: Path, method: str) -> list[float]:
@@ -353,8 +405,10 @@ def test_declared_pieces_train_as_the_hooks_did(d2_demos, tmp_path, name):
     canary = _fast_returns(d2_demos, tmp_path, "gail")
     records = [r for r in RECORDED_BY_MACHINE if canary == pytest.approx(r["gail"], rel=1e-9, abs=1e-12)]
     if not records:
-        pytest.skip(f"this machine's floating point gives other numbers than every recorded machine (GAIL's "
-                    f"canary starts {canary[0]:.4f}); record its values in RECORDED_BY_MACHINE to check here")
+        pytest.skip(
+            f"this machine's floating point gives other numbers than every recorded machine (GAIL's "
+            f"canary starts {canary[0]:.4f}); record its values in RECORDED_BY_MACHINE to check here"
+        )
     assert _fast_returns(d2_demos, tmp_path, name) == pytest.approx(records[0][name], rel=1e-9, abs=1e-12)
 
 
@@ -368,8 +422,9 @@ def test_icgail_extra_inputs_reach_the_loss():
     from uidil.objectives import on_logits
     from uidil.objectives.icgail import icgail_logit_loss, icgail_loss
 
-    demos = Demonstrations.concatenate([scripted_demos(2, 0.0, seed=1, name="good"),
-                                        scripted_demos(2, 1.0, seed=2, name="bad")])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(2, 0.0, seed=1, name="good"), scripted_demos(2, 1.0, seed=2, name="bad")]
+    )
     x = torch.as_tensor(np.concatenate([demos.observations, demos.actions], 1), dtype=torch.float32)
     extra = icgail_inputs(TrainConfig(method="ic-gail", conf_fraction=0.5), demos, x)
     assert len(extra.x) == demos.n // 2 and set(extra.per_row) == {"confidence"}
@@ -406,14 +461,29 @@ def test_a_method_added_at_run_time_trains_under_the_fast_preset(d2_demos, tmp_p
         calls.append(job.obs.shape[0])
         return _fit_one(job, job.obs[::2], job.act[::2])
 
-    monkeypatch.setitem(METHODS, "bc-half", Method("bc-half", "BC on every other pair", "test", None, None,
-                                                   family="offline", fit=fit_every_other, reads=("bc_steps",)))
-    monkeypatch.setitem(METHODS, "gail-kl", Method("gail-kl", "GAIL with the KL game", "test",
-                                                   lambda cfg: fgan_loss("kl"), _js_reward))
+    monkeypatch.setitem(
+        METHODS,
+        "bc-half",
+        Method(
+            "bc-half",
+            "BC on every other pair",
+            "test",
+            None,
+            None,
+            family="offline",
+            fit=fit_every_other,
+            reads=("bc_steps",),
+        ),
+    )
+    monkeypatch.setitem(
+        METHODS, "gail-kl", Method("gail-kl", "GAIL with the KL game", "test", lambda cfg: fgan_loss("kl"), _js_reward)
+    )
     for method in ("bc-half", "gail-kl"):
         out = tmp_path / method
-        res = CliRunner().invoke(app, ["train", "--method", method, "--demos", str(d2_demos), "--preset", "fast",
-                                       "--out", str(out), "--quiet"])
+        res = CliRunner().invoke(
+            app,
+            ["train", "--method", method, "--demos", str(d2_demos), "--preset", "fast", "--out", str(out), "--quiet"],
+        )
         assert res.exit_code == 0, res.output
         summary = json.loads((out / "summary.json").read_text())
         assert summary["method"] == method and summary["final_return"] is not None
@@ -449,15 +519,21 @@ def test_init_policy_bc_starts_the_policy_as_a_clone_on_a_mujoco_task(d2_demos, 
     trainer = OnlineTrainer(cfg, None, demos)
     assert "init/val_mse" in trainer.evaluation_metrics()
     out = tmp_path / "g"
-    summary = train_run(TrainConfig.from_preset("fast", method="gail", init_policy="bc", demos=str(d2_demos),
-                                                out=str(out)), progress=False)
+    summary = train_run(
+        TrainConfig.from_preset("fast", method="gail", init_policy="bc", demos=str(d2_demos), out=str(out)),
+        progress=False,
+    )
     assert summary["settings"]["init_policy"] == "bc"
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert "init/val_mse" in rows[0]
     for method in ("bc", "rl"):
         with pytest.raises(UidError, match="init-policy bc"):
-            train_run(TrainConfig.from_preset("fast", method=method, init_policy="bc", demos=str(d2_demos),
-                                              out=str(tmp_path / method)), progress=False)
+            train_run(
+                TrainConfig.from_preset(
+                    "fast", method=method, init_policy="bc", demos=str(d2_demos), out=str(tmp_path / method)
+                ),
+                progress=False,
+            )
 
 
 def test_disc_obs_shows_the_discriminator_only_the_chosen_columns(d2_demos, tmp_path):
@@ -476,14 +552,20 @@ def test_disc_obs_shows_the_discriminator_only_the_chosen_columns(d2_demos, tmp_
         with pytest.raises(UidError, match=message):
             obs_columns(bad, 10)
     out = tmp_path / "g"
-    summary = train_run(TrainConfig.from_preset("fast", method="gail", disc_obs="0:5", demos=str(d2_demos),
-                                                out=str(out)), progress=False)
+    summary = train_run(
+        TrainConfig.from_preset("fast", method="gail", disc_obs="0:5", demos=str(d2_demos), out=str(out)),
+        progress=False,
+    )
     assert summary["settings"]["disc_obs"] == "0:5"
     state = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
     assert state["disc"]["norm.mean"].shape[0] == 5 + 6  # 5 observation columns and HalfCheetah's 6 actions
     s = score(load(d2_demos), "discriminator", run=out)  # read back with the run's columns
     assert np.isfinite(s.transition).all()
     with pytest.raises(UidError, match="outside the 17"):
-        train_run(TrainConfig.from_preset("fast", method="gail", disc_obs="0,17", demos=str(d2_demos),
-                                          out=str(tmp_path / "bad")), progress=False)
+        train_run(
+            TrainConfig.from_preset(
+                "fast", method="gail", disc_obs="0,17", demos=str(d2_demos), out=str(tmp_path / "bad")
+            ),
+            progress=False,
+        )
     assert not (tmp_path / "bad").exists()

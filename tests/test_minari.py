@@ -48,15 +48,24 @@ def pendulum_dataset(dataset_id: str, lengths=(12, 5), info_labels=None, dict_ob
         if dict_obs:
             observations = {"angle": observations[:, :2], "speed": observations[:, 2:]}
         infos = None if info_labels is None else {"source": [info_labels[i]] * (steps + 1)}
-        buffers.append(EpisodeBuffer(observations=observations, actions=np.array(a), rewards=np.array(r),
-                                     terminations=np.array(te), truncations=np.array(tr), infos=infos))
+        buffers.append(
+            EpisodeBuffer(
+                observations=observations,
+                actions=np.array(a),
+                rewards=np.array(r),
+                terminations=np.array(te),
+                truncations=np.array(tr),
+                infos=infos,
+            )
+        )
     space = None
     if dict_obs:
         space = gym.spaces.Dict({"angle": gym.spaces.Box(-1, 1, (2,)), "speed": gym.spaces.Box(-8, 8, (1,))})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # minari warns about every metadata field left out
-        ds = minari.create_dataset_from_buffers(dataset_id, buffers, env=env, observation_space=space,
-                                                algorithm_name="random", description="test")
+        ds = minari.create_dataset_from_buffers(
+            dataset_id, buffers, env=env, observation_space=space, algorithm_name="random", description="test"
+        )
     return ds, buffers
 
 
@@ -120,11 +129,18 @@ def small(task: str | None = None, rewards: bool = True) -> Demonstrations:
     nxt = np.concatenate([obs[1:], [[-1, -1, -1]]]).astype(np.float32)
     nxt[1] = obs[1]  # row 1 ends its episode with an unknown next observation (a copy)
     return Demonstrations(
-        observations=obs, actions=np.linspace(-1, 1, 5, dtype=np.float32)[:, None], next_observations=nxt,
-        next_known=np.array([1, 0, 1, 1, 1], bool), terminated=np.array([0, 1, 0, 0, 0], bool),
-        truncated=np.array([0, 0, 0, 0, 1], bool), rewards=np.arange(5, dtype=np.float32) if rewards else None,
-        source=np.array([2, 2, 0, 0, 0]), source_names=("late", "unused", "early"), task=task,
-        metadata={"env_kwargs": {}, "note": 1})
+        observations=obs,
+        actions=np.linspace(-1, 1, 5, dtype=np.float32)[:, None],
+        next_observations=nxt,
+        next_known=np.array([1, 0, 1, 1, 1], bool),
+        terminated=np.array([0, 1, 0, 0, 0], bool),
+        truncated=np.array([0, 0, 0, 0, 1], bool),
+        rewards=np.arange(5, dtype=np.float32) if rewards else None,
+        source=np.array([2, 2, 0, 0, 0]),
+        source_names=("late", "unused", "early"),
+        task=task,
+        metadata={"env_kwargs": {}, "note": 1},
+    )
 
 
 @pytest.mark.parametrize("task, rewards", [(None, True), ("Pendulum-v1", False)])
@@ -210,7 +226,19 @@ def test_the_command_line_exports_and_imports_minari(minari_root: Path, tmp_path
     assert res.exit_code == 0, res.output
     res = runner.invoke(app, ["demos", "export", str(src), "--format", "minari", "--out", "uidil/cli-v0"])
     assert res.exit_code == 2 and "overwrite" in res.output
-    res = runner.invoke(app, ["demos", "import", "uidil/cli-v0", "--format", "minari", "--task", "Pendulum-v1",
-                              "--out", str(tmp_path / "back.h5")])
+    res = runner.invoke(
+        app,
+        [
+            "demos",
+            "import",
+            "uidil/cli-v0",
+            "--format",
+            "minari",
+            "--task",
+            "Pendulum-v1",
+            "--out",
+            str(tmp_path / "back.h5"),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert_same(load(src), load(tmp_path / "back.h5"))

@@ -43,17 +43,60 @@ def test_alpha_auto_estimates_the_prior_every_iteration(d2_demos, tmp_path):
     from uidil.cli import app
 
     out = tmp_path / "auto"
-    res = CliRunner().invoke(app, ["train", "--method", "uid-gail", "--alpha", "auto", "--demos", str(d2_demos),
-                                   "--preset", "fast", "--out", str(out), "--quiet"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "uid-gail",
+            "--alpha",
+            "auto",
+            "--demos",
+            str(d2_demos),
+            "--preset",
+            "fast",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["alpha_estimate"] == "bbe" and cfg["alpha"] == 0.7  # the estimate starts at the default
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     est = [r["uid/alpha"] for r in rows if "uid/alpha" in r]
     assert est and all(0.0 <= a <= 1.0 for a in est) and any(a != 0.7 for a in est)
-    res = CliRunner().invoke(app, ["train", "--method", "gail", "--alpha", "auto", "--demos", str(d2_demos),
-                                   "--preset", "fast", "--out", str(tmp_path / "g")])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "gail",
+            "--alpha",
+            "auto",
+            "--demos",
+            str(d2_demos),
+            "--preset",
+            "fast",
+            "--out",
+            str(tmp_path / "g"),
+        ],
+    )
     assert res.exit_code == 2 and "alpha" in res.output  # GAIL has no class prior
-    res = CliRunner().invoke(app, ["train", "--method", "uid-gail", "--alpha", "sometimes", "--demos", str(d2_demos),
-                                   "--preset", "fast", "--out", str(tmp_path / "s")])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "uid-gail",
+            "--alpha",
+            "sometimes",
+            "--demos",
+            str(d2_demos),
+            "--preset",
+            "fast",
+            "--out",
+            str(tmp_path / "s"),
+        ],
+    )
     assert res.exit_code == 2 and "'auto'" in res.output

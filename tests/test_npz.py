@@ -19,12 +19,18 @@ def small(rewards: bool = True) -> Demonstrations:
     obs = np.arange(15, dtype=np.float32).reshape(5, 3)
     nxt = obs + 100
     return Demonstrations(
-        observations=obs, actions=np.arange(10, dtype=np.float32).reshape(5, 2) / 7, next_observations=nxt,
-        next_known=np.array([1, 1, 1, 1, 0], bool), terminated=np.array([0, 1, 0, 0, 1], bool),
+        observations=obs,
+        actions=np.arange(10, dtype=np.float32).reshape(5, 2) / 7,
+        next_observations=nxt,
+        next_known=np.array([1, 1, 1, 1, 0], bool),
+        terminated=np.array([0, 1, 0, 0, 1], bool),
         truncated=np.array([0, 0, 0, 1, 0], bool),
         rewards=np.array([1, 2, 3, 4, 5], np.float32) if rewards else None,
-        source=np.array([1, 1, 0, 0, 2]), source_names=("b", "a", "c"), task=None,
-        metadata={"note": "x"})
+        source=np.array([1, 1, 0, 0, 2]),
+        source_names=("b", "a", "c"),
+        task=None,
+        metadata={"note": "x"},
+    )
 
 
 assert_same = assert_same_demos
@@ -53,8 +59,13 @@ def test_round_trip_of_the_authors_d2_files(d2_files, tmp_path: Path) -> None:
 def test_minimal_file_with_dones(tmp_path: Path) -> None:
     # 2 episodes, rows 0-2 and 3-4; no task, so both (shorter than 1000 steps) are terminated
     obs = np.arange(10, dtype=np.float64).reshape(5, 2)
-    np.savez(tmp_path / "m.npz", obs=obs, acts=np.zeros((5, 1)), dones=np.array([0, 0, 1, 0, 1]),
-             sources=np.array(["good", "good", "good", "bad", "bad"]))
+    np.savez(
+        tmp_path / "m.npz",
+        obs=obs,
+        acts=np.zeros((5, 1)),
+        dones=np.array([0, 0, 1, 0, 1]),
+        sources=np.array(["good", "good", "good", "bad", "bad"]),
+    )
     demos = import_npz(tmp_path / "m.npz")
     np.testing.assert_array_equal(demos.next_observations[:2], obs[1:3])  # the next row's observation
     np.testing.assert_array_equal(demos.next_known, [1, 1, 0, 1, 0])
@@ -65,8 +76,14 @@ def test_minimal_file_with_dones(tmp_path: Path) -> None:
 
 def test_episode_ends_and_int_sources_with_a_task(tmp_path: Path) -> None:
     obs = np.zeros((400, 3))
-    np.savez(tmp_path / "p.npz", obs=obs, acts=np.zeros((400, 1)), episode_ends=np.array([200, 210, 400]),
-             sources=np.repeat([7, 3, 7], [200, 10, 190]), rewards=np.ones(400))
+    np.savez(
+        tmp_path / "p.npz",
+        obs=obs,
+        acts=np.zeros((400, 1)),
+        episode_ends=np.array([200, 210, 400]),
+        sources=np.repeat([7, 3, 7], [200, 10, 190]),
+        rewards=np.ones(400),
+    )
     demos = import_npz(tmp_path / "p.npz", task="Pendulum-v1")  # max_episode_steps 200
     assert demos.task == "Pendulum-v1"
     assert demos.episode_bounds() == [(0, 200), (200, 210), (210, 400)]
@@ -81,23 +98,28 @@ def write(path: Path, **arrays) -> Path:
     return path
 
 
-@pytest.mark.parametrize("arrays, message", [
-    ({"acts": None}, r"missing key\(s\) acts; keys present: dones, obs"),
-    ({"dones": None}, r"missing key\(s\) dones \(or episode_ends\); keys present: acts, obs"),
-    ({"acts": np.zeros((3, 1))}, "acts has 3 rows but obs has 4"),
-    ({"rewards": np.ones(5)}, "rewards has 5 rows but obs has 4"),
-    ({"obs": np.array([[0, 0, 0], [0, np.nan, 0], [0, 0, 0], [0, 0, 0]])},
-     r"obs has a non-finite value \(nan\) at row 1"),
-    ({"rewards": np.array([0, 0, np.inf, 0])}, r"rewards has a non-finite value \(inf\) at row 2"),
-    ({"dones": np.array([0, 1, 0, 0])}, r"the last row \(3\) must end an episode"),
-    ({"dones": np.array([0, 2, 0, 1])}, "dones must hold 0/1"),
-    ({"dones": None, "episode_ends": np.array([2, 5])}, "episode_ends must be increasing exclusive stops"),
-    ({"sources": np.array([0, 1, 2, 0]), "source_names": np.array(["a", "b"])}, "label 2 at row 2 does not index"),
-    ({"sources": np.array(["a", "a"])}, r"sources must have shape \(4,\)"),
-    ({"next_known": np.ones(4)}, "next_known is given without next_obs"),
-    ({"task": np.array("Hopper-v5")}, "does not fit task Hopper-v5"),
-    ({"obs": np.array(["a", "b", "c", "d"])[:, None]}, "obs must hold numbers"),
-])
+@pytest.mark.parametrize(
+    "arrays, message",
+    [
+        ({"acts": None}, r"missing key\(s\) acts; keys present: dones, obs"),
+        ({"dones": None}, r"missing key\(s\) dones \(or episode_ends\); keys present: acts, obs"),
+        ({"acts": np.zeros((3, 1))}, "acts has 3 rows but obs has 4"),
+        ({"rewards": np.ones(5)}, "rewards has 5 rows but obs has 4"),
+        (
+            {"obs": np.array([[0, 0, 0], [0, np.nan, 0], [0, 0, 0], [0, 0, 0]])},
+            r"obs has a non-finite value \(nan\) at row 1",
+        ),
+        ({"rewards": np.array([0, 0, np.inf, 0])}, r"rewards has a non-finite value \(inf\) at row 2"),
+        ({"dones": np.array([0, 1, 0, 0])}, r"the last row \(3\) must end an episode"),
+        ({"dones": np.array([0, 2, 0, 1])}, "dones must hold 0/1"),
+        ({"dones": None, "episode_ends": np.array([2, 5])}, "episode_ends must be increasing exclusive stops"),
+        ({"sources": np.array([0, 1, 2, 0]), "source_names": np.array(["a", "b"])}, "label 2 at row 2 does not index"),
+        ({"sources": np.array(["a", "a"])}, r"sources must have shape \(4,\)"),
+        ({"next_known": np.ones(4)}, "next_known is given without next_obs"),
+        ({"task": np.array("Hopper-v5")}, "does not fit task Hopper-v5"),
+        ({"obs": np.array(["a", "b", "c", "d"])[:, None]}, "obs must hold numbers"),
+    ],
+)
 def test_bad_input(tmp_path: Path, arrays: dict, message: str) -> None:
     path = write(tmp_path / "bad.npz", **arrays)
     with pytest.raises(UidError, match=message) as err:
@@ -154,8 +176,20 @@ def test_the_command_line_exports_and_imports_npz(tmp_path):
     src = shipped_dataset("halfcheetah-v5-d2.h5")
     res = runner.invoke(app, ["demos", "export", str(src), "--format", "npz", "--out", str(tmp_path / "d.npz")])
     assert res.exit_code == 0, res.output
-    res = runner.invoke(app, ["demos", "import", str(tmp_path / "d.npz"), "--format", "npz", "--task",
-                              "HalfCheetah-v5", "--out", str(tmp_path / "back.h5")])
+    res = runner.invoke(
+        app,
+        [
+            "demos",
+            "import",
+            str(tmp_path / "d.npz"),
+            "--format",
+            "npz",
+            "--task",
+            "HalfCheetah-v5",
+            "--out",
+            str(tmp_path / "back.h5"),
+        ],
+    )
     assert res.exit_code == 0, res.output
     a, b = load(src), load(tmp_path / "back.h5")
     assert a.n == b.n and a.source_names == b.source_names

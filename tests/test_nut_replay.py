@@ -163,9 +163,17 @@ def test_bad_start_values_are_one_clear_error(tmp_path):
 
     def zeros_file(name: str, obs_dim: int) -> str:  # a uidil file of n zero observations
         path = tmp_path / name
-        save(Demonstrations(observations=np.zeros((n, obs_dim)), actions=np.zeros((n, 7)),
-                            next_observations=np.zeros((n, obs_dim)), next_known=np.ones(n, bool),
-                            terminated=np.zeros(n, bool), truncated=np.arange(n) == n - 1), path)
+        save(
+            Demonstrations(
+                observations=np.zeros((n, obs_dim)),
+                actions=np.zeros((n, 7)),
+                next_observations=np.zeros((n, obs_dim)),
+                next_known=np.ones(n, bool),
+                terminated=np.zeros(n, bool),
+                truncated=np.arange(n) == n - 1,
+            ),
+            path,
+        )
         return str(path)
 
     with pytest.raises(UidError, match=r"observations of 10 values; robosuite/NutAssemblyRound's have 44"):

@@ -34,14 +34,18 @@ OTHER_NODE = "import socket; socket.gethostname = lambda: 'head-node'; from uidi
 
 @pytest.fixture
 def toy_demos(tmp_path) -> Path:
-    demos = Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
-                                        scripted_demos(4, 1.0, seed=2, name="noisy")])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(4, 0.0, seed=1, name="expert"), scripted_demos(4, 1.0, seed=2, name="noisy")]
+    )
     return save(demos, tmp_path / "toy.h5")
 
 
 def _digest(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.md5(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.md5(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _pid(run: Path) -> int:
@@ -55,8 +59,9 @@ def _pid(run: Path) -> int:
 
 
 @pytest.mark.parametrize("driver", ["same node", "another node"])
-def test_a_ray_runs_worker_killed_as_by_the_oom_killer_is_retried_resumes_and_touches_no_other_run(tmp_path,
-                                                                                                toy_demos, driver):
+def test_a_ray_runs_worker_killed_as_by_the_oom_killer_is_retried_resumes_and_touches_no_other_run(
+    tmp_path, toy_demos, driver
+):
     """A finished run (seed 1, trained first) and a run (seed 0) whose training process, started by its
     Ray task, gets SIGKILL mid-run: the sweep reports ``killed by signal 9``, retries it once, the retry
     starts from the run's checkpoint and finishes, the finished run's files are byte-identical, and the
@@ -68,8 +73,10 @@ def test_a_ray_runs_worker_killed_as_by_the_oom_killer_is_retried_resumes_and_to
     from uidil.experiments.sweep import run_sweep, sweep_status
 
     spec = tmp_path / "spec.toml"
-    spec.write_text(f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = [0, 1]\nsteps = {STEPS}\n'
-                    f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE_SETTINGS)
+    spec.write_text(
+        f'tasks = ["{TASK_ID}"]\nmethods = ["gail"]\nseeds = [0, 1]\nsteps = {STEPS}\n'
+        f'[demo_sets.toy]\npath = "{toy_demos}"\n' + RESUMABLE_SETTINGS
+    )
     out = tmp_path / "sweep"
     s = load_spec(spec)
     (first,) = [r for r in s.runs if r.config.seed == 1]
@@ -79,9 +86,13 @@ def test_a_ray_runs_worker_killed_as_by_the_oom_killer_is_retried_resumes_and_to
     assert before and "summary.json" in before
 
     how = ["-c", OTHER_NODE] if driver == "another node" else ["-m", "uidil.cli"]
-    proc = subprocess.Popen([sys.executable, *how, "sweep", str(spec), "--out", str(out), "--backend", "ray",
-                             "--cpus-per-run", "1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, *how, "sweep", str(spec), "--out", str(out), "--backend", "ray", "--cpus-per-run", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     run = out / name
     try:
         wait_for_step(run, 3000, STEPS - 3000, proc, "killed", timeout=90, accept=lambda _: _pid(run) > 0)
@@ -100,8 +111,11 @@ def test_a_ray_runs_worker_killed_as_by_the_oom_killer_is_retried_resumes_and_to
     assert f"[done] {name}" in output and f"[start] {other}" not in output, output + log
 
     # the retry resumed from the checkpoint the killed attempt left, and trained to the end once
-    starts = [int(ln.split("start at step ")[1].split("/")[0].replace(",", "")) for ln in log.splitlines()
-              if "start at step " in ln]
+    starts = [
+        int(ln.split("start at step ")[1].split("/")[0].replace(",", ""))
+        for ln in log.splitlines()
+        if "start at step " in ln
+    ]
     assert len(starts) == 2 and starts[0] == 0 and 1000 <= starts[1] < STEPS, log
     steps = [json.loads(x)["step"] for x in (run / "metrics.jsonl").read_text().splitlines()]
     assert steps == sorted(set(steps)) and steps[-1] == STEPS

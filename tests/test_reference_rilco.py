@@ -62,8 +62,9 @@ def test_ril_co_loss_is_both_classifiers_risks_with_their_pseudo_negatives(name)
     half, half_extra = torch.tensor([0, 1, 0, 1, 1, 0]), torch.randint(0, 2, (30,), generator=g)
     pseudo = _pseudo(extra, half_extra, len(demo))
     loss, metrics = ril_co_loss(name, 0.5)(demo, agent, None, logits_pseudo=pseudo, half=half)
-    assert float(loss) == pytest.approx(_by_hand(SYMMETRIC_LOSSES[name], demo, agent, extra, half, half_extra, 0.5),
-                                        rel=1e-6)
+    assert float(loss) == pytest.approx(
+        _by_hand(SYMMETRIC_LOSSES[name], demo, agent, extra, half, half_extra, 0.5), rel=1e-6
+    )
     assert 0 < metrics["pseudo_share_1"] <= 1
     # lambda = 0: the pseudo-negatives drop out, each classifier's risk is the plain symmetric one
     plain, _ = ril_co_loss(name, 0.0)(demo, agent, None, logits_pseudo=pseudo, half=half)
@@ -162,8 +163,24 @@ def test_the_new_online_methods_train_under_the_fast_preset_and_resume(d2_demos,
     from uidil.cli import app
 
     out = tmp_path / method
-    res = CliRunner().invoke(app, ["train", "--method", method, "--demos", str(d2_demos), "--preset", "fast",
-                                   "--out", str(out), "--steps", "1000", "--quiet", *extra])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--method",
+            method,
+            "--demos",
+            str(d2_demos),
+            "--preset",
+            "fast",
+            "--out",
+            str(out),
+            "--steps",
+            "1000",
+            "--quiet",
+            *extra,
+        ],
+    )
     assert res.exit_code == 0, res.output
     res = CliRunner().invoke(app, ["train", "--out", str(out), "--resume", "--steps", "2000", "--quiet"])
     assert res.exit_code == 0, res.output

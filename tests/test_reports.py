@@ -19,25 +19,56 @@ from uidil.reports.plots import cell_curves, figure1_data, figure3_data, figure3
 from uidil.reports.reference import RANDOM_RETURNS
 from uidil.reports.tables import method_means, table2, ttests
 
-SOURCES = [{"name": "optimal", "transitions": 1000, "mean_return": 5000.0, "file_mean_return": 5000.0},
-           {"name": "xi0.25", "transitions": 1000, "mean_return": 2000.0, "file_mean_return": 2000.0},
-           {"name": "xi0.4", "transitions": 1000, "mean_return": 800.0, "file_mean_return": 800.0},
-           {"name": "xi0.6", "transitions": 1000, "mean_return": 100.0, "file_mean_return": 100.0}]
+SOURCES = [
+    {"name": "optimal", "transitions": 1000, "mean_return": 5000.0, "file_mean_return": 5000.0},
+    {"name": "xi0.25", "transitions": 1000, "mean_return": 2000.0, "file_mean_return": 2000.0},
+    {"name": "xi0.4", "transitions": 1000, "mean_return": 800.0, "file_mean_return": 800.0},
+    {"name": "xi0.6", "transitions": 1000, "mean_return": 100.0, "file_mean_return": 100.0},
+]
 
 
-def make_run(root: Path, name: str, *, method: str = "uid-gail", task: str = "HalfCheetah-v5", demos_name: str = "D2",
-             seed: int = 0, steps: int = 1_000_000, alpha: float = 0.7, returns: list[float] | None = None,
-             eval_steps: list[int] | None = None, finished: bool = True, with_settings: bool = True,
-             sources: list[dict] | None = None, p_demo: dict[str, float] | None = None, **extra) -> Path:
+def make_run(
+    root: Path,
+    name: str,
+    *,
+    method: str = "uid-gail",
+    task: str = "HalfCheetah-v5",
+    demos_name: str = "D2",
+    seed: int = 0,
+    steps: int = 1_000_000,
+    alpha: float = 0.7,
+    returns: list[float] | None = None,
+    eval_steps: list[int] | None = None,
+    finished: bool = True,
+    with_settings: bool = True,
+    sources: list[dict] | None = None,
+    p_demo: dict[str, float] | None = None,
+    **extra,
+) -> Path:
     """A run folder as ``uid train`` writes it: config.json, metrics.jsonl, summary.json."""
     d = root / name
     d.mkdir(parents=True)
     returns = list(returns if returns is not None else [100.0 * (i + 1) for i in range(20)])
     eval_steps = eval_steps or [5000 * (i + 1) for i in range(len(returns))]
-    config = {"method": method, "task": task, "demos": f"/nowhere/{demos_name or 'set'}.h5", "demos_name": demos_name,
-              "steps": steps, "seed": seed, "out": str(d), "alpha": alpha, "correction": "nnpu", "grad_penalty": None,
-              "num_workers": 2, "torch_threads": 1, "checkpoint_every": 250000, "preset": "paper",
-              "eval_schedule": "paper", "batch_size": 5000, **extra}
+    config = {
+        "method": method,
+        "task": task,
+        "demos": f"/nowhere/{demos_name or 'set'}.h5",
+        "demos_name": demos_name,
+        "steps": steps,
+        "seed": seed,
+        "out": str(d),
+        "alpha": alpha,
+        "correction": "nnpu",
+        "grad_penalty": None,
+        "num_workers": 2,
+        "torch_threads": 1,
+        "checkpoint_every": 250000,
+        "preset": "paper",
+        "eval_schedule": "paper",
+        "batch_size": 5000,
+        **extra,
+    }
     (d / "config.json").write_text(json.dumps(config))
     with open(d / "metrics.jsonl", "w") as f:
         for s, r in zip(eval_steps, returns):
@@ -50,9 +81,16 @@ def make_run(root: Path, name: str, *, method: str = "uid-gail", task: str = "Ha
         if not method.startswith("uid"):
             settings.pop("alpha")
             settings.pop("correction")
-        summary = {"method": method, "task": task, "seed": seed, "steps": eval_steps[-1],
-                   "final_return": float(np.mean(returns[-10:])), "steps_per_second": 1000.0, "wall_seconds": 10.0,
-                   "demo_sources": sources if sources is not None else SOURCES}
+        summary = {
+            "method": method,
+            "task": task,
+            "seed": seed,
+            "steps": eval_steps[-1],
+            "final_return": float(np.mean(returns[-10:])),
+            "steps_per_second": 1000.0,
+            "wall_seconds": 10.0,
+            "demo_sources": sources if sources is not None else SOURCES,
+        }
         if with_settings:
             summary["settings"] = settings
         (d / "summary.json").write_text(json.dumps(summary))
@@ -65,13 +103,16 @@ def flat(value: float, n: int = 20) -> list[float]:
 
 # ----------------------------------------------------------------------------- grouping
 
+
 def test_grouping_never_mixes_settings_other_than_the_seed(tmp_path: Path) -> None:
-    variants = ([{"task": t} for t in ("HalfCheetah-v5", "Walker2d-v5", "Ant-v5", "Hopper-v5")]
-                + [{"alpha": a} for a in (0.3, 0.5, 0.6, 0.8, 0.9)]
-                + [{"steps": s} for s in (500, 2000, 3_000_000, 5_000_000)]
-                + [{"demos_name": n} for n in ("D1", "1:3", "1:5")]
-                + [{"correction": c} for c in ("clip", "none")]
-                + [{"grad_penalty": 10.0}])
+    variants = (
+        [{"task": t} for t in ("HalfCheetah-v5", "Walker2d-v5", "Ant-v5", "Hopper-v5")]
+        + [{"alpha": a} for a in (0.3, 0.5, 0.6, 0.8, 0.9)]
+        + [{"steps": s} for s in (500, 2000, 3_000_000, 5_000_000)]
+        + [{"demos_name": n} for n in ("D1", "1:3", "1:5")]
+        + [{"correction": c} for c in ("clip", "none")]
+        + [{"grad_penalty": 10.0}]
+    )
     for i, v in enumerate(variants):
         make_run(tmp_path, f"run{i}", seed=0, **v)
     assert len(variants) == 19
@@ -148,6 +189,7 @@ def test_runs_without_settings_group_by_config(tmp_path: Path) -> None:
 
 # ----------------------------------------------------------------------------- curves
 
+
 def test_a_short_run_in_one_group_does_not_cut_another_groups_curve(tmp_path: Path) -> None:
     # group A: two seeds, one on the paper schedule (to 95,000), one on a tail-like schedule (other steps,
     # to 100,000)
@@ -173,8 +215,15 @@ def test_an_offline_method_is_drawn_as_its_final_level_across_the_online_curves(
 
     make_run(tmp_path, "gail0", method="gail", returns=flat(1000.0), eval_steps=[50_000 * (i + 1) for i in range(20)])
     for seed, level in ((0, 3000.0), (1, 4000.0)):  # BC: 10 evaluations over 10,000 gradient steps
-        make_run(tmp_path, f"bc{seed}", method="bc", seed=seed, steps=10_000, returns=[0.0] * 5 + flat(level, 10),
-                 eval_steps=[1000 * (i + 1) for i in range(15)])
+        make_run(
+            tmp_path,
+            f"bc{seed}",
+            method="bc",
+            seed=seed,
+            steps=10_000,
+            returns=[0.0] * 5 + flat(level, 10),
+            eval_steps=[1000 * (i + 1) for i in range(15)],
+        )
     curves = cell_curves(collect(tmp_path).groups)
     (bc,) = [c for label, c in curves.items() if label.startswith("bc")]
     (gail,) = [c for label, c in curves.items() if label.startswith("gail")]
@@ -182,12 +231,15 @@ def test_an_offline_method_is_drawn_as_its_final_level_across_the_online_curves(
     assert list(bc["per_seed_final"]) == [3000.0, 4000.0]  # the final policy's evaluation of each seed
     # drawn as a level at the mean of the seeds' final returns, across the online curve's steps
     spread = float(np.std([3000.0, 4000.0], ddof=1))
-    assert offline_levels(curves) == {next(k for k in curves if k.startswith("bc")): (50_000, 1_000_000, 3500.0, spread)}
+    assert offline_levels(curves) == {
+        next(k for k in curves if k.startswith("bc")): (50_000, 1_000_000, 3500.0, spread)
+    }
     assert offline_levels({k: c for k, c in curves.items() if c["offline"]}) == {}  # alone: its own steps
     assert plot_curves(curves, tmp_path / "c.png").stat().st_size > 0
 
 
 # ----------------------------------------------------------------------------- statistics
+
 
 def test_mean_std_is_the_sample_std() -> None:
     m, s, n = stats.mean_std([1.0, 2.0, 3.0, 4.0])
@@ -207,7 +259,7 @@ def test_the_papers_one_sided_test_and_welchs_by_hand() -> None:
     # Welch: t = 4 / sqrt(4/3 + 2.5/5), Welch-Satterthwaite degrees of freedom
     va, vb = 4 / 3, 2.5 / 5
     tw, pw = stats.welch(a, b)
-    dof = (va + vb) ** 2 / (va ** 2 / 2 + vb ** 2 / 4)
+    dof = (va + vb) ** 2 / (va**2 / 2 + vb**2 / 4)
     assert tw == pytest.approx(4 / np.sqrt(va + vb)) and pw == pytest.approx(2 * scipy.stats.t.sf(tw, dof))
     assert stats.welch(a, b, alternative="greater")[1] == pytest.approx(pw / 2)
     assert np.isnan(stats.welch([1.0], b)[1]) and np.isnan(stats.one_sided_student([2.0, 2.0], [2.0, 2.0])[1])
@@ -215,8 +267,7 @@ def test_the_papers_one_sided_test_and_welchs_by_hand() -> None:
 
 def test_holm_by_hand() -> None:
     # sorted 0.01, 0.02, 0.04 of m = 3: 3 x 0.01 = 0.03, 2 x 0.02 = 0.04, 1 x 0.04 = 0.04 (monotone)
-    assert stats.holm([0.04, 0.01, float("nan"), 0.02]) == pytest.approx([0.04, 0.03, float("nan"), 0.04],
-                                                                         nan_ok=True)
+    assert stats.holm([0.04, 0.01, float("nan"), 0.02]) == pytest.approx([0.04, 0.03, float("nan"), 0.04], nan_ok=True)
     assert stats.holm([0.5, 0.6]) == [1.0, 1.0]
 
 
@@ -250,9 +301,14 @@ def test_paper_data() -> None:
 
 # ----------------------------------------------------------------------------- tables
 
+
 def _pairs_fixture(root: Path) -> dict[str, list[float]]:
-    vals = {"uid-gail": [3000.0, 3400.0, 3900.0], "gail": [2500.0, 2600.0, 3100.0],
-            "uid-wail": [1000.0, 1200.0], "wail": [1500.0, 1700.0]}
+    vals = {
+        "uid-gail": [3000.0, 3400.0, 3900.0],
+        "gail": [2500.0, 2600.0, 3100.0],
+        "uid-wail": [1000.0, 1200.0],
+        "wail": [1500.0, 1700.0],
+    }
     for method, vs in vals.items():
         for seed, v in enumerate(vs):
             make_run(root, f"{method}-{seed}", method=method, seed=seed, returns=flat(v))
@@ -266,12 +322,14 @@ def test_ttest_matches_scipy_and_bold_marks_the_better_of_each_pair(tmp_path: Pa
     want = scipy.stats.ttest_ind(vals["uid-gail"], vals["gail"], equal_var=True, alternative="greater").pvalue
     assert rows["uid-gail"]["p"] == pytest.approx(want, rel=1e-12)
     assert rows["uid-gail"]["paper_p"] == 0.0038
-    assert rows["uid-wail"]["p"] == pytest.approx(scipy.stats.ttest_ind(vals["uid-wail"], vals["wail"],
-                                                                        alternative="greater").pvalue)
+    assert rows["uid-wail"]["p"] == pytest.approx(
+        scipy.stats.ttest_ind(vals["uid-wail"], vals["wail"], alternative="greater").pvalue
+    )
     welch = {k: scipy.stats.ttest_ind(vals[k], vals[k[4:]], equal_var=False).pvalue for k in ("uid-gail", "uid-wail")}
     assert rows["uid-gail"]["p_welch"] == pytest.approx(welch["uid-gail"])
     assert [rows[k]["p_welch_holm"] for k in ("uid-gail", "uid-wail")] == pytest.approx(
-        stats.holm([welch["uid-gail"], welch["uid-wail"]]))
+        stats.holm([welch["uid-gail"], welch["uid-wail"]])
+    )
     t = table2(g)
     cell = ("HalfCheetah-v5", "D2")
     assert t.entries[("uid-gail", cell)].bold and not t.entries[("gail", cell)].bold
@@ -313,8 +371,17 @@ def test_return_last100_only_with_100_evaluations(tmp_path: Path) -> None:
     assert float(rows["long"]["return_last100"]) == 10.0 and rows["short"]["return_last100"] == ""
     assert rows["long"]["demos"] == "D2" and rows["long"]["group"] == "uid-gail" and rows["long"]["alpha"] == "0.7"
     assert rows["gail-long"]["alpha"] == ""  # GAIL does not read alpha
-    for col in ("task", "method", "seed", "steps", "final_return", "best_return", "steps_per_second",
-                "wall_seconds", "run"):
+    for col in (
+        "task",
+        "method",
+        "seed",
+        "steps",
+        "final_return",
+        "best_return",
+        "steps_per_second",
+        "wall_seconds",
+        "run",
+    ):
         assert col in rows["long"]
     g = collect(tmp_path)
     by = {grp.method: grp for grp in g.groups}
@@ -325,12 +392,14 @@ def test_return_last100_only_with_100_evaluations(tmp_path: Path) -> None:
 
 # ----------------------------------------------------------------------------- figures
 
+
 def test_figure1_with_two_shares_and_skipped_with_one(tmp_path: Path) -> None:
     one_to_three = [dict(SOURCES[0], transitions=1000)] + [dict(s, transitions=1000) for s in SOURCES[1:]]
     one_to_one = [dict(SOURCES[0], transitions=3000)] + [dict(s, transitions=1000) for s in SOURCES[1:]]
     for seed in range(2):
-        make_run(tmp_path / "a", f"u{seed}", seed=seed, demos_name="1:3", sources=one_to_three,
-                 returns=flat(1000.0 + seed))
+        make_run(
+            tmp_path / "a", f"u{seed}", seed=seed, demos_name="1:3", sources=one_to_three, returns=flat(1000.0 + seed)
+        )
         make_run(tmp_path / "a", f"g{seed}", method="gail", seed=seed, demos_name="1:3", sources=one_to_three)
     res = make_report([tmp_path / "a"], tmp_path / "r1")
     assert res["figure1"] is None and not (tmp_path / "r1" / "figure1.png").exists()
@@ -366,8 +435,10 @@ def test_best_demonstrator_is_named_by_the_whole_files_returns(tmp_path: Path) -
     """The authors' training set holds each file's first 1,000 transitions: on Walker2d D1 the best
     policy (4154 over its file) fell in its first episode (2076), so the training set's returns alone
     would name the wrong source optimal (Figure 3, normalised returns)."""
-    sources = [{"name": "t3", "transitions": 1000, "mean_return": 3250.0, "file_mean_return": 3250.0},
-               {"name": "t4", "transitions": 1000, "mean_return": 2076.0, "file_mean_return": 4154.0}]
+    sources = [
+        {"name": "t3", "transitions": 1000, "mean_return": 3250.0, "file_mean_return": 3250.0},
+        {"name": "t4", "transitions": 1000, "mean_return": 2076.0, "file_mean_return": 4154.0},
+    ]
     make_run(tmp_path, "new", sources=sources, p_demo={"t3": 0.2, "t4": 0.7})
     old = [{k: v for k, v in d.items() if k != "file_mean_return"} for d in sources]
     make_run(tmp_path, "old", seed=1, sources=old, p_demo={"t3": 0.2, "t4": 0.7})
@@ -388,15 +459,20 @@ def test_old_summary_gets_the_files_returns_when_the_file_makes_the_same_trainin
     rng = np.random.default_rng(0)
     n = 60  # per source: three 20-step episodes; the training set keeps the first 20 rows of each
     rewards = np.concatenate([np.full(n, 1.0), np.full(n, 5.0)])
-    rewards[n:n + 20] = -5.0  # source b's first episode is bad (-100), its other two better than a's (100 vs 20)
+    rewards[n : n + 20] = -5.0  # source b's first episode is bad (-100), its other two better than a's (100 vs 20)
     ends = np.zeros(2 * n, bool)
     ends[19::20] = True
-    demos = Demonstrations(observations=rng.normal(size=(2 * n, 3)).astype(np.float32),
-                           actions=rng.normal(size=(2 * n, 2)).astype(np.float32),
-                           next_observations=rng.normal(size=(2 * n, 3)).astype(np.float32),
-                           next_known=np.ones(2 * n, bool), terminated=np.zeros(2 * n, bool), truncated=ends,
-                           rewards=rewards.astype(np.float32), source=np.repeat([0, 1], n),
-                           source_names=("a", "b"))
+    demos = Demonstrations(
+        observations=rng.normal(size=(2 * n, 3)).astype(np.float32),
+        actions=rng.normal(size=(2 * n, 2)).astype(np.float32),
+        next_observations=rng.normal(size=(2 * n, 3)).astype(np.float32),
+        next_known=np.ones(2 * n, bool),
+        terminated=np.zeros(2 * n, bool),
+        truncated=ends,
+        rewards=rewards.astype(np.float32),
+        source=np.repeat([0, 1], n),
+        source_names=("a", "b"),
+    )
     path = tmp_path / "set.h5"
     save(demos, path)
     full = demo_sources(build_training_set(demos, "authors", 20), demos)
@@ -409,12 +485,16 @@ def test_old_summary_gets_the_files_returns_when_the_file_makes_the_same_trainin
     assert [s["file_mean_return"] for s in run.demo_sources] == pytest.approx([20.0, 100.0 / 3])
     assert run.optimal_source == "b"
     # a file that no longer makes the recorded training set lends nothing
-    (d / "summary.json").write_text(json.dumps({**json.loads((d / "summary.json").read_text()),
-                                                "demo_sources": [{**s, "transitions": 7} for s in old]}))
+    (d / "summary.json").write_text(
+        json.dumps(
+            {**json.loads((d / "summary.json").read_text()), "demo_sources": [{**s, "transitions": 7} for s in old]}
+        )
+    )
     assert all("file_mean_return" not in s for s in collect(tmp_path / "runs").runs[0].demo_sources)
 
 
 # ----------------------------------------------------------------------------- the whole report and the CLI
+
 
 def test_report_files_unfinished_runs_and_iqm(tmp_path: Path) -> None:
     _pairs_fixture(tmp_path / "runs")
@@ -423,12 +503,27 @@ def test_report_files_unfinished_runs_and_iqm(tmp_path: Path) -> None:
     make_run(tmp_path / "runs", "odd-task", task="Pendulum-v1", seed=0)
     res = make_report([tmp_path / "runs"], tmp_path / "rep", title="test")
     out = tmp_path / "rep"
-    for name in ("summary.csv", "table2.md", "table2.tex", "ttests.md", "ttests.tex", "iqm.md", "iqm.png",
-                 "report.md", "curves/HalfCheetah-v5-D2.png", "curves/Pendulum-v1-D2.png"):
+    for name in (
+        "summary.csv",
+        "table2.md",
+        "table2.tex",
+        "ttests.md",
+        "ttests.tex",
+        "iqm.md",
+        "iqm.png",
+        "report.md",
+        "curves/HalfCheetah-v5-D2.png",
+        "curves/Pendulum-v1-D2.png",
+    ):
         assert (out / name).is_file(), name
     assert not list(out.rglob("*.tmp*"))  # atomic writes leave nothing behind
     readme = (out / "report.md").read_text()
-    assert "unfinished: `" in readme and "running` " in readme and "step 40,000 of 1,000,000" in readme and "](curves/HalfCheetah-v5-D2.png)" in readme
+    assert (
+        "unfinished: `" in readme
+        and "running` " in readme
+        and "step 40,000 of 1,000,000" in readme
+        and "](curves/HalfCheetah-v5-D2.png)" in readme
+    )
     assert "| uid-gail | HalfCheetah-v5 | D2 | 3 (0, 1, 2) | 3 |" in readme
     assert res["unfinished"] == [str((tmp_path / "runs" / "running").resolve())] and res["runs"] == 11
     assert all("running" not in r for g in res["groups"] for r in g["runs"])
@@ -454,8 +549,7 @@ def cli_app() -> typer.Typer:
 def test_cli_writes_the_report_and_fails_cleanly(tmp_path: Path) -> None:
     _pairs_fixture(tmp_path / "runs")
     runner = CliRunner()
-    res = runner.invoke(cli_app(), ["report", str(tmp_path / "runs"), "--out", str(tmp_path / "rep"),
-                                    "--title", "t"])
+    res = runner.invoke(cli_app(), ["report", str(tmp_path / "runs"), "--out", str(tmp_path / "rep"), "--title", "t"])
     assert res.exit_code == 0, res.output
     assert (tmp_path / "rep" / "table2.md").is_file() and (tmp_path / "rep" / "report.md").is_file()
     assert "uid-gail" in res.stdout and "3 " in res.stdout and "wrote" in res.stdout

@@ -34,7 +34,8 @@ def test_bradley_terry_loss_by_hand():
     assert float(bradley_terry_loss(ri, rj, torch.tensor([0.0]))) == pytest.approx(math.log(1 + math.e), abs=1e-6)
     # equal returns: log 2 whatever the label; and the batch mean
     assert float(bradley_terry_loss(torch.tensor([3.0]), torch.tensor([3.0]), torch.tensor([1.0]))) == pytest.approx(
-        math.log(2), abs=1e-6)
+        math.log(2), abs=1e-6
+    )
     both = bradley_terry_loss(torch.tensor([1.0, 1.0]), torch.tensor([2.0, 2.0]), torch.tensor([1.0, 0.0]))
     assert float(both) == pytest.approx(0.5 * (math.log(1 + math.exp(-1)) + math.log(1 + math.e)), abs=1e-6)
     # large returns stay finite (log-softmax)
@@ -118,8 +119,6 @@ def _pairwise_accuracy(pred, true):
     return float(((pred[i] > pred[j]) == (true[i] > true[j]))[differ].mean())
 
 
-
-
 def test_trex_learns_a_reward_that_ranks_held_out_trajectories(one_thread):
     torch.manual_seed(0)
     demos = _toy_set(seed0=1, episodes=4)
@@ -186,7 +185,7 @@ def test_drex_rollouts_rank_by_noise():
     assert all(t.shape == (toy.HORIZON, 2) and t.dtype == np.float32 for t in out.trajectories)
     assert out.lengths == [toy.HORIZON] * 12
     assert out.ranks == [-e for e in levels for _ in range(4)] and out.noise == [e for e in levels for _ in range(4)]
-    means = [np.mean(out.returns[4 * k:4 * k + 4]) for k in range(3)]
+    means = [np.mean(out.returns[4 * k : 4 * k + 4]) for k in range(3)]
     assert means[0] > means[1] > means[2], means
     assert means[0] > -5  # the noiseless scripted expert (about -2.5)
     # deterministic for a seed; another seed gives other starts
@@ -210,8 +209,7 @@ def test_learned_reward_rebuilds_from_its_state_dict_to_the_bit(normalise, use_a
     demos = _toy_set(seed0=5, episodes=2, noises=(0.0, 1.0))
     trajs, ranks = trex_trajectories(demos, use_actions=use_actions)
     torch.manual_seed(0)
-    net = RewardNet.for_trajectories(trajs, use_actions=use_actions, obs_dim=2 if use_actions else None,
-                                     hidden=(8, 8))
+    net = RewardNet.for_trajectories(trajs, use_actions=use_actions, obs_dim=2 if use_actions else None, hidden=(8, 8))
     oi, oj, pj = sample_snippet_pairs(trajs, ranks, 200, 10, np.random.default_rng(0))
     train_reward(net, oi, oj, pj, iterations=20, seed=0)
     fn = learned_reward_fn(net, normalise=normalise, clip=3.0)

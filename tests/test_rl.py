@@ -20,10 +20,10 @@ def test_gae_by_hand_with_truncation_bootstrap():
     trunc = np.array([[False], [True], [False]])
     g, lam = 0.9, 0.5
     adv, ret = compute_gae(r, v, nv, term, trunc, g, lam, bootstrap_truncation=True)
-    d2 = 3 + 0.9 * 5 - 2.0           # 5.5
-    d1 = 2 + 0.9 * 4 - 1.0           # 4.6 (bootstrapped from the final observation)
-    d0 = 1 + 0.9 * 1.0 - 0.5         # 1.4
-    a1 = d1                          # the chain is cut at the episode end
+    d2 = 3 + 0.9 * 5 - 2.0  # 5.5
+    d1 = 2 + 0.9 * 4 - 1.0  # 4.6 (bootstrapped from the final observation)
+    d0 = 1 + 0.9 * 1.0 - 0.5  # 1.4
+    a1 = d1  # the chain is cut at the episode end
     a0 = d0 + g * lam * a1
     assert adv[:, 0] == pytest.approx([a0, a1, d2], rel=1e-6)
     assert ret[:, 0] == pytest.approx([a0 + 0.5, a1 + 1.0, d2 + 2.0], rel=1e-6)
@@ -75,9 +75,16 @@ def bandit_rollout(pol, rng, n=2000):
     act, logp = NumpyActor(pol).act(obs[:, 0], rng)
     rew = -((act[:, 0] - 0.5) ** 2)
     ones = np.ones((n, 1), bool)
-    return Rollout(obs=obs, actions=act[:, None], log_probs=logp[:, None], next_obs=obs.copy(),
-                   env_rewards=rew[:, None].astype(np.float32), terminated=ones, truncated=~ones,
-                   rewards=rew[:, None].astype(np.float32))
+    return Rollout(
+        obs=obs,
+        actions=act[:, None],
+        log_probs=logp[:, None],
+        next_obs=obs.copy(),
+        env_rewards=rew[:, None].astype(np.float32),
+        terminated=ones,
+        truncated=~ones,
+        rewards=rew[:, None].astype(np.float32),
+    )
 
 
 @pytest.mark.parametrize("learner", ["trpo", "ppo"])
@@ -133,14 +140,19 @@ def test_entropy_bonus_keeps_the_policy_wider(learner):
         rng = np.random.default_rng(0)
         pol = GaussianPolicy(1, 1, (16,), obs_norm=False)
         val = ValueNet(1, (16,))
-        algo = (TRPO(pol, val, TRPOConfig(max_kl=0.05, entropy_coef=coef)) if learner == "trpo"
-                else PPO(pol, val, PPOConfig(epochs=5, entropy_coef=coef)))
+        algo = (
+            TRPO(pol, val, TRPOConfig(max_kl=0.05, entropy_coef=coef))
+            if learner == "trpo"
+            else PPO(pol, val, PPOConfig(epochs=5, entropy_coef=coef))
+        )
         for _ in range(10):
             algo.update(bandit_rollout(pol, rng))
         stds[coef] = float(torch.exp(pol.log_std.detach()).mean())
     assert stds[bonus] > stds[0.0] + 0.05, stds
     mean, log_std = pol(torch.zeros(4, 1))
-    assert torch.allclose(gaussian_entropy(mean, log_std), log_std.expand(4, 1).sum(-1) + 0.5 * math.log(2 * math.pi * math.e))
+    assert torch.allclose(
+        gaussian_entropy(mean, log_std), log_std.expand(4, 1).sum(-1) + 0.5 * math.log(2 * math.pi * math.e)
+    )
 
 
 def test_adam_is_the_per_tensor_update_bit_for_bit():

@@ -19,8 +19,14 @@ runner = CliRunner()
 DEMOS = {"demo_0": (3, "worse"), "demo_1": (4, "okay"), "demo_2": (2, "better"), "demo_10": (5, "worse")}
 
 
-def write(path: Path, demos=DEMOS, masks: dict[str, list[str]] | None = None, next_obs: bool = False,
-          image: bool = True, done: int = 1) -> Path:
+def write(
+    path: Path,
+    demos=DEMOS,
+    masks: dict[str, list[str]] | None = None,
+    next_obs: bool = False,
+    image: bool = True,
+    done: int = 1,
+) -> Path:
     """A robomimic-layout file: obs keys ``b`` [N, 2] (row index, demo number), ``a`` [N] (10 x
     row index), an image key; actions [N, 2] = demo number; rewards = row index."""
     with h5py.File(path, "w") as f:
@@ -94,15 +100,18 @@ def test_several_files_prefix_sources(tmp_path):
     assert d.metadata["importer"]["obs_keys"] == ["a", "b"] and d.n == 28
 
 
-@pytest.mark.parametrize("case, message", [
-    ("no-data", "has no 'data' group"),
-    ("ghost-demo", "mask 'okay' names 'demo_7', which is not a demo"),
-    ("missing-key", "has no observation key 'c'"),
-    ("image-key", "only low-dimensional keys"),
-    ("no-such-mask", "has no mask 'better'"),
-    ("overlap", "is in both mask"),
-    ("uncovered", "in none of the masks"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("no-data", "has no 'data' group"),
+        ("ghost-demo", "mask 'okay' names 'demo_7', which is not a demo"),
+        ("missing-key", "has no observation key 'c'"),
+        ("image-key", "only low-dimensional keys"),
+        ("no-such-mask", "has no mask 'better'"),
+        ("overlap", "is in both mask"),
+        ("uncovered", "in none of the masks"),
+    ],
+)
 def test_bad_input_is_a_clear_error(tmp_path, case, message):
     path = tmp_path / "bad.hdf5"
     kwargs: dict = {}
@@ -127,17 +136,45 @@ def test_bad_input_is_a_clear_error(tmp_path, case, message):
 
 def test_cli_import_and_size_check(tmp_path):
     src, out = write(tmp_path / "mh.hdf5"), tmp_path / "out.h5"
-    res = runner.invoke(app, ["import", str(src), "--format", "robomimic", "--task", "uidil/PointGoal-v0",
-                              "--obs-keys", "b", "--out", str(out)])
+    res = runner.invoke(
+        app,
+        [
+            "import",
+            str(src),
+            "--format",
+            "robomimic",
+            "--task",
+            "uidil/PointGoal-v0",
+            "--obs-keys",
+            "b",
+            "--out",
+            str(out),
+        ],
+    )
     assert res.exit_code == 0, res.output
     d = load(out)
     assert d.task == "uidil/PointGoal-v0" and d.obs_dim == 2 and d.source_names == ("worse", "okay", "better")
     assert d.metadata["importer"]["format"] == "robomimic"
     # the default keys give 3 values, which PointGoal (2) does not take: refused, naming the keys
-    res = runner.invoke(app, ["import", str(src), "--format", "robomimic", "--task", "uidil/PointGoal-v0",
-                              "--out", str(tmp_path / "o2.h5")])
+    res = runner.invoke(
+        app,
+        ["import", str(src), "--format", "robomimic", "--task", "uidil/PointGoal-v0", "--out", str(tmp_path / "o2.h5")],
+    )
     assert res.exit_code == 2 and "observation keys a, b" in res.output
     # robomimic's options are refused with the authors' format
-    res = runner.invoke(app, ["import", str(src), "--format", "uid-h5", "--task", "uidil/PointGoal-v0",
-                              "--masks", "worse", "--out", str(tmp_path / "o3.h5")])
+    res = runner.invoke(
+        app,
+        [
+            "import",
+            str(src),
+            "--format",
+            "uid-h5",
+            "--task",
+            "uidil/PointGoal-v0",
+            "--masks",
+            "worse",
+            "--out",
+            str(tmp_path / "o3.h5"),
+        ],
+    )
     assert res.exit_code == 2 and "--masks is for --format robomimic" in res.output

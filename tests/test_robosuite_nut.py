@@ -76,16 +76,40 @@ def rows(files, every: int = 1):
 def test_missing_robosuite_is_one_line_saying_how_to_install(tmp_path, monkeypatch):
     demos = tmp_path / "nut.h5"
     n = 4
-    save(Demonstrations(observations=np.zeros((n, 44)), actions=np.zeros((n, 7)), next_observations=np.zeros((n, 44)),
-                        next_known=np.ones(n, bool), terminated=np.zeros(n, bool), truncated=np.arange(n) == n - 1),
-         demos)
+    save(
+        Demonstrations(
+            observations=np.zeros((n, 44)),
+            actions=np.zeros((n, 7)),
+            next_observations=np.zeros((n, 44)),
+            next_known=np.ones(n, bool),
+            terminated=np.zeros(n, bool),
+            truncated=np.arange(n) == n - 1,
+        ),
+        demos,
+    )
     monkeypatch.setitem(sys.modules, "robosuite", None)  # import robosuite now fails
     registry._spec_cached.cache_clear()
     with pytest.raises(UidError, match=r'pip install -e "\.\[robosuite\]"'):
         registry.make_env(TASK_ID)
     out = tmp_path / "run"
-    res = runner.invoke(app, ["train", "--method", "uid-gail", "--task", TASK_ID, "--demos", str(demos),
-                              "--steps", "20000", "--torch-threads", "1", "--out", str(out)])
+    res = runner.invoke(
+        app,
+        [
+            "train",
+            "--method",
+            "uid-gail",
+            "--task",
+            TASK_ID,
+            "--demos",
+            str(demos),
+            "--steps",
+            "20000",
+            "--torch-threads",
+            "1",
+            "--out",
+            str(out),
+        ],
+    )
     registry._spec_cached.cache_clear()
     assert res.exit_code == 2, res.output
     lines = [line for line in res.output.splitlines() if line.strip()]
@@ -116,8 +140,9 @@ def test_upstream_joint_velocity_controller_still_crashes(env):
     arm = env.robot.part_controllers["right"]
     indexes = {"joints": arm.joint_index, "qpos": arm.qpos_index, "qvel": arm.qvel_index}
     with pytest.raises(AttributeError, match="torque_compensation"):
-        JointVelocityController(sim=env.rs.sim, joint_indexes=indexes,
-                                actuator_range=(arm.actuator_min, arm.actuator_max))
+        JointVelocityController(
+            sim=env.rs.sim, joint_indexes=indexes, actuator_range=(arm.actuator_min, arm.actuator_max)
+        )
 
 
 @needs_robosuite
@@ -154,8 +179,8 @@ def test_fast_control_loop_is_robosuites_step_bit_for_bit(env, monkeypatch):
                     env.set_from_observation(a)
                     slow.set_from_observation(a)
                 act = rng.uniform(-1.3, 1.3, 7)  # out-of-range actions too: clipped alike
-                a, ra, *_ , ia = env.step(act)
-                b, rb, *_ , ib = slow.step(act)
+                a, ra, *_, ia = env.step(act)
+                b, rb, *_, ib = slow.step(act)
                 assert np.array_equal(env.physics_state, slow.physics_state), (seed, t)
                 assert np.array_equal(a, b) and ra == rb and ia == ib
         assert env.rs.timestep == slow.rs.timestep
@@ -207,11 +232,20 @@ def test_observation_equals_robosuite_observables(env):
         for name in rs._observables:
             rs.modify_observable(name, "enabled", False)
     shift = np.array([0, 0, 0.913]) - base  # robosuite 0.3's frame: the base at (0, 0, 0.913)
-    ref = np.concatenate([
-        ob["robot0_joint_pos_sin"], ob["robot0_joint_pos_cos"], ob["robot0_joint_vel"], ob["robot0_gripper_qpos"],
-        ob["robot0_eef_pos"] + shift, ob["robot0_eef_quat"], ob["RoundNut_pos"] + shift, ob["RoundNut_quat"],
-        ob["RoundNut_to_robot0_eef_pos"], ob["RoundNut_to_robot0_eef_quat"],
-    ])
+    ref = np.concatenate(
+        [
+            ob["robot0_joint_pos_sin"],
+            ob["robot0_joint_pos_cos"],
+            ob["robot0_joint_vel"],
+            ob["robot0_gripper_qpos"],
+            ob["robot0_eef_pos"] + shift,
+            ob["robot0_eef_quat"],
+            ob["RoundNut_pos"] + shift,
+            ob["RoundNut_quat"],
+            ob["RoundNut_to_robot0_eef_pos"],
+            ob["RoundNut_to_robot0_eef_quat"],
+        ]
+    )
     # robosuite rounds the relative quaternion through float32; everything else is identical
     np.testing.assert_allclose(env.observation(), ref, atol=1e-6)
 
@@ -224,7 +258,7 @@ def test_reward_is_ten_times_the_reach_stage(env):
         assert not terminated and not truncated
     env.reward_kind = "binary"
     try:
-        _, reward, *_ , info = env.step(np.zeros(7))
+        _, reward, *_, info = env.step(np.zeros(7))
         assert reward == float(info["reach"] >= FILE_REWARD_THRESHOLD)
     finally:
         env.reward_kind = "reach"
@@ -347,8 +381,9 @@ def test_velocity_response_matches_the_files(env, files):
 @needs_robosuite
 def test_ten_files_import_as_ten_sources(files, tmp_path):
     out = tmp_path / "nut.h5"
-    res = runner.invoke(app, ["demos", "import", *map(str, files), "--format", "uid-h5", "--task", TASK_ID,
-                              "--out", str(out)])
+    res = runner.invoke(
+        app, ["demos", "import", *map(str, files), "--format", "uid-h5", "--task", TASK_ID, "--out", str(out)]
+    )
     assert res.exit_code == 0, res.output
     demos = load(out)
     assert demos.task == TASK_ID and (demos.obs_dim, demos.act_dim) == (44, 7)

@@ -34,10 +34,14 @@ def toy_set(noise=(0.0, 0.3, 0.6, 0.9), episodes_per_source=2, length=100, seed=
             a = good + xi * rng.normal(size=good.shape)
             obs.append(s), act.append(a), src.append(np.full(length, k)), rew.append(-((a - good) ** 2).sum(1))
     n_ep = len(noise) * episodes_per_source
-    return Demonstrations.from_arrays(np.concatenate(obs), np.concatenate(act), task=None,
-                                      episode_ends=[length * (i + 1) - 1 for i in range(n_ep)],
-                                      sources=[f"xi{x}" for x in noise for _ in range(episodes_per_source * length)],
-                                      rewards=np.concatenate(rew))
+    return Demonstrations.from_arrays(
+        np.concatenate(obs),
+        np.concatenate(act),
+        task=None,
+        episode_ends=[length * (i + 1) - 1 for i in range(n_ep)],
+        sources=[f"xi{x}" for x in noise for _ in range(episodes_per_source * length)],
+        rewards=np.concatenate(rew),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -109,9 +113,9 @@ def test_top_episodes_keeps_the_best_whole_episodes_in_order():
     ends = np.cumsum([10, 30, 20, 40]) - 1
     demos = Demonstrations.from_arrays(np.zeros((100, 1)), np.zeros((100, 1)), task=None, episode_ends=ends)
     s = Scores(np.zeros(100), np.array([1.0, 4.0, 3.0, 2.0]), "x")
-    assert top_episodes(demos, s, 0.3).tolist() == list(range(10, 40))               # episode 1 alone: 30%
-    assert top_episodes(demos, s, 0.31).tolist() == list(range(10, 60))              # then episode 2
-    assert top_episodes(demos, s, 0.01).tolist() == list(range(10, 40))              # at least one episode
+    assert top_episodes(demos, s, 0.3).tolist() == list(range(10, 40))  # episode 1 alone: 30%
+    assert top_episodes(demos, s, 0.31).tolist() == list(range(10, 60))  # then episode 2
+    assert top_episodes(demos, s, 0.01).tolist() == list(range(10, 40))  # at least one episode
     assert top_episodes(demos, s, 1.0).tolist() == list(range(100))
     with pytest.raises(UidError, match="share"):
         top_episodes(demos, s, 0.0)
@@ -124,8 +128,8 @@ def test_episode_weights_by_hand():
     w = episode_weights(demos, s, 1.0)
     raw = np.array([np.exp(-2), np.exp(-2), 1, 1])
     np.testing.assert_allclose(w, raw / raw.mean())
-    np.testing.assert_allclose(episode_weights(demos, s, 1e6), 1.0, atol=1e-5)   # T -> infinity: all alike
-    assert episode_weights(demos, s, 1e-3)[:2].max() < 1e-100                      # T -> 0: the best only
+    np.testing.assert_allclose(episode_weights(demos, s, 1e6), 1.0, atol=1e-5)  # T -> infinity: all alike
+    assert episode_weights(demos, s, 1e-3)[:2].max() < 1e-100  # T -> 0: the best only
     with pytest.raises(UidError, match="temperature"):
         episode_weights(demos, s, 0.0)
 
@@ -154,13 +158,15 @@ def test_discriminator_scores_from_a_run(d2_demos, tmp_path):
     from uidil.config import TrainConfig
     from uidil.data import load
 
-    train_run(TrainConfig.from_preset("fast", method="gail", demos=str(d2_demos), out=str(tmp_path / "g")),
-              progress=False)
+    train_run(
+        TrainConfig.from_preset("fast", method="gail", demos=str(d2_demos), out=str(tmp_path / "g")), progress=False
+    )
     demos = load(d2_demos)
     s = score(demos, "discriminator", run=tmp_path / "g")
     assert s.transition.shape == (demos.n,) and s.episode.shape == (len(demos.episode_bounds()),)
-    bc = train_run(TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos), out=str(tmp_path / "b")),
-                   progress=False)
+    bc = train_run(
+        TrainConfig.from_preset("fast", method="bc", demos=str(d2_demos), out=str(tmp_path / "b")), progress=False
+    )
     assert bc["steps"] > 0
     with pytest.raises(UidError, match="no discriminator"):
         score(demos, "discriminator", run=tmp_path / "b")
@@ -172,8 +178,9 @@ def test_score_using_methods_train_under_the_fast_preset(d2_demos, tmp_path, met
     from uidil.config import TrainConfig
 
     out = tmp_path / method
-    summary = train_run(TrainConfig.from_preset("fast", method=method, demos=str(d2_demos), out=str(out)),
-                        progress=False)
+    summary = train_run(
+        TrainConfig.from_preset("fast", method=method, demos=str(d2_demos), out=str(out)), progress=False
+    )
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     key = "score/kept_share" if method.endswith("filter") else "score/weight_ess"
     assert all(0 < r[key] <= 1 for r in rows if key in r) and any(key in r for r in rows)
@@ -249,8 +256,10 @@ def test_gail_filter_draws_its_discriminator_batches_from_the_kept_pairs_only(d2
     assert 0 < len(kept) < demos.n
     seen = []
     objective = adv.objective
-    adv.objective = lambda disc, x_demo, x_agent, w, extra: (seen.append(w), objective(disc, x_demo, x_agent, w,
-                                                                                        extra))[1]
+    adv.objective = lambda disc, x_demo, x_agent, w, extra: (
+        seen.append(w),
+        objective(disc, x_demo, x_agent, w, extra),
+    )[1]
     adv.update_discriminator(disc_input(demos.observations[:32], demos.actions[:32]))
     assert len(seen) == 3 and all(bool((w > 0).all()) for w in seen)
 
@@ -264,8 +273,9 @@ def test_bc_ensemble_trains_distinct_clones_and_plays_their_mean(d2_demos, tmp_p
     from uidil.nets import NumpyActor
 
     out = tmp_path / "e"
-    train_run(TrainConfig.from_preset("fast", method="bc", bc_ensemble=3, demos=str(d2_demos), out=str(out)),
-              progress=False)
+    train_run(
+        TrainConfig.from_preset("fast", method="bc", bc_ensemble=3, demos=str(d2_demos), out=str(out)), progress=False
+    )
     state = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
     assert len(state["ensemble"]) == 3
     first = [t for t in state["ensemble"][0].values()][0]

@@ -41,11 +41,15 @@ def test_bc_select_trains_under_the_fast_preset_and_chooses_the_smallest_criteri
     from uidil.config import TrainConfig
 
     out = tmp_path / "s"
-    summary = train_run(TrainConfig.from_preset("fast", method="bc-select", demos=str(d2_demos), out=str(out)),
-                        progress=False)
+    summary = train_run(
+        TrainConfig.from_preset("fast", method="bc-select", demos=str(d2_demos), out=str(out)), progress=False
+    )
     last = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()][-1]
-    names = [k[len("select/"):-len("/criterion")] for k in last if k.startswith("select/") and k.endswith("/criterion")
-             and k != "select/criterion"]
+    names = [
+        k[len("select/") : -len("/criterion")]
+        for k in last
+        if k.startswith("select/") and k.endswith("/criterion") and k != "select/criterion"
+    ]
     assert len(names) == 3 * (3 + 1)  # 3 kinds x (3 clones + their ensemble)
     criteria = [last[f"select/{n}/criterion"] for n in names]
     assert last["select/chosen"] == int(np.argmin(criteria)) and last["select/criterion"] == min(criteria)

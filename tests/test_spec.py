@@ -74,15 +74,18 @@ def test_settings_apply_only_where_read(tmp_path):
     assert alphas["uid-gail"] == 0.3 and alphas["gail"] == 0.7  # untouched default, not read by GAIL
 
 
-@pytest.mark.parametrize("extra, message", [
-    ("[[arms]]\nmethds = ['gail']\n", "methods"),             # unknown key, closest name suggested
-    ("[settings]\nalpah = 0.3\n", "alpha"),                   # unknown setting
-    ("[settings]\ndivergence = 'kl'\n", "uid-f"),             # read by no method of the spec: names who reads it
-    ("[settings]\nseed = 3\n", "seeds"),                      # an axis is not a setting
-    ("[settings]\nalpha = 'high'\n", "float"),                # wrong type
-    ("[[arms]]\nmethods = ['gial']\n", "gail"),                 # typo in a method name
-    ("[[arms]]\nmethods = ['gail']\ngrd = {}\n", "grid"),     # unknown arm key
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        ("[[arms]]\nmethds = ['gail']\n", "methods"),  # unknown key, closest name suggested
+        ("[settings]\nalpah = 0.3\n", "alpha"),  # unknown setting
+        ("[settings]\ndivergence = 'kl'\n", "uid-f"),  # read by no method of the spec: names who reads it
+        ("[settings]\nseed = 3\n", "seeds"),  # an axis is not a setting
+        ("[settings]\nalpha = 'high'\n", "float"),  # wrong type
+        ("[[arms]]\nmethods = ['gial']\n", "gail"),  # typo in a method name
+        ("[[arms]]\nmethods = ['gail']\ngrd = {}\n", "grid"),  # unknown arm key
+    ],
+)
 def test_bad_specs_are_refused(tmp_path, extra, message):
     with pytest.raises(UidError, match=message):
         load_spec(spec(tmp_path, BASE + extra))
@@ -123,9 +126,11 @@ def test_realign_sets_are_replay_checked_and_re_paired(tmp_path, d2_files):
     from uidil.data import load
     from uidil.experiments.sweep import prepare_demos
 
-    text = (BASE.replace('path = "demos.h5"', f'path = "{d2_files[0].parent}"')
-            + f'[demo_sets.fixed]\npath = "{d2_files[0].parent}"\nrealign = true\n'
-            + '[demo_sets."1:3"]\nfrom = "fixed"\noptimal = "HalfCheetah-v2_TRAJ-N1000_normal0.00"\nratio = 3\n')
+    text = (
+        BASE.replace('path = "demos.h5"', f'path = "{d2_files[0].parent}"')
+        + f'[demo_sets.fixed]\npath = "{d2_files[0].parent}"\nrealign = true\n'
+        + '[demo_sets."1:3"]\nfrom = "fixed"\noptimal = "HalfCheetah-v2_TRAJ-N1000_normal0.00"\nratio = 3\n'
+    )
     s = load_spec(spec(tmp_path, text.replace('methods = ["gail", "uid-gail"]', 'methods = ["bc"]')))
     said: list[str] = []
     files = prepare_demos(s, tmp_path / "sweep", s.runs, say=said.append)

@@ -26,8 +26,9 @@ runner = CliRunner()
 
 @pytest.fixture
 def toy_demos(tmp_path) -> Path:
-    demos = Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
-                                        scripted_demos(4, 1.0, seed=2, name="noisy")])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(4, 0.0, seed=1, name="expert"), scripted_demos(4, 1.0, seed=2, name="noisy")]
+    )
     return save(demos, tmp_path / "toy.h5")
 
 
@@ -43,11 +44,14 @@ seeds = [0, 1]
 """
 
 #: a budget that takes a few seconds, with a checkpoint at every evaluation (for the kill test)
-RESUMABLE = """
+RESUMABLE = (
+    """
 methods = ["uid-gail"]
 seeds = [0]
 steps = 16000
-""" + RESUMABLE_SETTINGS
+"""
+    + RESUMABLE_SETTINGS
+)
 
 
 def evals(run: Path) -> list[float]:
@@ -121,8 +125,12 @@ def test_a_failing_run_is_retried_then_recorded_while_the_others_finish(tmp_path
 
 
 def _sweep_process(spec: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "uidil.cli", "sweep", str(spec), "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "uidil.cli", "sweep", str(spec), "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
 
 
 def test_killed_sweep_resumes_to_the_same_results(tmp_path, toy_demos):
@@ -151,8 +159,11 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path, toy_demos):
         make_report([root], tmp_path / f"report-{root.name}")
         rows = (tmp_path / f"report-{root.name}" / "summary.csv").read_text().splitlines()
         header = rows[0].split(",")
-        keep = [i for i, h in enumerate(header) if h in ("task", "demos", "method", "seed", "steps", "final_return",
-                                                           "return_last100", "best_return")]
+        keep = [
+            i
+            for i, h in enumerate(header)
+            if h in ("task", "demos", "method", "seed", "steps", "final_return", "return_last100", "best_return")
+        ]
         reports.append([[r.split(",")[i] for i in keep] for r in rows])
     assert reports[0] == reports[1]
 
@@ -161,8 +172,9 @@ def test_ray_backend_runs_a_spec(tmp_path, toy_demos):
     pytest.importorskip("ray", reason="the ray extra is not installed: pip install 'uidil[ray]'")
     spec = write_spec(tmp_path, SMALL)
     out = tmp_path / "sweep"
-    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--backend", "ray",
-                              "--cpus-per-run", "1"])
+    res = runner.invoke(
+        app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--backend", "ray", "--cpus-per-run", "1"]
+    )
     assert res.exit_code == 0, res.output
     assert [s.state for s in sweep_status(out)] == ["done"] * 4
 
@@ -187,13 +199,18 @@ def test_seeds_and_steps_override_the_spec_and_a_longer_budget_extends_the_same_
 def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the_rest(tmp_path, toy_demos):
     spec = write_spec(tmp_path, SMALL)
     first = tmp_path / "first"
-    assert runner.invoke(app, ["sweep", str(spec), "--out", str(first), "--preset", "fast", "--seeds", "0"]).exit_code == 0
+    assert (
+        runner.invoke(app, ["sweep", str(spec), "--out", str(first), "--preset", "fast", "--seeds", "0"]).exit_code == 0
+    )
     rep = tmp_path / "report"
     assert runner.invoke(app, ["report", str(first), "--out", str(rep), "--keep-runs"]).exit_code == 0
     # a new machine: the sweep folder is gone, the report's runs/ (committed) is all that is left
     out = tmp_path / "second"
-    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--reuse", str(rep / "runs")],
-                        terminal_width=300)
+    res = runner.invoke(
+        app,
+        ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--reuse", str(rep / "runs")],
+        terminal_width=300,
+    )
     assert res.exit_code == 0, res.output
     reused = [ln for ln in res.output.splitlines() if ln.startswith("[reused]")]
     started = [ln.split()[1] for ln in res.output.splitlines() if ln.startswith("[start]")]
@@ -220,19 +237,40 @@ def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the
     # a kept run with other settings is not taken (it trains), and a run the folder has is never replaced
     changed = write_spec(tmp_path, SMALL + "[settings]\ndisc_lr = 0.001\n", "changed.toml")
     third = tmp_path / "third"
-    res = runner.invoke(app, ["sweep", str(changed), "--out", str(third), "--preset", "fast", "--seeds", "0",
-                              "--reuse", str(rep / "runs")], terminal_width=300)
+    res = runner.invoke(
+        app,
+        ["sweep", str(changed), "--out", str(third), "--preset", "fast", "--seeds", "0", "--reuse", str(rep / "runs")],
+        terminal_width=300,
+    )
     assert res.exit_code == 0, res.output
     assert "[reused]" not in res.output and res.output.count("[not reused]") == 2 and "disc_lr" in res.output
     assert all(json.loads((third / n / "config.json").read_text())["disc_lr"] == 0.001 for n in read_plan(third))
     # the same settings on other demonstrations (a file of the same name with other data) are not taken
     other = tmp_path / "other"
     other.mkdir()
-    save(Demonstrations.concatenate([scripted_demos(4, 0.0, seed=5, name="expert"),
-                                     scripted_demos(4, 1.0, seed=6, name="noisy")]), other / "toy.h5")
+    save(
+        Demonstrations.concatenate(
+            [scripted_demos(4, 0.0, seed=5, name="expert"), scripted_demos(4, 1.0, seed=6, name="noisy")]
+        ),
+        other / "toy.h5",
+    )
     fourth = tmp_path / "fourth"
-    res = runner.invoke(app, ["sweep", str(write_spec(other, SMALL)), "--out", str(fourth), "--preset", "fast",
-                              "--seeds", "0", "--reuse", str(rep / "runs")], terminal_width=300)
+    res = runner.invoke(
+        app,
+        [
+            "sweep",
+            str(write_spec(other, SMALL)),
+            "--out",
+            str(fourth),
+            "--preset",
+            "fast",
+            "--seeds",
+            "0",
+            "--reuse",
+            str(rep / "runs"),
+        ],
+        terminal_width=300,
+    )
     assert res.exit_code == 0, res.output
     assert "[reused]" not in res.output and res.output.count("training set is not") == 2
 
@@ -279,23 +317,34 @@ def test_a_kept_runs_metrics_are_read_appended_and_refused_when_corrupt(tmp_path
         run.read_metrics()
 
 
-@pytest.mark.parametrize("body, message", [
-    ('methods = ["uid-gail"]\nseeds = [0]\n[settings]\nalpha = 1.5\n', "alpha must be in"),
-    ('methods = ["gail"]\nseeds = [-1]\n', "seed must be in"),
-    ('methods = ["gail"]\nseeds = [0]\n[settings]\ngamma = 2.0\n', "gamma must be in"),
-    ('methods = ["gail"]\nseeds = [0]\ndemos = ["gone"]\n[demo_sets.gone]\npath = "missing.h5"\n', "gives no .h5 file"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ('methods = ["uid-gail"]\nseeds = [0]\n[settings]\nalpha = 1.5\n', "alpha must be in"),
+        ('methods = ["gail"]\nseeds = [-1]\n', "seed must be in"),
+        ('methods = ["gail"]\nseeds = [0]\n[settings]\ngamma = 2.0\n', "gamma must be in"),
+        (
+            'methods = ["gail"]\nseeds = [0]\ndemos = ["gone"]\n[demo_sets.gone]\npath = "missing.h5"\n',
+            "gives no .h5 file",
+        ),
+    ],
+)
 def test_a_dry_run_refuses_what_the_sweep_would_and_neither_writes_anything(tmp_path, toy_demos, body, message):
     spec = write_spec(tmp_path, body)
     out = tmp_path / "sweep"
     for extra in (["--dry-run"], []):
-        res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", *extra], terminal_width=300)
+        res = runner.invoke(
+            app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", *extra], terminal_width=300
+        )
         assert res.exit_code == 2 and message in res.output, res.output
         assert not out.exists()
     a_file = tmp_path / "a-file"
     a_file.write_text("x")
-    res = runner.invoke(app, ["sweep", str(write_spec(tmp_path, SMALL, "ok.toml")), "--out", str(a_file), "--preset",
-                              "fast"], terminal_width=300)
+    res = runner.invoke(
+        app,
+        ["sweep", str(write_spec(tmp_path, SMALL, "ok.toml")), "--out", str(a_file), "--preset", "fast"],
+        terminal_width=300,
+    )
     assert res.exit_code == 2 and "is a file, not a folder" in res.output and a_file.read_text() == "x"
 
 
@@ -311,8 +360,9 @@ def test_a_dry_run_over_runs_of_other_settings_refuses_them_as_the_sweep_does(tm
         assert res.exit_code == 2 and "holds a run with other settings" in res.output, res.output
         assert "batch_size: 500 -> 5000" in res.output
     assert sorted(p.name for p in out.rglob("*")) == before
-    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--dry-run"],
-                        terminal_width=300)
+    res = runner.invoke(
+        app, ["sweep", str(spec), "--out", str(out), "--preset", "fast", "--dry-run"], terminal_width=300
+    )
     assert res.exit_code == 0 and "done" in res.output and "projected 0.0 hours" in res.output, res.output
 
 

@@ -69,10 +69,18 @@ def test_learners_never_see_hidden_labels(d2_demos, tmp_path, method):
     demos = load(d2_demos)
     rng = np.random.default_rng(0)
     shuffled = Demonstrations(
-        observations=demos.observations, actions=demos.actions, next_observations=demos.next_observations,
-        next_known=demos.next_known, terminated=demos.terminated, truncated=demos.truncated,
-        rewards=rng.permutation(demos.rewards), source=rng.permutation(demos.source),
-        source_names=demos.source_names, task=demos.task, metadata=demos.metadata)
+        observations=demos.observations,
+        actions=demos.actions,
+        next_observations=demos.next_observations,
+        next_known=demos.next_known,
+        terminated=demos.terminated,
+        truncated=demos.truncated,
+        rewards=rng.permutation(demos.rewards),
+        source=rng.permutation(demos.source),
+        source_names=demos.source_names,
+        task=demos.task,
+        metadata=demos.metadata,
+    )
     save(shuffled, tmp_path / "shuffled.h5")
     # 'episodes' mixing would read the sources to balance them; 'authors' with one source per file too,
     # so compare under a mixing that takes everything: the same rows, labels shuffled.
@@ -166,8 +174,9 @@ def test_quickstart_fast(d2_files, tmp_path):
     """Methods side by side under the demonstrators' returns, with % of the optimal one; a second call reuses
     the finished runs; a typo in --methods fails before anything trains."""
     out = tmp_path / "q"
-    res = uid("quickstart", d2_files[0].parent, "--out", out, "--preset", "fast", "--methods", "bc,gail,uid-gail",
-              "--quiet")
+    res = uid(
+        "quickstart", d2_files[0].parent, "--out", out, "--preset", "fast", "--methods", "bc,gail,uid-gail", "--quiet"
+    )
     assert res.exit_code == 0, res.output
     text = " ".join(res.output.split())
     assert "normal0.00 │ 4129.0" in text and "normal0.60 │ 567.9" in text  # the demonstrators, best first
@@ -191,12 +200,26 @@ def test_uid_gail_learns_point_goal(tmp_path):
     Without the default gradient penalty: the toy's demonstrations lie within about 0.1 of the
     origin, where a discriminator held to unit gradients cannot tell states apart (with any penalty,
     GAIL's and UID-GAIL's returns fall to about -60 .. -98 on this toy; docs/methods/uid-gail.md)."""
-    demos = Demonstrations.concatenate([scripted_demos(10, 0.0, seed=1, name="expert"),
-                                        scripted_demos(10, 1.0, seed=2, name="noisy")])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(10, 0.0, seed=1, name="expert"), scripted_demos(10, 1.0, seed=2, name="noisy")]
+    )
     save(demos, tmp_path / "toy.h5")
-    cfg = TrainConfig(method="uid-gail", task=TASK_ID, demos=str(tmp_path / "toy.h5"), steps=40_000,
-                      out=str(tmp_path / "run"), batch_size=1000, num_envs=10, num_workers=0, eval_every=5000,
-                      hidden=(32, 32), mixing="episodes", max_kl=0.02, grad_penalty=0.0, correction="nnpu")
+    cfg = TrainConfig(
+        method="uid-gail",
+        task=TASK_ID,
+        demos=str(tmp_path / "toy.h5"),
+        steps=40_000,
+        out=str(tmp_path / "run"),
+        batch_size=1000,
+        num_envs=10,
+        num_workers=0,
+        eval_every=5000,
+        hidden=(32, 32),
+        mixing="episodes",
+        max_kl=0.02,
+        grad_penalty=0.0,
+        correction="nnpu",
+    )
     summary = train_run(cfg, progress=False)
     first, last = returns(tmp_path / "run")[0], summary["last_return"]
     assert first < -30
@@ -214,13 +237,28 @@ def test_methods_that_read_quality_run_fast(d2_demos, tmp_path, method):
 def test_drex_learns_point_goal(tmp_path):
     """Reward-learning family: D-REX (BC, noisy BC rollouts ranked by noise, Bradley-Terry reward,
     then TRPO on it) must beat an untrained policy (about -45) by a wide margin."""
-    demos = Demonstrations.concatenate([scripted_demos(4, n, seed=i + 1, name=f"noise{n}")
-                                        for i, n in enumerate([0.0, 0.5, 1.0, 2.0])])
+    demos = Demonstrations.concatenate(
+        [scripted_demos(4, n, seed=i + 1, name=f"noise{n}") for i, n in enumerate([0.0, 0.5, 1.0, 2.0])]
+    )
     save(demos, tmp_path / "toy.h5")
-    cfg = TrainConfig(method="d-rex", task=TASK_ID, demos=str(tmp_path / "toy.h5"), steps=30_000,
-                      out=str(tmp_path / "run"), batch_size=1000, num_envs=10, num_workers=0, eval_every=5000,
-                      hidden=(32, 32), mixing="all", max_kl=0.02, rex_pairs=1000, rex_snippet=20,
-                      rex_iterations=500, bc_steps=1000)
+    cfg = TrainConfig(
+        method="d-rex",
+        task=TASK_ID,
+        demos=str(tmp_path / "toy.h5"),
+        steps=30_000,
+        out=str(tmp_path / "run"),
+        batch_size=1000,
+        num_envs=10,
+        num_workers=0,
+        eval_every=5000,
+        hidden=(32, 32),
+        mixing="all",
+        max_kl=0.02,
+        rex_pairs=1000,
+        rex_snippet=20,
+        rex_iterations=500,
+        bc_steps=1000,
+    )
     summary = train_run(cfg, progress=False)
     assert summary["final_return"] > -30, returns(tmp_path / "run")
 
@@ -252,8 +290,23 @@ def test_eval_stochastic_samples_the_policy(d2_demos, tmp_path):
 
 def test_expert_train_keeps_checkpoints_and_resumes(tmp_path):
     out = tmp_path / "expert"
-    args = ["expert", "train", "--task", TASK_ID, "--preset", "fast", "--batch-size", "500", "--eval-every", "500",
-            "--checkpoint-every", "1000", "--out", out, "--quiet"]
+    args = [
+        "expert",
+        "train",
+        "--task",
+        TASK_ID,
+        "--preset",
+        "fast",
+        "--batch-size",
+        "500",
+        "--eval-every",
+        "500",
+        "--checkpoint-every",
+        "1000",
+        "--out",
+        out,
+        "--quiet",
+    ]
     res = uid(*args, "--steps", "2000")
     assert res.exit_code == 0, res.output
     info = json.loads((out / "expert.json").read_text())
@@ -280,8 +333,12 @@ def toy_config(tmp_path, name="run", **fields) -> TrainConfig:
 
     path = tmp_path / "toy.h5"
     if not path.exists():
-        save(Demonstrations.concatenate([scripted_demos(4, 0.0, seed=1, name="expert"),
-                                         scripted_demos(4, 1.0, seed=2, name="noisy")]), path)
+        save(
+            Demonstrations.concatenate(
+                [scripted_demos(4, 0.0, seed=1, name="expert"), scripted_demos(4, 1.0, seed=2, name="noisy")]
+            ),
+            path,
+        )
     fields.setdefault("method", "gail")
     cfg = TrainConfig(task=TASK_ID, demos=str(path), out=str(tmp_path / name), **fields)
     return apply_preset(cfg, "fast", explicit={"task", "demos", "out", *fields})
@@ -294,8 +351,7 @@ def rows_of(run):
 def test_tail_schedule_evaluates_where_the_schedule_says(tmp_path):
     from uidil.config import evaluations
 
-    cfg = toy_config(tmp_path, eval_schedule="tail", eval_every=500, eval_sparse_every=1000, eval_window=2,
-                     steps=4000)
+    cfg = toy_config(tmp_path, eval_schedule="tail", eval_every=500, eval_sparse_every=1000, eval_window=2, steps=4000)
     summary = train_run(cfg, progress=False)
     rows = rows_of(tmp_path / "run")
     # the final window (the last 2 evaluations, steps 3000 to 4000) every 500 steps; every 1000 before it
@@ -389,14 +445,17 @@ def test_progress_reporter_rate_limits_itself(monkeypatch):
     assert silent.getvalue() == ""
 
 
-@pytest.mark.parametrize("fields, env, message", [
-    ({"eval_schedule": "tial"}, None, "Did you mean 'tail'"),
-    ({"eval_window": 0}, None, "--eval-window must be >= 1"),
-    ({"eval_schedule": "tail", "eval_every": 500, "eval_sparse_every": 100}, None, "eval-sparse-every"),
-    ({"eval_every": 0}, None, "--eval-every must be >= 1"),
-    ({"checkpoint_every": -1}, None, "checkpoint-every"),
-    ({}, "soon", "UIDIL_LOG_SECONDS"),
-])
+@pytest.mark.parametrize(
+    "fields, env, message",
+    [
+        ({"eval_schedule": "tial"}, None, "Did you mean 'tail'"),
+        ({"eval_window": 0}, None, "--eval-window must be >= 1"),
+        ({"eval_schedule": "tail", "eval_every": 500, "eval_sparse_every": 100}, None, "eval-sparse-every"),
+        ({"eval_every": 0}, None, "--eval-every must be >= 1"),
+        ({"checkpoint_every": -1}, None, "checkpoint-every"),
+        ({}, "soon", "UIDIL_LOG_SECONDS"),
+    ],
+)
 def test_bad_schedule_fails_before_anything_is_written(tmp_path, monkeypatch, fields, env, message):
     from uidil.errors import UidError
 
@@ -408,13 +467,16 @@ def test_bad_schedule_fails_before_anything_is_written(tmp_path, monkeypatch, fi
     assert not (tmp_path / "run").exists()
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--seed", "-1"], "seed"),
-    (["--torch-threads", "-3"], "torch-threads"),
-    (["--env-kwarg", "forward_reward_weight=abc"], "fails to step"),
-    (["--env-kwarg", "max_episode_steps=-1"], "max_episode_steps"),
-    (["--disc-updates", "0"], "untrained"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--seed", "-1"], "seed"),
+        (["--torch-threads", "-3"], "torch-threads"),
+        (["--env-kwarg", "forward_reward_weight=abc"], "fails to step"),
+        (["--env-kwarg", "max_episode_steps=-1"], "max_episode_steps"),
+        (["--disc-updates", "0"], "untrained"),
+    ],
+)
 def test_more_bad_input_fails_before_anything_is_written(d2_demos, tmp_path, args, message):
     res = fast(d2_demos, tmp_path / "r", *args)
     assert res.exit_code == 2 and message in res.output and res.output.startswith("error:"), res.output
@@ -462,13 +524,39 @@ def test_ctrl_c_checkpoints_and_resumes_to_the_same_evaluations(d2_demos, tmp_pa
     import sys
     import time
 
-    args = ["--demos", str(d2_demos), "--steps", "60000", "--batch-size", "1000", "--num-envs", "4",
-            "--num-workers", "2", "--torch-threads", "1", "--eval-every", "5000", "--eval-episodes", "1",
-            "--hidden", "32,32", "--disc-updates", "2", "--checkpoint-every", "1000000"]
+    args = [
+        "--demos",
+        str(d2_demos),
+        "--steps",
+        "60000",
+        "--batch-size",
+        "1000",
+        "--num-envs",
+        "4",
+        "--num-workers",
+        "2",
+        "--torch-threads",
+        "1",
+        "--eval-every",
+        "5000",
+        "--eval-episodes",
+        "1",
+        "--hidden",
+        "32,32",
+        "--disc-updates",
+        "2",
+        "--checkpoint-every",
+        "1000000",
+    ]
     base = [sys.executable, "-m", "uidil.cli", "train", *args]
     subprocess.run([*base, "--out", str(tmp_path / "whole"), "--quiet"], check=True, capture_output=True)
-    proc = subprocess.Popen([*base, "--out", str(tmp_path / "cut")], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, start_new_session=True, text=True)
+    proc = subprocess.Popen(
+        [*base, "--out", str(tmp_path / "cut")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        text=True,
+    )
     progress = tmp_path / "cut" / "progress.json"
     deadline = time.time() + 120
     while time.time() < deadline and not progress.exists():
@@ -478,8 +566,11 @@ def test_ctrl_c_checkpoints_and_resumes_to_the_same_evaluations(d2_demos, tmp_pa
     assert proc.returncode == 130, output
     assert "checkpoint saved" in output and "--resume" in output
     assert not (tmp_path / "cut" / "summary.json").exists()
-    subprocess.run([sys.executable, "-m", "uidil.cli", "train", "--out", str(tmp_path / "cut"), "--resume", "--quiet"],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "uidil.cli", "train", "--out", str(tmp_path / "cut"), "--resume", "--quiet"],
+        check=True,
+        capture_output=True,
+    )
     assert returns(tmp_path / "cut") == returns(tmp_path / "whole")
 
 
@@ -502,8 +593,11 @@ def test_a_nan_stops_the_run_naming_step_and_quantity_and_keeps_the_checkpoint(d
         return metrics
 
     monkeypatch.setattr(OnlineTrainer, "iterate", iterate)
-    cfg = apply_preset(TrainConfig(demos=str(d2_demos), out=str(tmp_path / "r"), checkpoint_every=1000), "fast",
-                       explicit={"demos", "out", "checkpoint_every"})
+    cfg = apply_preset(
+        TrainConfig(demos=str(d2_demos), out=str(tmp_path / "r"), checkpoint_every=1000),
+        "fast",
+        explicit={"demos", "out", "checkpoint_every"},
+    )
     with pytest.raises(TrainingDiverged, match=r"step 1,500.*disc/loss is nan"):
         train_run(cfg, progress=False)
     import torch

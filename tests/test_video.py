@@ -11,8 +11,9 @@ from typer.testing import CliRunner
 from uidil import video
 from uidil.errors import UidError
 
-imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg",
-                                     reason='imageio-ffmpeg is not installed: pip install -e ".[video]"')
+imageio_ffmpeg = pytest.importorskip(
+    "imageio_ffmpeg", reason='imageio-ffmpeg is not installed: pip install -e ".[video]"'
+)
 
 DEMOS = Path(__file__).resolve().parents[1] / "src" / "uidil" / "datasets" / "halfcheetah-v5-d2.h5"
 
@@ -30,8 +31,9 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from uidil.cli import app
 
     out = tmp_path_factory.mktemp("video") / "run"
-    result = CliRunner().invoke(app, ["train", "--method", "gail", "--demos", str(DEMOS), "--preset", "fast",
-                                      "--out", str(out)])
+    result = CliRunner().invoke(
+        app, ["train", "--method", "gail", "--demos", str(DEMOS), "--preset", "fast", "--out", str(out)]
+    )
     assert result.exit_code == 0, result.output
     return out
 
@@ -72,14 +74,17 @@ def test_video_of_evaluation_episodes(backend: str, run_dir: Path, tmp_path: Pat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["episodes.mp4"]  # no temporary file left
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"path": "x.avi"}, r"must end in \.mp4"),
-    ({"episodes": 0}, "episodes must be positive"),
-    ({"width": 33}, "width must be an even number"),
-    ({"height": 8}, "height must be an even number of pixels, at least 16"),
-    ({"fps": 0}, "fps must be positive"),
-    ({"seed": -1}, "seed must be a non-negative integer"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"path": "x.avi"}, r"must end in \.mp4"),
+        ({"episodes": 0}, "episodes must be positive"),
+        ({"width": 33}, "width must be an even number"),
+        ({"height": 8}, "height must be an even number of pixels, at least 16"),
+        ({"fps": 0}, "fps must be positive"),
+        ({"seed": -1}, "seed must be a non-negative integer"),
+    ],
+)
 def test_bad_arguments(tmp_path: Path, kwargs: dict, message: str) -> None:
     kwargs = {"path": tmp_path / "v.mp4", **kwargs}
     with pytest.raises(UidError, match=message):

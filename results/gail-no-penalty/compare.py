@@ -6,6 +6,7 @@ Reads the two summary.csv files; per cell, the mean +- std (ddof 0) over seeds o
 evaluations, and Student's two-sided t-test (equal variances: `uid report`'s own mean_std and ttest) of GAIL without
 the penalty against GAIL with it and against UID-GAIL (both at the defaults), over all their seeds and over
 seeds 0-2 only (the seeds this folder has)."""
+
 from __future__ import annotations
 
 import csv
@@ -19,10 +20,16 @@ HERE = Path(__file__).resolve().parent
 TABLE2 = HERE.parent / "table2-5seeds" / "summary.csv"
 
 
-def returns(rows: list[dict[str, str]], task: str, demos: str, method: str, seeds: set[int] | None = None) -> list[float]:
-    return [float(r["return_last100"]) for r in rows
-            if (r["task"], r["demos"], r["method"]) == (task, demos, method) and r["return_last100"]
-            and (seeds is None or int(r["seed"]) in seeds)]
+def returns(
+    rows: list[dict[str, str]], task: str, demos: str, method: str, seeds: set[int] | None = None
+) -> list[float]:
+    return [
+        float(r["return_last100"])
+        for r in rows
+        if (r["task"], r["demos"], r["method"]) == (task, demos, method)
+        and r["return_last100"]
+        and (seeds is None or int(r["seed"]) in seeds)
+    ]
 
 
 def fmt(xs: list[float]) -> str:
@@ -38,8 +45,10 @@ def p(a: list[float], b: list[float]) -> str:
 def main() -> int:
     mine = list(csv.DictReader(open(HERE / "summary.csv")))
     table2 = list(csv.DictReader(open(TABLE2)))
-    print("| cell | GAIL, no penalty | GAIL, penalty 10 (defaults) | p | UID-GAIL (defaults) | p | "
-          "seeds 0-2: GAIL penalty 10, p | seeds 0-2: UID-GAIL, p |")
+    print(
+        "| cell | GAIL, no penalty | GAIL, penalty 10 (defaults) | p | UID-GAIL (defaults) | p | "
+        "seeds 0-2: GAIL penalty 10, p | seeds 0-2: UID-GAIL, p |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for task in sorted({r["task"] for r in mine}):
         for demos in sorted({r["demos"] for r in mine if r["task"] == task}):
@@ -47,8 +56,10 @@ def main() -> int:
             seeds = {int(r["seed"]) for r in mine if (r["task"], r["demos"]) == (task, demos)}
             g10, uid = returns(table2, task, demos, "gail"), returns(table2, task, demos, "uid-gail")
             g10s, uids = (returns(table2, task, demos, m, seeds) for m in ("gail", "uid-gail"))
-            print(f"| {task} {demos} | {fmt(g0)} | {fmt(g10)} | {p(g0, g10)} | {fmt(uid)} | {p(uid, g0)} | "
-                  f"{fmt(g10s)}, {p(g0, g10s)} | {fmt(uids)}, {p(uids, g0)} |")
+            print(
+                f"| {task} {demos} | {fmt(g0)} | {fmt(g10)} | {p(g0, g10)} | {fmt(uid)} | {p(uid, g0)} | "
+                f"{fmt(g10s)}, {p(g0, g10s)} | {fmt(uids)}, {p(uids, g0)} |"
+            )
     print("\nMean of the last 100 evaluations, mean +- std over seeds (number of seeds); p: Student's t-test.")
     return 0
 

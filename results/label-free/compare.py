@@ -44,11 +44,13 @@ def main(paths: list[str]) -> int:
                 if row.get("best_demo_return"):
                     optimal.setdefault(cell, float(row["best_demo_return"]))
     print("# Label-free methods against BC and GAIL, cell by cell\n")
-    print(f"`python results/label-free/compare.py {' '.join(paths)}`. Mean +- sample std (ddof=1) over seeds of "
-          "the paper's number (mean of the last 100 evaluations; offline: the final policy's evaluation); "
-          "% opt: of the optimal demonstrator's return (its whole file); p: one-sided Welch (H1: the label-free "
-          "method is better), Holm: corrected over every test of this table. An oracle (the optimal source "
-          "alone) reads which source is optimal; 2IWIL reads 20% confidence labels: neither is label-free.\n")
+    print(
+        f"`python results/label-free/compare.py {' '.join(paths)}`. Mean +- sample std (ddof=1) over seeds of "
+        "the paper's number (mean of the last 100 evaluations; offline: the final policy's evaluation); "
+        "% opt: of the optimal demonstrator's return (its whole file); p: one-sided Welch (H1: the label-free "
+        "method is better), Holm: corrected over every test of this table. An oracle (the optimal source "
+        "alone) reads which source is optimal; 2IWIL reads 20% confidence labels: neither is label-free.\n"
+    )
     tests: list[tuple[tuple[str, str], str, str, float]] = []
     lines: dict[tuple[str, str], list[str]] = {}
     for cell in sorted(groups):

@@ -29,15 +29,20 @@ def main(patterns: list[str]) -> int:
             continue
         seen.add(key)
         last = rows[-1]
-        names = [k[len("select/"):-len("/criterion")] for k in last
-                 if k.startswith("select/") and k.endswith("/criterion") and k != "select/criterion"]
+        names = [
+            k[len("select/") : -len("/criterion")]
+            for k in last
+            if k.startswith("select/") and k.endswith("/criterion") and k != "select/criterion"
+        ]
         crit = [last[f"select/{n}/criterion"] for n in names]
         ret = [last[f"select/{n}/return"] for n in names]
         chosen = names[int(last["select/chosen"])]
         best = max(range(len(ret)), key=ret.__getitem__)
         rho = spearmanr(crit, ret)[0]
-        print(f"| {'/'.join(key)} | {chosen} | {ret[int(last['select/chosen'])]:.0f} | {names[best]} {ret[best]:.0f} "
-              f"| {rho:.2f} |")
+        print(
+            f"| {'/'.join(key)} | {chosen} | {ret[int(last['select/chosen'])]:.0f} | {names[best]} {ret[best]:.0f} "
+            f"| {rho:.2f} |"
+        )
     return 0
 
 

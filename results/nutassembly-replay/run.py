@@ -45,9 +45,11 @@ def cm(x: float) -> str:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    head = ("| demo | rows | state-set error | reach stored | reach replayed | within reach stored | "
-            "within reach replayed | indicator agrees | eef error 25% | 50% | 100% | mean | max | "
-            "first row > 5 cm | one-step eef error (mm) | file's eef step (mm) | file's eef travel | nut moved |")
+    head = (
+        "| demo | rows | state-set error | reach stored | reach replayed | within reach stored | "
+        "within reach replayed | indicator agrees | eef error 25% | 50% | 100% | mean | max | "
+        "first row > 5 cm | one-step eef error (mm) | file's eef step (mm) | file's eef travel | nut moved |"
+    )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         over = "-" if r["first_row_over_5cm"] is None else str(r["first_row_over_5cm"])
@@ -57,9 +59,15 @@ def table(rows: list[dict[str, Any]]) -> str:
             f"{100 * r['indicator_agreement']:.0f}% | {cm(r['eef_error_25'])} | {cm(r['eef_error_50'])} | "
             f"{cm(r['eef_error_100'])} | {cm(r['eef_error_mean'])} | {cm(r['eef_error_max'])} | {over} | "
             f"{1000 * r['eef_error_one_step']:.2f} | {1000 * r['eef_step_stored']:.2f} | "
-            f"{cm(r['eef_travel'])} | {cm(r['nut_moved'])} |")
-    mean = {k: float(np.mean([r[k] for r in rows])) for k in rows[0]
-            if isinstance(rows[0][k], int | float) and not isinstance(rows[0][k], bool) and k not in ("within_file", "first_row_over_5cm")}
+            f"{cm(r['eef_travel'])} | {cm(r['nut_moved'])} |"
+        )
+    mean = {
+        k: float(np.mean([r[k] for r in rows]))
+        for k in rows[0]
+        if isinstance(rows[0][k], int | float)
+        and not isinstance(rows[0][k], bool)
+        and k not in ("within_file", "first_row_over_5cm")
+    }
     n_over = sum(r["first_row_over_5cm"] is not None for r in rows)
     lines.append(
         f"| **mean** | {mean['steps']:.1f} | (max) {max(r['state_error'] for r in rows):.1e} | "
@@ -69,7 +77,8 @@ def table(rows: list[dict[str, Any]]) -> str:
         f"{cm(mean['eef_error_max'])} | {n_over} of {len(rows)} files | {1000 * mean['eef_error_one_step']:.2f} | "
         f"{1000 * mean['eef_step_stored']:.2f} | "
         f"{cm(mean['eef_travel'])} | "
-        f"{cm(mean['nut_moved'])} |")
+        f"{cm(mean['nut_moved'])} |"
+    )
     return "\n".join(lines)
 
 
@@ -97,8 +106,11 @@ def main(argv: list[str] | None = None) -> int:
         states, actions, rewards = read(path)
         row = replay_demonstration(env, states, actions, rewards, name=demo_id(path))
         if row["within_file"] != row["within_stored"]:
-            print(f"warning: {path.name}: stored 0/1 rewards sum to {row['within_file']}, 10 x reach >= 0.3 "
-                  f"holds on {row['within_stored']} rows", file=sys.stderr)
+            print(
+                f"warning: {path.name}: stored 0/1 rewards sum to {row['within_file']}, 10 x reach >= 0.3 "
+                f"holds on {row['within_stored']} rows",
+                file=sys.stderr,
+            )
         rows.append(row)
         raw.set_from_observation(states[0])
         q6, q6_atan2 = float(raw.mj_data.qpos[raw._qpos][6]), float(np.arctan2(states[0, 6], states[0, 13]))
@@ -119,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         START,
         f"Measured {time.strftime('%Y-%m-%d')} by `python results/nutassembly-replay/run.py` ({versions}; "
         f"{len(files)} files, {seconds:.0f} s). Distances in cm; reach = 10 x the reach stage, per row, in [0, 1]; "
-        "\"within reach\" counts rows with reach >= 0.3 (the `reward=binary` indicator: the files' 0/1 reward).",
+        '"within reach" counts rows with reach >= 0.3 (the `reward=binary` indicator: the files\' 0/1 reward).',
         "",
         table(rows),
     ]
@@ -135,15 +147,20 @@ def main(argv: list[str] | None = None) -> int:
             "|---|---|---|---|---|",
         ]
         for row, old, q6_atan2, q6 in compare:
-            block.append(f"| {row['name']} | {q6_atan2:.3f} / {q6:.3f} | {old['within_replayed']} / "
-                         f"{row['within_replayed']} | {cm(old['eef_error_mean'])} / {cm(row['eef_error_mean'])} | "
-                         f"{cm(old['eef_error_max'])} / {cm(row['eef_error_max'])} |")
+            block.append(
+                f"| {row['name']} | {q6_atan2:.3f} / {q6:.3f} | {old['within_replayed']} / "
+                f"{row['within_replayed']} | {cm(old['eef_error_mean'])} / {cm(row['eef_error_mean'])} | "
+                f"{cm(old['eef_error_max'])} / {cm(row['eef_error_max'])} |"
+            )
     block.append(END)
     text = "\n".join(block)
     print(text)
     if not args.no_write:
-        old_text = args.out.read_text() if args.out.exists() else (
-            "# Replaying the RoboTurk Nut Assembly demonstrations open loop\n\n" + START + "\n" + END + "\n")
+        old_text = (
+            args.out.read_text()
+            if args.out.exists()
+            else ("# Replaying the RoboTurk Nut Assembly demonstrations open loop\n\n" + START + "\n" + END + "\n")
+        )
         if START not in old_text or END not in old_text:
             print(f"{args.out} has no {START} ... {END} block; not written", file=sys.stderr)
             return 2

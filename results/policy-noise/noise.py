@@ -49,10 +49,19 @@ def measure(file: Path, episodes: int) -> dict:
     std = float(np.mean([np.exp(net.log_std.detach().numpy()).mean() for net in policy.networks]))
     mean = evaluate_policy(policy, episodes, SEED)
     sampled = evaluate_policy(policy, episodes, SEED, stochastic=True)
-    return {"sweep": sweep, "task": task, "demos": demos, "method": method, "seed": int(file.stem[4:]),
-            "policy_std": std, "mean_action": float(mean.mean()), "sampled": float(sampled.mean()),
-            "sampled_std": float(sampled.std()), "gap": float(mean.mean() - sampled.mean()),
-            "policy": str(file)}
+    return {
+        "sweep": sweep,
+        "task": task,
+        "demos": demos,
+        "method": method,
+        "seed": int(file.stem[4:]),
+        "policy_std": std,
+        "mean_action": float(mean.mean()),
+        "sampled": float(sampled.mean()),
+        "sampled_std": float(sampled.std()),
+        "gap": float(mean.mean() - sampled.mean()),
+        "policy": str(file),
+    }
 
 
 def main() -> None:
@@ -69,15 +78,20 @@ def main() -> None:
         w = csv.DictWriter(fh, list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    lines = [f"Returns of the policy at the end of training, {args.episodes} episodes each (seed {SEED}): its mean "
-             "action (the paper's evaluation) and actions sampled from it (how it acted while training); "
-             "policy std: the mean over action dimensions of its Gaussian's std.", "",
-             "| sweep | task | demos | method | seed | policy std | mean action | sampled | mean - sampled |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Returns of the policy at the end of training, {args.episodes} episodes each (seed {SEED}): its mean "
+        "action (the paper's evaluation) and actions sampled from it (how it acted while training); "
+        "policy std: the mean over action dimensions of its Gaussian's std.",
+        "",
+        "| sweep | task | demos | method | seed | policy std | mean action | sampled | mean - sampled |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in sorted(rows, key=lambda r: (r["task"], r["demos"], r["sweep"], r["method"], r["seed"])):
-        lines.append(f"| {r['sweep']} | {r['task']} | {r['demos']} | {r['method']} | {r['seed']} "
-                     f"| {r['policy_std']:.2f} | {r['mean_action']:.0f} | {r['sampled']:.0f} +- {r['sampled_std']:.0f} "
-                     f"| {r['gap']:.0f} |")
+        lines.append(
+            f"| {r['sweep']} | {r['task']} | {r['demos']} | {r['method']} | {r['seed']} "
+            f"| {r['policy_std']:.2f} | {r['mean_action']:.0f} | {r['sampled']:.0f} +- {r['sampled_std']:.0f} "
+            f"| {r['gap']:.0f} |"
+        )
     text = "\n".join(lines) + "\n"
     (args.out / "noise.md").write_text(text)
     print(text)

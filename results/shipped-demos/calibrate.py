@@ -95,30 +95,44 @@ def main(argv: list[str] | None = None) -> int:
         picks = [f"xi {x:g}" for x in chosen]
     else:
         cands = [c for c in expert.checkpoints if c != expert.final]
-        probe = collect_d1(expert, checkpoints=[c.step for c in cands], transitions_per_demonstrator=args.transitions,
-                           seed=args.seed)
+        probe = collect_d1(
+            expert, checkpoints=[c.step for c in cands], transitions_per_demonstrator=args.transitions, seed=args.seed
+        )
         by_name = shares(probe)
         steps = {c.step: by_name[f"step{c.step}"] for c in cands}
         print("probe (step: share): " + ", ".join(f"{k}: {v:.2f}" for k, v in steps.items()), flush=True)
         chosen_steps = pick(steps, targets)
-        demos = collect_d1(expert, checkpoints=chosen_steps, transitions_per_demonstrator=args.transitions,
-                           seed=args.seed)
+        demos = collect_d1(
+            expert, checkpoints=chosen_steps, transitions_per_demonstrator=args.transitions, seed=args.seed
+        )
         picks = [f"step {s}" for s in chosen_steps]
     got = shares(demos)
     names = [n for n in demos.source_names if n != "optimal"]
     ordered = sorted(names, key=lambda n: -got[n])
-    table = {"kind": args.kind, "optimal_return": float(demos.metadata["quality"]["optimal"]["mean_return"]),
-             "demonstrators": [{"source": n, "target_share": t, "share": round(got[n], 4),
-                                "mean_return": float(demos.metadata["quality"][n]["mean_return"])}
-                               for n, t in zip(ordered, sorted(targets, reverse=True), strict=True)],
-             "chosen": picks, "seed": args.seed}
+    table = {
+        "kind": args.kind,
+        "optimal_return": float(demos.metadata["quality"]["optimal"]["mean_return"]),
+        "demonstrators": [
+            {
+                "source": n,
+                "target_share": t,
+                "share": round(got[n], 4),
+                "mean_return": float(demos.metadata["quality"][n]["mean_return"]),
+            }
+            for n, t in zip(ordered, sorted(targets, reverse=True), strict=True)
+        ],
+        "chosen": picks,
+        "seed": args.seed,
+    }
     demos = dataclasses.replace(demos, metadata={**demos.metadata, "targets": table})
     save(demos, args.out, overwrite=True)
     out_table = Path(args.table or Path(args.out).with_suffix(".quality.json"))
     out_table.write_text(json.dumps(table, indent=2) + "\n")
     for row in table["demonstrators"]:
-        print(f"{row['source']}: return {row['mean_return']:.1f}, {100 * row['share']:.0f}% of the optimal "
-              f"{table['optimal_return']:.1f} (target {100 * row['target_share']:.0f}%)")
+        print(
+            f"{row['source']}: return {row['mean_return']:.1f}, {100 * row['share']:.0f}% of the optimal "
+            f"{table['optimal_return']:.1f} (target {100 * row['target_share']:.0f}%)"
+        )
     print(f"wrote {args.out} and {out_table}")
     return 0
 

@@ -41,7 +41,9 @@ def main() -> None:
     groups: dict[tuple[str, str, str], list[dict]] = {}
     for r in runs:
         groups.setdefault((f"{r['task']} {r['demos']}", r["method"], r["group"]), []).append(r)
-    print("| cell | method | group | seeds | mean +- std | p vs the method's defaults | standing still (of 100 x seeds) |")
+    print(
+        "| cell | method | group | seeds | mean +- std | p vs the method's defaults | standing still (of 100 x seeds) |"
+    )
     print("|---|---|---|---|---|---|---|")
     for cell, method in sorted({(c, m) for c, m, _ in groups}, key=lambda cm: (cm[0], cm[1] != "uid-gail", cm[1])):
         mine = {g: rs for (c, m, g), rs in groups.items() if (c, m) == (cell, method)}
@@ -54,8 +56,10 @@ def main() -> None:
             still = [standing(Path(r["run"])) for r in rs] if cell.startswith("Walker2d") else None
             still_txt = "-" if still is None else str(sum(still)) if all(s is not None for s in still) else "?"
             name = f"{g} (defaults)" if g in defaults else g
-            print(f"| {cell} | {method} | {name} | {' / '.join(f'{v:.0f}' for v in vals)} | "
-                  f"{statistics.mean(vals):.0f} +- {statistics.pstdev(vals):.0f} | {p} | {still_txt} |")
+            print(
+                f"| {cell} | {method} | {name} | {' / '.join(f'{v:.0f}' for v in vals)} | "
+                f"{statistics.mean(vals):.0f} +- {statistics.pstdev(vals):.0f} | {p} | {still_txt} |"
+            )
 
 
 if __name__ == "__main__":

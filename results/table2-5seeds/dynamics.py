@@ -56,11 +56,16 @@ def report(root: Path) -> str:
     runs = cell_runs(root)
     cells = sorted({(t, d) for t, d, _ in runs})
     heads = " | ".join(f"{lo / 1e6:g}-{hi / 1e6:g}M" for lo, hi in WINDOWS)
-    lines = ["## Return over training: UID / backbone (p)", "",
-             "Mean over seeds of each run's mean return in the window; eval: the mean action (the paper's "
-             "evaluation); sampled: the training episodes' return (actions sampled from the policy). Four equal "
-             "windows of 0.5M steps, every one shown; p: t-test per window, not corrected for the many tests.", "",
-             f"| cell | pair | return | {heads} |", "|---|---|---|" + "---|" * len(WINDOWS)]
+    lines = [
+        "## Return over training: UID / backbone (p)",
+        "",
+        "Mean over seeds of each run's mean return in the window; eval: the mean action (the paper's "
+        "evaluation); sampled: the training episodes' return (actions sampled from the policy). Four equal "
+        "windows of 0.5M steps, every one shown; p: t-test per window, not corrected for the many tests.",
+        "",
+        f"| cell | pair | return | {heads} |",
+        "|---|---|---|" + "---|" * len(WINDOWS),
+    ]
     for task, demos in cells:
         for u, b in PAIRS:
             if (task, demos, u) not in runs or (task, demos, b) not in runs:
@@ -72,12 +77,17 @@ def report(root: Path) -> str:
                     c = [window_mean(r, key, lo, hi) for r in runs[task, demos, b]]
                     cols.append(f"{np.mean(a):.0f} / {np.mean(c):.0f} ({fmt_p(a, c)})")
                 lines.append(f"| {task} {demos} | {u} / {b} | {name} | " + " | ".join(cols) + " |")
-    lines += ["", "## The end of training (last 40 evaluations)", "",
-              "Mean over seeds. D_mean per demonstrator: D = probability of \"demonstration\" (UID: of the residual, "
-              "good part); sources in file order (D2: xi = 0 / 0.25 / 0.4 / 0.6; D1: t1 ... t4, t4 the best). "
-              "acc agent: share of agent pairs called \"agent\"; reward: mean policy reward on the agent's pairs.", "",
-              "| cell | method | seeds | policy std | D_mean per demonstrator | acc agent | reward |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## The end of training (last 40 evaluations)",
+        "",
+        'Mean over seeds. D_mean per demonstrator: D = probability of "demonstration" (UID: of the residual, '
+        "good part); sources in file order (D2: xi = 0 / 0.25 / 0.4 / 0.6; D1: t1 ... t4, t4 the best). "
+        'acc agent: share of agent pairs called "agent"; reward: mean policy reward on the agent\'s pairs.',
+        "",
+        "| cell | method | seeds | policy std | D_mean per demonstrator | acc agent | reward |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for task, demos in cells:
         for method in ("gail", "uid-gail", "wail", "uid-wail"):
             rs = runs.get((task, demos, method))
@@ -85,9 +95,11 @@ def report(root: Path) -> str:
                 continue
             keys = sorted(k for k in rs[0][-1] if k.startswith("disc/D_mean/"))
             d = " / ".join(f"{np.mean([tail(r, k) for r in rs]):.2f}" for k in keys) or "-"
-            lines.append(f"| {task} {demos} | {method} | {len(rs)} | {np.mean([tail(r, 'policy/std') for r in rs]):.2f} "
-                         f"| {d} | {np.mean([tail(r, 'disc/acc_agent') for r in rs]):.3f} "
-                         f"| {np.mean([tail(r, 'reward/mean') for r in rs]):.3f} |")
+            lines.append(
+                f"| {task} {demos} | {method} | {len(rs)} | {np.mean([tail(r, 'policy/std') for r in rs]):.2f} "
+                f"| {d} | {np.mean([tail(r, 'disc/acc_agent') for r in rs]):.3f} "
+                f"| {np.mean([tail(r, 'reward/mean') for r in rs]):.3f} |"
+            )
     return "\n".join(lines) + "\n"
 
 

@@ -47,8 +47,25 @@ from uidil.runs import RunDir
 ROOT = Path(__file__).resolve().parents[2]
 TASK = "HalfCheetah-v5"
 VEL = 8  # HalfCheetah observation: qpos[1:] (8 values), then qvel (9): index 8 is the forward velocity
-NAMES = ["rootz", "rootangle", "bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot", "vx", "vz", "vangle",
-         "vbthigh", "vbshin", "vbfoot", "vfthigh", "vfshin", "vffoot"]
+NAMES = [
+    "rootz",
+    "rootangle",
+    "bthigh",
+    "bshin",
+    "bfoot",
+    "fthigh",
+    "fshin",
+    "ffoot",
+    "vx",
+    "vz",
+    "vangle",
+    "vbthigh",
+    "vbshin",
+    "vbfoot",
+    "vfthigh",
+    "vfshin",
+    "vffoot",
+]
 
 
 def rollouts(kind: str, n: int, seed: int, policy=None) -> tuple[np.ndarray, np.ndarray, float]:
@@ -76,21 +93,34 @@ def rollouts(kind: str, n: int, seed: int, policy=None) -> tuple[np.ndarray, np.
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--run", type=Path, default=None,
-                    help="a t-rex or d-rex run folder: rebuild its reward from its config and roll out its policy")
+    ap.add_argument(
+        "--run",
+        type=Path,
+        default=None,
+        help="a t-rex or d-rex run folder: rebuild its reward from its config and roll out its policy",
+    )
     ap.add_argument("--method", default="t-rex", choices=["t-rex", "d-rex"], help="without --run")
     ap.add_argument("--seed", type=int, default=0, help="without --run")
-    ap.add_argument("--d2", type=Path, default=ROOT / "sweeps/table2/demos/D2-HalfCheetah-v5.h5",
-                    help="without --run: the training file")
-    ap.add_argument("--d1", type=Path, default=ROOT / "sweeps/table2/demos/D1-HalfCheetah-v5.h5",
-                    help="held-out episodes besides the training file's")
+    ap.add_argument(
+        "--d2",
+        type=Path,
+        default=ROOT / "sweeps/table2/demos/D2-HalfCheetah-v5.h5",
+        help="without --run: the training file",
+    )
+    ap.add_argument(
+        "--d1",
+        type=Path,
+        default=ROOT / "sweeps/table2/demos/D1-HalfCheetah-v5.h5",
+        help="held-out episodes besides the training file's",
+    )
     args = ap.parse_args()
     torch.set_num_threads(1)
     if args.run is not None:
         cfg = TrainConfig.from_dict(RunDir(args.run).read_config())
         if cfg.method not in ("t-rex", "d-rex") or cfg.task != TASK:
-            raise SystemExit(f"{args.run} is a {cfg.method} run on {cfg.task}; this script reads t-rex or d-rex "
-                             f"runs on {TASK}")
+            raise SystemExit(
+                f"{args.run} is a {cfg.method} run on {cfg.task}; this script reads t-rex or d-rex runs on {TASK}"
+            )
     else:
         cfg = TrainConfig(task=TASK, method=args.method, seed=args.seed, demos=str(args.d2))
     labelled, _ = validate(cfg)
@@ -101,8 +131,10 @@ def main() -> None:
     else:  # fitted again as the run did (the same seeds, in the same order: the same on the same machine)
         trainer = OnlineTrainer(cfg, labelled, labelled.without_labels())
         reward, fit = trainer.fixed_reward, trainer.prepare_metrics
-    print(f"{cfg.method} reward of {args.run or f'seed {cfg.seed}'} ({cfg.demos}): training pairs accuracy "
-          f"{fit['rex/accuracy']:.3f}, loss {fit['rex/loss']:.4f}")
+    print(
+        f"{cfg.method} reward of {args.run or f'seed {cfg.seed}'} ({cfg.demos}): training pairs accuracy "
+        f"{fit['rex/accuracy']:.3f}, loss {fit['rex/loss']:.4f}"
+    )
     for key in sorted(k for k in fit if k.startswith("drex/return_eps")):
         print(f"   D-REX ranked rollouts, epsilon {key.removeprefix('drex/return_eps')}: true return {fit[key]:.0f}")
 
@@ -121,15 +153,19 @@ def main() -> None:
             pred.append(p)
             print(f"| {name} | {eps.source_names[int(s)].split('_')[-1]} | {ret:.0f} | {p:.0f} |")
     true_a, pred_a = np.array(true), np.array(pred)
-    print(f"\nAll {len(true)} episodes: Pearson {np.corrcoef(true_a, pred_a)[0, 1]:.2f}, "
-          f"Spearman {spearmanr(true_a, pred_a).statistic:.2f}")
+    print(
+        f"\nAll {len(true)} episodes: Pearson {np.corrcoef(true_a, pred_a)[0, 1]:.2f}, "
+        f"Spearman {spearmanr(true_a, pred_a).statistic:.2f}"
+    )
 
     states, acts = labelled.observations.astype(np.float32), labelled.actions.astype(np.float32)
     vel = states[:, VEL]
     grid = (-6, -3, -1, 0, 1, 3, 6, 9, 12)
     print("\n2. Forward speed: index 8 of every demonstration state set to v, mean learned reward")
-    print(f"   (the demonstration states' forward velocity: mean {vel.mean():.2f}, range {vel.min():.2f} to "
-          f"{vel.max():.2f})")
+    print(
+        f"   (the demonstration states' forward velocity: mean {vel.mean():.2f}, range {vel.min():.2f} to "
+        f"{vel.max():.2f})"
+    )
     print("| v | " + " | ".join(f"{v:g}" for v in grid) + " |")
     print("|---|" + "---|" * len(grid))
     cells = []
@@ -138,8 +174,10 @@ def main() -> None:
         x[:, VEL] = v
         cells.append(f"{r(x, acts).mean():.2f}")
     print("| mean reward | " + " | ".join(cells) + " |")
-    print(f"   correlation of the learned reward with the forward velocity over the demonstration states: "
-          f"{np.corrcoef(r(states, acts), vel)[0, 1]:.2f}")
+    print(
+        f"   correlation of the learned reward with the forward velocity over the demonstration states: "
+        f"{np.corrcoef(r(states, acts), vel)[0, 1]:.2f}"
+    )
 
     print("\n3. Mean learned reward per step (10 episodes for each rollout)")
     print("| states | true return | mean learned reward per step |")
@@ -147,8 +185,10 @@ def main() -> None:
     ep_src, ep_ret = labelled.episode_sources(), labelled.episode_returns()
     for src in range(len(labelled.source_names)):
         rows = labelled.source == src
-        print(f"| demonstrations {labelled.source_names[src].split('_')[-1]} | {ep_ret[ep_src == src].mean():.0f} | "
-              f"{r(states[rows], acts[rows]).mean():.2f} |")
+        print(
+            f"| demonstrations {labelled.source_names[src].split('_')[-1]} | {ep_ret[ep_src == src].mean():.0f} | "
+            f"{r(states[rows], acts[rows]).mean():.2f} |"
+        )
     for kind in ("zero", "random"):
         obs, act, ret = rollouts(kind, 10, cfg.seed)
         print(f"| {kind} action | {ret:.0f} | {r(obs, act).mean():.2f} |")
@@ -162,18 +202,27 @@ def main() -> None:
     if not agents:
         return
     lo, hi = states.min(0), states.max(0)
-    print("\n4. Where the agent's states leave the demonstration states: per observation entry, the agent's mean "
-          "and the share of its states outside the demonstration states' [min, max]")
-    print("| entry | demonstrations' mean | demonstrations' range | "
-          + " | ".join(f"{name} | outside" for name, _, _ in agents) + " |")
+    print(
+        "\n4. Where the agent's states leave the demonstration states: per observation entry, the agent's mean "
+        "and the share of its states outside the demonstration states' [min, max]"
+    )
+    print(
+        "| entry | demonstrations' mean | demonstrations' range | "
+        + " | ".join(f"{name} | outside" for name, _, _ in agents)
+        + " |"
+    )
     print("|---|---|---|" + "---|---|" * len(agents))
     for d in range(states.shape[1]):
         cells = [f"{o[:, d].mean():.2f} | {((o[:, d] < lo[d]) | (o[:, d] > hi[d])).mean():.0%}" for _, o, _ in agents]
-        print(f"| {d} {NAMES[d]} | {states[:, d].mean():.2f} | {lo[d]:.2f} to {hi[d]:.2f} | " + " | ".join(cells) + " |")
+        print(
+            f"| {d} {NAMES[d]} | {states[:, d].mean():.2f} | {lo[d]:.2f} to {hi[d]:.2f} | " + " | ".join(cells) + " |"
+        )
     for name, obs, act in agents:
         clipped = np.clip(act, -1, 1)
-        print(f"   {name}: |forward velocity| {np.abs(obs[:, VEL]).mean():.3f} on average, mean |a|^2 "
-              f"{(clipped ** 2).sum(1).mean():.2f} (at most {act.shape[1]})")
+        print(
+            f"   {name}: |forward velocity| {np.abs(obs[:, VEL]).mean():.3f} on average, mean |a|^2 "
+            f"{(clipped**2).sum(1).mean():.2f} (at most {act.shape[1]})"
+        )
     sd = states.std(0) + 1e-6
     z = states / sd
     rng = np.random.default_rng(0)
@@ -185,9 +234,11 @@ def main() -> None:
             d[np.arange(len(x)), exclude] = np.inf
         return float(np.median(d.min(1)))
 
-    print("   median distance to the nearest demonstration state (entries scaled by the demonstrations' std): "
-          f"demonstration states {nearest(z[probe], probe):.2f}, " + ", ".join(
-              f"{name} {nearest(o[rng.choice(len(o), 500, replace=False)] / sd):.2f}" for name, o, _ in agents))
+    print(
+        "   median distance to the nearest demonstration state (entries scaled by the demonstrations' std): "
+        f"demonstration states {nearest(z[probe], probe):.2f}, "
+        + ", ".join(f"{name} {nearest(o[rng.choice(len(o), 500, replace=False)] / sd):.2f}" for name, o, _ in agents)
+    )
 
 
 if __name__ == "__main__":

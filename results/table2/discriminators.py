@@ -35,18 +35,24 @@ def main() -> None:
             both = train is not None and abs(train - returns[n]) >= 1.0
             return f" ({returns[n]:.0f}" + (f" / {train:.0f})" if both else ")")
 
-        names = sorted({s for r in runs for s in r.p_demo_sources()},
-                       key=lambda n: -returns.get(n, 0.0))
+        names = sorted({s for r in runs for s in r.p_demo_sources()}, key=lambda n: -returns.get(n, 0.0))
         print(f"\n{cell[0]} {cell[1]}: share of each source's pairs called 'demonstration', last {args.last} rows")
-        print("| method | seeds | " + " | ".join(n.split("_")[-1] + (shown(n) if n in returns else "")
-                                            for n in names) + " | agent pairs called 'agent' |")
+        print(
+            "| method | seeds | "
+            + " | ".join(n.split("_")[-1] + (shown(n) if n in returns else "") for n in names)
+            + " | agent pairs called 'agent' |"
+        )
         print("|---|---|" + "---|" * len(names) + "---|")
         for g in sorted((g for g in groups if g.cell == cell), key=lambda g: g.method):
-            def mean_of(key: str) -> float:  # per run over its last rows, then over the seeds
-                return statistics.mean(statistics.mean(r.series(key)[1][-args.last:]) for r in g.runs)
 
-            print(f"| {g.method} | {g.n_seeds} | " + " | ".join(f"{mean_of(P_DEMO + n):.2f}" for n in names)
-                  + f" | {mean_of('disc/acc_agent'):.3f} |")
+            def mean_of(key: str) -> float:  # per run over its last rows, then over the seeds
+                return statistics.mean(statistics.mean(r.series(key)[1][-args.last :]) for r in g.runs)
+
+            print(
+                f"| {g.method} | {g.n_seeds} | "
+                + " | ".join(f"{mean_of(P_DEMO + n):.2f}" for n in names)
+                + f" | {mean_of('disc/acc_agent'):.3f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -34,22 +34,31 @@ def rows(runs: Path) -> list[dict]:
             vals = [x[key] for x in window if key in x]
             return statistics.mean(vals) if vals else float("nan")
 
-        out.append({"run": str(f.parent.relative_to(runs)),
-                    "last100": statistics.mean(x["eval/return_mean"] for x in ev),
-                    "standing": sum(x["eval/length_mean"] > 990 and x["eval/return_mean"] < 1100 for x in ev),
-                    "train_return": mean("train/episode_return"), "reward": mean("reward/mean"),
-                    "acc_agent": mean("disc/acc_agent")})
+        out.append(
+            {
+                "run": str(f.parent.relative_to(runs)),
+                "last100": statistics.mean(x["eval/return_mean"] for x in ev),
+                "standing": sum(x["eval/length_mean"] > 990 and x["eval/return_mean"] < 1100 for x in ev),
+                "train_return": mean("train/episode_return"),
+                "reward": mean("reward/mean"),
+                "acc_agent": mean("disc/acc_agent"),
+            }
+        )
     return out
 
 
 def main() -> None:
     runs = Path(sys.argv[1] if len(sys.argv) > 1 else Path(__file__).parent / "runs")
-    print("| run | mean of last 100 evals | of them standing still | training-episode return | reward/mean | "
-          "disc/acc_agent |")
+    print(
+        "| run | mean of last 100 evals | of them standing still | training-episode return | reward/mean | "
+        "disc/acc_agent |"
+    )
     print("|---|---|---|---|---|---|")
     for r in rows(runs):
-        print(f"| {r['run']} | {r['last100']:.0f} | {r['standing']} | {r['train_return']:.0f} | {r['reward']:.3f} | "
-              f"{r['acc_agent']:.3f} |")
+        print(
+            f"| {r['run']} | {r['last100']:.0f} | {r['standing']} | {r['train_return']:.0f} | {r['reward']:.3f} | "
+            f"{r['acc_agent']:.3f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -15,11 +15,26 @@ from typing import Any
 
 from uidil.version import __version__
 
-__all__ = ["Demonstrations", "Policy", "TrainConfig", "UidError", "__version__", "load_demonstrations",
-           "load_policy", "train"]
+__all__ = [
+    "Demonstrations",
+    "Policy",
+    "TrainConfig",
+    "UidError",
+    "__version__",
+    "load_demonstrations",
+    "load_policy",
+    "train",
+]
 
-_WHERE = {"Demonstrations": "uidil.data.demos", "TrainConfig": "uidil.config", "UidError": "uidil.errors",
-          "Policy": "uidil.api", "load_demonstrations": "uidil.api", "load_policy": "uidil.api", "train": "uidil.api"}
+_WHERE = {
+    "Demonstrations": "uidil.data.demos",
+    "TrainConfig": "uidil.config",
+    "UidError": "uidil.errors",
+    "Policy": "uidil.api",
+    "load_demonstrations": "uidil.api",
+    "load_policy": "uidil.api",
+    "train": "uidil.api",
+}
 
 
 def __getattr__(name: str) -> Any:  # lazy: `import uidil` stays cheap for the command line

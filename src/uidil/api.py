@@ -41,8 +41,14 @@ def load_demonstrations(path: str | Path) -> Demonstrations:
     return _load_file(path)  # formats.load resolves a shipped set's name (uidil.data.shipped)
 
 
-def train(config: TrainConfig, demos: Demonstrations | str | Path | None = None, *, overwrite: bool = False,
-          resume: bool = False, progress: bool = False) -> dict[str, Any]:
+def train(
+    config: TrainConfig,
+    demos: Demonstrations | str | Path | None = None,
+    *,
+    overwrite: bool = False,
+    resume: bool = False,
+    progress: bool = False,
+) -> dict[str, Any]:
     """Train one run into ``config.out`` (a run folder, as ``uid train`` writes it).
 
     ``demos``: a :class:`Demonstrations` object (saved into the run folder as ``demos.h5``, so that
@@ -94,8 +100,11 @@ def _check_explicit_reads(config: TrainConfig) -> None:
     from uidil.config import FIELDS, PRESETS
 
     hidden = config.hidden
-    if (not isinstance(hidden, (tuple, list)) or not hidden
-            or not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in hidden)):
+    if (
+        not isinstance(hidden, (tuple, list))
+        or not hidden
+        or not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in hidden)
+    ):
         raise UidError(f"hidden must be layer sizes such as (100, 100), got {hidden!r}")
     preset = PRESETS.get(config.preset, {})
     explicit = set()
@@ -117,9 +126,17 @@ class Policy:
     policy is its ensemble: the members' mean, or one member's sample per row.
     """
 
-    def __init__(self, networks: list[GaussianPolicy], *, task: str, env_kwargs: dict[str, Any] | None,
-                 action_low: np.ndarray, action_high: np.ndarray, info: dict[str, Any] | None = None,
-                 seed: int | None = None) -> None:
+    def __init__(
+        self,
+        networks: list[GaussianPolicy],
+        *,
+        task: str,
+        env_kwargs: dict[str, Any] | None,
+        action_low: np.ndarray,
+        action_high: np.ndarray,
+        info: dict[str, Any] | None = None,
+        seed: int | None = None,
+    ) -> None:
         if not networks:
             raise UidError("a policy needs at least one network")
         self.networks = networks
@@ -142,18 +159,23 @@ class Policy:
         """The mean action of a batch (the members' mean for an ensemble), not clipped."""
         return np.mean([a.mean_action(obs) for a in self._actors], axis=0)
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
-                ) -> tuple[np.ndarray, None]:
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, None]:
         try:
             obs = np.asarray(observation, dtype=np.float32)
         except (TypeError, ValueError):
-            raise UidError(f"predict expects numbers: an observation of size {self.obs_dim} or a batch "
-                           f"[B, {self.obs_dim}], got {type(observation).__name__} {observation!r:.60}") from None
+            raise UidError(
+                f"predict expects numbers: an observation of size {self.obs_dim} or a batch "
+                f"[B, {self.obs_dim}], got {type(observation).__name__} {observation!r:.60}"
+            ) from None
         single = obs.ndim == 1
         batch = obs[None] if single else obs
         if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
-            raise UidError(f"predict expects an observation of size {self.obs_dim} or a batch [B, {self.obs_dim}] "
-                           f"({self.task}), got shape {obs.shape}")
+            raise UidError(
+                f"predict expects an observation of size {self.obs_dim} or a batch [B, {self.obs_dim}] "
+                f"({self.task}), got shape {obs.shape}"
+            )
         if not np.isfinite(batch).all():
             raise UidError("predict got an observation with NaN or infinite values")
         if deterministic:
@@ -174,11 +196,21 @@ class Policy:
         path = Path(path)
         first = self.networks[0]
         hidden = tuple(int(m.out_features) for m in first.mu if isinstance(m, torch.nn.Linear))[:-1]
-        blob = {"format": POLICY_FORMAT, "version": 1, "task": self.task, "env_kwargs": self.env_kwargs,
-                "obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": hidden,
-                "obs_norm": not isinstance(first.norm, torch.nn.Identity), "tanh_mean": first.tanh_mean,
-                "action_low": self.action_low.tolist(), "action_high": self.action_high.tolist(),
-                "networks": [net.state_dict() for net in self.networks], "info": self.info}
+        blob = {
+            "format": POLICY_FORMAT,
+            "version": 1,
+            "task": self.task,
+            "env_kwargs": self.env_kwargs,
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "hidden": hidden,
+            "obs_norm": not isinstance(first.norm, torch.nn.Identity),
+            "tanh_mean": first.tanh_mean,
+            "action_low": self.action_low.tolist(),
+            "action_high": self.action_high.tolist(),
+            "networks": [net.state_dict() for net in self.networks],
+            "info": self.info,
+        }
         try:
             with atomic_path(path) as tmp:
                 torch.save(blob, tmp)
@@ -198,10 +230,19 @@ def load_policy(path: str | Path, checkpoint: str = "latest", seed: int | None =
     blob = _torch_load(path)
     if not isinstance(blob, dict) or blob.get("format") != POLICY_FORMAT:
         raise UidError(f"{path} is not a policy file written by Policy.save (for a run folder, pass the folder)")
-    nets = [_network(blob["obs_dim"], blob["act_dim"], tuple(blob["hidden"]), blob["obs_norm"], blob["tanh_mean"],
-                     sd, path) for sd in blob["networks"]]
-    return Policy(nets, task=blob["task"], env_kwargs=blob.get("env_kwargs"), action_low=blob["action_low"],
-                  action_high=blob["action_high"], info=blob.get("info"), seed=seed)
+    nets = [
+        _network(blob["obs_dim"], blob["act_dim"], tuple(blob["hidden"]), blob["obs_norm"], blob["tanh_mean"], sd, path)
+        for sd in blob["networks"]
+    ]
+    return Policy(
+        nets,
+        task=blob["task"],
+        env_kwargs=blob.get("env_kwargs"),
+        action_low=blob["action_low"],
+        action_high=blob["action_high"],
+        info=blob.get("info"),
+        seed=seed,
+    )
 
 
 def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
@@ -217,18 +258,34 @@ def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
     cfg = TrainConfig.from_dict(run.read_config())
     file = run.checkpoint_path if checkpoint == "latest" else run.best_path
     if not file.exists():
-        raise UidError(f"{run_dir} has no checkpoints/{file.name} yet" +
-                       (" (best.pt is written at each evaluation that beats the earlier ones)"
-                        if checkpoint == "best" else ""))
+        raise UidError(
+            f"{run_dir} has no checkpoints/{file.name} yet"
+            + (" (best.pt is written at each evaluation that beats the earlier ones)" if checkpoint == "best" else "")
+        )
     state = _torch_load(file)
     spec = task_spec(cfg.task, cfg.env_kwargs)
     sds = state["ensemble"] if "ensemble" in state else [state["policy"]]
-    nets = [_network(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.obs_norm, cfg.policy_mean == "tanh", sd, file)
-            for sd in sds]
-    info = {"run_dir": str(run_dir), "checkpoint": checkpoint, "method": cfg.method, "seed": cfg.seed,
-            "step": state.get("step"), "eval_return": state.get("eval_return")}
-    return Policy(nets, task=cfg.task, env_kwargs=cfg.env_kwargs, action_low=np.asarray(spec.action_low),
-                  action_high=np.asarray(spec.action_high), info=info, seed=seed)
+    nets = [
+        _network(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.obs_norm, cfg.policy_mean == "tanh", sd, file)
+        for sd in sds
+    ]
+    info = {
+        "run_dir": str(run_dir),
+        "checkpoint": checkpoint,
+        "method": cfg.method,
+        "seed": cfg.seed,
+        "step": state.get("step"),
+        "eval_return": state.get("eval_return"),
+    }
+    return Policy(
+        nets,
+        task=cfg.task,
+        env_kwargs=cfg.env_kwargs,
+        action_low=np.asarray(spec.action_low),
+        action_high=np.asarray(spec.action_high),
+        info=info,
+        seed=seed,
+    )
 
 
 def _torch_load(path: Path) -> Any:
@@ -238,12 +295,21 @@ def _torch_load(path: Path) -> Any:
         raise UidError(f"cannot read {path}: {type(exc).__name__}: {exc}") from None
 
 
-def _network(obs_dim: int, act_dim: int, hidden: tuple[int, ...], obs_norm: bool, tanh_mean: bool,
-             state_dict: dict[str, Any], where: Path) -> GaussianPolicy:
+def _network(
+    obs_dim: int,
+    act_dim: int,
+    hidden: tuple[int, ...],
+    obs_norm: bool,
+    tanh_mean: bool,
+    state_dict: dict[str, Any],
+    where: Path,
+) -> GaussianPolicy:
     net = GaussianPolicy(obs_dim, act_dim, hidden, 0.0, obs_norm, tanh_mean)
     try:
         net.load_state_dict(state_dict)
     except RuntimeError as exc:
-        raise UidError(f"{where}: the weights do not fit a policy of sizes {obs_dim} -> {hidden} -> {act_dim}: "
-                       f"{str(exc).splitlines()[0]}") from None
+        raise UidError(
+            f"{where}: the weights do not fit a policy of sizes {obs_dim} -> {hidden} -> {act_dim}: "
+            f"{str(exc).splitlines()[0]}"
+        ) from None
     return net.eval()

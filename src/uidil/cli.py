@@ -14,9 +14,14 @@ from uidil.cli_config import explicit_options, flag, with_config_options
 from uidil.cli_demos import friendly
 from uidil.errors import UidError
 
-app = typer.Typer(name="uid", help="Imitation learning from imperfect, unlabeled demonstrations (UID, AAAI 2023).",
-                  no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
-                  context_settings={"help_option_names": ["-h", "--help"]})
+app = typer.Typer(
+    name="uid",
+    help="Imitation learning from imperfect, unlabeled demonstrations (UID, AAAI 2023).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
 console = Console()
 
 
@@ -48,14 +53,22 @@ def _version(value: bool) -> None:
 
 
 @app.callback()
-def _main(version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                                help="Print the version and exit.")] = False) -> None:
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
     """Imitation learning from imperfect, unlabeled demonstrations (UID, AAAI 2023)."""
 
-TRAIN_FLAGS = [flag("overwrite", "Replace a run already in --out."),
-               flag("resume", "Continue the run in --out from its last checkpoint (only --steps, --device and "
-                    "--torch-threads may change)."),
-               flag("quiet", "No progress output.")]
+
+TRAIN_FLAGS = [
+    flag("overwrite", "Replace a run already in --out."),
+    flag(
+        "resume",
+        "Continue the run in --out from its last checkpoint (only --steps, --device and --torch-threads may change).",
+    ),
+    flag("quiet", "No progress output."),
+]
 
 
 @app.command(context_settings={"max_content_width": 120})
@@ -74,15 +87,20 @@ def train(ctx: typer.Context, **params) -> None:
     from uidil.algorithms.methods import get_method
 
     if get_method(cfg.method).budget == "steps" and cfg.steps % batch:
-        console.print(f"note: training goes in batches of {batch:,} steps, so --steps {cfg.steps:,} trains "
-                      f"{-(-cfg.steps // batch) * batch:,}", highlight=False)
+        console.print(
+            f"note: training goes in batches of {batch:,} steps, so --steps {cfg.steps:,} trains "
+            f"{-(-cfg.steps // batch) * batch:,}",
+            highlight=False,
+        )
     from uidil.algorithms.run import train_run
 
     summary = train_run(cfg, overwrite=params["overwrite"], resume=params["resume"], progress=not params["quiet"])
     speed = f", {summary['steps_per_second']:,.0f} training steps/s" if summary.get("steps_per_second") else ""
-    console.print(f"{summary['method']} on {summary['task']} seed {summary['seed']}: final return "
-                  f"{summary['final_return']:.1f} ({_measure(summary)}){speed} "
-                  f"-> {cfg.out}")
+    console.print(
+        f"{summary['method']} on {summary['task']} seed {summary['seed']}: final return "
+        f"{summary['final_return']:.1f} ({_measure(summary)}){speed} "
+        f"-> {cfg.out}"
+    )
 
 
 @app.command("eval")
@@ -90,19 +108,31 @@ def train(ctx: typer.Context, **params) -> None:
 def evaluate(
     run_dir: Annotated[Path, typer.Argument(help="Run folder written by 'uid train'.")],
     episodes: Annotated[int, typer.Option(help="Evaluation episodes.")] = 10,
-    seed: Annotated[int, typer.Option(help="Seed of the evaluation episodes (and of --stochastic's actions).")
-                    ] = 12345,
-    stochastic: Annotated[bool, typer.Option(help="Sample the actions from the policy, as it acted while "
-                                             "training, instead of taking its mean action (the paper's "
-                                             "evaluation).", show_default=False)] = False,
-    checkpoint: Annotated[str, typer.Option(help="latest (the end of training) or best (the best evaluation "
-                                            "during training).")] = "latest",
-    video: Annotated[Path | None, typer.Option(help="Render --video-episodes episodes into this .mp4 instead "
-                                                  "(offscreen MuJoCo: pip install 'uidil\\[video]', and EGL or OSMesa: "
-                                                  "see docs/formats.md).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the evaluation episodes (and of --stochastic's actions).")] = 12345,
+    stochastic: Annotated[
+        bool,
+        typer.Option(
+            help="Sample the actions from the policy, as it acted while "
+            "training, instead of taking its mean action (the paper's "
+            "evaluation).",
+            show_default=False,
+        ),
+    ] = False,
+    checkpoint: Annotated[
+        str, typer.Option(help="latest (the end of training) or best (the best evaluation during training).")
+    ] = "latest",
+    video: Annotated[
+        Path | None,
+        typer.Option(
+            help="Render --video-episodes episodes into this .mp4 instead "
+            "(offscreen MuJoCo: pip install 'uidil\\[video]', and EGL or OSMesa: "
+            "see docs/formats.md)."
+        ),
+    ] = None,
     video_episodes: Annotated[int, typer.Option(help="Episodes in the video.")] = 1,
-    video_steps: Annotated[int | None, typer.Option(help="Stop each video episode after this many steps "
-                                                       "(default: the task's limit).")] = None,
+    video_steps: Annotated[
+        int | None, typer.Option(help="Stop each video episode after this many steps (default: the task's limit).")
+    ] = None,
     size: Annotated[str, typer.Option(help="Video frame size WIDTHxHEIGHT.")] = "480x480",
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --video file.", show_default=False)] = False,
 ) -> None:
@@ -118,16 +148,29 @@ def evaluate(
             width, height = (int(x) for x in size.lower().split("x"))
         except ValueError:
             raise UidError(f"--size expects WIDTHxHEIGHT such as 480x480, got {size!r}") from None
-        info = record_video(run_dir, video, episodes=video_episodes, seed=seed, width=width, height=height,
-                            max_episode_steps=video_steps, overwrite=overwrite, checkpoint=checkpoint)
+        info = record_video(
+            run_dir,
+            video,
+            episodes=video_episodes,
+            seed=seed,
+            width=width,
+            height=height,
+            max_episode_steps=video_steps,
+            overwrite=overwrite,
+            checkpoint=checkpoint,
+        )
         rets = ", ".join(f"{r:.1f}" for r in info["returns"])
-        console.print(f"{info['path']}: {info['frames']} frames at {info['fps']} fps ({info['backend']}), episode "
-                      f"returns {rets}", highlight=False)
+        console.print(
+            f"{info['path']}: {info['frames']} frames at {info['fps']} fps ({info['backend']}), episode returns {rets}",
+            highlight=False,
+        )
         return
     returns = evaluate_run(run_dir, episodes, seed, checkpoint, stochastic=stochastic)
     mode = "sampled actions" if stochastic else "mean action"
-    console.print(f"{run_dir} ({checkpoint}, {mode}): return {returns.mean():.1f} +- {returns.std():.1f} over {episodes} "
-                  f"episodes (min {returns.min():.1f}, max {returns.max():.1f})")
+    console.print(
+        f"{run_dir} ({checkpoint}, {mode}): return {returns.mean():.1f} +- {returns.std():.1f} over {episodes} "
+        f"episodes (min {returns.min():.1f}, max {returns.max():.1f})"
+    )
 
 
 @app.command()
@@ -144,19 +187,30 @@ def methods() -> None:
 @app.command()
 @friendly
 def quickstart(
-    demos_dir: Annotated[Path | None, typer.Argument(
-        help="Folder of the UID authors' D2 HalfCheetah .h5 files, or a uidil demonstration file; without it, the "
-             "D2 set shipped with uidil (halfcheetah-v5-d2).")
-                         ] = None,
-    out: Annotated[Path, typer.Option(help="Folder for the runs, the table and the plot (a second call resumes "
-                                           "or reuses what is there).")] = Path("runs/quickstart"),
-    methods: Annotated[str, typer.Option(help="Comma-separated methods to train ('uid methods' lists them).")
-                       ] = "bc,bc-select,gail,uid-gail",
-    steps: Annotated[int, typer.Option(help="Environment steps of each online method (offline methods train "
-                                            "their own gradient-step budget).")] = 1_000_000,
+    demos_dir: Annotated[
+        Path | None,
+        typer.Argument(
+            help="Folder of the UID authors' D2 HalfCheetah .h5 files, or a uidil demonstration file; without it, the "
+            "D2 set shipped with uidil (halfcheetah-v5-d2)."
+        ),
+    ] = None,
+    out: Annotated[
+        Path,
+        typer.Option(
+            help="Folder for the runs, the table and the plot (a second call resumes or reuses what is there)."
+        ),
+    ] = Path("runs/quickstart"),
+    methods: Annotated[
+        str, typer.Option(help="Comma-separated methods to train ('uid methods' lists them).")
+    ] = "bc,bc-select,gail,uid-gail",
+    steps: Annotated[
+        int,
+        typer.Option(
+            help="Environment steps of each online method (offline methods train their own gradient-step budget)."
+        ),
+    ] = 1_000_000,
     seed: Annotated[int, typer.Option(help="Seed.")] = 0,
-    workers: Annotated[int, typer.Option(help="Methods trained at once, each in its own process (one per core).")
-                       ] = 2,
+    workers: Annotated[int, typer.Option(help="Methods trained at once, each in its own process (one per core).")] = 2,
     torch_threads: Annotated[int, typer.Option(help="Torch threads per method (1: one core each).")] = 1,
     preset: Annotated[str, typer.Option(help="paper or fast (every method end to end in seconds).")] = "paper",
     overwrite: Annotated[bool, typer.Option(help="Replace earlier quickstart runs in --out.")] = False,
@@ -172,8 +226,19 @@ def quickstart(
     names = tuple(m.strip() for m in methods.split(",") if m.strip())
     if not names:
         raise UidError("--methods names no method; e.g. --methods bc,gail")
-    run_quickstart(demos_dir, out, steps, seed, preset, overwrite, console, methods=names, workers=workers,
-                   torch_threads=torch_threads, progress=not quiet)
+    run_quickstart(
+        demos_dir,
+        out,
+        steps,
+        seed,
+        preset,
+        overwrite,
+        console,
+        methods=names,
+        workers=workers,
+        torch_threads=torch_threads,
+        progress=not quiet,
+    )
 
 
 expert_app = typer.Typer(name="expert", help="Train experts by RL on the environment's reward.", no_args_is_help=True)
@@ -192,8 +257,9 @@ def expert_train(
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     batch_size: Annotated[int, typer.Option(help="Transitions per update.")] = 5000,
     eval_every: Annotated[int, typer.Option(help="Evaluate every this many steps.")] = 25_000,
-    torch_threads: Annotated[int, typer.Option(help="Torch threads for the updates (0: all cores; 1 on a shared "
-                                               "machine).")] = 0,
+    torch_threads: Annotated[
+        int, typer.Option(help="Torch threads for the updates (0: all cores; 1 on a shared machine).")
+    ] = 0,
     env_kwarg: Annotated[list[str] | None, typer.Option(help="Gymnasium keyword KEY=VALUE (repeatable).")] = None,
     preset: Annotated[str, typer.Option(help="paper or fast.")] = "paper",
     overwrite: Annotated[bool, typer.Option(help="Replace an expert already in --out.")] = False,
@@ -210,9 +276,18 @@ def expert_train(
 
     rename = {"algo": "learner", "env_kwarg": "env_kwargs"}
     explicit = {rename.get(k, k) for k in explicit_options(ctx)}
-    given = dict(task=task, steps=steps, seed=seed, out=out, learner=algo, checkpoint_every=checkpoint_every,
-                 batch_size=batch_size, eval_every=eval_every, torch_threads=torch_threads,
-                 env_kwargs=parse_env_kwargs(env_kwarg))
+    given = dict(
+        task=task,
+        steps=steps,
+        seed=seed,
+        out=out,
+        learner=algo,
+        checkpoint_every=checkpoint_every,
+        batch_size=batch_size,
+        eval_every=eval_every,
+        torch_threads=torch_threads,
+        env_kwargs=parse_env_kwargs(env_kwarg),
+    )
     if resume:
         stored = TrainConfig.from_dict(RunDir(out).read_config())
         changed = resume_changes(stored, {k: v for k, v in given.items() if k in explicit})
@@ -222,8 +297,10 @@ def expert_train(
     else:
         cfg = apply_preset(TrainConfig(method="rl", **given), preset, explicit)
     summary = run_train(cfg, overwrite=overwrite, resume=resume, progress=not quiet)
-    console.print(f"expert on {cfg.task}: final return {summary['final_return']:.1f} after {summary['steps']:,} steps "
-                  f"({summary['wall_seconds']:.0f} s) -> {cfg.out}")
+    console.print(
+        f"expert on {cfg.task}: final return {summary['final_return']:.1f} after {summary['steps']:,} steps "
+        f"({summary['wall_seconds']:.0f} s) -> {cfg.out}"
+    )
 
 
 def _mount_demos() -> None:
@@ -274,4 +351,3 @@ def _measure(summary: dict) -> str:
 
 if __name__ == "__main__":
     main()
-

@@ -33,8 +33,20 @@ def option_name(field: str) -> str:
 PANELS: dict[str, tuple[str, ...]] = {
     "What is trained": ("method", "task", "demos", "demos_name", "steps", "seed", "out"),
     "Demonstrations": ("mixing", "per_source"),
-    "Generator (RL)": ("learner", "batch_size", "num_envs", "gamma", "gae_lambda", "max_kl", "hidden", "log_std_init",
-                       "entropy_coef", "obs_norm", "policy_mean", "bootstrap_truncation"),
+    "Generator (RL)": (
+        "learner",
+        "batch_size",
+        "num_envs",
+        "gamma",
+        "gae_lambda",
+        "max_kl",
+        "hidden",
+        "log_std_init",
+        "entropy_coef",
+        "obs_norm",
+        "policy_mean",
+        "bootstrap_truncation",
+    ),
     "Evaluation": ("eval_every", "eval_episodes", "eval_schedule", "eval_window", "eval_sparse_every", "final_window"),
     "Run": ("num_workers", "device", "torch_threads", "checkpoint_every", "env_kwargs", "preset"),
 }
@@ -147,8 +159,10 @@ def config_from_command_line(ctx: typer.Context, params: dict[str, Any], resume:
                 moved = {"demos": path} if path != stored.demos else {}
         changed = resume_changes(stored, {k: given[k] for k in explicit})
         if changed:
-            raise UidError(f"cannot resume {given['out']} with a changed setting: {'; '.join(changed)}. Only --steps, "
-                           f"--device and --torch-threads may change on --resume; start a new run with another --out")
+            raise UidError(
+                f"cannot resume {given['out']} with a changed setting: {'; '.join(changed)}. Only --steps, "
+                f"--device and --torch-threads may change on --resume; start a new run with another --out"
+            )
         updates = {k: given[k] for k in explicit & {"steps", "torch_threads", "device"}}
         return dataclasses.replace(stored, out=str(given["out"]), **updates, **moved)
     if given.get("demos"):  # stored absolute: the run folder can be resumed from any directory
@@ -185,8 +199,9 @@ def _same_content(run: Any, stored: str, given: str) -> bool:
     return want is not None and file_sha256(given) == want
 
 
-def with_config_options(extra: list[inspect.Parameter], skip: tuple[str, ...] = ()
-                        ) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+def with_config_options(
+    extra: list[inspect.Parameter], skip: tuple[str, ...] = ()
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     """Give a command ``fn(ctx, **params)`` one option per TrainConfig field, then ``extra``."""
 
     def wrap(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -201,6 +216,9 @@ def with_config_options(extra: list[inspect.Parameter], skip: tuple[str, ...] = 
 
 
 def flag(name: str, help_: str, default: bool = False, panel: str = "Run") -> inspect.Parameter:
-    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
-                             annotation=Annotated[bool, typer.Option(help=help_, rich_help_panel=panel,
-                                                                     show_default=False)])
+    return inspect.Parameter(
+        name,
+        inspect.Parameter.KEYWORD_ONLY,
+        default=default,
+        annotation=Annotated[bool, typer.Option(help=help_, rich_help_panel=panel, show_default=False)],
+    )

@@ -26,6 +26,7 @@ app = typer.Typer(
     no_args_is_help=True,
 )
 
+
 def _each(read: Callable[..., Demonstrations]) -> Callable[..., Demonstrations]:
     """An importer of several inputs from one of a single input: their sets concatenated."""
 
@@ -49,8 +50,12 @@ def _import_minari(paths: Any, task: str | None = None, env_kwargs: dict[str, An
 
 
 #: Importers by --format name.
-FORMATS: dict[str, Callable[..., Demonstrations]] = {"uid-h5": import_uid_h5, "robomimic": import_robomimic,
-                                                     "npz": _import_npz, "minari": _import_minari}
+FORMATS: dict[str, Callable[..., Demonstrations]] = {
+    "uid-h5": import_uid_h5,
+    "robomimic": import_robomimic,
+    "npz": _import_npz,
+    "minari": _import_minari,
+}
 EXPORTS = ("npz", "minari")
 #: options only some formats read
 FORMAT_OPTIONS = {"--obs-keys": ("robomimic",), "--masks": ("robomimic",)}
@@ -114,8 +119,12 @@ def quality_table(demos: Demonstrations) -> Table | None:
         return None
     collection = demos.metadata.get("collection") or {}
     kind = collection.get("kind")
-    title = "demonstrators as collected" + (f" ({str(kind).upper()}" + (
-        f", noise model {collection['noise_model']})" if collection.get("noise_model") else ")") if kind else "")
+    title = "demonstrators as collected" + (
+        f" ({str(kind).upper()}"
+        + (f", noise model {collection['noise_model']})" if collection.get("noise_model") else ")")
+        if kind
+        else ""
+    )
     table = Table(title=title)
     table.add_column("source", overflow="fold")
     table.add_column("demonstrator", no_wrap=True)
@@ -147,31 +156,58 @@ def _print_info(demos: Demonstrations, path: Path) -> None:
 @app.command("import")
 @friendly
 def import_(
-    paths: Annotated[list[Path], typer.Argument(help="Demonstration files (uid-h5: each becomes one source; minari: "
-                                                "dataset ids or folders).")],
+    paths: Annotated[
+        list[Path],
+        typer.Argument(help="Demonstration files (uid-h5: each becomes one source; minari: dataset ids or folders)."),
+    ],
     task: Annotated[str, typer.Option("--task", help="Task the demonstrations are for, e.g. HalfCheetah-v5.")],
     out: Annotated[Path, typer.Option("--out", help="uidil demonstration file (.h5) to write.")],
-    format: Annotated[str, typer.Option("--format", help="Format of the input: uid-h5 (the UID authors' files), "
-                                        "robomimic (robomimic / robosuite datasets), npz or minari (local Minari "
-                                        "datasets); see docs/formats.md.")] = "uid-h5",
+    format: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            help="Format of the input: uid-h5 (the UID authors' files), "
+            "robomimic (robomimic / robosuite datasets), npz or minari (local Minari "
+            "datasets); see docs/formats.md.",
+        ),
+    ] = "uid-h5",
     env_kwarg: Annotated[
         list[str] | None, typer.Option("--env-kwarg", help="Task keyword argument KEY=VALUE (repeatable).")
     ] = None,
-    obs_keys: Annotated[list[str] | None, typer.Option(
-        "--obs-keys", help="robomimic: observation keys to concatenate, in this order (comma-separated or "
-                           "repeated; default: every low-dimensional key, sorted by name).")] = None,
-    masks: Annotated[list[str] | None, typer.Option(
-        "--masks", help="robomimic: masks (mask/<name>) that become the sources, comma-separated or repeated "
-                        "(default: worse, okay, better where the file has them, else one source per file).")
+    obs_keys: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--obs-keys",
+            help="robomimic: observation keys to concatenate, in this order (comma-separated or "
+            "repeated; default: every low-dimensional key, sorted by name).",
+        ),
     ] = None,
-    realign: Annotated[bool, typer.Option(
-        "--realign", help="Re-pair the sources whose actions are stored a row late or early (found by replaying "
-                          "them in the task, MuJoCo locomotion tasks; `uid demos check`). Without it such a source "
-                          "is kept as stored, with a warning.")] = False,
-    skip_replay_check: Annotated[bool, typer.Option(
-        "--skip-replay-check", help="Do not replay the sources in the task (a task whose simulator state cannot be "
-                                    "set from an observation). Without it a source whose transitions the task does "
-                                    "not reproduce is refused.")] = False,
+    masks: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--masks",
+            help="robomimic: masks (mask/<name>) that become the sources, comma-separated or repeated "
+            "(default: worse, okay, better where the file has them, else one source per file).",
+        ),
+    ] = None,
+    realign: Annotated[
+        bool,
+        typer.Option(
+            "--realign",
+            help="Re-pair the sources whose actions are stored a row late or early (found by replaying "
+            "them in the task, MuJoCo locomotion tasks; `uid demos check`). Without it such a source "
+            "is kept as stored, with a warning.",
+        ),
+    ] = False,
+    skip_replay_check: Annotated[
+        bool,
+        typer.Option(
+            "--skip-replay-check",
+            help="Do not replay the sources in the task (a task whose simulator state cannot be "
+            "set from an observation). Without it a source whose transitions the task does "
+            "not reproduce is refused.",
+        ),
+    ] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
     """Import demonstration files into one uidil demonstration file: uid-h5 gives one source per
@@ -200,8 +236,9 @@ def import_(
     _print_info(demos, out)
 
 
-def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any] | None,
-                    realign: bool) -> Demonstrations:
+def _replay_checked(
+    demos: Demonstrations, task: str, env_kwargs: dict[str, Any] | None, realign: bool
+) -> Demonstrations:
     """Replay-check a MuJoCo locomotion set at import: warn about (or, with ``realign``, re-pair) the
     sources whose actions sit a row late or early. Tasks without a settable MuJoCo state are skipped."""
     from uidil.data.alignment import apply_shifts, fits, is_shifted, replay_check, verdict
@@ -221,10 +258,12 @@ def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any]
     if wrong:
         _console(stderr=True).print(check_table(rows, "replay check: error with each row's action"))
         worst = wrong[0]
-        raise UidError(f"{', '.join(r['source'] for r in wrong)}: not demonstrations of {task} (replayed in {task}, "
-                       f"the best pairing's error is {worst['errors'][worst['best']]:.2f} against velocities of "
-                       f"about {worst['scale']:.2f}; a genuine source's is a few percent). Check --task, or pass "
-                       f"--skip-replay-check for a task whose simulator state an observation does not set")
+        raise UidError(
+            f"{', '.join(r['source'] for r in wrong)}: not demonstrations of {task} (replayed in {task}, "
+            f"the best pairing's error is {worst['errors'][worst['best']]:.2f} against velocities of "
+            f"about {worst['scale']:.2f}; a genuine source's is a few percent). Check --task, or pass "
+            f"--skip-replay-check for a task whose simulator state an observation does not set"
+        )
     shifted = [r for r in rows if is_shifted(r)]
     if not shifted:
         return demos
@@ -234,8 +273,11 @@ def _replay_checked(demos: Demonstrations, task: str, env_kwargs: dict[str, Any]
         demos = apply_shifts(demos, rows)
         typer.echo(f"re-paired {names} ({verdict(shifted[0])}: each observation now goes with the action taken there)")
     else:
-        typer.echo(f"warning: {names}: {verdict(shifted[0])} (the action that leads from each observation to the "
-                   f"next is stored in the following row); kept as stored. Pass --realign to re-pair it.", err=True)
+        typer.echo(
+            f"warning: {names}: {verdict(shifted[0])} (the action that leads from each observation to the "
+            f"next is stored in the following row); kept as stored. Pass --realign to re-pair it.",
+            err=True,
+        )
     return demos
 
 
@@ -249,11 +291,16 @@ def _split(items: list[str] | None) -> list[str] | None:
 @friendly
 def export(
     path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
-    format: Annotated[str, typer.Option("--format", help="npz (a NumPy archive) or minari (a local Minari "
-                                        "dataset).")],
-    out: Annotated[str, typer.Option("--out", help="npz: the .npz file to write; minari: the dataset id, e.g. "
-                                     "uidil/halfcheetah-d2-v0 (written under Minari's local root, "
-                                     "MINARI_DATASETS_PATH).")],
+    format: Annotated[str, typer.Option("--format", help="npz (a NumPy archive) or minari (a local Minari dataset).")],
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            help="npz: the .npz file to write; minari: the dataset id, e.g. "
+            "uidil/halfcheetah-d2-v0 (written under Minari's local root, "
+            "MINARI_DATASETS_PATH).",
+        ),
+    ],
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
     """Export a uidil demonstration file with every transition and its source, as .npz or Minari."""
@@ -268,19 +315,33 @@ def export(
         from uidil.data.minari_io import export_minari
 
         where = export_minari(demos, out, overwrite=overwrite)
-    typer.echo(f"wrote {where}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
-               f"{len(demos.source_names)} sources ({format})")
+    typer.echo(
+        f"wrote {where}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
+        f"{len(demos.source_names)} sources ({format})"
+    )
 
 
 @app.command("fetch")
 @friendly
 def fetch_(
-    name: Annotated[str, typer.Argument(help="The set: uid-official (the UID authors' HalfCheetah and Walker2d D1 / "
-                                             "D2 files, from github.com/yunke-wang/UID, imitation_data/).")],
-    out: Annotated[Path, typer.Option("--out", help="Folder to put them in (laid out as imitation_data/: "
-                                                     "TRAJ_h5_D1/HalfCheetah-v2/..., TRAJ_h5_D2/...).")],
-    base_url: Annotated[str | None, typer.Option("--base-url", help="Download from here instead (a mirror, or "
-                                                                     "file:///path/to/imitation_data/).")] = None,
+    name: Annotated[
+        str,
+        typer.Argument(
+            help="The set: uid-official (the UID authors' HalfCheetah and Walker2d D1 / "
+            "D2 files, from github.com/yunke-wang/UID, imitation_data/)."
+        ),
+    ],
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            help="Folder to put them in (laid out as imitation_data/: TRAJ_h5_D1/HalfCheetah-v2/..., TRAJ_h5_D2/...).",
+        ),
+    ],
+    base_url: Annotated[
+        str | None,
+        typer.Option("--base-url", help="Download from here instead (a mirror, or file:///path/to/imitation_data/)."),
+    ] = None,
 ) -> None:
     """Download a published demonstration set, checking every file by SHA-256 (files already there with the
     right checksum are kept). Then: uid demos import OUT/TRAJ_h5_D2/HalfCheetah-v2/*.h5 --task HalfCheetah-v5 ..."""
@@ -334,12 +395,19 @@ def check(
     demos = load(path)
     found = replay_check(demos, task, rows_per_source=rows, env_kwargs=demos.metadata.get("env_kwargs") or None)
     console = _console()
-    console.print(check_table(found, f"{path}: replay error with each row's action (mean |velocity difference|, "
-                                     f"median over rows)"))
+    console.print(
+        check_table(
+            found, f"{path}: replay error with each row's action (mean |velocity difference|, median over rows)"
+        )
+    )
     shifted = [r["source"] for r in found if is_shifted(r)]
     if shifted:
-        console.print(f"{len(shifted)} source(s) re-pair better with a neighbouring row's action: "
-                      f"uid demos realign {path} --out FIXED.h5", highlight=False, soft_wrap=True)
+        console.print(
+            f"{len(shifted)} source(s) re-pair better with a neighbouring row's action: "
+            f"uid demos realign {path} --out FIXED.h5",
+            highlight=False,
+            soft_wrap=True,
+        )
 
 
 @app.command("realign")
@@ -347,10 +415,21 @@ def check(
 def realign_(
     path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
     out: Annotated[Path, typer.Option("--out", help="Demonstration file (.h5) to write.")],
-    source: Annotated[str | None, typer.Option("--source", help="Shift only this source by --lag (default: "
-                                               "replay-check every source and shift those found shifted).")] = None,
-    lag: Annotated[int, typer.Option("--lag", help="With --source: pair row t's observation with row t+LAG's "
-                                     "action and reward (1: actions stored a row late).")] = 1,
+    source: Annotated[
+        str | None,
+        typer.Option(
+            "--source",
+            help="Shift only this source by --lag (default: replay-check every source and shift those found shifted).",
+        ),
+    ] = None,
+    lag: Annotated[
+        int,
+        typer.Option(
+            "--lag",
+            help="With --source: pair row t's observation with row t+LAG's "
+            "action and reward (1: actions stored a row late).",
+        ),
+    ] = 1,
     task: Annotated[str | None, typer.Option("--task", help="Task to replay in (default: the file's).")] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
@@ -372,8 +451,10 @@ def realign_(
         typer.echo(f"every source of {path} is consistent; nothing to re-pair, {out} not written")
         return
     save(fixed, out, overwrite=overwrite)
-    typer.echo(f"wrote {out}: {fixed.n} transitions ({demos.n - fixed.n} fewer), re-paired "
-               f"{fixed.metadata.get('realigned', {})}")
+    typer.echo(
+        f"wrote {out}: {fixed.n} transitions ({demos.n - fixed.n} fewer), re-paired "
+        f"{fixed.metadata.get('realigned', {})}"
+    )
 
 
 # ----------------------------------------------------------------------------- scores
@@ -383,15 +464,35 @@ def realign_(
 @friendly
 def score_(
     path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
-    out: Annotated[Path, typer.Option("--out", help="Demonstration file (.h5) to write: the input with a "
-                                      "scores/<scorer> group (per transition and per episode).")],
-    by: Annotated[str, typer.Option("--by", help="Scorer: bc-likelihood, bc-disagreement, loo-consistency or "
-                                    "discriminator (with --run).")] = "bc-likelihood",
-    run: Annotated[Path | None, typer.Option("--run", help="--by discriminator: the adversarial run folder whose "
-                                             "discriminator scores the set.")] = None,
-    mixing: Annotated[str, typer.Option("--mixing", help="Which rows to score: all (the whole file), authors "
-                                        "(the first 1,000 of each source, the UID authors' training set) or "
-                                        "episodes.")] = "all",
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            help="Demonstration file (.h5) to write: the input with a "
+            "scores/<scorer> group (per transition and per episode).",
+        ),
+    ],
+    by: Annotated[
+        str,
+        typer.Option(
+            "--by", help="Scorer: bc-likelihood, bc-disagreement, loo-consistency or discriminator (with --run)."
+        ),
+    ] = "bc-likelihood",
+    run: Annotated[
+        Path | None,
+        typer.Option(
+            "--run", help="--by discriminator: the adversarial run folder whose discriminator scores the set."
+        ),
+    ] = None,
+    mixing: Annotated[
+        str,
+        typer.Option(
+            "--mixing",
+            help="Which rows to score: all (the whole file), authors "
+            "(the first 1,000 of each source, the UID authors' training set) or "
+            "episodes.",
+        ),
+    ] = "all",
     steps: Annotated[int, typer.Option("--steps", help="Gradient steps of each BC clone.")] = 3000,
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
@@ -420,11 +521,28 @@ def score_(
     scores = score(demos, by, low, high, run=run, steps=steps, seed=seed)
     rho = spearman(scores, demos)
     save(demos, out, overwrite=overwrite)
-    save_scores(out, by, scores.transition, scores.episode,
-                {"scorer": by, "run": None if run is None else str(run), "steps": steps, "seed": seed,
-                 "mixing": mixing, "spearman_with_returns": None if np.isnan(rho) else rho})
-    table = Table("source (hidden)", "transitions", "episodes", "file's mean return", "mean score",
-                  title=f"{path}: {by} scores ({mixing} rows; sources and returns shown for analysis only)")
+    save_scores(
+        out,
+        by,
+        scores.transition,
+        scores.episode,
+        {
+            "scorer": by,
+            "run": None if run is None else str(run),
+            "steps": steps,
+            "seed": seed,
+            "mixing": mixing,
+            "spearman_with_returns": None if np.isnan(rho) else rho,
+        },
+    )
+    table = Table(
+        "source (hidden)",
+        "transitions",
+        "episodes",
+        "file's mean return",
+        "mean score",
+        title=f"{path}: {by} scores ({mixing} rows; sources and returns shown for analysis only)",
+    )
     ep_src = demos.episode_sources()
     file_returns = {r["name"]: r["mean_return"] for r in whole.source_table()}
     pairs = []
@@ -432,20 +550,32 @@ def score_(
         rows = demos.source == i
         mean = float(scores.transition[rows].mean()) if rows.any() else float("nan")
         ret = file_returns.get(row["name"])
-        table.add_row(row["name"], str(row["transitions"]), str(row["episodes"]), _fmt(ret),
-                      "-" if np.isnan(mean) else f"{mean:.3f}")
+        table.add_row(
+            row["name"],
+            str(row["transitions"]),
+            str(row["episodes"]),
+            _fmt(ret),
+            "-" if np.isnan(mean) else f"{mean:.3f}",
+        )
         if ret is not None and not np.isnan(mean):
             pairs.append((mean, ret))
     _console().print(table)
     if len(pairs) >= 3:
         from scipy.stats import spearmanr
 
-        typer.echo(f"Spearman correlation of the {len(pairs)} sources' mean scores with their returns (over the "
-                   f"whole file): {spearmanr(*zip(*pairs))[0]:.3f}")
-    share = ("" if ep_src.size == 0 else
-             f"; the best-scoring episode is from {demos.source_names[int(ep_src[int(np.argmax(scores.episode))])]}")
-    typer.echo(f"Spearman correlation of the {scores.episode.size} episode scores with the hidden episode returns: "
-               f"{'n/a' if np.isnan(rho) else f'{rho:.3f}'}{share}")
+        typer.echo(
+            f"Spearman correlation of the {len(pairs)} sources' mean scores with their returns (over the "
+            f"whole file): {spearmanr(*zip(*pairs))[0]:.3f}"
+        )
+    share = (
+        ""
+        if ep_src.size == 0
+        else f"; the best-scoring episode is from {demos.source_names[int(ep_src[int(np.argmax(scores.episode))])]}"
+    )
+    typer.echo(
+        f"Spearman correlation of the {scores.episode.size} episode scores with the hidden episode returns: "
+        f"{'n/a' if np.isnan(rho) else f'{rho:.3f}'}{share}"
+    )
     typer.echo(f"wrote {out} (scores/{by}: transition [{demos.n}], episode [{scores.episode.size}])")
 
 
@@ -474,27 +604,59 @@ def _check_out(out: Path, overwrite: bool) -> None:
 @friendly
 def collect(
     expert_dir: Annotated[Path, typer.Argument(help="Expert folder (made by `uid expert train --out DIR`).")],
-    kind: Annotated[str, typer.Option("--kind", help="d2: the expert with Gaussian action noise; d1: checkpoints "
-                                      "saved during its training.")],
+    kind: Annotated[
+        str,
+        typer.Option(
+            "--kind", help="d2: the expert with Gaussian action noise; d1: checkpoints saved during its training."
+        ),
+    ],
     out: Annotated[Path, typer.Option("--out", help="uidil demonstration file (.h5) to write.")],
-    noise: Annotated[list[float] | None, typer.Option(
-        "--noise", help="D2 noise level xi (repeatable; default 0.25, 0.4, 0.6 as the paper).")] = None,
-    noise_model: Annotated[str, typer.Option(
-        "--noise-model", help="D2: paper (a ~ N(mean action, xi^2)) or authors (a sampled action plus "
-                              "N(0, xi^2), as the authors' files).")] = "paper",
-    transitions: Annotated[int, typer.Option(
-        "--transitions", help="Transitions per demonstrator (whole episodes: the last one is finished).")] = 1000,
-    checkpoint: Annotated[list[str] | None, typer.Option(
-        "--checkpoint", help="D1: a checkpoint to use (path as in expert.json, file name, or step; repeatable). "
-                             "D2: the policy to add noise to (default the final one).")] = None,
-    fraction: Annotated[list[float] | None, typer.Option(
-        "--fraction", "--fractions", help="D1: pick the checkpoint whose return is closest to this fraction of "
-                                          "the final return (repeatable; default 0.1, 0.35, 0.6).")] = None,
-    baseline: Annotated[str, typer.Option(
-        "--baseline", help="D1: fractions measure from this return (0: fractions of the final return) or "
-                           "'lowest' (the worst checkpoint's; for tasks with negative returns).")] = "0",
-    action: Annotated[str, typer.Option(
-        "--action", help="mean or sample: the action of the D1 checkpoints and of the optimal demonstrator.")
+    noise: Annotated[
+        list[float] | None,
+        typer.Option("--noise", help="D2 noise level xi (repeatable; default 0.25, 0.4, 0.6 as the paper)."),
+    ] = None,
+    noise_model: Annotated[
+        str,
+        typer.Option(
+            "--noise-model",
+            help="D2: paper (a ~ N(mean action, xi^2)) or authors (a sampled action plus "
+            "N(0, xi^2), as the authors' files).",
+        ),
+    ] = "paper",
+    transitions: Annotated[
+        int,
+        typer.Option("--transitions", help="Transitions per demonstrator (whole episodes: the last one is finished)."),
+    ] = 1000,
+    checkpoint: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--checkpoint",
+            help="D1: a checkpoint to use (path as in expert.json, file name, or step; repeatable). "
+            "D2: the policy to add noise to (default the final one).",
+        ),
+    ] = None,
+    fraction: Annotated[
+        list[float] | None,
+        typer.Option(
+            "--fraction",
+            "--fractions",
+            help="D1: pick the checkpoint whose return is closest to this fraction of "
+            "the final return (repeatable; default 0.1, 0.35, 0.6).",
+        ),
+    ] = None,
+    baseline: Annotated[
+        str,
+        typer.Option(
+            "--baseline",
+            help="D1: fractions measure from this return (0: fractions of the final return) or "
+            "'lowest' (the worst checkpoint's; for tasks with negative returns).",
+        ),
+    ] = "0",
+    action: Annotated[
+        str,
+        typer.Option(
+            "--action", help="mean or sample: the action of the D1 checkpoints and of the optimal demonstrator."
+        ),
     ] = "mean",
     no_optimal: Annotated[bool, typer.Option("--no-optimal", help="Leave out the optimal demonstrator.")] = False,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the start states and the action noise.")] = 0,
@@ -536,8 +698,15 @@ def collect(
     which = [int(c) if c.isdigit() else c for c in checkpoint or []]
 
     err = Console(stderr=True)  # a bar on a terminal only: logs and pipes get the summary below
-    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                        TimeElapsedColumn(), console=err, transient=True, disable=quiet or not err.is_terminal)
+    progress = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err,
+        transient=True,
+        disable=quiet or not err.is_terminal,
+    )
     bars: dict[str, Any] = {}
 
     def on_step(name: str, done: int, target: int) -> None:
@@ -547,18 +716,35 @@ def collect(
 
     with progress:
         if kind == "d2":
-            demos = collect_d2(expert, PAPER_NOISE if noise is None else noise, noise_model, transitions,
-                               include_optimal=not no_optimal, seed=seed, optimal_action=action,
-                               checkpoint=which[0] if which else None, progress=on_step)
+            demos = collect_d2(
+                expert,
+                PAPER_NOISE if noise is None else noise,
+                noise_model,
+                transitions,
+                include_optimal=not no_optimal,
+                seed=seed,
+                optimal_action=action,
+                checkpoint=which[0] if which else None,
+                progress=on_step,
+            )
         else:
-            demos = collect_d1(expert, fractions=fraction or None, checkpoints=which or None, baseline=base,
-                               action=action, transitions_per_demonstrator=transitions,
-                               include_optimal=not no_optimal, seed=seed, progress=on_step)
+            demos = collect_d1(
+                expert,
+                fractions=fraction or None,
+                checkpoints=which or None,
+                baseline=base,
+                action=action,
+                transitions_per_demonstrator=transitions,
+                include_optimal=not no_optimal,
+                seed=seed,
+                progress=on_step,
+            )
     save(demos, out, overwrite=overwrite)
-    typer.echo(f"wrote {out}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
-               f"{len(demos.source_names)} sources ({kind.upper()} from {expert_dir}), task {demos.task}")
+    typer.echo(
+        f"wrote {out}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
+        f"{len(demos.source_names)} sources ({kind.upper()} from {expert_dir}), task {demos.task}"
+    )
     _print_info(demos, out)
-
 
 
 def _parse_shares(items: list[str]) -> dict[str, float]:
@@ -607,17 +793,27 @@ def mix(
     paths: Annotated[list[Path], typer.Argument(help="uidil demonstration files (their sources are merged).")],
     out: Annotated[Path, typer.Option("--out", help="Demonstration file (.h5) to write.")],
     optimal: Annotated[str | None, typer.Option("--optimal", help="The optimal source (with --ratio).")] = None,
-    ratio: Annotated[float | None, typer.Option(
-        "--ratio", help="Non-optimal transitions per optimal one: 3 gives optimal : non-optimal = 1:3.")] = None,
-    share: Annotated[list[str] | None, typer.Option(
-        "--share", help="SOURCE=FRACTION (repeatable; the fractions sum to 1), instead of --optimal/--ratio.")
+    ratio: Annotated[
+        float | None,
+        typer.Option("--ratio", help="Non-optimal transitions per optimal one: 3 gives optimal : non-optimal = 1:3."),
     ] = None,
-    total: Annotated[int | None, typer.Option("--total", help="Transitions in all (default: the most the "
-                                              "sources allow).")] = None,
-    per_optimal: Annotated[int | None, typer.Option(
-        "--per-optimal", help="With --ratio: optimal transitions to take (instead of --total).")] = None,
-    non_optimal: Annotated[list[str] | None, typer.Option(
-        "--non-optimal", help="With --ratio: the non-optimal sources (repeatable; default all others).")] = None,
+    share: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--share", help="SOURCE=FRACTION (repeatable; the fractions sum to 1), instead of --optimal/--ratio."
+        ),
+    ] = None,
+    total: Annotated[
+        int | None, typer.Option("--total", help="Transitions in all (default: the most the sources allow).")
+    ] = None,
+    per_optimal: Annotated[
+        int | None,
+        typer.Option("--per-optimal", help="With --ratio: optimal transitions to take (instead of --total)."),
+    ] = None,
+    non_optimal: Annotated[
+        list[str] | None,
+        typer.Option("--non-optimal", help="With --ratio: the non-optimal sources (repeatable; default all others)."),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seed of the episode order rows are taken in.")] = 0,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
@@ -638,10 +834,19 @@ def mix(
     if shares is not None:
         mixed = share_mix(demos, shares, total=total, seed=seed)
     else:
-        mixed = ratio_mix(demos, optimal, ratio, total=total, per_optimal=per_optimal,  # type: ignore[arg-type]
-                          non_optimal=non_optimal, seed=seed)
+        mixed = ratio_mix(
+            demos,
+            optimal,
+            ratio,
+            total=total,
+            per_optimal=per_optimal,  # type: ignore[arg-type]
+            non_optimal=non_optimal,
+            seed=seed,
+        )
     save(mixed, out, overwrite=overwrite)
     counts = mixed.metadata["mixing"]["counts"]
-    typer.echo(f"wrote {out}: {mixed.n} transitions, {len(mixed.episode_bounds())} episodes; "
-               + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    typer.echo(
+        f"wrote {out}: {mixed.n} transitions, {len(mixed.episode_bounds())} episodes; "
+        + ", ".join(f"{k} {v}" for k, v in counts.items())
+    )
     _print_info(mixed, out)

@@ -27,14 +27,31 @@ READERS = ("run", "demos", "learner", "trpo", "ppo", "disc", "online", "method")
 EVAL_SCHEDULES = ("paper", "tail")
 
 
-def setting(default: Any, help: str, reader: str = "run", *, factory: Any = None, cli: bool = True,
-            low: float | None = None, high: float | None = None, open_low: bool = False, open_high: bool = False) -> Any:
+def setting(
+    default: Any,
+    help: str,
+    reader: str = "run",
+    *,
+    factory: Any = None,
+    cli: bool = True,
+    low: float | None = None,
+    high: float | None = None,
+    open_low: bool = False,
+    open_high: bool = False,
+) -> Any:
     """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader and,
     for a number, its range [``low``, ``high``] (``open_low`` / ``open_high``: the bound excluded),
     checked by :func:`check_ranges` for the command line, specs and the Python API alike."""
     assert reader in READERS, reader
-    meta = {"help": help, "reader": reader, "cli": cli, "low": low, "high": high, "open_low": open_low,
-            "open_high": open_high}
+    meta = {
+        "help": help,
+        "reader": reader,
+        "cli": cli,
+        "low": low,
+        "high": high,
+        "open_low": open_low,
+        "open_high": open_high,
+    }
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
     return field(default=default, metadata=meta)
@@ -48,85 +65,187 @@ class TrainConfig:
     method: str = setting("uid-gail", "Method, e.g. uid-gail, gail, uid-wail ('uid methods' lists them).")
     task: str = setting("HalfCheetah-v5", "Gymnasium task, e.g. HalfCheetah-v5.")
     demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos")
-    demos_name: str = setting("", "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set "
-                              "it from the spec.", "demos")
+    demos_name: str = setting(
+        "", "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set it from the spec.", "demos"
+    )
     steps: int = setting(1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online", low=1)
     seed: int = setting(0, "Random seed.", low=0, high=2**63 - 1)
     out: str = setting("", "Run folder to create.")
     # ---------------------------------------------------------------- objective (method-specific)
-    alpha: float = setting(0.7, "UID class prior alpha in [0, 1] (paper: 0.7 best); 'auto' estimates it as training "
-                           "goes (--alpha-estimate bbe, starting from 0.7).", "method", low=0.0, high=1.0)
-    alpha_estimate: str = setting("fixed", "uid-gail, uid-ref, uid-f, uid-wail: fixed (alpha is --alpha) or bbe (alpha "
-                                  "re-estimated every iteration by Best Bin Estimation: the share of the "
-                                  "demonstrations the discriminator finds like this iteration's agent batch; "
-                                  "docs/methods/uid-gail.md).", "method")
-    correction: str | None = setting(None, "The bracket's non-negativity: none (the risk as written, the UID "
-                                     "authors' code; the default of the UID methods, chosen by measurement: "
-                                     "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
-                                     "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).", "method")
-    grad_penalty: float | None = setting(None, "Gradient-penalty weight on the discriminator (default: 10 for every "
-                                         "adversarial method, as the UID authors ran them all; 0 turns it off).",
-                                         "disc", low=0.0)
+    alpha: float = setting(
+        0.7,
+        "UID class prior alpha in [0, 1] (paper: 0.7 best); 'auto' estimates it as training "
+        "goes (--alpha-estimate bbe, starting from 0.7).",
+        "method",
+        low=0.0,
+        high=1.0,
+    )
+    alpha_estimate: str = setting(
+        "fixed",
+        "uid-gail, uid-ref, uid-f, uid-wail: fixed (alpha is --alpha) or bbe (alpha "
+        "re-estimated every iteration by Best Bin Estimation: the share of the "
+        "demonstrations the discriminator finds like this iteration's agent batch; "
+        "docs/methods/uid-gail.md).",
+        "method",
+    )
+    correction: str | None = setting(
+        None,
+        "The bracket's non-negativity: none (the risk as written, the UID "
+        "authors' code; the default of the UID methods, chosen by measurement: "
+        "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
+        "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).",
+        "method",
+    )
+    grad_penalty: float | None = setting(
+        None,
+        "Gradient-penalty weight on the discriminator (default: 10 for every "
+        "adversarial method, as the UID authors ran them all; 0 turns it off).",
+        "disc",
+        low=0.0,
+    )
     gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc", low=0.0, open_low=True)
-    divergence: str = setting("js", "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.",
-                              "method")
-    wail_form: str = setting("paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
-                             "method")
-    critic_bound: float | None = setting(None, "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
-                                         "when 0 (default: 5 for both, as the UID authors; uid-wail's eq. 10 "
-                                         "drifts without a bound for alpha != 0.5).", "method", low=0.0)
-    gail_reward: str = setting("paper", "GAIL-type methods: the policy's reward from D: paper (-log(1 - D), Algorithm "
-                               "1), logit (log D - log(1 - D): does not saturate when D calls every agent pair "
-                               "'agent') or log-d (log D).", "method")
-    pu_prior: float = setting(0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
-                              "method", low=0.0, high=1.0)
+    divergence: str = setting("js", "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.", "method")
+    wail_form: str = setting(
+        "paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).", "method"
+    )
+    critic_bound: float | None = setting(
+        None,
+        "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
+        "when 0 (default: 5 for both, as the UID authors; uid-wail's eq. 10 "
+        "drifts without a bound for alpha != 0.5).",
+        "method",
+        low=0.0,
+    )
+    gail_reward: str = setting(
+        "paper",
+        "GAIL-type methods: the policy's reward from D: paper (-log(1 - D), Algorithm "
+        "1), logit (log D - log(1 - D): does not saturate when D calls every agent pair "
+        "'agent') or log-d (log D).",
+        "method",
+    )
+    pu_prior: float = setting(
+        0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).", "method", low=0.0, high=1.0
+    )
     wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0)
-    wgail_freeze: float = setting(0.1, "wgail: share of the budget after which the weights are frozen.", "method", low=0.0, high=1.0)
-    conf_fraction: float = setting(0.2, "2iwil, ic-gail: share of demonstrations labelled with confidence "
-                                   "(UID appendix: 20%).", "method", low=0.0, high=1.0, open_low=True)
-    conf_steps: int = setting(5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method", low=1)
+    wgail_freeze: float = setting(
+        0.1, "wgail: share of the budget after which the weights are frozen.", "method", low=0.0, high=1.0
+    )
+    conf_fraction: float = setting(
+        0.2,
+        "2iwil, ic-gail: share of demonstrations labelled with confidence (UID appendix: 20%).",
+        "method",
+        low=0.0,
+        high=1.0,
+        open_low=True,
+    )
+    conf_steps: int = setting(
+        5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method", low=1
+    )
     rex_pairs: int = setting(5000, "t-rex, d-rex: snippet pairs for the reward model.", "method", low=1)
     rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method", low=1)
     rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method", low=1)
     drex_episodes: int = setting(5, "d-rex, uid-ref: BC rollouts per noise level.", "method", low=1)
-    ref_share: float = setting(0.5, "uid-ref: share of the reference (rollouts of a BC policy with D-REX's noise "
-                               "levels 0.25 to 1) in UID's negative class; the agent is the rest.", "method",
-                               low=0.0, high=1.0)
-    ril_loss: str = setting("apl", "ril-co: the symmetric loss of both classifiers: apl (active-passive: normalised "
-                            "logistic + sigmoid, the authors'), sigmoid or unhinged.", "method")
-    ril_prior: float = setting(0.5, "ril-co: lambda, the pseudo-negatives' share of each classifier's negative term "
-                               "(the authors' 0.5).", "method", low=0.0, high=1.0)
+    ref_share: float = setting(
+        0.5,
+        "uid-ref: share of the reference (rollouts of a BC policy with D-REX's noise "
+        "levels 0.25 to 1) in UID's negative class; the agent is the rest.",
+        "method",
+        low=0.0,
+        high=1.0,
+    )
+    ril_loss: str = setting(
+        "apl",
+        "ril-co: the symmetric loss of both classifiers: apl (active-passive: normalised "
+        "logistic + sigmoid, the authors'), sigmoid or unhinged.",
+        "method",
+    )
+    ril_prior: float = setting(
+        0.5,
+        "ril-co: lambda, the pseudo-negatives' share of each classifier's negative term (the authors' 0.5).",
+        "method",
+        low=0.0,
+        high=1.0,
+    )
     bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1)
-    bc_holdout: float | None = setting(None, "bc, bc-filter, bc-weight: share of the pairs (blocks of 50 "
-                                       "consecutive rows) held out to stop cloning at the best held-out likelihood; "
-                                       "0 trains the whole budget (default: 0 for bc, 0.2 for bc-filter and "
-                                       "bc-weight).", "method", low=0.0, high=1.0, open_high=True)
-    bc_ensemble: int = setting(1, "bc, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
-                               "minibatches), played as the mean of their mean actions; 1 is one policy.", "method",
-                               low=1)
-    select_clones: int = setting(3, "bc-select: clones of each kind (bc, bc-weight, bc-filter) among which it "
-                                 "chooses, with each kind's ensemble of them.", "method", low=1)
-    select_episodes: int = setting(5, "bc-select: rollouts of each candidate for its occupancy distance to the "
-                                   "best-scoring demonstrations' states.", "method", low=1)
-    scorer: str = setting("bc-likelihood", "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
-                          "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
-                          "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).", "method")
-    score_steps: int = setting(3000, "Score-using methods: gradient steps of each BC clone that scores the set.",
-                               "method", low=1)
-    keep_share: float = setting(0.25, "bc-filter, gail-filter: share of the transitions kept, best-scoring "
-                                "episodes first.", "method", low=0.0, high=1.0, open_low=True)
-    score_temperature: float = setting(1.0, "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
-                                       "episode's score s; small T keeps the best episodes only.", "method", low=0.0, open_low=True)
-    disc_obs: str = setting("", "Adversarial methods: the observation columns the discriminator sees, as Python "
-                            "indices and slices, comma-separated (e.g. 0:7,14:21; empty: all): features that can "
-                            "match between the demonstrators' simulator and the agent's.", "disc")
-    disc_actions: str = setting("clip", "Actions the discriminator sees: clip (to the action space) or raw (as "
-                                "sampled: the authors' code).", "disc")
+    bc_holdout: float | None = setting(
+        None,
+        "bc, bc-filter, bc-weight: share of the pairs (blocks of 50 "
+        "consecutive rows) held out to stop cloning at the best held-out likelihood; "
+        "0 trains the whole budget (default: 0 for bc, 0.2 for bc-filter and "
+        "bc-weight).",
+        "method",
+        low=0.0,
+        high=1.0,
+        open_high=True,
+    )
+    bc_ensemble: int = setting(
+        1,
+        "bc, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
+        "minibatches), played as the mean of their mean actions; 1 is one policy.",
+        "method",
+        low=1,
+    )
+    select_clones: int = setting(
+        3,
+        "bc-select: clones of each kind (bc, bc-weight, bc-filter) among which it "
+        "chooses, with each kind's ensemble of them.",
+        "method",
+        low=1,
+    )
+    select_episodes: int = setting(
+        5,
+        "bc-select: rollouts of each candidate for its occupancy distance to the best-scoring demonstrations' states.",
+        "method",
+        low=1,
+    )
+    scorer: str = setting(
+        "bc-likelihood",
+        "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
+        "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
+        "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).",
+        "method",
+    )
+    score_steps: int = setting(
+        3000, "Score-using methods: gradient steps of each BC clone that scores the set.", "method", low=1
+    )
+    keep_share: float = setting(
+        0.25,
+        "bc-filter, gail-filter: share of the transitions kept, best-scoring episodes first.",
+        "method",
+        low=0.0,
+        high=1.0,
+        open_low=True,
+    )
+    score_temperature: float = setting(
+        1.0,
+        "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
+        "episode's score s; small T keeps the best episodes only.",
+        "method",
+        low=0.0,
+        open_low=True,
+    )
+    disc_obs: str = setting(
+        "",
+        "Adversarial methods: the observation columns the discriminator sees, as Python "
+        "indices and slices, comma-separated (e.g. 0:7,14:21; empty: all): features that can "
+        "match between the demonstrators' simulator and the agent's.",
+        "disc",
+    )
+    disc_actions: str = setting(
+        "clip",
+        "Actions the discriminator sees: clip (to the action space) or raw (as sampled: the authors' code).",
+        "disc",
+    )
     # ---------------------------------------------------------------- demonstrations
-    mixing: str = setting("authors", "Training set from the file's sources: authors (first 1,000 transitions of "
-                          "each), episodes (whole episodes, equal per source) or all.", "demos")
-    per_source: int | None = setting(None, "Transitions per source under the chosen mixing (default: the mixing's).",
-                                     "demos", low=1)
+    mixing: str = setting(
+        "authors",
+        "Training set from the file's sources: authors (first 1,000 transitions of "
+        "each), episodes (whole episodes, equal per source) or all.",
+        "demos",
+    )
+    per_source: int | None = setting(
+        None, "Transitions per source under the chosen mixing (default: the mixing's).", "demos", low=1
+    )
     # ---------------------------------------------------------------- discriminator (appendix: Adam 3e-4, 5 updates)
     disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc", low=0)
     disc_batch: int = setting(256, "Demonstration pairs per discriminator update.", "disc", low=1)
@@ -134,36 +253,64 @@ class TrainConfig:
     hidden: tuple[int, ...] = setting((100, 100), "Hidden layer sizes of every network, comma-separated.")
     # ---------------------------------------------------------------- generator
     learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online")
-    init_policy: str = setting("none", "Online imitation: none (the policy starts at random) or bc (its mean starts "
-                               "as a behavioural clone of the demonstrations: --bc-steps gradient steps, stopped at "
-                               "the best held-out error on 20% of blocks of 50 rows; its std as without).", "online")
-    batch_size: int = setting(5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).",
-                              "online", low=1)
+    init_policy: str = setting(
+        "none",
+        "Online imitation: none (the policy starts at random) or bc (its mean starts "
+        "as a behavioural clone of the demonstrations: --bc-steps gradient steps, stopped at "
+        "the best held-out error on 20% of blocks of 50 rows; its std as without).",
+        "online",
+    )
+    batch_size: int = setting(
+        5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).", "online", low=1
+    )
     num_envs: int = setting(20, "Environments stepped together.", "online", low=1)
-    num_workers: int = setting(2, "Worker processes for the environments (0: this process).", "online", low=0, high=1024)
-    device: str = setting("cpu", "Where the policy, value and discriminator update: cpu, cuda (cuda:N) or auto "
-                          "(a GPU where there is one); environments and rollouts stay on the CPU.", "online")
-    torch_threads: int = setting(0, "Torch threads for the updates (0: all cores with worker processes; use 1 on a "
-                                 "machine shared with other jobs).", low=0, high=1024)
+    num_workers: int = setting(
+        2, "Worker processes for the environments (0: this process).", "online", low=0, high=1024
+    )
+    device: str = setting(
+        "cpu",
+        "Where the policy, value and discriminator update: cpu, cuda (cuda:N) or auto "
+        "(a GPU where there is one); environments and rollouts stay on the CPU.",
+        "online",
+    )
+    torch_threads: int = setting(
+        0,
+        "Torch threads for the updates (0: all cores with worker processes; use 1 on a "
+        "machine shared with other jobs).",
+        low=0,
+        high=1024,
+    )
     gamma: float = setting(0.995, "Discount factor.", "online", low=0.0, high=1.0)
     gae_lambda: float = setting(0.97, "GAE lambda.", "online", low=0.0, high=1.0)
     max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo", low=0.0, open_low=True)
     log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0)
-    entropy_coef: float = setting(0.0, "Weight of the policy's entropy in its objective (paper: none; the UID "
-                                  "authors' code: 1e-4).", "online", low=0.0)
+    entropy_coef: float = setting(
+        0.0,
+        "Weight of the policy's entropy in its objective (paper: none; the UID authors' code: 1e-4).",
+        "online",
+        low=0.0,
+    )
     obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
-    policy_mean: str = setting("linear", "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the "
-                               "UID authors' code).")
-    bootstrap_truncation: bool = setting(True, "Bootstrap the value at time limits (--no-...: the authors' "
-                                         "behaviour).", "online")
+    policy_mean: str = setting(
+        "linear", "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the UID authors' code)."
+    )
+    bootstrap_truncation: bool = setting(
+        True, "Bootstrap the value at time limits (--no-...: the authors' behaviour).", "online"
+    )
     # ---------------------------------------------------------------- evaluation (paper: 10 episodes every 5,000 steps)
     eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).", low=1)
     eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).", low=1)
-    eval_schedule: str = setting("paper", "paper: evaluate every --eval-every steps throughout; tail: that densely "
-                                 "only in the last --eval-window evaluations' span, every --eval-sparse-every "
-                                 "steps before it (same reported number, less evaluation).", "online")
+    eval_schedule: str = setting(
+        "paper",
+        "paper: evaluate every --eval-every steps throughout; tail: that densely "
+        "only in the last --eval-window evaluations' span, every --eval-sparse-every "
+        "steps before it (same reported number, less evaluation).",
+        "online",
+    )
     eval_window: int = setting(100, "Evaluations whose mean is the paper's reported number (the last 100).", low=1)
-    eval_sparse_every: int = setting(50_000, "tail schedule: evaluation spacing before the final window.", "online", low=1)
+    eval_sparse_every: int = setting(
+        50_000, "tail schedule: evaluation spacing before the final window.", "online", low=1
+    )
     final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).", low=1)
     checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online", low=1)
     env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict)
@@ -183,8 +330,10 @@ class TrainConfig:
         schema = d.pop("schema", None)
         d.pop("uidil_version", None)
         if isinstance(schema, int) and schema > RECORD_SCHEMA:
-            raise UidError(f"this configuration was written with record schema {schema}, newer than this uidil's "
-                           f"({RECORD_SCHEMA}): upgrade uidil to read it")
+            raise UidError(
+                f"this configuration was written with record schema {schema}, newer than this uidil's "
+                f"({RECORD_SCHEMA}): upgrade uidil to read it"
+            )
         method = d.get("method", "uid-gail")
         for name, legacy in LEGACY_DEFAULTS.items():
             if name in d and d[name] is None and method in legacy:
@@ -245,10 +394,15 @@ def check_ranges(cfg: TrainConfig) -> None:
             num = lambda x: f"{x:,}" if isinstance(x, int) else f"{x:g}"  # noqa: E731
             lo = "" if low is None else ("(" if f.metadata["open_low"] else "[") + num(low)
             hi = "" if high is None else num(high) + (")" if f.metadata["open_high"] else "]")
-            where = (f"in {lo}, {hi}" if low is not None and high is not None
-                     else f"{'>' if f.metadata['open_low'] else '>='} {num(low)}" if low is not None
-                     else f"{'<' if f.metadata['open_high'] else '<='} {num(high)}")
+            where = (
+                f"in {lo}, {hi}"
+                if low is not None and high is not None
+                else f"{'>' if f.metadata['open_low'] else '>='} {num(low)}"
+                if low is not None
+                else f"{'<' if f.metadata['open_high'] else '<='} {num(high)}"
+            )
             raise UidError(f"{flag} must be {where}, got {value!r}")
+
 
 _GAIL_TYPE = ("gail", "uid-gail", "uid-f", "pu-gail", "wgail", "2iwil", "ic-gail")
 #: what ``None`` meant in runs stored before the defaults were chosen by the ablation (uidil <= 0.3:
@@ -267,6 +421,7 @@ NOT_RESULT_FIELDS = frozenset({"out", "seed", "torch_threads", "checkpoint_every
 
 #: Fields a resumed run may change (everything else must equal what the run was started with).
 RESUMABLE_CHANGES = frozenset({"steps", "torch_threads", "device", "out", "preset"})
+
 
 def resume_changes(stored: TrainConfig, given: dict[str, Any]) -> list[str]:
     """Fields in ``given`` that differ from the run's stored configuration and may not change on resume."""
@@ -313,12 +468,26 @@ def evaluations(cfg: TrainConfig) -> int:
 #: Presets override defaults; ``fast`` runs any command end to end in seconds (smoke tests, CI).
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "fast": {"steps": 2000, "batch_size": 500, "num_envs": 2, "num_workers": 0, "eval_every": 1000,
-             "eval_episodes": 2, "hidden": (32, 32), "disc_updates": 2, "checkpoint_every": 1000,
-             "env_kwargs": {"max_episode_steps": 200},
-             "rex_pairs": 200, "rex_snippet": 20, "rex_iterations": 100, "drex_episodes": 1, "bc_steps": 200,
-             "score_steps": 50, "select_episodes": 2,
-             "conf_steps": 100},
+    "fast": {
+        "steps": 2000,
+        "batch_size": 500,
+        "num_envs": 2,
+        "num_workers": 0,
+        "eval_every": 1000,
+        "eval_episodes": 2,
+        "hidden": (32, 32),
+        "disc_updates": 2,
+        "checkpoint_every": 1000,
+        "env_kwargs": {"max_episode_steps": 200},
+        "rex_pairs": 200,
+        "rex_snippet": 20,
+        "rex_iterations": 100,
+        "drex_episodes": 1,
+        "bc_steps": 200,
+        "score_steps": 50,
+        "select_episodes": 2,
+        "conf_steps": 100,
+    },
 }
 
 

@@ -24,9 +24,11 @@ def resolve_device(name: str) -> torch.device:
     if kind != "cuda" or (index and not index.isdigit()):
         raise UidError(f"unknown device {name!r}: use cpu, cuda, cuda:N or auto")
     if not torch.cuda.is_available():
-        raise UidError(f"--device {name}: this machine has no CUDA device that torch can use "
-                       f"(torch {torch.__version__}, torch.cuda.is_available() is False); use --device cpu, "
-                       f"or --device auto to take a GPU only where there is one")
+        raise UidError(
+            f"--device {name}: this machine has no CUDA device that torch can use "
+            f"(torch {torch.__version__}, torch.cuda.is_available() is False); use --device cpu, "
+            f"or --device auto to take a GPU only where there is one"
+        )
     if index and int(index) >= torch.cuda.device_count():
         raise UidError(f"--device {name}: there are only {torch.cuda.device_count()} CUDA devices (cuda:0 ...)")
     return torch.device(text)

@@ -14,8 +14,7 @@ from uidil.errors import UidError
 from uidil.runs import RunDir
 
 
-def load_policy(run_dir: str | Path, checkpoint: str = "latest", seed: int | None = None
-                ) -> tuple[TrainConfig, Policy]:
+def load_policy(run_dir: str | Path, checkpoint: str = "latest", seed: int | None = None) -> tuple[TrainConfig, Policy]:
     """(config, policy) of a run folder; ``checkpoint`` is ``latest`` or ``best``; ``seed`` seeds the
     policy's sampled actions."""
     policy = _load(run_dir, checkpoint, seed=seed)
@@ -52,8 +51,9 @@ def evaluate_policy(policy: Policy, episodes: int = 10, seed: int = 12345, stoch
     return returns
 
 
-def evaluate_run(run_dir: str | Path, episodes: int = 10, seed: int = 12345, checkpoint: str = "latest",
-                 stochastic: bool = False) -> np.ndarray:
+def evaluate_run(
+    run_dir: str | Path, episodes: int = 10, seed: int = 12345, checkpoint: str = "latest", stochastic: bool = False
+) -> np.ndarray:
     """Returns of ``episodes`` episodes of the saved policy's mean action (the paper's evaluation), or of
     actions sampled from it with ``stochastic`` (how it acted while training; the action noise is
     seeded by ``seed`` too)."""

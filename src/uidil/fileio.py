@@ -36,9 +36,11 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         if full:
             from uidil.errors import UidError
 
-            raise UidError(f"no space left on the device of {path.parent} while writing {path.name}: "
-                           f"free some space, then run the same command again (a run resumes with --resume, "
-                           f"a sweep where it stopped); nothing already written was changed") from exc
+            raise UidError(
+                f"no space left on the device of {path.parent} while writing {path.name}: "
+                f"free some space, then run the same command again (a run resumes with --resume, "
+                f"a sweep where it stopped); nothing already written was changed"
+            ) from exc
         raise
 
 
@@ -66,8 +68,10 @@ def disk_full(exc: BaseException) -> bool:
 
 def disk_full_message(exc: OSError) -> str:
     where = f" while writing {exc.filename}" if exc.filename else ""
-    return (f"no space left on the device{where}: free some space, then run the same command again "
-            f"(a run resumes with --resume, a sweep where it stopped); nothing already written was changed")
+    return (
+        f"no space left on the device{where}: free some space, then run the same command again "
+        f"(a run resumes with --resume, a sweep where it stopped); nothing already written was changed"
+    )
 
 
 def die_with_parent(sig: int | None = None) -> None:

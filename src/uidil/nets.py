@@ -97,8 +97,15 @@ class GaussianPolicy(nn.Module):
     ``tanh_mean=1``); otherwise the MLP's output itself (the paper's appendix says nothing of a squash).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (100, 100),
-                 log_std_init: float = 0.0, obs_norm: bool = True, tanh_mean: bool = False) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: tuple[int, ...] = (100, 100),
+        log_std_init: float = 0.0,
+        obs_norm: bool = True,
+        tanh_mean: bool = False,
+    ) -> None:
         super().__init__()
         self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
         self.tanh_mean = bool(tanh_mean)
@@ -117,8 +124,9 @@ class GaussianPolicy(nn.Module):
         return gaussian_log_prob(mean, log_std, act)
 
     @torch.no_grad()
-    def act(self, obs: np.ndarray, deterministic: bool = False, generator: torch.Generator | None = None
-            ) -> tuple[np.ndarray, np.ndarray]:
+    def act(
+        self, obs: np.ndarray, deterministic: bool = False, generator: torch.Generator | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Sample (or take the mean) for a batch of observations; returns (actions, log-probs)."""
         o = torch.as_tensor(obs, dtype=torch.float32, device=self.log_std.device)
         mean, log_std = self(o)
@@ -140,8 +148,9 @@ def gaussian_log_prob(mean: torch.Tensor, log_std: torch.Tensor, act: torch.Tens
     return (-0.5 * z.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
 
 
-def gaussian_kl(mean_old: torch.Tensor, log_std_old: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
-                ) -> torch.Tensor:
+def gaussian_kl(
+    mean_old: torch.Tensor, log_std_old: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
+) -> torch.Tensor:
     """KL(old || new) per sample, ``[B]``."""
     var_old, var = torch.exp(2 * log_std_old), torch.exp(2 * log_std)
     kl = log_std - log_std_old + (var_old + (mean_old - mean).pow(2)) / (2 * var) - 0.5
@@ -166,8 +175,14 @@ class Discriminator(nn.Module):
     For critic-based objectives (WAIL) the same output is the critic value r(s, a).
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: tuple[int, ...] = (100, 100),
-                 norm: nn.Module | None = None, heads: int = 1) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: tuple[int, ...] = (100, 100),
+        norm: nn.Module | None = None,
+        heads: int = 1,
+    ) -> None:
         """``heads`` > 1: as many independent networks on the same input (RIL-Co's two classifiers); the
         first one's logit is the discriminator's output (reward, analyses), :meth:`all_heads` gives all."""
         super().__init__()
@@ -213,8 +228,9 @@ class NumpyActor:
                 self.mean = self.std = None
                 self.clip = 0.0
             lins = [m for m in policy.mu if isinstance(m, nn.Linear)]
-            self.layers = [(m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy())
-                           for m in lins]
+            self.layers = [
+                (m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy()) for m in lins
+            ]
             self.log_std = policy.log_std.detach().cpu().numpy().copy()
         self.tanh_mean = policy.tanh_mean
         self.std_a = np.exp(self.log_std)

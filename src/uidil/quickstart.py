@@ -25,9 +25,11 @@ from uidil.errors import UidError
 
 TASK = "HalfCheetah-v5"
 SHIPPED = "halfcheetah-v5-d2.h5"
-HINT = ("pass a uidil demonstration file or the folder of the UID authors' D2 HalfCheetah files, e.g. "
-        "'uid quickstart ../shared/data/uid-official/TRAJ_h5_D2/HalfCheetah-v2' (four files, "
-        "*_normal0.00.h5 ... *_normal0.60.h5)")
+HINT = (
+    "pass a uidil demonstration file or the folder of the UID authors' D2 HalfCheetah files, e.g. "
+    "'uid quickstart ../shared/data/uid-official/TRAJ_h5_D2/HalfCheetah-v2' (four files, "
+    "*_normal0.00.h5 ... *_normal0.60.h5)"
+)
 #: the methods a quickstart trains unless --methods says otherwise
 METHODS = ("bc", "bc-select", "gail", "uid-gail")
 #: environment steps of each online method (offline ones train their own gradient-step budget)
@@ -58,8 +60,9 @@ def resolve_demos(demos: Path | None, out: Path) -> tuple[Path, str]:
     return demo_file, str(source)
 
 
-def quickstart_spec(demo_file: Path, out: Path, methods: tuple[str, ...], steps: int, seed: int, preset: str,
-                    torch_threads: int):
+def quickstart_spec(
+    demo_file: Path, out: Path, methods: tuple[str, ...], steps: int, seed: int, preset: str, torch_threads: int
+):
     """The quickstart as a sweep spec: one cell (HalfCheetah-v5, the D2 file), one seed, ``methods``."""
     from uidil.algorithms.methods import get_method
     from uidil.experiments.spec import parse_spec
@@ -69,14 +72,19 @@ def quickstart_spec(demo_file: Path, out: Path, methods: tuple[str, ...], steps:
     if steps < 1:
         raise UidError(f"--steps must be >= 1, got {steps}")
     raw: dict[str, Any] = {
-        "description": "uid quickstart", "tasks": [TASK], "demos": ["D2"], "seeds": [seed], "steps": steps,
+        "description": "uid quickstart",
+        "tasks": [TASK],
+        "demos": ["D2"],
+        "seeds": [seed],
+        "steps": steps,
         "settings": {"eval_schedule": "paper", "torch_threads": torch_threads},
         "demo_sets": {"D2": {"path": str(Path(demo_file).resolve())}},
         "arms": [{"methods": list(methods)}],
     }
     if preset == "paper":  # the fast preset sets its own evaluations
-        raw["settings"].update(eval_every=max(1, steps // EVALUATIONS), eval_episodes=EPISODES,
-                               final_window=max(1, EVALUATIONS // 4))
+        raw["settings"].update(
+            eval_every=max(1, steps // EVALUATIONS), eval_episodes=EPISODES, final_window=max(1, EVALUATIONS // 4)
+        )
     return parse_spec(raw, out / "quickstart.toml", preset)
 
 
@@ -85,8 +93,11 @@ def demonstrator_returns(summary: dict[str, Any]) -> list[tuple[str, float]]:
     names without the prefix they all share (``HalfCheetah-v2_TRAJ-N1000_normal0.25`` -> ``normal0.25``)."""
     import os
 
-    rows = [(d["name"], float(d.get("file_mean_return") or d["mean_return"]))
-            for d in summary.get("demo_sources") or [] if d.get("mean_return") is not None]
+    rows = [
+        (d["name"], float(d.get("file_mean_return") or d["mean_return"]))
+        for d in summary.get("demo_sources") or []
+        if d.get("mean_return") is not None
+    ]
     common = os.path.commonprefix([n for n, _ in rows]) if len(rows) > 1 else ""
     cut = common.rfind("_") + 1 if "_" in common else 0
     return sorted(((n[cut:] or n, r) for n, r in rows), key=lambda r: -r[1])
@@ -99,8 +110,14 @@ class _Progress:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         self.root, self.names, self.budgets = root, names, budgets
-        self.bar = Progress(TextColumn("quickstart"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                            TimeElapsedColumn(), console=console, transient=True)
+        self.bar = Progress(
+            TextColumn("quickstart"),
+            BarColumn(),
+            TextColumn("{task.percentage:>3.0f}%"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+        )
         self.task = self.bar.add_task("runs", total=1.0)
         self.done: set[str] = set()
         self._stop = threading.Event()
@@ -134,9 +151,19 @@ class _Progress:
         self.bar.stop()
 
 
-def run_quickstart(demos: Path | None, out: Path, steps: int = STEPS, seed: int = 0, preset: str = "paper",
-                   overwrite: bool = False, console: Console | None = None, methods: tuple[str, ...] = METHODS,
-                   workers: int = 2, torch_threads: int = 1, progress: bool = True) -> dict[str, dict]:
+def run_quickstart(
+    demos: Path | None,
+    out: Path,
+    steps: int = STEPS,
+    seed: int = 0,
+    preset: str = "paper",
+    overwrite: bool = False,
+    console: Console | None = None,
+    methods: tuple[str, ...] = METHODS,
+    workers: int = 2,
+    torch_threads: int = 1,
+    progress: bool = True,
+) -> dict[str, dict]:
     """Train ``methods`` on the D2 set into ``out`` (``workers`` at a time), print the table, write the plot
     ``out/learning-curves.png``; returns each method's run summary."""
     from uidil.experiments.sweep import LocalBackend, budget, run_sweep
@@ -182,8 +209,10 @@ def run_quickstart(demos: Path | None, out: Path, steps: int = STEPS, seed: int 
         states = run_sweep(spec, out, LocalBackend(workers), on_event=event)
     failed = [s for s in states if s.state != "done"]
     if failed:
-        raise UidError(f"{', '.join(method_of[s.name] for s in failed)} did not finish ({failed[0].error or failed[0].state}"
-                       f"); its log: {out / failed[0].name / 'log.txt'}; run the same command again to resume")
+        raise UidError(
+            f"{', '.join(method_of[s.name] for s in failed)} did not finish ({failed[0].error or failed[0].state}"
+            f"); its log: {out / failed[0].name / 'log.txt'}; run the same command again to resume"
+        )
     summaries = {method_of[n]: json.loads((out / n / "summary.json").read_text()) for n in names}
     for n in names:  # a run finished by an earlier call: its own wall time
         wall.setdefault(n, float(summaries[method_of[n]].get("wall_seconds") or 0.0))
@@ -193,18 +222,28 @@ def run_quickstart(demos: Path | None, out: Path, steps: int = STEPS, seed: int 
     for name, ret in demonstrators:
         head.add_row(name, f"{ret:.1f}")
     console.print(head)
-    table = Table("method", "return", "% of optimal", "budget", "wall time",
-                  title=f"{TASK}, D2 demonstrations, seed {seed} (return: an online method's mean over its "
-                        f"last evaluations, an offline one's final policy)")
+    table = Table(
+        "method",
+        "return",
+        "% of optimal",
+        "budget",
+        "wall time",
+        title=f"{TASK}, D2 demonstrations, seed {seed} (return: an online method's mean over its "
+        f"last evaluations, an offline one's final policy)",
+    )
     for n in names:
         s = summaries[method_of[n]]
         share = "-" if not optimal else f"{100 * s['final_return'] / optimal:.0f}%"
         unit = "gradient steps" if s.get("steps_per_second") is None else "steps"
-        table.add_row(method_of[n], f"{s['final_return']:.1f}", share, f"{s['steps']:,} {unit}",
-                      f"{wall[n] / 60:.1f} min")
+        table.add_row(
+            method_of[n], f"{s['final_return']:.1f}", share, f"{s['steps']:,} {unit}", f"{wall[n] / 60:.1f} min"
+        )
     console.print(table)
-    plot = plot_learning_curves([out / n for n in names], out / "learning-curves.png",
-                                title=f"{TASK}, D2 (seed {seed}); dashed grey: the demonstrators",
-                                references=demonstrators)
+    plot = plot_learning_curves(
+        [out / n for n in names],
+        out / "learning-curves.png",
+        title=f"{TASK}, D2 (seed {seed}); dashed grey: the demonstrators",
+        references=demonstrators,
+    )
     console.print(f"whole job {(time.perf_counter() - t0) / 60:.1f} min; learning curves: {plot}")
     return summaries

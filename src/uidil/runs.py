@@ -58,6 +58,8 @@ def kept_metrics_text(text: str) -> str:
         if isinstance(row, dict):
             rows.append(json.dumps({k: short(v) for k, v in row.items()}) + "\n")
     return "".join(rows)
+
+
 #: a study's kept runs, one archive beside its report (``uid report --keep-runs``): ``runs/<run>/...`` inside,
 #: read wherever a ``runs/`` folder is (:func:`open_runs`)
 RUNS_ARCHIVE = "runs.tar.xz"
@@ -80,8 +82,9 @@ def open_runs(path: str | os.PathLike) -> Path:
 def _cache_root() -> Path:
     import tempfile
 
-    base = os.environ.get("UIDIL_CACHE") or os.path.join(os.environ.get("XDG_CACHE_HOME") or
-                                                         os.path.expanduser("~/.cache"), "uidil")
+    base = os.environ.get("UIDIL_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "uidil"
+    )
     try:
         Path(base).mkdir(parents=True, exist_ok=True)
         return Path(base)
@@ -200,8 +203,7 @@ class RunDir:
         ``"ensemble"``), rewritten whenever an evaluation beats every earlier one."""
         return self.path / "checkpoints" / "best.pt"
 
-    def save_best(self, state: dict[str, Any], step: int, eval_return: float, returns_before: list[float]
-                  ) -> None:
+    def save_best(self, state: dict[str, Any], step: int, eval_return: float, returns_before: list[float]) -> None:
         """Keep ``state`` as ``best.pt`` when ``eval_return`` beats every return in ``returns_before``."""
         if not returns_before or eval_return > max(returns_before) or not self.best_path.exists():
             atomic_torch_save({**state, "step": int(step), "eval_return": float(eval_return)}, self.best_path)
@@ -236,9 +238,11 @@ class RunDir:
             return
         got = file_sha256(demos)
         if got != want:
-            raise UidError(f"the demonstration file {demos} has changed since {self.path} started (its content "
-                           f"hash differs from the one in inputs.json): resuming would train on other data; put "
-                           f"the original file back, or start a new run with another --out")
+            raise UidError(
+                f"the demonstration file {demos} has changed since {self.path} started (its content "
+                f"hash differs from the one in inputs.json): resuming would train on other data; put "
+                f"the original file back, or start a new run with another --out"
+            )
 
     @property
     def lock_path(self) -> Path:
@@ -278,17 +282,23 @@ class RunDir:
             fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
             if disk_full(exc):
-                raise UidError(f"no space left on the device of {self.path} while writing {LOCK_FILE}: free some "
-                               f"space, then run the same command again; nothing already written was changed") from None
-            raise UidError(f"cannot write the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
+                raise UidError(
+                    f"no space left on the device of {self.path} while writing {LOCK_FILE}: free some "
+                    f"space, then run the same command again; nothing already written was changed"
+                ) from None
+            raise UidError(
+                f"cannot write the run folder {self.path}: {exc.strerror or exc}; choose another --out"
+            ) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             text = os.read(fd, 32).decode(errors="replace").strip()
             os.close(fd)
             who = f"process {text}" if text.isdigit() else "another process"
-            raise UidError(f"{self.path} is being written by {who} (it holds {self.lock_path}); wait for it to end "
-                           f"or stop it, or choose another --out") from None
+            raise UidError(
+                f"{self.path} is being written by {who} (it holds {self.lock_path}); wait for it to end "
+                f"or stop it, or choose another --out"
+            ) from None
         try:  # the holder's PID, for the message a second writer gets (the lock holds without it)
             os.ftruncate(fd, 0)
             os.write(fd, f"{os.getpid()}\n".encode())
@@ -342,23 +352,35 @@ class RunDir:
         if self.path.exists() and not self.path.is_dir():
             raise UidError(f"--out {self.path} exists and is not a folder")
         if self.config_path.exists() and not overwrite:
-            raise UidError(f"{self.path} already holds a run; pass --overwrite to replace it, --resume to "
-                           f"continue it, or choose another --out")
+            raise UidError(
+                f"{self.path} already holds a run; pass --overwrite to replace it, --resume to "
+                f"continue it, or choose another --out"
+            )
         pid = self.holder() if self.path.is_dir() else None
         if pid is not None and pid != os.getpid():
-            raise UidError(f"{self.path} is being written by process {pid}; --overwrite cannot replace a run "
-                           f"that is training: wait for it to end or stop it, or choose another --out")
+            raise UidError(
+                f"{self.path} is being written by process {pid}; --overwrite cannot replace a run "
+                f"that is training: wait for it to end or stop it, or choose another --out"
+            )
 
     def create(self, config_json: str, overwrite: bool = False) -> None:
         self.check_new(overwrite)
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise UidError(f"cannot make the run folder {self.path}: {exc.strerror or exc}; choose another --out") from None
+            raise UidError(
+                f"cannot make the run folder {self.path}: {exc.strerror or exc}; choose another --out"
+            ) from None
         self.acquire()  # held until the process ends or the trainer releases it
         if overwrite:
-            for p in (self.metrics_path, self.path / METRICS_KEPT, self.summary_path, self.checkpoint_path,
-                      self.best_path, self.progress_path):
+            for p in (
+                self.metrics_path,
+                self.path / METRICS_KEPT,
+                self.summary_path,
+                self.checkpoint_path,
+                self.best_path,
+                self.progress_path,
+            ):
                 p.unlink(missing_ok=True)
             shutil.rmtree(self.tensorboard_path, ignore_errors=True)
         atomic_write_text(self.config_path, config_json + "\n")
@@ -381,7 +403,9 @@ class RunDir:
             try:
                 return lzma.decompress(gz.read_bytes()).decode()
             except (lzma.LZMAError, EOFError, UnicodeDecodeError) as exc:
-                raise UidError(f"{gz} is not a readable xz file ({exc}); restore it from git or remake the run") from None
+                raise UidError(
+                    f"{gz} is not a readable xz file ({exc}); restore it from git or remake the run"
+                ) from None
         return ""
 
     def read_metrics(self) -> list[dict[str, Any]]:
@@ -421,8 +445,14 @@ class RunDir:
 
     def write_progress(self, step: int, steps: int, last_return: float | None) -> None:
         """The heartbeat a sweep's status command reads: where the run is, when, and who runs it."""
-        beat = {"step": int(step), "steps": int(steps), "last_return": last_return, "time": time.time(),
-                "pid": os.getpid(), "host": socket.gethostname()}
+        beat = {
+            "step": int(step),
+            "steps": int(steps),
+            "last_return": last_return,
+            "time": time.time(),
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+        }
         atomic_write_text(self.progress_path, json.dumps(beat) + "\n")
 
     def read_progress(self) -> dict[str, Any] | None:
@@ -457,8 +487,7 @@ class MetricsLog:
                 print(f"warning: no TensorBoard log ({exc}); metrics.jsonl has every row", file=sys.stderr)
                 self._tensorboard = False
                 return None
-            self._writer = SummaryWriter(str(self.run.tensorboard_path), purge_step=self._purge,
-                                         flush_secs=3600)
+            self._writer = SummaryWriter(str(self.run.tensorboard_path), purge_step=self._purge, flush_secs=3600)
         return self._writer
 
     def append(self, row: dict[str, Any]) -> None:

@@ -83,12 +83,16 @@ def rendering_backend() -> str:
     requested = os.environ.get("MUJOCO_GL") or None
     if requested is not None:
         if requested not in PACKAGES:
-            raise UidError(f"MUJOCO_GL={requested!r} is not an offscreen backend uidil knows; set it to one of "
-                           f"{', '.join(PACKAGES)} or unset it to let uidil pick")
+            raise UidError(
+                f"MUJOCO_GL={requested!r} is not an offscreen backend uidil knows; set it to one of "
+                f"{', '.join(PACKAGES)} or unset it to let uidil pick"
+            )
         error = _verified(requested)
         if error is not None:
-            raise UidError(f"MuJoCo cannot render with MUJOCO_GL={requested} ({error}): install it "
-                           f"({PACKAGES[requested]}) or unset MUJOCO_GL to try {' and '.join(BACKENDS)}")
+            raise UidError(
+                f"MuJoCo cannot render with MUJOCO_GL={requested} ({error}): install it "
+                f"({PACKAGES[requested]}) or unset MUJOCO_GL to try {' and '.join(BACKENDS)}"
+            )
         return requested
     errors = {}
     for backend in BACKENDS:
@@ -97,8 +101,10 @@ def rendering_backend() -> str:
             os.environ["MUJOCO_GL"] = backend
             return backend
     tried = "; ".join(f"{b}: {e}" for b, e in errors.items())
-    raise UidError(f"no OpenGL backend can render MuJoCo offscreen here (tried {tried}). Install one: "
-                   f"for EGL `{PACKAGES['egl']}`, or for OSMesa `{PACKAGES['osmesa']}`")
+    raise UidError(
+        f"no OpenGL backend can render MuJoCo offscreen here (tried {tried}). Install one: "
+        f"for EGL `{PACKAGES['egl']}`, or for OSMesa `{PACKAGES['osmesa']}`"
+    )
 
 
 def _writer_module() -> Any:
@@ -109,8 +115,16 @@ def _writer_module() -> Any:
     return imageio_ffmpeg
 
 
-def _check_args(path: Path, episodes: int, seed: int, fps: int | None, width: int, height: int,
-                max_episode_steps: int | None, overwrite: bool) -> None:
+def _check_args(
+    path: Path,
+    episodes: int,
+    seed: int,
+    fps: int | None,
+    width: int,
+    height: int,
+    max_episode_steps: int | None,
+    overwrite: bool,
+) -> None:
     if path.suffix.lower() != ".mp4":
         raise UidError(f"the video file must end in .mp4, got {path.name!r}")
     if path.is_dir():
@@ -125,8 +139,9 @@ def _check_args(path: Path, episodes: int, seed: int, fps: int | None, width: in
         raise UidError(f"fps must be positive, got {fps}")
     for name, size in (("width", width), ("height", height)):
         if size < 16 or size % 2:
-            raise UidError(f"{name} must be an even number of pixels, at least 16 (the H.264 video needs it), "
-                           f"got {size}")
+            raise UidError(
+                f"{name} must be an even number of pixels, at least 16 (the H.264 video needs it), got {size}"
+            )
     if max_episode_steps is not None and max_episode_steps <= 0:
         raise UidError(f"max_episode_steps must be positive, got {max_episode_steps}")
 
@@ -148,8 +163,9 @@ def _frame(env: Any, task: str, width: int, height: int) -> np.ndarray:
     try:
         frame = env.render()
     except Exception as exc:  # noqa: BLE001 - OpenGL failures come as many types
-        raise UidError(f"rendering {task} failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')}: "
-                       f"{type(exc).__name__}: {exc}") from None
+        raise UidError(
+            f"rendering {task} failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')}: {type(exc).__name__}: {exc}"
+        ) from None
     frame = np.asarray(frame)
     if frame.shape != (height, width, 3):
         raise UidError(f"task {task} rendered a frame of shape {frame.shape}, expected ({height}, {width}, 3)")
@@ -170,9 +186,18 @@ def _play(env: Any, actor: Any, seed: int, task: str, width: int, height: int, w
     return ret, steps
 
 
-def record_video(run_dir: str | Path, path: str | Path, episodes: int = 1, seed: int = 12345, fps: int | None = None,
-                 width: int = 480, height: int = 480, max_episode_steps: int | None = None,
-                 overwrite: bool = False, checkpoint: str = "latest") -> dict[str, Any]:
+def record_video(
+    run_dir: str | Path,
+    path: str | Path,
+    episodes: int = 1,
+    seed: int = 12345,
+    fps: int | None = None,
+    width: int = 480,
+    height: int = 480,
+    max_episode_steps: int | None = None,
+    overwrite: bool = False,
+    checkpoint: str = "latest",
+) -> dict[str, Any]:
     """Render ``episodes`` evaluation episodes of a run's saved policy into one H.264 ``.mp4``.
 
     ``fps`` defaults to the task's ``render_fps`` (real time); ``max_episode_steps`` shortens the
@@ -195,8 +220,9 @@ def record_video(run_dir: str | Path, path: str | Path, episodes: int = 1, seed:
     returns, lengths, frames = [], [], 0
     try:
         with atomic_path(path) as tmp:
-            writer = ffmpeg.write_frames(str(tmp), (width, height), fps=fps, codec="libx264", macro_block_size=2,
-                                         output_params=["-f", "mp4"])
+            writer = ffmpeg.write_frames(
+                str(tmp), (width, height), fps=fps, codec="libx264", macro_block_size=2, output_params=["-f", "mp4"]
+            )
             writer.send(None)  # start ffmpeg
 
             def write(frame: np.ndarray) -> None:
@@ -214,5 +240,14 @@ def record_video(run_dir: str | Path, path: str | Path, episodes: int = 1, seed:
         raise UidError(f"cannot write {path}: {exc.strerror or exc}; choose another file") from None
     finally:
         env.close()
-    return {"path": str(path), "task": cfg.task, "backend": backend, "fps": fps, "width": width, "height": height,
-            "returns": returns, "lengths": lengths, "frames": frames}
+    return {
+        "path": str(path),
+        "task": cfg.task,
+        "backend": backend,
+        "fps": fps,
+        "width": width,
+        "height": height,
+        "returns": returns,
+        "lengths": lengths,
+        "frames": frames,
+    }

@@ -52,8 +52,9 @@ def obs_columns(text: str, obs_dim: int) -> np.ndarray | None:
         except ValueError:
             bits = []
         if not 1 <= len(bits) <= 3 or (len(bits) == 1 and bits[0] is None):
-            raise UidError(f"--disc-obs expects indices and slices such as 0:7,14 (of {obs_dim} observation "
-                           f"columns), got {text!r}")
+            raise UidError(
+                f"--disc-obs expects indices and slices such as 0:7,14 (of {obs_dim} observation columns), got {text!r}"
+            )
         if len(bits) > 1:
             cols.extend(range(obs_dim)[slice(*bits)])
             continue
@@ -97,16 +98,28 @@ class AdversarialImitation:
     ``rng``: the loop's generator (demonstration minibatches, extra-input minibatches).
     """
 
-    def __init__(self, cfg: TrainConfig, method: Method, labelled: Demonstrations | None, demos: Demonstrations,
-                 disc_input: DiscInput, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        method: Method,
+        labelled: Demonstrations | None,
+        demos: Demonstrations,
+        disc_input: DiscInput,
+        rng: np.random.Generator,
+    ) -> None:
         self.cfg, self.method, self.rng = cfg, method, rng
         self.demo_x = disc_input(demos.observations, demos.actions)
         device = self.demo_x.device  # disc_input puts the pairs on the networks' device (--device)
         self.demo_obs = torch.as_tensor(demos.observations, device=device)
         self.demo_act = torch.as_tensor(demos.actions, device=device)
         x = self.demo_x.cpu().numpy()
-        self.disc = Discriminator(self.demo_x.shape[1] - demos.act_dim, demos.act_dim, cfg.hidden,
-                                  norm=FixedNorm(x.mean(0), x.std(0)), heads=method.heads).to(device)
+        self.disc = Discriminator(
+            self.demo_x.shape[1] - demos.act_dim,
+            demos.act_dim,
+            cfg.hidden,
+            norm=FixedNorm(x.mean(0), x.std(0)),
+            heads=method.heads,
+        ).to(device)
         self.disc_opt = adam(self.disc.parameters(), lr=cfg.disc_lr)
         #: the class prior the loss uses: --alpha, re-estimated every iteration with --alpha-estimate bbe
         self.alpha = float(cfg.alpha)
@@ -167,8 +180,9 @@ class AdversarialImitation:
             assert self.extra is not None
             n_ref = int(round(share * len(agent_x)))
             ref = self.extra.x[torch.as_tensor(self.rng.integers(0, len(self.extra.x), n_ref), device=agent_x.device)]
-            keep = torch.as_tensor(self.rng.choice(len(agent_x), len(agent_x) - n_ref, replace=False),
-                                   device=agent_x.device)  # at random: the batch is time-major
+            keep = torch.as_tensor(
+                self.rng.choice(len(agent_x), len(agent_x) - n_ref, replace=False), device=agent_x.device
+            )  # at random: the batch is time-major
             agent_x = torch.cat([agent_x[keep], ref])
         agent = -self.disc(agent_x).cpu().numpy()
         est = bbe(agent, demo)
@@ -224,8 +238,12 @@ class AdversarialImitation:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        return {"disc": self.disc.state_dict(), "disc_opt": self.disc_opt.state_dict(), "demo_w": self.weights,
-                "alpha": self.alpha}
+        return {
+            "disc": self.disc.state_dict(),
+            "disc_opt": self.disc_opt.state_dict(),
+            "demo_w": self.weights,
+            "alpha": self.alpha,
+        }
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
         self.disc.load_state_dict(s["disc"])

@@ -53,8 +53,9 @@ SUBSETS = ("disjoint", "all")
 # ----------------------------------------------------------------------------- BC
 
 
-def bc_loss(policy: GaussianPolicy, obs: Tensor, act: Tensor, weights: Tensor | None = None,
-            normalize: bool = True) -> Tensor:
+def bc_loss(
+    policy: GaussianPolicy, obs: Tensor, act: Tensor, weights: Tensor | None = None, normalize: bool = True
+) -> Tensor:
     """Negative mean log-likelihood of the actions ``act`` [B, A] at ``obs`` [B, O] under ``policy``.
 
     With ``weights`` [B] (non-negative): ``normalize=True`` gives the weighted mean
@@ -79,8 +80,10 @@ def _as_arrays(obs: Any, act: Any) -> tuple[np.ndarray, np.ndarray]:
     o = np.ascontiguousarray(obs, dtype=np.float32)
     a = np.ascontiguousarray(act, dtype=np.float32)
     if o.ndim != 2 or a.ndim != 2 or o.shape[0] != a.shape[0]:
-        raise UidError(f"observations and actions must be [N, obs_dim] and [N, act_dim] with the same N, "
-                       f"got {o.shape} and {a.shape}")
+        raise UidError(
+            f"observations and actions must be [N, obs_dim] and [N, act_dim] with the same N, "
+            f"got {o.shape} and {a.shape}"
+        )
     if o.shape[0] == 0:
         raise UidError("behavioural cloning needs at least one transition, got 0")
     return o, a
@@ -103,10 +106,21 @@ def _check_weights(weights: Any, n: int) -> np.ndarray:
     return w / w.mean()
 
 
-def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: int, batch_size: int = 256,
-           lr: float = 1e-3, weights: np.ndarray | None = None, seed: int = 0,
-           callback: Callable[[int, dict[str, float]], None] | None = None, eval_every: int = 0,
-           update_norm: bool = True, validation: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, float]:
+def fit_bc(
+    policy: GaussianPolicy,
+    obs: np.ndarray,
+    act: np.ndarray,
+    *,
+    steps: int,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    weights: np.ndarray | None = None,
+    seed: int = 0,
+    callback: Callable[[int, dict[str, float]], None] | None = None,
+    eval_every: int = 0,
+    update_norm: bool = True,
+    validation: tuple[np.ndarray, np.ndarray] | None = None,
+) -> dict[str, float]:
     """Train ``policy`` in place by Adam on :func:`bc_loss` over shuffled minibatches.
 
     - ``obs`` [N, obs_dim], ``act`` [N, act_dim]: the demonstration pairs (actions as given).
@@ -155,7 +169,7 @@ def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: i
     for step in range(1, steps + 1):
         if pos + bs > n:  # start a new epoch
             perm, pos = torch.randperm(n, generator=gen), 0
-        idx = perm[pos:pos + bs]
+        idx = perm[pos : pos + bs]
         pos += bs
         loss = bc_loss(policy, o[idx], a[idx], None if w is None else w[idx], normalize=False)
         opt.zero_grad(set_to_none=True)
@@ -184,8 +198,7 @@ def fit_bc(policy: GaussianPolicy, obs: np.ndarray, act: np.ndarray, *, steps: i
     if best is not None and not selected:
         policy.load_state_dict(best[2])
         selected = {"bc/val_mse": best[0], "bc/selected_step": float(best[1])}
-    return {"bc/loss": last, "bc/log_std": float(policy.log_std.detach().mean()), "bc/steps": float(steps),
-            **selected}
+    return {"bc/loss": last, "bc/log_std": float(policy.log_std.detach().mean()), "bc/steps": float(steps), **selected}
 
 
 # ----------------------------------------------------------------------------- BCND
@@ -196,10 +209,10 @@ def _log_probs(policies: Sequence[GaussianPolicy], obs: np.ndarray, act: np.ndar
     """log pi_k(a_i|s_i) for every member k and row i, [K, N] float64."""
     out = np.empty((len(policies), obs.shape[0]), np.float64)
     for lo in range(0, obs.shape[0], _CHUNK):
-        o = torch.from_numpy(obs[lo:lo + _CHUNK])
-        a = torch.from_numpy(act[lo:lo + _CHUNK])
+        o = torch.from_numpy(obs[lo : lo + _CHUNK])
+        a = torch.from_numpy(act[lo : lo + _CHUNK])
         for k, p in enumerate(policies):
-            out[k, lo:lo + _CHUNK] = p.log_prob(o, a).double().numpy()
+            out[k, lo : lo + _CHUNK] = p.log_prob(o, a).double().numpy()
     return out
 
 
@@ -263,11 +276,20 @@ def _member_rows(n: int, ensemble: int, subsets: str, rng: np.random.Generator) 
     return [np.sort(part) for part in np.array_split(rng.permutation(n), ensemble)]
 
 
-def fit_bcnd(make_policy: Callable[[], GaussianPolicy], obs: np.ndarray, act: np.ndarray, *, ensemble: int = 5,
-             iterations: int = 5, steps_per_iteration: int, batch_size: int = 256, lr: float = 1e-3,
-             seed: int = 0, subsets: str = "disjoint",
-             callback: Callable[[int, list[GaussianPolicy], dict[str, Any]], None] | None = None,
-             ) -> tuple[list[GaussianPolicy], dict[str, Any]]:
+def fit_bcnd(
+    make_policy: Callable[[], GaussianPolicy],
+    obs: np.ndarray,
+    act: np.ndarray,
+    *,
+    ensemble: int = 5,
+    iterations: int = 5,
+    steps_per_iteration: int,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    seed: int = 0,
+    subsets: str = "disjoint",
+    callback: Callable[[int, list[GaussianPolicy], dict[str, Any]], None] | None = None,
+) -> tuple[list[GaussianPolicy], dict[str, Any]]:
     """BCND: ``iterations`` rounds of ``ensemble`` weighted-BC policies; returns (last round's members, info).
 
     - ``make_policy()`` builds a fresh, untrained policy; each member of each round is a new one,
@@ -308,8 +330,16 @@ def fit_bcnd(make_policy: Callable[[], GaussianPolicy], obs: np.ndarray, act: np
                 torch.manual_seed(member_seed)
                 policy = make_policy()
             r = rows[k]
-            metrics = fit_bc(policy, o[r], a[r], steps=steps_per_iteration, batch_size=batch_size, lr=lr,
-                             weights=None if weights is None else weights[r], seed=member_seed)
+            metrics = fit_bc(
+                policy,
+                o[r],
+                a[r],
+                steps=steps_per_iteration,
+                batch_size=batch_size,
+                lr=lr,
+                weights=None if weights is None else weights[r],
+                seed=member_seed,
+            )
             losses.append(metrics["bc/loss"])
             new.append(policy)
         ess = 1.0 if weights is None else effective_sample_fraction(weights)

@@ -37,8 +37,9 @@ TRAINER_SIDES = ("auto", *UNLABELLED_SIDES)
 # --- labels (reads hidden demonstration quality) ----------------------------------------------
 
 
-def label_confidence(demos_labelled: Demonstrations, fraction: float = 0.2, seed: int = 0
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def label_confidence(
+    demos_labelled: Demonstrations, fraction: float = 0.2, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Label a random ``fraction`` of the transitions with a confidence score.
 
     !!! THIS FUNCTION READS HIDDEN LABELS (``source`` and ``rewards``): DEMONSTRATION QUALITY. !!!
@@ -60,11 +61,15 @@ def label_confidence(demos_labelled: Demonstrations, fraction: float = 0.2, seed
     int64)``; both index arrays are sorted and together partition ``range(N)``.
     """
     if demos_labelled.rewards is None:
-        raise UidError("label_confidence needs demonstrations with rewards (hidden labels): "
-                       "pass the labelled set, not the copy from without_labels()")
+        raise UidError(
+            "label_confidence needs demonstrations with rewards (hidden labels): "
+            "pass the labelled set, not the copy from without_labels()"
+        )
     if demos_labelled.source_names == (UNLABELED,):
-        raise UidError("label_confidence needs demonstrations labelled with their sources: these carry the "
-                       "single source 'unlabeled' (a without_labels() copy?)")
+        raise UidError(
+            "label_confidence needs demonstrations labelled with their sources: these carry the "
+            "single source 'unlabeled' (a without_labels() copy?)"
+        )
     fraction = float(fraction)
     if not (0.0 < fraction <= 1.0):
         raise UidError(f"the labelled fraction must be in (0, 1], got {fraction}")
@@ -88,8 +93,9 @@ def _source_confidence(demos: Demonstrations) -> np.ndarray:
     for s in used:
         r = returns[ep_src == s]
         if r.size == 0:
-            raise UidError(f"source {demos.source_names[s]!r} has transitions but ends no episode, so its "
-                           "return is unknown")
+            raise UidError(
+                f"source {demos.source_names[s]!r} has transitions but ends no episode, so its return is unknown"
+            )
         mean[s] = r.mean()
     lo, hi = np.nanmin(mean), np.nanmax(mean)
     if hi - lo <= 1e-12 * max(1.0, abs(hi)):
@@ -100,8 +106,15 @@ def _source_confidence(demos: Demonstrations) -> np.ndarray:
 # --- the semi-supervised confidence (SC) risk -------------------------------------------------
 
 
-def semi_conf_risk(logits_labelled: Tensor, confidence: Tensor, logits_unlabelled: Tensor, beta: float, *,
-                   unlabelled_side: str = "negative", nonnegative: bool = True) -> Tensor:
+def semi_conf_risk(
+    logits_labelled: Tensor,
+    confidence: Tensor,
+    logits_unlabelled: Tensor,
+    beta: float,
+    *,
+    unlabelled_side: str = "negative",
+    nonnegative: bool = True,
+) -> Tensor:
     """Wu et al.'s semi-supervised confidence (SC) classification risk (Section 4.1; the equation
     numbers are in docs/methods/2iwil.md).
 
@@ -125,8 +138,9 @@ def semi_conf_risk(logits_labelled: Tensor, confidence: Tensor, logits_unlabelle
     if unlabelled_side not in UNLABELLED_SIDES:
         raise unknown_name("unlabelled side", unlabelled_side, UNLABELLED_SIDES)
     if logits_labelled.shape != confidence.shape:
-        raise UidError(f"logits {tuple(logits_labelled.shape)} and confidence {tuple(confidence.shape)} "
-                       "differ in shape")
+        raise UidError(
+            f"logits {tuple(logits_labelled.shape)} and confidence {tuple(confidence.shape)} differ in shape"
+        )
     if beta > 0 and logits_unlabelled.numel() == 0:
         raise UidError("beta > 0 needs unlabelled data")
     r = confidence.to(logits_labelled.dtype)
@@ -168,17 +182,27 @@ class ConfidencePredictor:
         x = np.asarray(x, dtype=np.float32)
         if x.ndim != 2:
             raise UidError(f"inputs must be [N, d], got shape {x.shape}")
-        out = [self.net(torch.as_tensor(x[i:i + 65536])).squeeze(-1) for i in range(0, len(x), 65536)]
+        out = [self.net(torch.as_tensor(x[i : i + 65536])).squeeze(-1) for i in range(0, len(x), 65536)]
         return torch.cat(out).double().numpy() if out else np.zeros(0)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return 1.0 / (1.0 + np.exp(-self.logits(x)))
 
 
-def fit_confidence_classifier(x_labelled: np.ndarray, confidence: np.ndarray, x_unlabelled: np.ndarray, *,
-                              hidden: Sequence[int] = (100, 100), steps: int = 5000, lr: float = 1e-3,
-                              batch_size: int = 128, beta: float | None = None, unlabelled_side: str = "negative",
-                              nonnegative: bool = True, seed: int = 0) -> ConfidencePredictor:
+def fit_confidence_classifier(
+    x_labelled: np.ndarray,
+    confidence: np.ndarray,
+    x_unlabelled: np.ndarray,
+    *,
+    hidden: Sequence[int] = (100, 100),
+    steps: int = 5000,
+    lr: float = 1e-3,
+    batch_size: int = 128,
+    beta: float | None = None,
+    unlabelled_side: str = "negative",
+    nonnegative: bool = True,
+    seed: int = 0,
+) -> ConfidencePredictor:
     """Train 2IWIL's semi-supervised confidence classifier by minimising :func:`semi_conf_risk`.
 
     - ``x_labelled`` [n_c, d] with ``confidence`` [n_c] in [0, 1]; ``x_unlabelled`` [n_u, d]
@@ -253,8 +277,9 @@ def _inputs(name: str, x: np.ndarray, allow_empty: bool = False, dim: int | None
 # --- putting it together ----------------------------------------------------------------------
 
 
-def confidence_weights(demos_labelled: Demonstrations, x: np.ndarray, fraction: float = 0.2, seed: int = 0,
-                       **fit_kwargs) -> np.ndarray:
+def confidence_weights(
+    demos_labelled: Demonstrations, x: np.ndarray, fraction: float = 0.2, seed: int = 0, **fit_kwargs
+) -> np.ndarray:
     """Confidence of every demonstration row, [N] float64 in [0, 1]: the known label on the
     ``fraction`` chosen by :func:`label_confidence` (the only read of demonstration quality), and the
     SC classifier's prediction (:func:`fit_confidence_classifier`, trained on ``x`` of the labelled

@@ -147,6 +147,7 @@ class Method:
 def _offline_fit(name: str):
     """``fit`` of an offline row: :func:`uidil.algorithms.offline.fit_<name>_method`, imported when called
     (the trainer's module imports environments)."""
+
     def fit(job):
         from uidil.algorithms import offline
 
@@ -174,8 +175,10 @@ def score_weights(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor) -> tu
         w /= w.mean()
     else:
         w = episode_weights(demos, scores, cfg.score_temperature)
-    return (torch.as_tensor(w, dtype=torch.float32, device=demo_x.device),
-            {"score/weight_ess": effective_sample_fraction(w), "score/kept_share": float((w > 0).mean())})
+    return (
+        torch.as_tensor(w, dtype=torch.float32, device=demo_x.device),
+        {"score/weight_ess": effective_sample_fraction(w), "score/kept_share": float((w > 0).mean())},
+    )
 
 
 #: uid-ref's reference: rollouts of the BC policy at D-REX's noise levels, less the noiseless one (which
@@ -195,10 +198,17 @@ def reference_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, di
     from uidil.nets import NumpyActor
 
     policy, _ = bc_policy(cfg, demos)
-    r = drex_rollouts(NumpyActor(policy), cfg.task, REFERENCE_NOISE, cfg.drex_episodes, cfg.env_kwargs,
-                      seed=cfg.seed, use_actions=True)
+    r = drex_rollouts(
+        NumpyActor(policy),
+        cfg.task,
+        REFERENCE_NOISE,
+        cfg.drex_episodes,
+        cfg.env_kwargs,
+        seed=cfg.seed,
+        use_actions=True,
+    )
     rows = np.concatenate(r.trajectories)
-    x = disc_input(rows[:, :demos.obs_dim], rows[:, demos.obs_dim:])
+    x = disc_input(rows[:, : demos.obs_dim], rows[:, demos.obs_dim :])
     metrics = {"ref/pairs": float(len(rows))}
     for eps in REFERENCE_NOISE:
         metrics[f"ref/return_eps{eps:g}"] = float(np.mean([g for e, g in zip(r.noise, r.returns) if e == eps]))
@@ -222,8 +232,13 @@ def ril_co_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, disc_
     half = np.ones(n, np.int64)
     half[perm[: n // 2]] = 0
     h = torch.as_tensor(half, device=demo_x.device)
-    return ExtraInputs(x=demo_x, per_row={"half_extra": h}, demo_rows={"half": h}, batch_factor=RIL_CANDIDATES,
-                       metrics={"rilco/half_1_share": float((half == 0).mean())})
+    return ExtraInputs(
+        x=demo_x,
+        per_row={"half_extra": h},
+        demo_rows={"half": h},
+        batch_factor=RIL_CANDIDATES,
+        metrics={"rilco/half_1_share": float((half == 0).mean())},
+    )
 
 
 def _prepare(name: str):
@@ -238,8 +253,8 @@ def _prepare(name: str):
 #: ``--gail-reward``: the policy's reward from the logit v = log D - log(1 - D) of a GAIL-type discriminator
 GAIL_REWARDS: dict[str, RewardMap] = {
     "paper": get_divergence("js").reward,  # -log(1 - D) = softplus(v): Algorithm 1
-    "logit": lambda v: v,                  # log D - log(1 - D) (AIRL's): does not saturate as D -> 0
-    "log-d": lambda v: -F.softplus(-v),    # log D: GAIL's other common form, always <= 0
+    "logit": lambda v: v,  # log D - log(1 - D) (AIRL's): does not saturate as D -> 0
+    "log-d": lambda v: -F.softplus(-v),  # log D: GAIL's other common form, always <= 0
 }
 
 
@@ -319,8 +334,9 @@ def iwil_weights(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) -> 
     of GAIL's demonstration term. ``demo_x`` [N, d]: the demonstrations as the discriminator sees them."""
     from uidil.algorithms.confidence import confidence_weights, importance_weights
 
-    conf = confidence_weights(labelled, demo_x.cpu().numpy(), fraction=cfg.conf_fraction, seed=cfg.seed,
-                              steps=cfg.conf_steps)
+    conf = confidence_weights(
+        labelled, demo_x.cpu().numpy(), fraction=cfg.conf_fraction, seed=cfg.seed, steps=cfg.conf_steps
+    )
     w = torch.as_tensor(importance_weights(conf), dtype=torch.float32, device=demo_x.device)
     return w, {"2iwil/confidence_mean": float(conf.mean())}
 
@@ -334,97 +350,231 @@ def icgail_inputs(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) ->
 
     idx, conf, _ = label_confidence(labelled, fraction=cfg.conf_fraction, seed=cfg.seed)
     prior = icgail_prior(conf)
-    return ExtraInputs(x=demo_x[idx], per_row={"confidence": torch.as_tensor(conf, dtype=torch.float32,
-                                                                             device=demo_x.device)},
-                       constants={"prior": prior}, metrics={"icgail/prior": float(prior)})
+    return ExtraInputs(
+        x=demo_x[idx],
+        per_row={"confidence": torch.as_tensor(conf, dtype=torch.float32, device=demo_x.device)},
+        constants={"prior": prior},
+        metrics={"icgail/prior": float(prior)},
+    )
 
 
 METHODS: dict[str, Method] = {
-    "gail": Method("gail", "Generative adversarial imitation: demonstrations vs agent, reward -log(1-D)",
-                   "Ho & Ermon, NeurIPS 2016", lambda cfg: fgan_loss("js"), _js_reward),
-    "uid-gail": Method("uid-gail", "UID, Jensen-Shannon: PU discriminator with agent prior alpha (eq. 8), "
-                       "reward -log(1-D)", "Wang, Du & Xu, AAAI 2023",
-                       lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js"), _js_reward,
-                       reads=("alpha", "alpha_estimate", "correction")),
-    "uid-ref": Method("uid-ref", "UID whose negative class is the agent mixed with a reference of bad behaviour "
-                      "(noise-injected BC rollouts, --ref-share), so that the game's fixed point moves from the "
-                      "whole mixture to its residual", "uidil, 2026 (docs/methods/uid-ref.md)",
-                      lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js", cfg.ref_share), _js_reward,
-                      extra_from_demos=reference_inputs,
-                      reads=("alpha", "alpha_estimate", "correction", "ref_share", "drex_episodes", "bc_steps")),
-    "ril-co": Method("ril-co", "Robust imitation with co-pseudo-labelling: two classifiers with a symmetric loss, "
-                     "each taking the other's agent-like demonstrations as negatives", "Tangkaratt, Charoenphakdee & "
-                     "Sugiyama, AISTATS 2021", lambda cfg: ril_co_loss(cfg.ril_loss, cfg.ril_prior),
-                     lambda cfg: ril_co_reward(cfg.ril_loss), extra_from_demos=ril_co_inputs, heads=2,
-                     lift=ril_co_objective,
-                     reads=("ril_loss", "ril_prior")),
-    "uid-f": Method("uid-f", "UID for any f-divergence (Theorem 1; --divergence), reward f*(T)",
-                    "Wang, Du & Xu, AAAI 2023", lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), cfg.divergence),
-                    lambda cfg: get_divergence(cfg.divergence).reward, reads=("alpha", "alpha_estimate", "correction", "divergence")),
-    "wail": Method("wail", "Wasserstein adversarial imitation: 1-Lipschitz critic (gradient penalty), reward r(s,a)",
-                   "Xiao et al., arXiv 2019 (WGAN-GP critic: Gulrajani et al. 2017)",
-                   _wail_loss, _critic_reward, default_grad_penalty=10.0, reads=("critic_bound",)),
-    "uid-wail": Method("uid-wail", "UID, Wasserstein / total variation (eq. 10): PU critic with gradient penalty, "
-                       "reward r(s,a)", "Wang, Du & Xu, AAAI 2023", _uid_wail_loss, _critic_reward,
-                       default_grad_penalty=10.0, reads=("alpha", "alpha_estimate", "correction", "wail_form",
-                                                         "critic_bound")),
-    "pu-gail": Method("pu-gail", "Positive-unlabeled GAIL: demonstrations positive (prior eta), agent unlabeled, "
-                      "non-negative risk", "Xu & Denil, arXiv 2019 / CoRL 2020",
-                      lambda cfg: pu_gail_loss(cfg.pu_prior, correction_of(cfg)), _js_reward,
-                      default_correction="nnpu", reads=("pu_prior", "correction")),
-    "wgail": Method("wgail", "Weighted GAIL: demonstrations weighted by [(1/D-1) pi(a|s)]^(1/(beta+1)), "
-                    "frozen after 10% of training", "Wang, Xu, Du & Lee, ICML 2021",
-                    lambda cfg: fgan_loss("js"), _js_reward,
-                    weights=WeightsSpec(update=wgail_weights, frozen=wgail_frozen),
-                    reads=("wgail_beta", "wgail_freeze")),
-    "2iwil": Method("2iwil", "Importance-weighted GAIL: 20% of demonstrations labelled with confidence, a "
-                    "semi-supervised classifier for the rest", "Wu et al., ICML 2019", lambda cfg: fgan_loss("js"),
-                    _js_reward, reads_quality=True, weights=WeightsSpec(initial=iwil_weights),
-                    reads=("conf_fraction", "conf_steps")),
-    "ic-gail": Method("ic-gail", "Imitation with confidence: discriminator against a mixture of the agent and the "
-                      "non-optimal demonstrations", "Wu et al., ICML 2019", lambda cfg: icgail_logit_loss(), _js_reward,
-                      reads_quality=True, extra_inputs=icgail_inputs, reads=("conf_fraction",)),
-    "t-rex": Method("t-rex", "Reward learned from demonstrations ranked by demonstrator quality (Bradley-Terry on "
-                    "snippet pairs), then RL", "Brown et al., ICML 2019", None, None, reads_quality=True,
-                    family="reward", prepare=_prepare("trex"), reads=("rex_pairs", "rex_snippet", "rex_iterations")),
-    "rl": Method("rl", "Reinforcement learning on the environment's own reward (experts: 'uid expert train')",
-                 "Schulman et al. 2015 (TRPO), 2017 (PPO)", None, None, family="rl"),
-    "bc": Method("bc", "Behavioural cloning: maximum likelihood of the demonstrated actions", "Pomerleau 1991",
-                 None, None, family="offline", reads=("bc_steps", "bc_holdout", "bc_ensemble"), fit=_offline_fit("bc"),
-                 defaults=(("bc_holdout", 0.0),)),
-    "bcnd": Method("bcnd", "BC from noisy demonstrations: an ensemble reweighted by its own action likelihood, "
-                   "iterated", "Sasaki & Yamashina, ICLR 2021", None, None, family="offline", reads=("bc_steps",),
-                   fit=_offline_fit("bcnd")),
-    "bc-filter": Method("bc-filter", "BC on the best-scoring episodes (scores without labels, --scorer), "
-                        "keeping --keep-share of the transitions", "uidil, 2026 (docs/methods/bc-filter.md)",
-                        None, None, family="offline", fit=_offline_fit("bc_filter"),
-                        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "keep_share"),
-                        defaults=(("bc_holdout", 0.2),)),
-    "bc-weight": Method("bc-weight", "BC with every pair weighted by its episode's score (scores without labels, "
-                        "--scorer, --score-temperature)", "uidil, 2026 (docs/methods/bc-filter.md)",
-                        None, None, family="offline", fit=_offline_fit("bc_weight"),
-                        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "score_temperature"),
-                        defaults=(("bc_holdout", 0.2),)),
-    "bc-select": Method("bc-select", "BC clones of every kind (all pairs, score-weighted, best-scoring episodes), "
-                        "the one chosen whose rollouts' states lie nearest the best-scoring demonstrations' (no "
-                        "reward read)", "uidil, 2026 (docs/methods/bc-select.md)", None, None, family="offline",
-                        fit=_offline_fit("bc_select"),
-                        reads=("bc_steps", "bc_holdout", "scorer", "score_steps", "keep_share", "score_temperature",
-                               "select_clones", "select_episodes"),
-                        defaults=(("bc_holdout", 0.2),)),
-    "gail-filter": Method("gail-filter", "GAIL whose demonstrations are the best-scoring episodes (scores without "
-                          "labels, --scorer, --keep-share)", "uidil, 2026 (docs/methods/gail-filter.md)",
-                          lambda cfg: fgan_loss("js"), _js_reward,
-                          weights=WeightsSpec(from_demos=score_weights, sample_kept=True),
-                          reads=("scorer", "score_steps", "keep_share")),
-    "gail-weight": Method("gail-weight", "GAIL with each demonstration weighted by its episode's score (scores "
-                          "without labels, --scorer, --score-temperature), 2IWIL's weighted loss",
-                          "uidil, 2026 (docs/methods/gail-filter.md)", lambda cfg: fgan_loss("js"), _js_reward,
-                          weights=WeightsSpec(from_demos=score_weights),
-                          reads=("scorer", "score_steps", "score_temperature")),
-    "d-rex": Method("d-rex", "Reward learned from BC rollouts ranked by their noise level, then RL",
-                    "Brown, Goo & Niekum, CoRL 2019", None, None, family="reward", prepare=_prepare("drex"),
-                    reads=("rex_pairs", "rex_snippet", "rex_iterations", "drex_episodes", "bc_steps")),
+    "gail": Method(
+        "gail",
+        "Generative adversarial imitation: demonstrations vs agent, reward -log(1-D)",
+        "Ho & Ermon, NeurIPS 2016",
+        lambda cfg: fgan_loss("js"),
+        _js_reward,
+    ),
+    "uid-gail": Method(
+        "uid-gail",
+        "UID, Jensen-Shannon: PU discriminator with agent prior alpha (eq. 8), reward -log(1-D)",
+        "Wang, Du & Xu, AAAI 2023",
+        lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js"),
+        _js_reward,
+        reads=("alpha", "alpha_estimate", "correction"),
+    ),
+    "uid-ref": Method(
+        "uid-ref",
+        "UID whose negative class is the agent mixed with a reference of bad behaviour "
+        "(noise-injected BC rollouts, --ref-share), so that the game's fixed point moves from the "
+        "whole mixture to its residual",
+        "uidil, 2026 (docs/methods/uid-ref.md)",
+        lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js", cfg.ref_share),
+        _js_reward,
+        extra_from_demos=reference_inputs,
+        reads=("alpha", "alpha_estimate", "correction", "ref_share", "drex_episodes", "bc_steps"),
+    ),
+    "ril-co": Method(
+        "ril-co",
+        "Robust imitation with co-pseudo-labelling: two classifiers with a symmetric loss, "
+        "each taking the other's agent-like demonstrations as negatives",
+        "Tangkaratt, Charoenphakdee & Sugiyama, AISTATS 2021",
+        lambda cfg: ril_co_loss(cfg.ril_loss, cfg.ril_prior),
+        lambda cfg: ril_co_reward(cfg.ril_loss),
+        extra_from_demos=ril_co_inputs,
+        heads=2,
+        lift=ril_co_objective,
+        reads=("ril_loss", "ril_prior"),
+    ),
+    "uid-f": Method(
+        "uid-f",
+        "UID for any f-divergence (Theorem 1; --divergence), reward f*(T)",
+        "Wang, Du & Xu, AAAI 2023",
+        lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), cfg.divergence),
+        lambda cfg: get_divergence(cfg.divergence).reward,
+        reads=("alpha", "alpha_estimate", "correction", "divergence"),
+    ),
+    "wail": Method(
+        "wail",
+        "Wasserstein adversarial imitation: 1-Lipschitz critic (gradient penalty), reward r(s,a)",
+        "Xiao et al., arXiv 2019 (WGAN-GP critic: Gulrajani et al. 2017)",
+        _wail_loss,
+        _critic_reward,
+        default_grad_penalty=10.0,
+        reads=("critic_bound",),
+    ),
+    "uid-wail": Method(
+        "uid-wail",
+        "UID, Wasserstein / total variation (eq. 10): PU critic with gradient penalty, reward r(s,a)",
+        "Wang, Du & Xu, AAAI 2023",
+        _uid_wail_loss,
+        _critic_reward,
+        default_grad_penalty=10.0,
+        reads=("alpha", "alpha_estimate", "correction", "wail_form", "critic_bound"),
+    ),
+    "pu-gail": Method(
+        "pu-gail",
+        "Positive-unlabeled GAIL: demonstrations positive (prior eta), agent unlabeled, non-negative risk",
+        "Xu & Denil, arXiv 2019 / CoRL 2020",
+        lambda cfg: pu_gail_loss(cfg.pu_prior, correction_of(cfg)),
+        _js_reward,
+        default_correction="nnpu",
+        reads=("pu_prior", "correction"),
+    ),
+    "wgail": Method(
+        "wgail",
+        "Weighted GAIL: demonstrations weighted by [(1/D-1) pi(a|s)]^(1/(beta+1)), frozen after 10% of training",
+        "Wang, Xu, Du & Lee, ICML 2021",
+        lambda cfg: fgan_loss("js"),
+        _js_reward,
+        weights=WeightsSpec(update=wgail_weights, frozen=wgail_frozen),
+        reads=("wgail_beta", "wgail_freeze"),
+    ),
+    "2iwil": Method(
+        "2iwil",
+        "Importance-weighted GAIL: 20% of demonstrations labelled with confidence, a "
+        "semi-supervised classifier for the rest",
+        "Wu et al., ICML 2019",
+        lambda cfg: fgan_loss("js"),
+        _js_reward,
+        reads_quality=True,
+        weights=WeightsSpec(initial=iwil_weights),
+        reads=("conf_fraction", "conf_steps"),
+    ),
+    "ic-gail": Method(
+        "ic-gail",
+        "Imitation with confidence: discriminator against a mixture of the agent and the non-optimal demonstrations",
+        "Wu et al., ICML 2019",
+        lambda cfg: icgail_logit_loss(),
+        _js_reward,
+        reads_quality=True,
+        extra_inputs=icgail_inputs,
+        reads=("conf_fraction",),
+    ),
+    "t-rex": Method(
+        "t-rex",
+        "Reward learned from demonstrations ranked by demonstrator quality (Bradley-Terry on snippet pairs), then RL",
+        "Brown et al., ICML 2019",
+        None,
+        None,
+        reads_quality=True,
+        family="reward",
+        prepare=_prepare("trex"),
+        reads=("rex_pairs", "rex_snippet", "rex_iterations"),
+    ),
+    "rl": Method(
+        "rl",
+        "Reinforcement learning on the environment's own reward (experts: 'uid expert train')",
+        "Schulman et al. 2015 (TRPO), 2017 (PPO)",
+        None,
+        None,
+        family="rl",
+    ),
+    "bc": Method(
+        "bc",
+        "Behavioural cloning: maximum likelihood of the demonstrated actions",
+        "Pomerleau 1991",
+        None,
+        None,
+        family="offline",
+        reads=("bc_steps", "bc_holdout", "bc_ensemble"),
+        fit=_offline_fit("bc"),
+        defaults=(("bc_holdout", 0.0),),
+    ),
+    "bcnd": Method(
+        "bcnd",
+        "BC from noisy demonstrations: an ensemble reweighted by its own action likelihood, iterated",
+        "Sasaki & Yamashina, ICLR 2021",
+        None,
+        None,
+        family="offline",
+        reads=("bc_steps",),
+        fit=_offline_fit("bcnd"),
+    ),
+    "bc-filter": Method(
+        "bc-filter",
+        "BC on the best-scoring episodes (scores without labels, --scorer), keeping --keep-share of the transitions",
+        "uidil, 2026 (docs/methods/bc-filter.md)",
+        None,
+        None,
+        family="offline",
+        fit=_offline_fit("bc_filter"),
+        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "keep_share"),
+        defaults=(("bc_holdout", 0.2),),
+    ),
+    "bc-weight": Method(
+        "bc-weight",
+        "BC with every pair weighted by its episode's score (scores without labels, --scorer, --score-temperature)",
+        "uidil, 2026 (docs/methods/bc-filter.md)",
+        None,
+        None,
+        family="offline",
+        fit=_offline_fit("bc_weight"),
+        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "score_temperature"),
+        defaults=(("bc_holdout", 0.2),),
+    ),
+    "bc-select": Method(
+        "bc-select",
+        "BC clones of every kind (all pairs, score-weighted, best-scoring episodes), "
+        "the one chosen whose rollouts' states lie nearest the best-scoring demonstrations' (no "
+        "reward read)",
+        "uidil, 2026 (docs/methods/bc-select.md)",
+        None,
+        None,
+        family="offline",
+        fit=_offline_fit("bc_select"),
+        reads=(
+            "bc_steps",
+            "bc_holdout",
+            "scorer",
+            "score_steps",
+            "keep_share",
+            "score_temperature",
+            "select_clones",
+            "select_episodes",
+        ),
+        defaults=(("bc_holdout", 0.2),),
+    ),
+    "gail-filter": Method(
+        "gail-filter",
+        "GAIL whose demonstrations are the best-scoring episodes (scores without labels, --scorer, --keep-share)",
+        "uidil, 2026 (docs/methods/gail-filter.md)",
+        lambda cfg: fgan_loss("js"),
+        _js_reward,
+        weights=WeightsSpec(from_demos=score_weights, sample_kept=True),
+        reads=("scorer", "score_steps", "keep_share"),
+    ),
+    "gail-weight": Method(
+        "gail-weight",
+        "GAIL with each demonstration weighted by its episode's score (scores "
+        "without labels, --scorer, --score-temperature), 2IWIL's weighted loss",
+        "uidil, 2026 (docs/methods/gail-filter.md)",
+        lambda cfg: fgan_loss("js"),
+        _js_reward,
+        weights=WeightsSpec(from_demos=score_weights),
+        reads=("scorer", "score_steps", "score_temperature"),
+    ),
+    "d-rex": Method(
+        "d-rex",
+        "Reward learned from BC rollouts ranked by their noise level, then RL",
+        "Brown, Goo & Niekum, CoRL 2019",
+        None,
+        None,
+        family="reward",
+        prepare=_prepare("drex"),
+        reads=("rex_pairs", "rex_snippet", "rex_iterations", "drex_episodes", "bc_steps"),
+    ),
 }
 
 

@@ -35,8 +35,7 @@ BCND_ROUNDS = 5
 BCND_ENSEMBLE = 5
 
 
-def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter: ProgressReporter
-                  ) -> dict[str, Any]:
+def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter: ProgressReporter) -> dict[str, Any]:
     """Fit BC or BCND on ``demos`` (already without labels) into ``run`` and evaluate; returns the
     summary fields of the training itself."""
     spec = task_spec(cfg.task, cfg.env_kwargs)
@@ -60,16 +59,25 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
         eval_seconds += time.perf_counter() - t0
         run.save_best(state, step, float(rets.mean()), returns)
         returns.append(float(rets.mean()))
-        log.append({"step": step, "eval/return_mean": float(rets.mean()), "eval/return_std": float(rets.std()),
-                    "eval/length_mean": float(lengths.mean()), "eval/episodes": int(rets.size), "eval/final": float(final),
-                    **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},
-                    "time": time.perf_counter() - started})
+        log.append(
+            {
+                "step": step,
+                "eval/return_mean": float(rets.mean()),
+                "eval/return_std": float(rets.std()),
+                "eval/length_mean": float(lengths.mean()),
+                "eval/episodes": int(rets.size),
+                "eval/final": float(final),
+                **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},
+                "time": time.perf_counter() - started,
+            }
+        )
         run.write_progress(step, cfg.bc_steps, returns[-1])
         reporter.update(step, returns[-1])
 
     def make_policy() -> GaussianPolicy:
-        return GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
-                              cfg.policy_mean == "tanh")
+        return GaussianPolicy(
+            spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm, cfg.policy_mean == "tanh"
+        )
 
     every = max(1, cfg.bc_steps // 10)
     finished = False
@@ -84,9 +92,15 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
         reporter.stop(cfg.bc_steps if finished else 0, returns[-1] if returns else None, finished=finished)
         venv.close()
         log.close()
-    return {"steps": cfg.bc_steps, "env_steps": 0, "eval_returns": returns, "steps_per_second": None,
-            "train_seconds": time.perf_counter() - started - eval_seconds, "eval_seconds": eval_seconds,
-            "wall_seconds": time.perf_counter() - started}
+    return {
+        "steps": cfg.bc_steps,
+        "env_steps": 0,
+        "eval_returns": returns,
+        "steps_per_second": None,
+        "train_seconds": time.perf_counter() - started - eval_seconds,
+        "eval_seconds": eval_seconds,
+        "wall_seconds": time.perf_counter() - started,
+    }
 
 
 @dataclass(frozen=True)
@@ -122,12 +136,13 @@ def holdout_rows(n: int, share: float, seed: int, block: int = HOLDOUT_BLOCK) ->
         return held
     k = min(blocks - 1, max(1, round(share * blocks)))
     for b in np.random.default_rng([seed, 7]).choice(blocks, k, replace=False):
-        held[b * block:(b + 1) * block] = True
+        held[b * block : (b + 1) * block] = True
     return held
 
 
-def split_holdout(obs: np.ndarray, act: np.ndarray, share: float, seed: int, weights: np.ndarray | None = None
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+def split_holdout(
+    obs: np.ndarray, act: np.ndarray, share: float, seed: int, weights: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
     """(training obs, act, weights, held-out (obs, act) or None): :func:`holdout_rows`'s blocks held out."""
     held = holdout_rows(len(obs), share, seed)
     if not held.any():
@@ -135,8 +150,9 @@ def split_holdout(obs: np.ndarray, act: np.ndarray, share: float, seed: int, wei
     return obs[~held], act[~held], None if weights is None else weights[~held], (obs[held], act[held])
 
 
-def _split(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
+def _split(
+    job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
     """The training rows and the held-out ones (``bc_holdout``: blocks of 50 rows, by the run's seed)."""
     return split_holdout(obs, act, float(job.cfg.bc_holdout or 0.0), job.cfg.seed, weights)
 
@@ -146,9 +162,13 @@ def _clone_seed(seed: int, k: int) -> int:
     return seed if k == 0 else int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
 
 
-def _clone(job: OfflineJob, data: tuple, k: int,
-           on_eval: Callable[[GaussianPolicy, int, dict[str, float]], None] | None = None,
-           reseed: bool = True) -> GaussianPolicy:
+def _clone(
+    job: OfflineJob,
+    data: tuple,
+    k: int,
+    on_eval: Callable[[GaussianPolicy, int, dict[str, float]], None] | None = None,
+    reseed: bool = True,
+) -> GaussianPolicy:
     """Clone k of ``data`` (:func:`_split`'s rows): a fresh policy (seed :func:`_clone_seed`) fitted by BC;
     ``on_eval(policy, step, metrics)`` every ``job.every`` steps. Without ``reseed`` the initialisation
     draws from torch's generator as it stands (a single clone: bit-identical with runs before ensembles)."""
@@ -157,14 +177,27 @@ def _clone(job: OfflineJob, data: tuple, k: int,
     if reseed:
         torch.manual_seed(seed)
     policy = job.make_policy()
-    fit_bc(policy, obs, act, steps=job.cfg.bc_steps, seed=seed, eval_every=job.every if on_eval else 0,
-           weights=weights, validation=validation,
-           callback=None if on_eval is None else (lambda step, m: on_eval(policy, step, m)))
+    fit_bc(
+        policy,
+        obs,
+        act,
+        steps=job.cfg.bc_steps,
+        seed=seed,
+        eval_every=job.every if on_eval else 0,
+        weights=weights,
+        validation=validation,
+        callback=None if on_eval is None else (lambda step, m: on_eval(policy, step, m)),
+    )
     return policy
 
 
-def _fit_one(job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None = None,
-             extra: dict[str, float] | None = None) -> dict[str, Any]:
+def _fit_one(
+    job: OfflineJob,
+    obs: np.ndarray,
+    act: np.ndarray,
+    weights: np.ndarray | None = None,
+    extra: dict[str, float] | None = None,
+) -> dict[str, Any]:
     """BC on (obs, act[, weights]) with the job's holdout; ``bc_ensemble`` = K > 1 trains K clones, clone k
     with its own seed (:func:`_clone_seed`: its initialisation and minibatches; the same held-out rows),
     and plays the mean of their mean actions (:class:`EnsemblePolicy`). Only the last clone's fit is
@@ -200,11 +233,22 @@ def fit_bc_method(job: OfflineJob) -> dict[str, Any]:
 def fit_bcnd_method(job: OfflineJob) -> dict[str, Any]:
     """``bcnd``: BCND's ensemble, ``BCND_ROUNDS`` rounds of ``BCND_ENSEMBLE`` members."""
     per_round = max(1, job.cfg.bc_steps // BCND_ROUNDS)
-    members, _ = fit_bcnd(job.make_policy, job.obs, job.act, ensemble=BCND_ENSEMBLE, iterations=BCND_ROUNDS,
-                          steps_per_iteration=per_round, seed=job.cfg.seed,
-                          callback=lambda r, ms, m: job.evaluate(r * per_round, EnsemblePolicy(ms), m, {
-                              "policy": ms[0].state_dict(), "ensemble": [x.state_dict() for x in ms]},
-                              final=r == BCND_ROUNDS))
+    members, _ = fit_bcnd(
+        job.make_policy,
+        job.obs,
+        job.act,
+        ensemble=BCND_ENSEMBLE,
+        iterations=BCND_ROUNDS,
+        steps_per_iteration=per_round,
+        seed=job.cfg.seed,
+        callback=lambda r, ms, m: job.evaluate(
+            r * per_round,
+            EnsemblePolicy(ms),
+            m,
+            {"policy": ms[0].state_dict(), "ensemble": [x.state_dict() for x in ms]},
+            final=r == BCND_ROUNDS,
+        ),
+    )
     return {"policy": members[0].state_dict(), "ensemble": [m.state_dict() for m in members]}
 
 
@@ -249,8 +293,11 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     scores = _scores(job)
     kept = top_episodes(job.demos, scores, cfg.keep_share)
     weights = episode_weights(job.demos, scores, cfg.score_temperature)
-    rows = {"bc": (job.obs, job.act, None), "bc-weight": (job.obs, job.act, weights),
-            "bc-filter": (job.obs[kept], job.act[kept], None)}
+    rows = {
+        "bc": (job.obs, job.act, None),
+        "bc-weight": (job.obs, job.act, weights),
+        "bc-filter": (job.obs[kept], job.act[kept], None),
+    }
     k_total, n_kinds = int(cfg.select_clones), len(SELECT_KINDS)
     candidates: list[tuple[str, Any, dict[str, Any]]] = []
     for i, kind in enumerate(SELECT_KINDS):
@@ -259,8 +306,12 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
         candidates += [(f"{kind}/{k}", NumpyActor(p), _state([p])) for k, p in enumerate(members)]
         if k_total > 1:
             candidates.append((f"{kind}/ensemble", EnsemblePolicy(members), _state(members)))
-        job.evaluate(round(cfg.bc_steps * (i + 1) / (n_kinds + 1)), candidates[-1][1],
-                     {"select/kind": float(i)}, candidates[-1][2])
+        job.evaluate(
+            round(cfg.bc_steps * (i + 1) / (n_kinds + 1)),
+            candidates[-1][1],
+            {"select/kind": float(i)},
+            candidates[-1][2],
+        )
     horizon = task_spec(cfg.task, cfg.env_kwargs).max_episode_steps
     reference = job.obs[kept]
     scale = state_scale(job.obs)
@@ -279,9 +330,13 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     criteria = [occupancy_distance(v, horizon, d_max) for v in visits]
     best = choose(criteria)
     name, actor, state = candidates[best]
-    metrics: dict[str, float] = {"select/chosen": float(best), "select/criterion": criteria[best],
-                                 "select/env_steps": float(env_steps), "select/d_max": d_max,
-                                 "score/kept_share": kept.size / job.demos.n}
+    metrics: dict[str, float] = {
+        "select/chosen": float(best),
+        "select/criterion": criteria[best],
+        "select/env_steps": float(env_steps),
+        "select/d_max": d_max,
+        "score/kept_share": kept.size / job.demos.n,
+    }
     for (cname, _, _), c, r in zip(candidates, criteria, returns, strict=True):
         metrics[f"select/{cname}/criterion"] = c
         metrics[f"select/{cname}/return"] = r  # analysis only: the choice above never read it

@@ -49,8 +49,13 @@ class OnlineTrainer:
     ``reads_quality``); ``demos``: the same rows without labels (None for ``rl``).
     """
 
-    def __init__(self, cfg: TrainConfig, labelled: Demonstrations | None, demos: Demonstrations | None,
-                 checkpoint: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        labelled: Demonstrations | None,
+        demos: Demonstrations | None,
+        checkpoint: dict[str, Any] | None = None,
+    ) -> None:
         """``checkpoint``: the state a resumed run will load (:meth:`load_state_dict`, still to be called);
         a reward method then takes its learned reward from it instead of fitting one again."""
         self.cfg = cfg
@@ -61,8 +66,9 @@ class OnlineTrainer:
         self.method = get_method(cfg.method)
         #: where the networks live and update (--device); environments and rollouts stay on the CPU
         self.device = resolve_device(cfg.device)
-        self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
-                                     cfg.policy_mean == "tanh").to(self.device)
+        self.policy = GaussianPolicy(d, a, cfg.hidden, cfg.log_std_init, cfg.obs_norm, cfg.policy_mean == "tanh").to(
+            self.device
+        )
         self.value = ValueNet(d, cfg.hidden, norm=self.policy.norm).to(self.device)
         #: metrics of the policy's initialisation (--init-policy bc), logged with every evaluation
         self.init_metrics: dict[str, float] = {}
@@ -78,14 +84,30 @@ class OnlineTrainer:
             assert demos is not None
             self.imitation = AdversarialImitation(cfg, self.method, labelled, demos, self.disc_input, self.rng)
         if cfg.learner == "trpo":
-            self.learner: TRPO | PPO = TRPO(self.policy, self.value, TRPOConfig(
-                gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, max_kl=cfg.max_kl,
-                bootstrap_truncation=cfg.bootstrap_truncation, entropy_coef=cfg.entropy_coef), seed=cfg.seed)
+            self.learner: TRPO | PPO = TRPO(
+                self.policy,
+                self.value,
+                TRPOConfig(
+                    gamma=cfg.gamma,
+                    gae_lambda=cfg.gae_lambda,
+                    max_kl=cfg.max_kl,
+                    bootstrap_truncation=cfg.bootstrap_truncation,
+                    entropy_coef=cfg.entropy_coef,
+                ),
+                seed=cfg.seed,
+            )
         else:
-            self.learner = PPO(self.policy, self.value, PPOConfig(
-                gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, bootstrap_truncation=cfg.bootstrap_truncation,
-                entropy_coef=cfg.entropy_coef),
-                seed=cfg.seed)
+            self.learner = PPO(
+                self.policy,
+                self.value,
+                PPOConfig(
+                    gamma=cfg.gamma,
+                    gae_lambda=cfg.gae_lambda,
+                    bootstrap_truncation=cfg.bootstrap_truncation,
+                    entropy_coef=cfg.entropy_coef,
+                ),
+                seed=cfg.seed,
+            )
         #: reward-learning methods: the learned reward (obs, act) -> r, from ``prepare``
         self.fixed_reward = None
         self.prepare_metrics: dict[str, float] = {}
@@ -168,12 +190,23 @@ class OnlineTrainer:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
-        s = {"policy": self.policy.state_dict(), "value": self.value.state_dict(), "learner": self.learner.state_dict(),
-             "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-             "step": self.step, "iteration": self.iteration, "train_time": self.train_time, "train_cpu": self.train_cpu,
-             "wall_time": self.wall_time, "eval_returns": self.eval_returns,
-             "next_eval": self.next_eval, "next_ckpt": self.next_ckpt, "config": dataclasses.asdict(self.cfg),
-             "train_episode_returns": self.train_episode_returns[-20:]}
+        s = {
+            "policy": self.policy.state_dict(),
+            "value": self.value.state_dict(),
+            "learner": self.learner.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "step": self.step,
+            "iteration": self.iteration,
+            "train_time": self.train_time,
+            "train_cpu": self.train_cpu,
+            "wall_time": self.wall_time,
+            "eval_returns": self.eval_returns,
+            "next_eval": self.next_eval,
+            "next_ckpt": self.next_ckpt,
+            "config": dataclasses.asdict(self.cfg),
+            "train_episode_returns": self.train_episode_returns[-20:],
+        }
         if self.imitation is not None:
             s.update(self.imitation.state_dict())
         if isinstance(self.fixed_reward, LearnedReward):
@@ -207,8 +240,9 @@ class OnlineTrainer:
 INIT_HOLDOUT = 0.2
 
 
-def init_policy_by_bc(policy: GaussianPolicy, demos: Demonstrations, cfg: TrainConfig, low: Any, high: Any
-                      ) -> dict[str, float]:
+def init_policy_by_bc(
+    policy: GaussianPolicy, demos: Demonstrations, cfg: TrainConfig, low: Any, high: Any
+) -> dict[str, float]:
     """``--init-policy bc``: fit ``policy``'s mean (and observation normaliser) to the demonstrations by
     behavioural cloning (:func:`uidil.algorithms.bc.fit_bc`, ``bc_steps`` steps, early stopping on
     :data:`INIT_HOLDOUT` of the blocks), then put its log std back where it started, so that the learner
@@ -225,19 +259,29 @@ def init_policy_by_bc(policy: GaussianPolicy, demos: Demonstrations, cfg: TrainC
     with torch.no_grad():
         policy.log_std.copy_(start_std.cpu())
     policy.to(device)
-    return {"init/val_mse": float(info.get("bc/val_mse", float("nan"))),
-            "init/selected_step": float(info.get("bc/selected_step", cfg.bc_steps))}
+    return {
+        "init/val_mse": float(info.get("bc/val_mse", float("nan"))),
+        "init/selected_step": float(info.get("bc/selected_step", cfg.bc_steps)),
+    }
 
 
-def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter, resumed: bool = False
-                 ) -> dict[str, Any]:
+def train_online(
+    trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter, resumed: bool = False
+) -> dict[str, Any]:
     """The loop: train ``trainer`` (fresh, or ``resumed`` from its checkpoint) up to its budget into
     the run folder ``run``; returns the summary fields of the training itself."""
     cfg = trainer.cfg
     log = MetricsLog(run, resume_step=trainer.step if resumed else None)
-    collector = Collector(cfg.task, cfg.num_envs, trainer.horizon, cfg.eval_episodes, cfg.env_kwargs,
-                          seed=cfg.seed + 1000 * trainer.iteration, eval_seed=cfg.seed + 10_000,
-                          num_workers=cfg.num_workers)
+    collector = Collector(
+        cfg.task,
+        cfg.num_envs,
+        trainer.horizon,
+        cfg.eval_episodes,
+        cfg.env_kwargs,
+        seed=cfg.seed + 1000 * trainer.iteration,
+        eval_seed=cfg.seed + 10_000,
+        num_workers=cfg.num_workers,
+    )
     collector.eval_calls = len(trainer.eval_returns)
     if resumed and trainer.collector_state is not None:
         # continue the environments mid-episode, exactly where the checkpoint left them
@@ -264,16 +308,26 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
             if trainer.step >= trainer.next_eval or trainer.step >= cfg.steps:
                 t1 = time.perf_counter()
                 returns, lengths = collector.evaluate(NumpyActor(trainer.policy))
-                run.save_best({"policy": trainer.policy.state_dict()}, trainer.step, float(returns.mean()),
-                              trainer.eval_returns)
+                run.save_best(
+                    {"policy": trainer.policy.state_dict()}, trainer.step, float(returns.mean()), trainer.eval_returns
+                )
                 trainer.eval_returns.append(float(returns.mean()))
-                log.append({"step": trainer.step, "iteration": trainer.iteration,
-                            "eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std()),
-                            "eval/length_mean": float(lengths.mean()),
-                            "train/episode_return": float(np.mean(trainer.train_episode_returns[-20:]))
-                            if trainer.train_episode_returns else None,
-                            "train/steps_per_second": trainer.steps_per_second, **metrics,
-                            **trainer.evaluation_metrics(), "time": time.perf_counter() - started})
+                log.append(
+                    {
+                        "step": trainer.step,
+                        "iteration": trainer.iteration,
+                        "eval/return_mean": float(returns.mean()),
+                        "eval/return_std": float(returns.std()),
+                        "eval/length_mean": float(lengths.mean()),
+                        "train/episode_return": float(np.mean(trainer.train_episode_returns[-20:]))
+                        if trainer.train_episode_returns
+                        else None,
+                        "train/steps_per_second": trainer.steps_per_second,
+                        **metrics,
+                        **trainer.evaluation_metrics(),
+                        "time": time.perf_counter() - started,
+                    }
+                )
                 run.write_progress(trainer.step, cfg.steps, last_return())
                 trainer.next_eval = next_eval_step(cfg, trainer.step)
                 eval_time += time.perf_counter() - t1
@@ -291,10 +345,15 @@ def train_online(trainer: OnlineTrainer, run: RunDir, reporter: ProgressReporter
         reporter.stop(trainer.step, last_return(), trainer.steps_per_second, finished=finished)
         collector.close()
         log.close()
-    return {"steps": trainer.step, "eval_returns": list(trainer.eval_returns),
-            "steps_per_second": trainer.steps_per_second, "train_seconds": trainer.train_time,
-            "train_cpu_seconds": trainer.train_cpu,
-            "wall_seconds": wall_before + time.perf_counter() - started, "eval_seconds": eval_time}
+    return {
+        "steps": trainer.step,
+        "eval_returns": list(trainer.eval_returns),
+        "steps_per_second": trainer.steps_per_second,
+        "train_seconds": trainer.train_time,
+        "train_cpu_seconds": trainer.train_cpu,
+        "wall_seconds": wall_before + time.perf_counter() - started,
+        "eval_seconds": eval_time,
+    }
 
 
 def check_finite(trainer: OnlineTrainer, metrics: dict[str, Any], run: RunDir) -> None:
@@ -311,10 +370,15 @@ def check_finite(trainer: OnlineTrainer, metrics: dict[str, Any], run: RunDir) -
                 break
     if bad is None:
         return
-    kept = (f"the last good checkpoint ({run.checkpoint_path}) is kept" if run.checkpoint_path.exists()
-            else "no checkpoint had been written yet")
-    raise TrainingDiverged(f"training diverged at step {trainer.step:,} (iteration {trainer.iteration}): {bad[0]} is "
-                           f"{bad[1]}; {kept}. Try a smaller learning rate or step size, or a gradient penalty")
+    kept = (
+        f"the last good checkpoint ({run.checkpoint_path}) is kept"
+        if run.checkpoint_path.exists()
+        else "no checkpoint had been written yet"
+    )
+    raise TrainingDiverged(
+        f"training diverged at step {trainer.step:,} (iteration {trainer.iteration}): {bad[0]} is "
+        f"{bad[1]}; {kept}. Try a smaller learning rate or step size, or a gradient penalty"
+    )
 
 
 class _StopSignals:
@@ -341,19 +405,22 @@ class _StopSignals:
         self._old = {}
 
 
-def _stop_with_checkpoint(trainer: OnlineTrainer, collector: Collector, run: RunDir, wall: float, signum: int
-                          ) -> None:
+def _stop_with_checkpoint(trainer: OnlineTrainer, collector: Collector, run: RunDir, wall: float, signum: int) -> None:
     name = signal.Signals(signum).name
     resume = f"uid train --out {run.path} --resume"
     try:
         state = collector.get_state()
     except (OSError, EOFError, ValueError):  # the environment workers got the signal too and are gone
-        raise RunInterrupted(f"stopped by {name} at step {trainer.step:,}; the environment workers had stopped, so the "
-                             f"last periodic checkpoint is kept; continue with: {resume}", 128 + signum) from None
+        raise RunInterrupted(
+            f"stopped by {name} at step {trainer.step:,}; the environment workers had stopped, so the "
+            f"last periodic checkpoint is kept; continue with: {resume}",
+            128 + signum,
+        ) from None
     trainer.wall_time = wall
     atomic_torch_save({**trainer.state_dict(), "collector": state}, run.checkpoint_path)
-    raise RunInterrupted(f"stopped by {name} at step {trainer.step:,}, checkpoint saved; continue with: {resume}",
-                         128 + signum)
+    raise RunInterrupted(
+        f"stopped by {name} at step {trainer.step:,}, checkpoint saved; continue with: {resume}", 128 + signum
+    )
 
 
 def _expert_snapshot(run: RunDir, trainer: OnlineTrainer) -> None:
@@ -363,8 +430,7 @@ def _expert_snapshot(run: RunDir, trainer: OnlineTrainer) -> None:
 
     ret = trainer.eval_returns[-1] if trainer.eval_returns else None
     rel = f"checkpoints/step_{trainer.step}.pt"
-    atomic_torch_save({"policy": trainer.policy.state_dict(), "step": trainer.step, "eval_return": ret},
-                      run.path / rel)
+    atomic_torch_save({"policy": trainer.policy.state_dict(), "step": trainer.step, "eval_return": ret}, run.path / rel)
     index = run.path / "expert.json"
     info = json.loads(index.read_text()) if index.exists() else {"checkpoints": []}
     info["checkpoints"] = [c for c in info["checkpoints"] if c["step"] < trainer.step]

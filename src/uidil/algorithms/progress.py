@@ -47,8 +47,15 @@ class ProgressReporter:
     choose between the bar and plain lines.
     """
 
-    def __init__(self, enabled: bool, label: str, total: int, unit: str = "step", stream: IO[str] | None = None,
-                 tty: bool | None = None) -> None:
+    def __init__(
+        self,
+        enabled: bool,
+        label: str,
+        total: int,
+        unit: str = "step",
+        stream: IO[str] | None = None,
+        tty: bool | None = None,
+    ) -> None:
         self.enabled, self.label, self.total, self.unit = enabled, label, total, unit
         self.stream = stream if stream is not None else sys.stderr
         if tty is None:
@@ -69,10 +76,16 @@ class ProgressReporter:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-            self._bar = Progress(TextColumn(f"[bold]{self.label}[/]"), BarColumn(), MofNCompleteColumn(),
-                                 TextColumn("{task.fields[sps]} " + self.unit + "s/s"),
-                                 TextColumn("return {task.fields[ret]}"), TimeRemainingColumn(),
-                                 console=Console(file=self.stream), transient=False)
+            self._bar = Progress(
+                TextColumn(f"[bold]{self.label}[/]"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[sps]} " + self.unit + "s/s"),
+                TextColumn("return {task.fields[ret]}"),
+                TimeRemainingColumn(),
+                console=Console(file=self.stream),
+                transient=False,
+            )
             self._bar.start()
             self._task = self._bar.add_task("train", total=self.total, completed=step, ret="-", sps="-")
             return
@@ -83,16 +96,21 @@ class ProgressReporter:
         if not self.enabled:
             return
         if self._bar is not None:
-            self._bar.update(self._task, completed=min(step, self.total), ret=_fmt_return(last_return),
-                             sps="-" if per_second is None else f"{per_second:,.0f}")
+            self._bar.update(
+                self._task,
+                completed=min(step, self.total),
+                ret=_fmt_return(last_return),
+                sps="-" if per_second is None else f"{per_second:,.0f}",
+            )
             return
         now = time.monotonic()
         if now - self._last_line >= self.every:
             self._last_line = now
             self._line(self._status(step, last_return, per_second))
 
-    def stop(self, step: int, last_return: float | None, per_second: float | None = None,
-             finished: bool = True) -> None:
+    def stop(
+        self, step: int, last_return: float | None, per_second: float | None = None, finished: bool = True
+    ) -> None:
         """The end line (``finished=False``: training stopped early, e.g. on an error or Ctrl-C)."""
         if not self.enabled:
             return
@@ -105,8 +123,10 @@ class ProgressReporter:
 
     def _status(self, step: int, last_return: float | None, per_second: float | None) -> str:
         speed = "" if per_second is None else f", {per_second:,.0f} {self.unit}s/s"
-        return (f"{self.unit} {step:,}/{self.total:,}, return {_fmt_return(last_return)}{speed}, "
-                f"{time.monotonic() - self._started:,.0f} s")
+        return (
+            f"{self.unit} {step:,}/{self.total:,}, return {_fmt_return(last_return)}{speed}, "
+            f"{time.monotonic() - self._started:,.0f} s"
+        )
 
     def _line(self, text: str) -> None:
         print(f"{self.label}: {text}", file=self.stream, flush=True)

@@ -31,8 +31,7 @@ def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
     readers = set(FAMILY_READERS[m.family])
     if "online" in readers:
         readers.add(learner)
-    out = {name for name, f in FIELDS.items()
-           if f.metadata["reader"] in readers and f.metadata["reader"] != "method"}
+    out = {name for name, f in FIELDS.items() if f.metadata["reader"] in readers and f.metadata["reader"] != "method"}
     out |= set(m.reads)
     if m.family == "offline":
         out -= OFFLINE_IGNORES
@@ -63,5 +62,3 @@ def check_reads(cfg: TrainConfig, explicit: set[str], where: str = "on the comma
             else:
                 hint = f"it is read by {', '.join(users)}" if users else "no method reads it"
             raise UidError(f"{flag} was set {where} but method {cfg.method!r} does not read it; {hint}")
-
-

@@ -42,8 +42,9 @@ def prepare_drex(cfg, labelled: Demonstrations | None, demos: Demonstrations):
     from uidil.nets import NumpyActor
 
     policy, bc_metrics = bc_policy(cfg, demos)
-    rollouts = drex_rollouts(NumpyActor(policy), cfg.task, episodes_per_level=cfg.drex_episodes,
-                             env_kwargs=cfg.env_kwargs, seed=cfg.seed)
+    rollouts = drex_rollouts(
+        NumpyActor(policy), cfg.task, episodes_per_level=cfg.drex_episodes, env_kwargs=cfg.env_kwargs, seed=cfg.seed
+    )
     reward, metrics = _fit(cfg, rollouts.trajectories, rollouts.ranks)
     metrics.update({f"drex/{k}": float(v) for k, v in bc_metrics.items()})
     for eps in sorted(set(rollouts.noise)):
@@ -62,7 +63,8 @@ def bc_policy(cfg, demos: Demonstrations):
 
     spec = task_spec(cfg.task, cfg.env_kwargs)
     torch.manual_seed(cfg.seed)
-    policy = GaussianPolicy(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm,
-                            cfg.policy_mean == "tanh")
+    policy = GaussianPolicy(
+        spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm, cfg.policy_mean == "tanh"
+    )
     act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
     return policy, fit_bc(policy, demos.observations, act, steps=cfg.bc_steps, seed=cfg.seed)

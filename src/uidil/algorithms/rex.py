@@ -74,8 +74,15 @@ class RewardNet(nn.Module):
     to normalise the reward handed to RL.
     """
 
-    def __init__(self, mean: np.ndarray, std: np.ndarray, *, use_actions: bool = False,
-                 obs_dim: int | None = None, hidden: tuple[int, ...] = (100, 100)) -> None:
+    def __init__(
+        self,
+        mean: np.ndarray,
+        std: np.ndarray,
+        *,
+        use_actions: bool = False,
+        obs_dim: int | None = None,
+        hidden: tuple[int, ...] = (100, 100),
+    ) -> None:
         super().__init__()
         mean = np.asarray(mean, dtype=np.float64).reshape(-1)
         std = np.asarray(std, dtype=np.float64).reshape(-1)
@@ -92,8 +99,14 @@ class RewardNet(nn.Module):
         self.register_buffer("reward_std", torch.ones(()))
 
     @classmethod
-    def for_trajectories(cls, trajectories: Sequence[np.ndarray], *, use_actions: bool = False,
-                         obs_dim: int | None = None, hidden: tuple[int, ...] = (100, 100)) -> RewardNet:
+    def for_trajectories(
+        cls,
+        trajectories: Sequence[np.ndarray],
+        *,
+        use_actions: bool = False,
+        obs_dim: int | None = None,
+        hidden: tuple[int, ...] = (100, 100),
+    ) -> RewardNet:
         """A network whose input statistics are those of all rows of ``trajectories`` (``[T_k, in_dim]``)."""
         rows = np.concatenate([np.asarray(t, dtype=np.float64) for t in trajectories], axis=0)
         return cls(rows.mean(0), rows.std(0), use_actions=use_actions, obs_dim=obs_dim, hidden=hidden)
@@ -127,9 +140,17 @@ def bradley_terry_loss(returns_i: torch.Tensor, returns_j: torch.Tensor, prefer_
 # ----------------------------------------------------------------------------- snippet pairs
 
 
-def sample_snippet_pairs(trajectories: Sequence[np.ndarray], ranks: Sequence[float], n_pairs: int, length: int,
-                         rng: np.random.Generator, *, later_better: bool = True, short: str = "shrink",
-                         min_rank_gap: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sample_snippet_pairs(
+    trajectories: Sequence[np.ndarray],
+    ranks: Sequence[float],
+    n_pairs: int,
+    length: int,
+    rng: np.random.Generator,
+    *,
+    later_better: bool = True,
+    short: str = "shrink",
+    min_rank_gap: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Random pairs of equal-length snippets from trajectories of different rank.
 
     - ``trajectories``: arrays ``[T_k, d]`` (observations, or observation-action rows); ``ranks``:
@@ -169,8 +190,9 @@ def sample_snippet_pairs(trajectories: Sequence[np.ndarray], ranks: Sequence[flo
         keep = np.flatnonzero(lens >= length)
     elif lens.min() < length:
         L = int(lens.min())
-        warnings.warn(f"a trajectory has only {L} rows, so snippets are {L} steps long instead of {length}",
-                      stacklevel=2)
+        warnings.warn(
+            f"a trajectory has only {L} rows, so snippets are {L} steps long instead of {length}", stacklevel=2
+        )
     # valid ordered pairs among the kept trajectories
     r = rank[keep]
     valid = np.abs(r[:, None] - r[None, :]) > min_rank_gap
@@ -198,8 +220,8 @@ def sample_snippet_pairs(trajectories: Sequence[np.ndarray], ranks: Sequence[flo
     obs_i = np.empty((n_pairs, L, d), np.float32)
     obs_j = np.empty((n_pairs, L, d), np.float32)
     for k in range(n_pairs):
-        obs_i[k] = trajs[i[k]][start_i[k]:start_i[k] + L]
-        obs_j[k] = trajs[j[k]][start_j[k]:start_j[k] + L]
+        obs_i[k] = trajs[i[k]][start_i[k] : start_i[k] + L]
+        obs_j[k] = trajs[j[k]][start_j[k] : start_j[k] + L]
     return obs_i, obs_j, prefer_j.astype(np.float32)
 
 
@@ -215,7 +237,7 @@ def _snippet_returns(net: RewardNet, x: torch.Tensor) -> torch.Tensor:
 def _pair_returns(net: RewardNet, xi: torch.Tensor, xj: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Predicted returns of both snippets of each pair, with one forward pass: ``[B]``, ``[B]``."""
     r = _snippet_returns(net, torch.cat([xi, xj]))
-    return r[: xi.shape[0]], r[xi.shape[0]:]
+    return r[: xi.shape[0]], r[xi.shape[0] :]
 
 
 def _weight_l2(net: RewardNet) -> torch.Tensor:
@@ -223,20 +245,31 @@ def _weight_l2(net: RewardNet) -> torch.Tensor:
 
 
 @torch.no_grad()
-def _evaluate(net: RewardNet, xi: torch.Tensor, xj: torch.Tensor, y: torch.Tensor, chunk: int = 1024
-              ) -> tuple[float, float]:
+def _evaluate(
+    net: RewardNet, xi: torch.Tensor, xj: torch.Tensor, y: torch.Tensor, chunk: int = 1024
+) -> tuple[float, float]:
     losses, correct = [], 0.0
     for a in range(0, xi.shape[0], chunk):
-        ri, rj = _pair_returns(net, xi[a:a + chunk], xj[a:a + chunk])
-        yy = y[a:a + chunk]
+        ri, rj = _pair_returns(net, xi[a : a + chunk], xj[a : a + chunk])
+        yy = y[a : a + chunk]
         losses.append(float(bradley_terry_loss(ri, rj, yy)) * yy.shape[0])
         correct += float(((rj > ri) == (yy > 0.5)).sum())
     return sum(losses) / xi.shape[0], correct / xi.shape[0]
 
 
-def train_reward(net: RewardNet, obs_i: np.ndarray, obs_j: np.ndarray, prefer_j: np.ndarray, *,
-                 iterations: int = 5000, batch_size: int = 64, lr: float = 1e-4, seed: int = 0,
-                 l2_reg: float = 0.0, log_every: int = 500) -> dict[str, Any]:
+def train_reward(
+    net: RewardNet,
+    obs_i: np.ndarray,
+    obs_j: np.ndarray,
+    prefer_j: np.ndarray,
+    *,
+    iterations: int = 5000,
+    batch_size: int = 64,
+    lr: float = 1e-4,
+    seed: int = 0,
+    l2_reg: float = 0.0,
+    log_every: int = 500,
+) -> dict[str, Any]:
     """Fit ``net`` to snippet preferences with the Bradley-Terry loss and Adam.
 
     Each iteration draws ``batch_size`` pairs uniformly with replacement (generator seeded with
@@ -254,8 +287,10 @@ def train_reward(net: RewardNet, obs_i: np.ndarray, obs_j: np.ndarray, prefer_j:
     xj = torch.as_tensor(np.asarray(obs_j), dtype=torch.float32)
     y = torch.as_tensor(np.asarray(prefer_j), dtype=torch.float32)
     if xi.ndim != 3 or xi.shape != xj.shape or y.shape != (xi.shape[0],):
-        raise UidError(f"expected obs_i, obs_j [n, L, d] and prefer_j [n], got {tuple(xi.shape)}, "
-                       f"{tuple(xj.shape)}, {tuple(y.shape)}")
+        raise UidError(
+            f"expected obs_i, obs_j [n, L, d] and prefer_j [n], got {tuple(xi.shape)}, "
+            f"{tuple(xj.shape)}, {tuple(y.shape)}"
+        )
     if xi.shape[2] != net.in_dim:
         raise UidError(f"snippet rows have size {xi.shape[2]} but the reward network expects {net.in_dim}")
     n = xi.shape[0]
@@ -278,12 +313,21 @@ def train_reward(net: RewardNet, obs_i: np.ndarray, obs_j: np.ndarray, prefer_j:
     final_loss, final_acc = _evaluate(net, xi, xj, y)
     with torch.no_grad():
         rows = torch.cat([xi, xj]).reshape(-1, xi.shape[2])
-        r = torch.cat([net(rows[a:a + 65536]) for a in range(0, rows.shape[0], 65536)])
+        r = torch.cat([net(rows[a : a + 65536]) for a in range(0, rows.shape[0], 65536)])
         net.reward_mean.fill_(float(r.mean()))
         net.reward_std.fill_(max(float(r.std()), 1e-8))
-    return {"loss": final_loss, "accuracy": final_acc, "initial_loss": init_loss, "initial_accuracy": init_acc,
-            "history": history, "pairs": int(n), "snippet_length": int(xi.shape[1]), "iterations": int(iterations),
-            "reward_mean": float(net.reward_mean), "reward_std": float(net.reward_std)}
+    return {
+        "loss": final_loss,
+        "accuracy": final_acc,
+        "initial_loss": init_loss,
+        "initial_accuracy": init_acc,
+        "history": history,
+        "pairs": int(n),
+        "snippet_length": int(xi.shape[1]),
+        "iterations": int(iterations),
+        "reward_mean": float(net.reward_mean),
+        "reward_std": float(net.reward_std),
+    }
 
 
 @torch.no_grad()
@@ -301,8 +345,9 @@ def _features(obs: np.ndarray, act: np.ndarray, use_actions: bool) -> np.ndarray
     return np.ascontiguousarray(x, dtype=np.float32)
 
 
-def trex_trajectories(demos_labelled: Demonstrations, *, by: str = "source", use_actions: bool = False
-                      ) -> tuple[list[np.ndarray], list[float]]:
+def trex_trajectories(
+    demos_labelled: Demonstrations, *, by: str = "source", use_actions: bool = False
+) -> tuple[list[np.ndarray], list[float]]:
     """T-REX's ranked trajectories: every demonstration episode, ranked by demonstrator quality.
 
     ``by="source"`` (default, the UID appendix's "rankings from demonstrator quality"): an
@@ -319,8 +364,10 @@ def trex_trajectories(demos_labelled: Demonstrations, *, by: str = "source", use
     if by not in ("source", "episode"):
         raise UidError(f"by must be 'source' or 'episode', got {by!r}")
     if demos_labelled.rewards is None:
-        raise UidError("T-REX ranks demonstrations by their return, but these demonstrations carry no rewards "
-                       "(pass the labelled set, not without_labels())")
+        raise UidError(
+            "T-REX ranks demonstrations by their return, but these demonstrations carry no rewards "
+            "(pass the labelled set, not without_labels())"
+        )
     bounds = demos_labelled.episode_bounds()
     returns = demos_labelled.episode_returns()
     sources = demos_labelled.episode_sources()
@@ -328,8 +375,10 @@ def trex_trajectories(demos_labelled: Demonstrations, *, by: str = "source", use
         means = {int(s): float(returns[sources == s].mean()) for s in np.unique(sources)}
         ranks = [means[int(s)] for s in sources]
         if len(means) < 2:
-            raise UidError(f"T-REX ranking by demonstrator needs at least two demonstrators, these demonstrations "
-                           f"have one ({demos_labelled.source_names[int(sources[0])]!r}); use by='episode'")
+            raise UidError(
+                f"T-REX ranking by demonstrator needs at least two demonstrators, these demonstrations "
+                f"have one ({demos_labelled.source_names[int(sources[0])]!r}); use by='episode'"
+            )
     else:
         ranks = [float(r) for r in returns]
     feats = _features(demos_labelled.observations, demos_labelled.actions, use_actions)
@@ -354,9 +403,16 @@ class DrexRollouts:
     lengths: list[int]
 
 
-def drex_rollouts(policy_actor, task: str, noise_levels: Sequence[float] = (0.0, 0.25, 0.5, 0.75, 1.0),
-                  episodes_per_level: int = 5, env_kwargs: dict[str, Any] | None = None, seed: int = 0, *,
-                  use_actions: bool = False) -> DrexRollouts:
+def drex_rollouts(
+    policy_actor,
+    task: str,
+    noise_levels: Sequence[float] = (0.0, 0.25, 0.5, 0.75, 1.0),
+    episodes_per_level: int = 5,
+    env_kwargs: dict[str, Any] | None = None,
+    seed: int = 0,
+    *,
+    use_actions: bool = False,
+) -> DrexRollouts:
     """Roll out ``policy_actor`` with epsilon-greedy noise, ``episodes_per_level`` episodes per level.
 
     At every step, with probability epsilon the action is uniform in the task's action bounds, else
@@ -410,9 +466,16 @@ def drex_rollouts(policy_actor, task: str, noise_levels: Sequence[float] = (0.0,
     return out
 
 
-def drex_trajectories(policy_actor, task: str, noise_levels: Sequence[float] = (0.0, 0.25, 0.5, 0.75, 1.0),
-                      episodes_per_level: int = 5, env_kwargs: dict[str, Any] | None = None, seed: int = 0, *,
-                      use_actions: bool = False) -> tuple[list[np.ndarray], list[float]]:
+def drex_trajectories(
+    policy_actor,
+    task: str,
+    noise_levels: Sequence[float] = (0.0, 0.25, 0.5, 0.75, 1.0),
+    episodes_per_level: int = 5,
+    env_kwargs: dict[str, Any] | None = None,
+    seed: int = 0,
+    *,
+    use_actions: bool = False,
+) -> tuple[list[np.ndarray], list[float]]:
     """D-REX's automatically ranked trajectories: (rows ``[T_k, d]``, rank = -epsilon); no labels read.
 
     See :func:`drex_rollouts` (which also reports the true returns, for diagnostics). Defaults:
@@ -467,16 +530,27 @@ class LearnedReward:
         """Everything needed to rebuild this reward: the network's shape and weights, the normalisation."""
         net = self.net
         hidden = tuple(int(m.out_features) for m in net.net if isinstance(m, nn.Linear))[:-1]
-        return {"in_dim": net.in_dim, "use_actions": net.use_actions, "obs_dim": net.obs_dim, "hidden": hidden,
-                "weights": {k: v.clone() for k, v in net.state_dict().items()},
-                "normalise": self.normalise, "clip": self.clip}
+        return {
+            "in_dim": net.in_dim,
+            "use_actions": net.use_actions,
+            "obs_dim": net.obs_dim,
+            "hidden": hidden,
+            "weights": {k: v.clone() for k, v in net.state_dict().items()},
+            "normalise": self.normalise,
+            "clip": self.clip,
+        }
 
     @classmethod
     def from_state_dict(cls, s: dict[str, Any]) -> LearnedReward:
         """The reward :meth:`state_dict` describes (the same outputs, to the bit)."""
         n = int(s["in_dim"])
-        net = RewardNet(np.zeros(n), np.ones(n), use_actions=bool(s["use_actions"]),
-                        obs_dim=int(s["obs_dim"]) if s["use_actions"] else None, hidden=tuple(s["hidden"]))
+        net = RewardNet(
+            np.zeros(n),
+            np.ones(n),
+            use_actions=bool(s["use_actions"]),
+            obs_dim=int(s["obs_dim"]) if s["use_actions"] else None,
+            hidden=tuple(s["hidden"]),
+        )
         net.load_state_dict(s["weights"])
         return cls(net, normalise=str(s["normalise"]), clip=float(s["clip"]))
 

@@ -38,8 +38,9 @@ DISC_ACTIONS = ("clip", "raw")
 POLICY_MEANS = ("linear", "tanh")
 
 
-def validate(cfg: TrainConfig, demos: bool = True
-             ) -> tuple[Demonstrations | None, Demonstrations | None, Demonstrations | None]:
+def validate(
+    cfg: TrainConfig, demos: bool = True
+) -> tuple[Demonstrations | None, Demonstrations | None, Demonstrations | None]:
     """Every check that can fail on bad input, before anything is built or written.
 
     Returns (training set with its hidden labels, for analyses; the same, unlabeled, for learners;
@@ -64,8 +65,10 @@ def validate(cfg: TrainConfig, demos: bool = True
     if cfg.init_policy not in INIT_POLICIES:
         raise unknown_name("policy initialisation", cfg.init_policy, INIT_POLICIES)
     if cfg.init_policy == "bc" and method.family in ("rl", "offline"):
-        raise UidError(f"--init-policy bc clones the demonstrations into an online imitation learner's policy; "
-                       f"{cfg.method} has " + ("no demonstrations" if method.family == "rl" else "no online policy"))
+        raise UidError(
+            f"--init-policy bc clones the demonstrations into an online imitation learner's policy; "
+            f"{cfg.method} has " + ("no demonstrations" if method.family == "rl" else "no online policy")
+        )
     if cfg.alpha_estimate not in ALPHA_ESTIMATES:
         raise unknown_name("alpha estimate", cfg.alpha_estimate, ALPHA_ESTIMATES)
     if cfg.eval_schedule not in EVAL_SCHEDULES:
@@ -73,11 +76,14 @@ def validate(cfg: TrainConfig, demos: bool = True
     # only the tail schedule spaces evaluations by eval_sparse_every (a run that evaluates once at the
     # end, eval_every > steps, stays valid under the paper schedule)
     if cfg.eval_schedule == "tail" and cfg.eval_sparse_every < cfg.eval_every:
-        raise UidError(f"eval-sparse-every ({cfg.eval_sparse_every}) must be >= eval-every ({cfg.eval_every}): "
-                       "the tail schedule evaluates sparsely before its final window")
+        raise UidError(
+            f"eval-sparse-every ({cfg.eval_sparse_every}) must be >= eval-every ({cfg.eval_every}): "
+            "the tail schedule evaluates sparsely before its final window"
+        )
     if method.family == "adversarial" and cfg.disc_updates == 0:
-        raise UidError(f"disc-updates 0 would leave {cfg.method}'s discriminator untrained; give at least 1 "
-                       f"(the paper: 5)")
+        raise UidError(
+            f"disc-updates 0 would leave {cfg.method}'s discriminator untrained; give at least 1 (the paper: 5)"
+        )
     build_objective(cfg)  # unknown divergence, UID-WAIL form or a negative penalty fail here
     build_reward(cfg)  # an unknown --gail-reward fails here
     warn_unbounded(cfg)
@@ -95,8 +101,10 @@ def validate(cfg: TrainConfig, demos: bool = True
     whole = load(cfg.demos)
     check_fits(spec, whole.obs_dim, whole.act_dim, what=f"demonstration set {cfg.demos}")
     if whole.task and whole.task != cfg.task:
-        raise UidError(f"demonstration set {cfg.demos} was recorded on {whole.task}, but this run's task is "
-                       f"{cfg.task}: pass --task {whole.task}, or leave --task out to use the file's task")
+        raise UidError(
+            f"demonstration set {cfg.demos} was recorded on {whole.task}, but this run's task is "
+            f"{cfg.task}: pass --task {whole.task}, or leave --task out to use the file's task"
+        )
     train = build_training_set(whole, cfg.mixing, cfg.per_source)
     return train, train.without_labels(), whole
 
@@ -106,19 +114,22 @@ def warn_unbounded(cfg: TrainConfig) -> bool:
     linear in the agent's logits: results/ablation-discriminator, HalfCheetah-v5 D2 595 +- 247 against
     3626 +- 517 with a penalty of 10). Returns whether it warned."""
     from uidil.algorithms.methods import correction_of, grad_penalty_weight
+
     read = fields_read(cfg.method, cfg.learner)
     if "correction" not in read or correction_of(cfg) != "none" or grad_penalty_weight(cfg) > 0:
         return False
     if not (cfg.method == "uid-gail" or (cfg.method == "uid-f" and cfg.divergence == "js")):
         return False  # measured for the Jensen-Shannon form only
-    print(f"warning: {cfg.method} with --correction none and no gradient penalty is unbounded in the agent's "
-          f"logits and diverged in results/ablation-discriminator; add --grad-penalty 10 (the default) or use "
-          f"--correction nnpu", file=sys.stderr)
+    print(
+        f"warning: {cfg.method} with --correction none and no gradient penalty is unbounded in the agent's "
+        f"logits and diverged in results/ablation-discriminator; add --grad-penalty 10 (the default) or use "
+        f"--correction nnpu",
+        file=sys.stderr,
+    )
     return True
 
 
-def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, progress: bool = True
-              ) -> dict[str, Any]:
+def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, progress: bool = True) -> dict[str, Any]:
     """Train one run into ``cfg.out`` and return its summary (also written to ``summary.json``).
 
     ``overwrite`` replaces a run already there; ``resume`` continues it from
@@ -150,8 +161,7 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
         run.release()
 
 
-def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: bool, progress: bool
-           ) -> dict[str, Any]:
+def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: bool, progress: bool) -> dict[str, Any]:
     labelled, demos, whole = validate(cfg)
     torch.set_num_threads(1)
     if method.family == "offline":
@@ -173,11 +183,15 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
         if state is not None:
             trainer.load_state_dict(state)
             if trainer.step >= cfg.steps and run.summary_path.exists():
-                raise UidError(f"{run.path} already finished ({trainer.step:,} steps); pass a larger --steps with "
-                               f"--resume to train it longer")
+                raise UidError(
+                    f"{run.path} already finished ({trainer.step:,} steps); pass a larger --steps with "
+                    f"--resume to train it longer"
+                )
             if cfg.steps < trainer.step:
-                raise UidError(f"--steps {cfg.steps:,} is below {run.path}'s progress ({trainer.step:,} steps "
-                               f"trained): give at least {trainer.step:,}, or leave --steps out to finish the run")
+                raise UidError(
+                    f"--steps {cfg.steps:,} is below {run.path}'s progress ({trainer.step:,} steps "
+                    f"trained): give at least {trainer.step:,}, or leave --steps out to finish the run"
+                )
             run.truncate_metrics(trainer.step)
             if run.read_config().get("steps") != cfg.steps:  # --resume --steps N: the folder says N
                 atomic_write_text(run.config_path, cfg.to_json() + "\n")
@@ -191,8 +205,9 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
     return summary
 
 
-def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstrations | None,
-                 whole: Demonstrations | None = None) -> dict[str, Any]:
+def make_summary(
+    cfg: TrainConfig, body: dict[str, Any], labelled: Demonstrations | None, whole: Demonstrations | None = None
+) -> dict[str, Any]:
     """``summary.json`` from the trainer's fields (``body``: steps, eval_returns, timings, ...).
 
     - ``final_return``: mean of the last ``final_window`` evaluations (offline methods: the final
@@ -209,23 +224,31 @@ def make_summary(cfg: TrainConfig, body: dict[str, Any], labelled: Demonstration
     online = get_method(cfg.method).family != "offline"
     # offline methods: the final policy's return (its last evaluation, of final_window x eval_episodes
     # episodes) is the number; the evaluations before it are of policies still training
-    final = returns[-cfg.final_window:] if online else returns[-1:]
-    last = returns[-cfg.eval_window:] if online else returns[-1:]
+    final = returns[-cfg.final_window :] if online else returns[-1:]
+    last = returns[-cfg.eval_window :] if online else returns[-1:]
     summary: dict[str, Any] = {
-        "method": cfg.method, "task": cfg.task, "seed": cfg.seed, "steps": body.pop("steps"),
-        "final_return": float(np.mean(final)) if final else None, "final_window": len(final),
+        "method": cfg.method,
+        "task": cfg.task,
+        "seed": cfg.seed,
+        "steps": body.pop("steps"),
+        "final_return": float(np.mean(final)) if final else None,
+        "final_window": len(final),
         "final_measure": "mean of the last final_window evaluations" if online else "the final policy's evaluation",
-        "return_last100": float(np.mean(last)) if last else None, "evaluations": len(returns),
+        "return_last100": float(np.mean(last)) if last else None,
+        "evaluations": len(returns),
         "eval_schedule": cfg.eval_schedule if online else None,
         "last_return": returns[-1] if returns else None,
         **body,
         "learner": cfg.learner if online else None,
         "demos": str(Path(cfg.demos)) if cfg.demos else None,
         "demos_name": (cfg.demos_name or Path(cfg.demos).stem) if cfg.demos else None,
-        "mixing": cfg.mixing, "env_kwargs": cfg.env_kwargs,
+        "mixing": cfg.mixing,
+        "env_kwargs": cfg.env_kwargs,
         "settings": settings_read(cfg),
         "demo_sources": demo_sources(labelled, whole) if labelled is not None else None,
-        "versions": _versions(), "host_cpus": os.cpu_count(), **record_stamp(),
+        "versions": _versions(),
+        "host_cpus": os.cpu_count(),
+        **record_stamp(),
     }
     return summary
 
@@ -262,8 +285,14 @@ def file_demo_sources(path: str, mixing: str, per_source: int | None) -> tuple[d
 def training_set_key(sources: list[dict[str, Any]]) -> list[tuple]:
     """What identifies a training set in a ``demo_sources`` list: each source's name, transitions and
     training-set return (to 3 decimals); not ``file_mean_return``, which only some summaries record."""
-    return [(d.get("name"), d.get("transitions"),
-             None if d.get("mean_return") is None else round(float(d["mean_return"]), 3)) for d in sources]
+    return [
+        (
+            d.get("name"),
+            d.get("transitions"),
+            None if d.get("mean_return") is None else round(float(d["mean_return"]), 3),
+        )
+        for d in sources
+    ]
 
 
 def same_training_set(a: list[dict[str, Any]], b: list[dict[str, Any]]) -> bool:
@@ -279,5 +308,10 @@ def _versions() -> dict[str, str]:
     import gymnasium
     import mujoco
 
-    return {"python": platform.python_version(), "torch": torch.__version__, "gymnasium": gymnasium.__version__,
-            "mujoco": mujoco.__version__, "numpy": np.__version__}
+    return {
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+    }

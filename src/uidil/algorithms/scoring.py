@@ -89,8 +89,9 @@ def _fit(obs: np.ndarray, act: np.ndarray, hidden: tuple[int, ...], steps: int, 
     return policy
 
 
-def _ensemble(obs: np.ndarray, act: np.ndarray, members: int, hidden: tuple[int, ...], steps: int,
-              seed: int) -> list[GaussianPolicy]:
+def _ensemble(
+    obs: np.ndarray, act: np.ndarray, members: int, hidden: tuple[int, ...], steps: int, seed: int
+) -> list[GaussianPolicy]:
     """``members`` BC policies, each fitted to a bootstrap resample of all pairs."""
     if members < 1:
         raise UidError(f"a scoring ensemble needs at least one member, got {members}")
@@ -98,7 +99,9 @@ def _ensemble(obs: np.ndarray, act: np.ndarray, members: int, hidden: tuple[int,
     out = []
     for k in range(members):
         rows = rng.integers(0, len(obs), len(obs))
-        out.append(_fit(obs[rows], act[rows], hidden, steps, int(np.random.SeedSequence([seed, k]).generate_state(1)[0])))
+        out.append(
+            _fit(obs[rows], act[rows], hidden, steps, int(np.random.SeedSequence([seed, k]).generate_state(1)[0]))
+        )
     return out
 
 
@@ -112,8 +115,16 @@ def _mean_action(policy: GaussianPolicy, obs: np.ndarray) -> np.ndarray:
     return policy(torch.from_numpy(obs))[0].double().numpy()
 
 
-def bc_likelihood(demos: Demonstrations, low: Any = -1.0, high: Any = 1.0, *, members: int = 5,
-                  hidden: tuple[int, ...] = (100, 100), steps: int = 3000, seed: int = 0) -> Scores:
+def bc_likelihood(
+    demos: Demonstrations,
+    low: Any = -1.0,
+    high: Any = 1.0,
+    *,
+    members: int = 5,
+    hidden: tuple[int, ...] = (100, 100),
+    steps: int = 3000,
+    seed: int = 0,
+) -> Scores:
     """``bc-likelihood``: (1/K) sum_k log pi_k(a|s) under K bootstrap BC clones of the whole set."""
     obs, act = _arrays(demos, low, high)
     pols = _ensemble(obs, act, members, hidden, steps, seed)
@@ -122,8 +133,16 @@ def bc_likelihood(demos: Demonstrations, low: Any = -1.0, high: Any = 1.0, *, me
     return Scores(t, episode_means(t, demos), "bc-likelihood")
 
 
-def bc_disagreement(demos: Demonstrations, low: Any = -1.0, high: Any = 1.0, *, members: int = 5,
-                    hidden: tuple[int, ...] = (100, 100), steps: int = 3000, seed: int = 0) -> Scores:
+def bc_disagreement(
+    demos: Demonstrations,
+    low: Any = -1.0,
+    high: Any = 1.0,
+    *,
+    members: int = 5,
+    hidden: tuple[int, ...] = (100, 100),
+    steps: int = 3000,
+    seed: int = 0,
+) -> Scores:
     """``bc-disagreement``: -(1/K) sum_k ||mu_k(s) - mean_j mu_j(s)||^2 over K bootstrap BC clones."""
     obs, act = _arrays(demos, low, high)
     pols = _ensemble(obs, act, members, hidden, steps, seed)
@@ -148,8 +167,16 @@ def episode_folds(demos: Demonstrations, folds: int) -> np.ndarray:
     return out
 
 
-def loo_consistency(demos: Demonstrations, low: Any = -1.0, high: Any = 1.0, *, folds: int = 5,
-                    hidden: tuple[int, ...] = (100, 100), steps: int = 3000, seed: int = 0) -> Scores:
+def loo_consistency(
+    demos: Demonstrations,
+    low: Any = -1.0,
+    high: Any = 1.0,
+    *,
+    folds: int = 5,
+    hidden: tuple[int, ...] = (100, 100),
+    steps: int = 3000,
+    seed: int = 0,
+) -> Scores:
     """``loo-consistency``: log pi_{-f}(a|s) of each row of fold f under a clone fitted to the other folds."""
     obs, act = _arrays(demos, low, high)
     fold = episode_folds(demos, folds)
@@ -175,8 +202,10 @@ def discriminator_logits(demos: Demonstrations, run_dir: str | Path) -> Scores:
         raise UidError(f"no checkpoint in {run.path} (checkpoints/latest.pt): train an adversarial run there first")
     state = torch.load(run.checkpoint_path, weights_only=False, map_location="cpu")
     if not isinstance(state, dict) or "disc" not in state:
-        raise UidError(f"the run in {run.path} has no discriminator (method {run.read_config().get('method')!r}); "
-                       f"score with an adversarial run (uid-gail, gail, ...)")
+        raise UidError(
+            f"the run in {run.path} has no discriminator (method {run.read_config().get('method')!r}); "
+            f"score with an adversarial run (uid-gail, gail, ...)"
+        )
     from uidil.algorithms.adversarial import obs_columns
 
     cfg = TrainConfig.from_dict(run.read_config())
@@ -184,8 +213,10 @@ def discriminator_logits(demos: Demonstrations, run_dir: str | Path) -> Scores:
     obs = demos.observations if cols is None else demos.observations[:, cols]
     x_dim = int(state["disc"]["norm.mean"].shape[0])
     if x_dim != obs.shape[1] + demos.act_dim:
-        raise UidError(f"the discriminator in {run.path} reads {x_dim} numbers per pair, this set has "
-                       f"{obs.shape[1]} + {demos.act_dim}: score a set of the run's task")
+        raise UidError(
+            f"the discriminator in {run.path} reads {x_dim} numbers per pair, this set has "
+            f"{obs.shape[1]} + {demos.act_dim}: score a set of the run's task"
+        )
     disc = Discriminator(obs.shape[1], demos.act_dim, cfg.hidden, norm=FixedNorm(np.zeros(x_dim), np.ones(x_dim)))
     disc.load_state_dict(state["disc"])
     act = demos.actions
@@ -198,12 +229,24 @@ def discriminator_logits(demos: Demonstrations, run_dir: str | Path) -> Scores:
 
 
 ScorerFn = Callable[..., Scores]
-_BC_SCORERS: dict[str, ScorerFn] = {"bc-likelihood": bc_likelihood, "bc-disagreement": bc_disagreement,
-                                    "loo-consistency": loo_consistency}
+_BC_SCORERS: dict[str, ScorerFn] = {
+    "bc-likelihood": bc_likelihood,
+    "bc-disagreement": bc_disagreement,
+    "loo-consistency": loo_consistency,
+}
 
 
-def score(demos: Demonstrations, scorer: str, low: Any = -1.0, high: Any = 1.0, *, run: str | Path | None = None,
-          hidden: tuple[int, ...] = (100, 100), steps: int = 3000, seed: int = 0) -> Scores:
+def score(
+    demos: Demonstrations,
+    scorer: str,
+    low: Any = -1.0,
+    high: Any = 1.0,
+    *,
+    run: str | Path | None = None,
+    hidden: tuple[int, ...] = (100, 100),
+    steps: int = 3000,
+    seed: int = 0,
+) -> Scores:
     """Score ``demos`` (only observations, actions and episode ends are read) by ``scorer``."""
     demos = demos.without_labels()
     if scorer == "discriminator":
@@ -224,8 +267,10 @@ def scores_for(cfg: Any, demos: Demonstrations, low: Any, high: Any) -> Scores:
     """The scores a score-using method's run computes: ``cfg.scorer`` with ``cfg.score_steps`` steps per
     clone, ``cfg.hidden`` networks and ``cfg.seed``, on the unlabeled set ``demos``."""
     if cfg.scorer == "discriminator":
-        raise UidError("the score-using methods take bc-likelihood, bc-disagreement or loo-consistency; the "
-                       "discriminator scorer reads a run ('uid demos score --by discriminator --run RUN')")
+        raise UidError(
+            "the score-using methods take bc-likelihood, bc-disagreement or loo-consistency; the "
+            "discriminator scorer reads a run ('uid demos score --by discriminator --run RUN')"
+        )
     return score(demos, cfg.scorer, low, high, hidden=tuple(cfg.hidden), steps=cfg.score_steps, seed=cfg.seed)
 
 

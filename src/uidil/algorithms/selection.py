@@ -44,13 +44,15 @@ def nearest_distances(states: np.ndarray, reference: np.ndarray, scale: np.ndarr
     s = np.asarray(states, np.float64)
     r = np.asarray(reference, np.float64)
     if s.ndim != 2 or r.ndim != 2 or s.shape[1] != r.shape[1] or r.shape[0] == 0 or scale.shape != (r.shape[1],):
-        raise UidError(f"states [M, O] and a non-empty reference [R, O] with scale [O] are needed, got "
-                       f"{s.shape}, {r.shape}, {np.shape(scale)}")
+        raise UidError(
+            f"states [M, O] and a non-empty reference [R, O] with scale [O] are needed, got "
+            f"{s.shape}, {r.shape}, {np.shape(scale)}"
+        )
     ref = torch.from_numpy(r / scale)
     out = np.empty(s.shape[0], np.float64)
     for lo in range(0, s.shape[0], _CHUNK):
-        q = torch.from_numpy(s[lo:lo + _CHUNK] / scale)
-        out[lo:lo + _CHUNK] = torch.cdist(q, ref).min(1).values.numpy()
+        q = torch.from_numpy(s[lo : lo + _CHUNK] / scale)
+        out[lo : lo + _CHUNK] = torch.cdist(q, ref).min(1).values.numpy()
     return out
 
 

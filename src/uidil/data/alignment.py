@@ -33,19 +33,28 @@ def _layout(env: Any, obs: np.ndarray) -> tuple[int, int, int]:
     data = getattr(env, "data", None)
     model = getattr(env, "model", None)
     if data is None or model is None or not hasattr(env, "set_state"):
-        raise UidError("the replay check needs a MuJoCo task whose state can be set (HalfCheetah, Walker2d, "
-                       "Hopper, Ant); this task has no MuJoCo state")
+        raise UidError(
+            "the replay check needs a MuJoCo task whose state can be set (HalfCheetah, Walker2d, "
+            "Hopper, Ant); this task has no MuJoCo state"
+        )
     nq, nv = int(model.nq), int(model.nv)
     for skip in (0, 1, 2):
         k = nq - skip
-        if obs.size >= k + nv and np.allclose(obs[:k], data.qpos[skip:]) and np.allclose(obs[k:k + nv], data.qvel):
+        if obs.size >= k + nv and np.allclose(obs[:k], data.qpos[skip:]) and np.allclose(obs[k : k + nv], data.qvel):
             return skip, nq, nv
-    raise UidError("the replay check needs an observation that starts with the joint positions and velocities "
-                   "(as gymnasium's HalfCheetah, Walker2d, Hopper and Ant have); this task's does not")
+    raise UidError(
+        "the replay check needs an observation that starts with the joint positions and velocities "
+        "(as gymnasium's HalfCheetah, Walker2d, Hopper and Ant have); this task's does not"
+    )
 
 
-def replay_check(demos: Demonstrations, task: str | None = None, lags: tuple[int, ...] = DEFAULT_LAGS,
-                 rows_per_source: int = 300, env_kwargs: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+def replay_check(
+    demos: Demonstrations,
+    task: str | None = None,
+    lags: tuple[int, ...] = DEFAULT_LAGS,
+    rows_per_source: int = 300,
+    env_kwargs: dict[str, Any] | None = None,
+) -> list[dict[str, Any]]:
     """Replay up to ``rows_per_source`` transitions of each source from their stored observations.
 
     For each lag k, row t is stepped with the action of row t + k (inside the same episode) and the
@@ -69,8 +78,10 @@ def replay_check(demos: Demonstrations, task: str | None = None, lags: tuple[int
         # both sizes, before anything is stepped: an action of another size fails inside the simulator
         obs_dim, act_dim = np.asarray(obs0).size, int(np.prod(env.action_space.shape))
         if (demos.obs_dim, demos.act_dim) != (obs_dim, act_dim):
-            raise UidError(f"the demonstrations do not fit task {task}: they have observation size {demos.obs_dim} "
-                           f"and action size {demos.act_dim}, the task has {obs_dim} and {act_dim}")
+            raise UidError(
+                f"the demonstrations do not fit task {task}: they have observation size {demos.obs_dim} "
+                f"and action size {demos.act_dim}, the task has {obs_dim} and {act_dim}"
+            )
         skip, nq, nv = _layout(base, np.asarray(obs0, np.float64))
         k = nq - skip
         low, high = env.action_space.low, env.action_space.high
@@ -86,14 +97,14 @@ def replay_check(demos: Demonstrations, task: str | None = None, lags: tuple[int
             ok = rows[demos.next_known[rows] & inside][:rows_per_source]
             obs = demos.observations[ok].astype(np.float64)
             qpos = np.concatenate([np.zeros((len(ok), skip)), obs[:, :k]], axis=1)
-            target = demos.next_observations[ok, k:k + nv]
+            target = demos.next_observations[ok, k : k + nv]
             errors: dict[int, float] = {}
             for lag in lags:
                 err = []
                 for i, t in enumerate(ok):
-                    base.set_state(qpos[i], obs[i, k:k + nv])
+                    base.set_state(qpos[i], obs[i, k : k + nv])
                     nxt, *_ = env.step(np.clip(demos.actions[t + lag], low, high))
-                    err.append(np.abs(np.asarray(nxt)[k:k + nv] - target[i]).mean())
+                    err.append(np.abs(np.asarray(nxt)[k : k + nv] - target[i]).mean())
                 errors[lag] = float(np.median(err)) if err else float("nan")
             best = min(errors, key=lambda g: np.inf if np.isnan(errors[g]) else errors[g])
             scale = float(np.median(np.abs(target).mean(1))) if len(ok) else float("nan")
@@ -176,13 +187,17 @@ def shift_actions(demos: Demonstrations, source: str, lag: int) -> Demonstration
     out = demos.select(rows)
     shifted = dict(demos.metadata.get("realigned", {}))
     shifted[source] = shifted.get(source, 0) + lag
-    return replace(out, actions=demos.actions[src_rows],
-                   rewards=None if demos.rewards is None else demos.rewards[src_rows],
-                   metadata={**demos.metadata, "realigned": shifted})
+    return replace(
+        out,
+        actions=demos.actions[src_rows],
+        rewards=None if demos.rewards is None else demos.rewards[src_rows],
+        metadata={**demos.metadata, "realigned": shifted},
+    )
 
 
-def realign(demos: Demonstrations, task: str | None = None, rows_per_source: int = 300,
-            env_kwargs: dict[str, Any] | None = None) -> tuple[Demonstrations, list[dict[str, Any]]]:
+def realign(
+    demos: Demonstrations, task: str | None = None, rows_per_source: int = 300, env_kwargs: dict[str, Any] | None = None
+) -> tuple[Demonstrations, list[dict[str, Any]]]:
     """Replay-check every source and shift those whose actions are one row late or early.
     Returns the (possibly) re-paired set and the check's rows (before the fix)."""
     rows = replay_check(demos, task, rows_per_source=rows_per_source, env_kwargs=env_kwargs)

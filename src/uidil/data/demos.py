@@ -25,8 +25,11 @@ LABEL_METADATA = ("sources", "quality", "collection", "mixing")
 def _floats(name: str, value: Any, ndim: int) -> np.ndarray:
     raw = np.asarray(value)
     if raw.dtype.kind not in "biuf":  # bytes, strings, objects: not numbers (a bool array is 0/1)
-        raise UidError(f"{name} must be numbers, got an array of {raw.dtype} (e.g. {raw.flat[0]!r:.40})"
-                       if raw.size else f"{name} must be numbers, got an empty array of {raw.dtype}")
+        raise UidError(
+            f"{name} must be numbers, got an array of {raw.dtype} (e.g. {raw.flat[0]!r:.40})"
+            if raw.size
+            else f"{name} must be numbers, got an empty array of {raw.dtype}"
+        )
     arr = np.ascontiguousarray(raw, dtype=np.float32)
     if arr.ndim != ndim:
         raise UidError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
@@ -122,11 +125,18 @@ class Demonstrations:
             raise UidError(f"metadata must be JSON-serialisable: {exc}") from exc
 
     @classmethod
-    def from_arrays(cls, observations: Any, actions: Any, *, task: str | None,
-                    sources: Sequence[Any] | np.ndarray | None = None,
-                    episode_ends: Sequence[int] | np.ndarray | None = None,
-                    rewards: Any = None, terminated: Sequence[bool] | np.ndarray | None = None,
-                    metadata: dict[str, Any] | None = None) -> Demonstrations:
+    def from_arrays(
+        cls,
+        observations: Any,
+        actions: Any,
+        *,
+        task: str | None,
+        sources: Sequence[Any] | np.ndarray | None = None,
+        episode_ends: Sequence[int] | np.ndarray | None = None,
+        rewards: Any = None,
+        terminated: Sequence[bool] | np.ndarray | None = None,
+        metadata: dict[str, Any] | None = None,
+    ) -> Demonstrations:
         """A set from plain arrays, rows in episode order.
 
         - ``observations`` [N, obs_dim], ``actions`` [N, act_dim];
@@ -147,8 +157,10 @@ class Demonstrations:
         if ends.ndim != 1 or ends.size == 0 or not np.issubdtype(ends.dtype, np.integer):
             raise UidError(f"episode_ends must be a non-empty list of row indices, got {ends!r}")
         if np.any(np.diff(ends) <= 0) or ends[0] < 0 or ends[-1] != n - 1:
-            raise UidError(f"episode_ends must increase strictly and end with the last row ({n - 1}), got "
-                           f"{ends.tolist()[:5]}{'...' if ends.size > 5 else ''} ending at {int(ends[-1])}")
+            raise UidError(
+                f"episode_ends must increase strictly and end with the last row ({n - 1}), got "
+                f"{ends.tolist()[:5]}{'...' if ends.size > 5 else ''} ending at {int(ends[-1])}"
+            )
         end = np.zeros(n, bool)
         end[ends] = True
         term_ep = np.zeros(ends.size, bool) if terminated is None else np.asarray(terminated, dtype=bool)
@@ -170,9 +182,19 @@ class Demonstrations:
             rank[order] = np.arange(order.size)
             names = tuple(str(u) for u in uniq[order])
             src = rank[src.reshape(-1)].astype(np.int64)
-        return cls(observations=obs, actions=actions, next_observations=nxt, next_known=~end, terminated=term,
-                   truncated=end & ~term, rewards=rewards, source=src, source_names=names, task=task,
-                   metadata=dict(metadata or {}))
+        return cls(
+            observations=obs,
+            actions=actions,
+            next_observations=nxt,
+            next_known=~end,
+            terminated=term,
+            truncated=end & ~term,
+            rewards=rewards,
+            source=src,
+            source_names=names,
+            task=task,
+            metadata=dict(metadata or {}),
+        )
 
     # --- sizes and episodes -------------------------------------------------------------------
 
@@ -224,7 +246,9 @@ class Demonstrations:
         if rows.size == 0:
             raise UidError("the selection is empty; a demonstration set needs at least one transition")
         if rows.ndim != 1 or not np.issubdtype(rows.dtype, np.integer):
-            raise UidError(f"select expects a 1-D array of row indices or a boolean mask, got {rows.dtype} {rows.shape}")
+            raise UidError(
+                f"select expects a 1-D array of row indices or a boolean mask, got {rows.dtype} {rows.shape}"
+            )
         if rows.min() < -self.n or rows.max() >= self.n:
             raise UidError(f"row index out of range for {self.n} transitions")
         rows = rows % self.n

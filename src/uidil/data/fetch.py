@@ -19,27 +19,77 @@ from uidil.errors import UidError
 from uidil.runs import file_sha256
 
 #: the authors' repository at the commit that added the demonstration files
-UID_OFFICIAL_URL = "https://raw.githubusercontent.com/yunke-wang/UID/d0685ea986ea530cad0d4ba45b11b7f4366d234d/imitation_data/"
+UID_OFFICIAL_URL = (
+    "https://raw.githubusercontent.com/yunke-wang/UID/d0685ea986ea530cad0d4ba45b11b7f4366d234d/imitation_data/"
+)
 UID_OFFICIAL_PAGE = "https://github.com/yunke-wang/UID/tree/main/imitation_data"
 
 #: relative path -> (SHA-256, bytes)
 UID_OFFICIAL: dict[str, tuple[str, int]] = {
-    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t1.h5": ("532cc278e116d3702d49701415880c5289840e5eb239cad5ec4b773257c47a1e", 184208),
-    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t2.h5": ("dcbf6246f4e303f8fbe4c83f62d7bee57b5ddb3a820275c175387beb3d915215", 184208),
-    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t3.h5": ("8a5771d5877f9b8be2517739150384e0d44cde6496155e84eed9547e24634785", 184208),
-    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t4.h5": ("68b78f25a5084d52ef53dad1c0dee24d917273d35114eab790572c5ae559b7db", 184208),
-    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t1.h5": ("fe698b90b8104a8d1400c4a512711f6c1348a0372d07f842f4f19bf8c99257aa", 189312),
-    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t2.h5": ("014d299376133368b2a5663c99ff6be658cd51d2face5163c69aa490363cefc6", 184208),
-    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t3.h5": ("d99e92fedeb59b1deb4e03fb3d5155939d0826c337240660387e3558413b8c9a", 184208),
-    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t4.h5": ("324466d1a8526b5fa5d8f7229ef58a9631c8bbb988da3e41b5a8c1c083ffc7d6", 330816),
-    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.00.h5": ("c7a77f5473a2ac1cce38e93f2dc716f8f5b3c7a92a505c522b09499d1a6b9c17", 1728208),
-    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.25.h5": ("797e5967e236e7493b3db3218c6b43e20e02bff747d1ab7262a1bad0be0c3b76", 204208),
-    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.40.h5": ("29e7c06058ab94118d87d74f2cf765bd78cf06080d569f0c763fac6a36dd6c0a", 204208),
-    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.60.h5": ("369651d4a43d1c8f14beac53370d9679ae1ad9530e5b481265d0024fa34ae712", 204208),
-    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.00.h5": ("ad314f4c9647eca67cb1f6e6e643889d79b6e92cf09e58e9f003324f235f9d8a", 1728208),
-    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.25.h5": ("31e3a6369b1c1a9758e70fb9bd26712554c364f57e8959a7db23cfe0ddaa9719", 204208),
-    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.40.h5": ("cf088d221b4983516bc5fe96a3d8471039fcda757b81d9da604f6e835c6695f7", 215576),
-    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.60.h5": ("43850bfbfe1398ad36049b64a9d4fd821060d235b02ddd6b6b7a0f9094a5b6a3", 265360),
+    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t1.h5": (
+        "532cc278e116d3702d49701415880c5289840e5eb239cad5ec4b773257c47a1e",
+        184208,
+    ),
+    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t2.h5": (
+        "dcbf6246f4e303f8fbe4c83f62d7bee57b5ddb3a820275c175387beb3d915215",
+        184208,
+    ),
+    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t3.h5": (
+        "8a5771d5877f9b8be2517739150384e0d44cde6496155e84eed9547e24634785",
+        184208,
+    ),
+    "TRAJ_h5_D1/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_t4.h5": (
+        "68b78f25a5084d52ef53dad1c0dee24d917273d35114eab790572c5ae559b7db",
+        184208,
+    ),
+    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t1.h5": (
+        "fe698b90b8104a8d1400c4a512711f6c1348a0372d07f842f4f19bf8c99257aa",
+        189312,
+    ),
+    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t2.h5": (
+        "014d299376133368b2a5663c99ff6be658cd51d2face5163c69aa490363cefc6",
+        184208,
+    ),
+    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t3.h5": (
+        "d99e92fedeb59b1deb4e03fb3d5155939d0826c337240660387e3558413b8c9a",
+        184208,
+    ),
+    "TRAJ_h5_D1/Walker2d-v2/Walker2d-v2_TRAJ-N1000_t4.h5": (
+        "324466d1a8526b5fa5d8f7229ef58a9631c8bbb988da3e41b5a8c1c083ffc7d6",
+        330816,
+    ),
+    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.00.h5": (
+        "c7a77f5473a2ac1cce38e93f2dc716f8f5b3c7a92a505c522b09499d1a6b9c17",
+        1728208,
+    ),
+    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.25.h5": (
+        "797e5967e236e7493b3db3218c6b43e20e02bff747d1ab7262a1bad0be0c3b76",
+        204208,
+    ),
+    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.40.h5": (
+        "29e7c06058ab94118d87d74f2cf765bd78cf06080d569f0c763fac6a36dd6c0a",
+        204208,
+    ),
+    "TRAJ_h5_D2/HalfCheetah-v2/HalfCheetah-v2_TRAJ-N1000_normal0.60.h5": (
+        "369651d4a43d1c8f14beac53370d9679ae1ad9530e5b481265d0024fa34ae712",
+        204208,
+    ),
+    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.00.h5": (
+        "ad314f4c9647eca67cb1f6e6e643889d79b6e92cf09e58e9f003324f235f9d8a",
+        1728208,
+    ),
+    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.25.h5": (
+        "31e3a6369b1c1a9758e70fb9bd26712554c364f57e8959a7db23cfe0ddaa9719",
+        204208,
+    ),
+    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.40.h5": (
+        "cf088d221b4983516bc5fe96a3d8471039fcda757b81d9da604f6e835c6695f7",
+        215576,
+    ),
+    "TRAJ_h5_D2/Walker2d-v2/Walker2d-v2_TRAJ-N1000_normal0.60.h5": (
+        "43850bfbfe1398ad36049b64a9d4fd821060d235b02ddd6b6b7a0f9094a5b6a3",
+        265360,
+    ),
 }
 
 #: the sets ``uid demos fetch`` knows: name -> (base URL, manifest, where a person finds them)
@@ -48,8 +98,13 @@ SETS: dict[str, tuple[str, dict[str, tuple[str, int]], str]] = {
 }
 
 
-def fetch(name: str, out: str | os.PathLike, base_url: str | None = None, timeout: float = 30.0,
-          on_file: Callable[[str, str], None] | None = None) -> list[Path]:
+def fetch(
+    name: str,
+    out: str | os.PathLike,
+    base_url: str | None = None,
+    timeout: float = 30.0,
+    on_file: Callable[[str, str], None] | None = None,
+) -> list[Path]:
     """Download the set ``name`` into ``out`` (its files under their relative paths), checking each file's
     SHA-256 and size; a file already there with the right checksum is kept, one with another is refused
     (never overwritten). ``base_url`` replaces the set's URL (a mirror, or a ``file://`` folder).
@@ -68,8 +123,9 @@ def fetch(name: str, out: str | os.PathLike, base_url: str | None = None, timeou
         dest = root / rel
         if dest.exists():
             if file_sha256(dest) != digest:
-                raise UidError(f"{dest} exists but is not the published file (its SHA-256 differs); move it away "
-                               f"and fetch again")
+                raise UidError(
+                    f"{dest} exists but is not the published file (its SHA-256 differs); move it away and fetch again"
+                )
             done.append(dest)
             if on_file:
                 on_file(rel, "present")
@@ -83,12 +139,16 @@ def fetch(name: str, out: str | os.PathLike, base_url: str | None = None, timeou
                         f.write(block)
             except (urllib.error.URLError, OSError, ValueError) as exc:
                 reason = getattr(exc, "reason", None) or exc
-                raise UidError(f"cannot download {base + rel} ({reason}); without a network, copy the files of "
-                               f"{page} into {root} by hand (same layout)") from None
+                raise UidError(
+                    f"cannot download {base + rel} ({reason}); without a network, copy the files of "
+                    f"{page} into {root} by hand (same layout)"
+                ) from None
             got = file_sha256(tmp)
             if got != digest or tmp.stat().st_size != size:
-                raise UidError(f"{base + rel} is not the published file (SHA-256 {got[:12]}..., {tmp.stat().st_size} "
-                               f"bytes; expected {digest[:12]}..., {size}); nothing was kept")
+                raise UidError(
+                    f"{base + rel} is not the published file (SHA-256 {got[:12]}..., {tmp.stat().st_size} "
+                    f"bytes; expected {digest[:12]}..., {size}); nothing was kept"
+                )
             os.replace(tmp, dest)
         finally:
             tmp.unlink(missing_ok=True)

@@ -208,14 +208,17 @@ def import_uid_h5(
     return replace(demos, task=task, metadata=meta)
 
 
-def save_scores(path: PathLike, scorer: str, transition: np.ndarray, episode: np.ndarray,
-                info: dict[str, Any] | None = None) -> None:
+def save_scores(
+    path: PathLike, scorer: str, transition: np.ndarray, episode: np.ndarray, info: dict[str, Any] | None = None
+) -> None:
     """Write (or replace) the group ``scores/<scorer>`` of the uidil file at ``path``: per-transition
     and per-episode scores, with ``info`` as JSON in its ``info`` attribute."""
     demos = load(path)  # checks the file and the sizes
     if np.shape(transition) != (demos.n,) or np.shape(episode) != (len(demos.episode_bounds()),):
-        raise UidError(f"scores of shapes {np.shape(transition)} / {np.shape(episode)} do not fit {path} "
-                       f"({demos.n} transitions, {len(demos.episode_bounds())} episodes)")
+        raise UidError(
+            f"scores of shapes {np.shape(transition)} / {np.shape(episode)} do not fit {path} "
+            f"({demos.n} transitions, {len(demos.episode_bounds())} episodes)"
+        )
     with h5py.File(path, "a") as f:
         group = f.require_group("scores")
         if scorer in group:
@@ -231,5 +234,11 @@ def load_scores(path: PathLike) -> dict[str, dict[str, Any]]:
     with _open(Path(path)) as f:
         if "scores" not in f:
             return {}
-        return {name: {"transition": g["transition"][()], "episode": g["episode"][()],
-                       "info": json.loads(g.attrs.get("info", "{}"))} for name, g in f["scores"].items()}
+        return {
+            name: {
+                "transition": g["transition"][()],
+                "episode": g["episode"][()],
+                "info": json.loads(g.attrs.get("info", "{}")),
+            }
+            for name, g in f["scores"].items()
+        }

@@ -62,8 +62,10 @@ def _parse_id(dataset_id: str) -> tuple[str | None, str, int]:
     try:
         return parse_dataset_id(dataset_id)
     except (ValueError, TypeError):  # TypeError: an id without -vN
-        raise UidError(f"{dataset_id!r} is not a Minari dataset id: ids look like (namespace/)name-vN, "
-                       f"e.g. uidil/halfcheetah-d2-v0") from None
+        raise UidError(
+            f"{dataset_id!r} is not a Minari dataset id: ids look like (namespace/)name-vN, "
+            f"e.g. uidil/halfcheetah-d2-v0"
+        ) from None
 
 
 def _local_ids(minari: Any) -> list[str]:
@@ -84,8 +86,9 @@ def _data_path(dataset_id_or_path: str) -> Path:
             if (candidate / "metadata.json").is_file():
                 return candidate
         what = "a file" if path.is_file() else "a folder without data/metadata.json"
-        raise UidError(f"{path} is {what}, not a Minari dataset: give a dataset's folder (the one holding "
-                       f"data/) or its id")
+        raise UidError(
+            f"{path} is {what}, not a Minari dataset: give a dataset's folder (the one holding data/) or its id"
+        )
     _parse_id(dataset_id_or_path)
     from minari.storage.datasets_root_dir import get_dataset_path
 
@@ -94,9 +97,11 @@ def _data_path(dataset_id_or_path: str) -> Path:
         root = get_dataset_path()
         local = _local_ids(minari)
         listing = f"local datasets: {', '.join(local)}" if local else "there are no local datasets"
-        raise UidError(f"no local Minari dataset {dataset_id_or_path!r} under {root} (set MINARI_DATASETS_PATH "
-                       f"to look elsewhere); {listing}. uidil downloads nothing: fetch a remote dataset first "
-                       f"with `minari download {dataset_id_or_path}`")
+        raise UidError(
+            f"no local Minari dataset {dataset_id_or_path!r} under {root} (set MINARI_DATASETS_PATH "
+            f"to look elsewhere); {listing}. uidil downloads nothing: fetch a remote dataset first "
+            f"with `minari download {dataset_id_or_path}`"
+        )
     return data
 
 
@@ -114,9 +119,11 @@ def _check_flat(space: Any, what: str, where: str) -> None:
     from gymnasium import spaces
 
     if not isinstance(space, spaces.Box) or len(space.shape) != 1:
-        raise UidError(f"{where} has {what} space {space}; uidil reads flat Box observations and actions only "
-                       f"(flatten dict or image observations, e.g. with gymnasium.wrappers.FlattenObservation, "
-                       f"before collecting)")
+        raise UidError(
+            f"{where} has {what} space {space}; uidil reads flat Box observations and actions only "
+            f"(flatten dict or image observations, e.g. with gymnasium.wrappers.FlattenObservation, "
+            f"before collecting)"
+        )
 
 
 # --- import ----------------------------------------------------------------------------------------
@@ -147,8 +154,9 @@ def _labels(meta: dict[str, Any], infos: dict[str, Any] | None, key: str, steps:
     if infos and key in infos:
         values = np.asarray(infos[key])
         if values.ndim != 1 or values.shape[0] not in (steps, steps + 1):
-            raise UidError(f"infos[{key!r}] must hold one label per step ({steps} or {steps + 1}), "
-                           f"got shape {values.shape}")
+            raise UidError(
+                f"infos[{key!r}] must hold one label per step ({steps} or {steps + 1}), got shape {values.shape}"
+            )
         return [_text(v) for v in values[-steps:]]
     return None
 
@@ -159,25 +167,38 @@ def _episode(ep: Any, meta: dict[str, Any], key: str, where: str) -> _Episode:
     if steps == 0:
         raise UidError(f"{where}: episode {ep.id} has no steps")
     if obs.ndim != 2 or obs.shape[0] != steps + 1:
-        raise UidError(f"{where}: episode {ep.id} has {steps} steps but observations of shape {obs.shape} "
-                       f"(a Minari episode holds steps + 1 observations)")
+        raise UidError(
+            f"{where}: episode {ep.id} has {steps} steps but observations of shape {obs.shape} "
+            f"(a Minari episode holds steps + 1 observations)"
+        )
     unknown = np.asarray(meta.get(NEXT_UNKNOWN_KEY, []), dtype=np.int64).reshape(-1)
     if unknown.size and (unknown.min() < 0 or unknown.max() >= steps):
-        raise UidError(f"{where}: episode {ep.id} lists next_unknown steps {unknown.tolist()[:5]} "
-                       f"outside 0..{steps - 1}")
-    return _Episode(obs, np.asarray(ep.actions), np.asarray(ep.rewards), np.asarray(ep.terminations, bool),
-                    np.asarray(ep.truncations, bool), _labels(meta, ep.infos, key, steps), unknown)
+        raise UidError(
+            f"{where}: episode {ep.id} lists next_unknown steps {unknown.tolist()[:5]} outside 0..{steps - 1}"
+        )
+    return _Episode(
+        obs,
+        np.asarray(ep.actions),
+        np.asarray(ep.rewards),
+        np.asarray(ep.terminations, bool),
+        np.asarray(ep.truncations, bool),
+        _labels(meta, ep.infos, key, steps),
+        unknown,
+    )
 
 
-def _sources(episodes: list[_Episode], key: str, explicit: bool, default: str, order: list[str],
-             where: str) -> tuple[np.ndarray, tuple[str, ...]]:
+def _sources(
+    episodes: list[_Episode], key: str, explicit: bool, default: str, order: list[str], where: str
+) -> tuple[np.ndarray, tuple[str, ...]]:
     missing = [i for i, ep in enumerate(episodes) if ep.labels is None]
     if len(missing) == len(episodes) and not explicit:
         return np.zeros(sum(len(ep.rewards) for ep in episodes), np.int64), (default,)
     if missing:
-        raise UidError(f"{where}: episode(s) {', '.join(map(str, missing[:10]))}{' ...' if len(missing) > 10 else ''} "
-                       f"carry no source label under {key!r} (episode metadata or infos) while "
-                       f"{len(episodes) - len(missing)} do; label every episode, or none (one source per dataset)")
+        raise UidError(
+            f"{where}: episode(s) {', '.join(map(str, missing[:10]))}{' ...' if len(missing) > 10 else ''} "
+            f"carry no source label under {key!r} (episode metadata or infos) while "
+            f"{len(episodes) - len(missing)} do; label every episode, or none (one source per dataset)"
+        )
     labels = [s for ep in episodes for s in ep.labels]  # type: ignore[union-attr]
     found = list(dict.fromkeys(labels))
     names = order if set(found) <= set(order) else found
@@ -219,8 +240,7 @@ def _check_task(task: str | None, env_kwargs: dict[str, Any], obs_dim: int, act_
         check_fits(task_spec(task, env_kwargs), obs_dim, act_dim, what=f"demonstrations in {where}")
 
 
-def import_minari(dataset_id_or_path: str, *, task: str | None = None,
-                  source_key: str | None = None) -> Demonstrations:
+def import_minari(dataset_id_or_path: str, *, task: str | None = None, source_key: str | None = None) -> Demonstrations:
     """Read a local Minari dataset (by id under Minari's root, or by its folder) into uidil.
 
     ``task`` is the dataset's environment id when it records one (it must then agree with the
@@ -237,36 +257,47 @@ def import_minari(dataset_id_or_path: str, *, task: str | None = None,
     key = source_key or SOURCE_KEY
     try:
         metas = list(ds.storage.get_episode_metadata(ds.episode_indices))
-        episodes = [_episode(ep, meta, key, where)
-                    for ep, meta in zip(ds.iterate_episodes(), metas, strict=True)]
+        episodes = [_episode(ep, meta, key, where) for ep, meta in zip(ds.iterate_episodes(), metas, strict=True)]
     except UidError:
         raise
     except Exception as exc:  # noqa: BLE001 - a damaged file fails inside minari or h5py
         raise UidError(f"{where} is corrupt: {type(exc).__name__}: {exc}") from None
     if not episodes:
         raise UidError(f"{where} has no episodes")
-    sources, names = _sources(episodes, key, source_key is not None, ds.id,
-                              list(extra.get("source_names", [])), where)
+    sources, names = _sources(episodes, key, source_key is not None, ds.id, list(extra.get("source_names", [])), where)
     rows = _rows(episodes)
     env_spec = ds.env_spec
     task = _task(env_spec.id if env_spec is not None else extra.get("task"), task, where)
     meta: dict[str, Any] = dict(extra.get("metadata", {}))
     env_kwargs = meta.get("env_kwargs") if isinstance(meta.get("env_kwargs"), dict) else {}
     _check_task(task, env_kwargs, rows["obs"].shape[1], rows["act"].shape[1], where)
-    meta["importer"] = {"format": "minari", "dataset_id": ds.id, "path": str(data.parent.resolve()),
-                        "minari_version": ds.minari_version,
-                        "env_spec": None if env_spec is None else {"id": env_spec.id,
-                                                                   "kwargs": _jsonable(env_spec.kwargs)},
-                        "cut_episodes": int(rows["cut"]), "before": meta.get("importer")}
+    meta["importer"] = {
+        "format": "minari",
+        "dataset_id": ds.id,
+        "path": str(data.parent.resolve()),
+        "minari_version": ds.minari_version,
+        "env_spec": None if env_spec is None else {"id": env_spec.id, "kwargs": _jsonable(env_spec.kwargs)},
+        "cut_episodes": int(rows["cut"]),
+        "before": meta.get("importer"),
+    }
     meta["task"], meta["env_kwargs"] = task, env_kwargs
     meta.setdefault("sources", {})
     for name in names:
         meta["sources"].setdefault(name, {"minari_dataset": ds.id})
     try:
-        return Demonstrations(observations=rows["obs"], actions=rows["act"], next_observations=rows["next"],
-                              next_known=rows["known"], terminated=rows["term"], truncated=rows["trunc"],
-                              rewards=rows["rew"] if extra.get("rewards", True) else None, source=sources,
-                              source_names=names, task=task, metadata=meta)
+        return Demonstrations(
+            observations=rows["obs"],
+            actions=rows["act"],
+            next_observations=rows["next"],
+            next_known=rows["known"],
+            terminated=rows["term"],
+            truncated=rows["trunc"],
+            rewards=rows["rew"] if extra.get("rewards", True) else None,
+            source=sources,
+            source_names=names,
+            task=task,
+            metadata=meta,
+        )
     except UidError as exc:
         raise UidError(f"{where}: {exc}") from exc
 
@@ -287,14 +318,18 @@ def _check_exportable(demos: Demonstrations) -> None:
     differ = np.flatnonzero((demos.next_observations[inner] != demos.observations[inner + 1]).any(axis=1))
     if differ.size:
         row = int(inner[differ[0]])
-        raise UidError(f"row {row}'s next observation differs from row {row + 1}'s observation in the same episode; "
-                       f"a Minari episode holds one observation sequence and cannot keep both: export to uidil's "
-                       f"HDF5 format or to .npz instead")
+        raise UidError(
+            f"row {row}'s next observation differs from row {row + 1}'s observation in the same episode; "
+            f"a Minari episode holds one observation sequence and cannot keep both: export to uidil's "
+            f"HDF5 format or to .npz instead"
+        )
     for a, b in demos.episode_bounds():
         if (demos.source[a:b] != demos.source[a]).any():
             found = sorted({demos.source_names[i] for i in demos.source[a:b]})
-            raise UidError(f"the episode at rows {a}-{b - 1} mixes sources {found}; Minari keeps one source per "
-                           f"episode: split the episode (mark a truncation where the source changes) first")
+            raise UidError(
+                f"the episode at rows {a}-{b - 1} mixes sources {found}; Minari keeps one source per "
+                f"episode: split the episode (mark a truncation where the source changes) first"
+            )
 
 
 def _buffers(demos: Demonstrations) -> tuple[list[Any], list[dict[str, Any]]]:
@@ -303,10 +338,18 @@ def _buffers(demos: Demonstrations) -> tuple[list[Any], list[dict[str, Any]]]:
     rewards = demos.rewards if demos.rewards is not None else np.zeros(demos.n, np.float32)
     buffers, metas = [], []
     for i, (a, b) in enumerate(demos.episode_bounds()):
-        obs = np.concatenate([demos.observations[a:b], demos.next_observations[b - 1:b]])
-        buffers.append(EpisodeBuffer(id=i, observations=obs, actions=demos.actions[a:b], rewards=rewards[a:b],
-                                     terminations=demos.terminated[a:b], truncations=demos.truncated[a:b],
-                                     infos={}))  # an empty group: minari's EpisodeData expects a dict
+        obs = np.concatenate([demos.observations[a:b], demos.next_observations[b - 1 : b]])
+        buffers.append(
+            EpisodeBuffer(
+                id=i,
+                observations=obs,
+                actions=demos.actions[a:b],
+                rewards=rewards[a:b],
+                terminations=demos.terminated[a:b],
+                truncations=demos.truncated[a:b],
+                infos={},
+            )
+        )  # an empty group: minari's EpisodeData expects a dict
         meta: dict[str, Any] = {SOURCE_KEY: demos.source_names[demos.source[a]]}
         unknown = np.flatnonzero(~demos.next_known[a:b])
         if unknown.size:
@@ -339,11 +382,15 @@ def _target(dataset_id: str, overwrite: bool) -> Path:
     final = get_dataset_path(dataset_id)
     if final.exists():
         if not overwrite:
-            raise UidError(f"a Minari dataset {dataset_id!r} already exists at {final}; pass overwrite=True "
-                           f"(--overwrite) to replace it, or choose another id or version")
+            raise UidError(
+                f"a Minari dataset {dataset_id!r} already exists at {final}; pass overwrite=True "
+                f"(--overwrite) to replace it, or choose another id or version"
+            )
         if not (final / "data" / "metadata.json").is_file():
-            raise UidError(f"{final} exists but is not a Minari dataset (it may be a namespace holding others); "
-                           f"not replacing it: choose another dataset id")
+            raise UidError(
+                f"{final} exists but is not a Minari dataset (it may be a namespace holding others); "
+                f"not replacing it: choose another dataset id"
+            )
     return final
 
 
@@ -361,14 +408,25 @@ def _write(tmp: Path, demos: Demonstrations, dataset_id: str, description: str |
 
     obs_space, act_space, env_spec = _spaces(demos)
     buffers, metas = _buffers(demos)
-    storage = MinariStorage.new(tmp / "data", observation_space=obs_space, action_space=act_space,
-                                env_spec=env_spec, data_format="hdf5")
-    extra = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "source_names": list(demos.source_names),
-             "rewards": demos.rewards is not None, "task": demos.task, "metadata": demos.metadata}
-    info: dict[str, Any] = {"dataset_id": dataset_id, "minari_version": minari.__version__,
-                            "algorithm_name": "uidil export", UIDIL_KEY: extra,
-                            "description": description or f"uidil demonstrations: {len(demos.source_names)} source(s), "
-                                                          f"{demos.n} transitions"}
+    storage = MinariStorage.new(
+        tmp / "data", observation_space=obs_space, action_space=act_space, env_spec=env_spec, data_format="hdf5"
+    )
+    extra = {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "source_names": list(demos.source_names),
+        "rewards": demos.rewards is not None,
+        "task": demos.task,
+        "metadata": demos.metadata,
+    }
+    info: dict[str, Any] = {
+        "dataset_id": dataset_id,
+        "minari_version": minari.__version__,
+        "algorithm_name": "uidil export",
+        UIDIL_KEY: extra,
+        "description": description
+        or f"uidil demonstrations: {len(demos.source_names)} source(s), {demos.n} transitions",
+    }
     if author is not None:
         info["author"] = {author}
     storage.update_metadata(info)
@@ -376,8 +434,14 @@ def _write(tmp: Path, demos: Demonstrations, dataset_id: str, description: str |
     storage.update_episode_metadata(metas, range(len(metas)))
 
 
-def export_minari(demos: Demonstrations, dataset_id: str, *, overwrite: bool = False,
-                  description: str | None = None, author: str | None = None) -> Path:
+def export_minari(
+    demos: Demonstrations,
+    dataset_id: str,
+    *,
+    overwrite: bool = False,
+    description: str | None = None,
+    author: str | None = None,
+) -> Path:
     """Write ``demos`` as the local Minari dataset ``dataset_id`` (HDF5 storage) and return its folder.
 
     One Minari episode per uidil episode, its source in the episode metadata ``source``; see the

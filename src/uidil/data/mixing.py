@@ -73,8 +73,7 @@ def all_mix(demos: Demonstrations, per_source: int | None = None) -> Demonstrati
     return _with_mixing(demos, name="all", per_source=None)
 
 
-MIXINGS: dict[str, Callable[..., Demonstrations]] = {"authors": authors_mix, "episodes": episodes_mix,
-                                                     "all": all_mix}
+MIXINGS: dict[str, Callable[..., Demonstrations]] = {"authors": authors_mix, "episodes": episodes_mix, "all": all_mix}
 
 
 def build_training_set(demos: Demonstrations, mixing: str, per_source: int | None = None) -> Demonstrations:
@@ -104,7 +103,7 @@ def _ordered_rows(demos: Demonstrations, i: int, rng: np.random.Generator | None
     episode = np.concatenate([[0], np.cumsum(demos.dones)[:-1]])[rows]
     starts = np.flatnonzero(np.diff(episode, prepend=-1))
     stops = np.append(starts[1:], rows.size)
-    return np.concatenate([rows[starts[k]:stops[k]] for k in rng.permutation(starts.size)])
+    return np.concatenate([rows[starts[k] : stops[k]] for k in rng.permutation(starts.size)])
 
 
 def _take(demos: Demonstrations, counts: dict[int, int], seed: int | None, **info: object) -> Demonstrations:
@@ -206,14 +205,17 @@ def ratio_mix(
         if n_opt < 1:
             raise UidError(f"per_optimal must be at least 1, got {per_optimal}")
         if n_opt % q:
-            raise UidError(f"{n_opt} optimal transitions times ratio {ratio} is not a whole number; use a multiple "
-                           f"of {q}")
+            raise UidError(
+                f"{n_opt} optimal transitions times ratio {ratio} is not a whole number; use a multiple of {q}"
+            )
     elif total is not None:
         step = p + q
         if int(total) < step or int(total) % step:
             lo = max(step, int(total) // step * step)
-            raise UidError(f"total {total} cannot be split 1:{ratio} exactly; the total must be a multiple of "
-                           f"{step}, e.g. {lo} or {lo + step}")
+            raise UidError(
+                f"total {total} cannot be split 1:{ratio} exactly; the total must be a multiple of "
+                f"{step}, e.g. {lo} or {lo + step}"
+            )
         n_opt = int(total) // step * q
     else:
         avail_non = int(counts[others].sum())
@@ -224,8 +226,16 @@ def ratio_mix(
         raise UidError(f"optimal source {optimal!r} has {counts[opt]} transitions, {n_opt} are needed")
     n_non = n_opt * p // q
     split = _split_equally(n_non, [int(counts[i]) for i in others])
-    return _take(demos, {opt: n_opt, **dict(zip(others, split))}, seed, name="ratio", optimal=optimal,
-                 ratio=float(ratio), optimal_transitions=n_opt, non_optimal_transitions=n_non)
+    return _take(
+        demos,
+        {opt: n_opt, **dict(zip(others, split))},
+        seed,
+        name="ratio",
+        optimal=optimal,
+        ratio=float(ratio),
+        optimal_transitions=n_opt,
+        non_optimal_transitions=n_non,
+    )
 
 
 def share_mix(
@@ -266,6 +276,8 @@ def share_mix(
             raise UidError(f"total must be at least 1, got {total}")
         short = {idx[i]: (c, int(counts[i])) for i, c in split(n).items() if c > counts[i]}
         if short:
-            raise UidError("not enough transitions for these shares: " + ", ".join(
-                f"{s!r} needs {c}, has {have}" for s, (c, have) in short.items()))
+            raise UidError(
+                "not enough transitions for these shares: "
+                + ", ".join(f"{s!r} needs {c}, has {have}" for s, (c, have) in short.items())
+            )
     return _take(demos, split(n), seed, name="share", shares=vals, total=n)

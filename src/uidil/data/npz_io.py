@@ -34,8 +34,21 @@ from uidil.fileio import atomic_path
 
 PathLike = str | os.PathLike[str]
 DEFAULT_MAX_EPISODE_STEPS = 1000
-KNOWN_KEYS = ("obs", "acts", "dones", "episode_ends", "terminated", "truncated", "rewards", "sources",
-              "source_names", "next_obs", "next_known", "task", "metadata")
+KNOWN_KEYS = (
+    "obs",
+    "acts",
+    "dones",
+    "episode_ends",
+    "terminated",
+    "truncated",
+    "rewards",
+    "sources",
+    "source_names",
+    "next_obs",
+    "next_known",
+    "task",
+    "metadata",
+)
 
 
 def _read(path: Path) -> dict[str, np.ndarray]:
@@ -46,18 +59,23 @@ def _read(path: Path) -> dict[str, np.ndarray]:
     try:
         archive = np.load(path, allow_pickle=False)
         if not isinstance(archive, np.lib.npyio.NpzFile):
-            raise UidError(f"{path} holds a single array, not an .npz archive of named arrays "
-                           f"(write one with numpy.savez(path, obs=..., acts=..., dones=...))")
+            raise UidError(
+                f"{path} holds a single array, not an .npz archive of named arrays "
+                f"(write one with numpy.savez(path, obs=..., acts=..., dones=...))"
+            )
         with archive:
             return {key: archive[key] for key in archive.files}
     except UidError:
         raise
     except ValueError as exc:
         if "Object arrays" in str(exc):
-            raise UidError(f"{path} holds Python objects (object arrays), which uidil does not load: "
-                           f"save numbers and strings only (labels as a str or int array)") from None
-        raise UidError(f"{path} is corrupt or not an .npz file (neither a zip archive of arrays nor a "
-                       f"NumPy file)") from None
+            raise UidError(
+                f"{path} holds Python objects (object arrays), which uidil does not load: "
+                f"save numbers and strings only (labels as a str or int array)"
+            ) from None
+        raise UidError(
+            f"{path} is corrupt or not an .npz file (neither a zip archive of arrays nor a NumPy file)"
+        ) from None
     except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         what = "empty" if path.stat().st_size == 0 else "corrupt or not an .npz file"
         raise UidError(f"{path} is {what} ({type(exc).__name__}: {exc})") from None
@@ -74,8 +92,10 @@ def _numbers(path: Path, data: dict[str, np.ndarray], key: str, ndim: int, n: in
     bad = ~np.isfinite(arr.astype(np.float64))
     if bad.any():
         row = int(np.argwhere(bad)[0][0])
-        raise UidError(f"{path}: {key} has a non-finite value ({arr.flat[np.flatnonzero(bad)[0]]}) at row {row}; "
-                       f"remove or fix that transition")
+        raise UidError(
+            f"{path}: {key} has a non-finite value ({arr.flat[np.flatnonzero(bad)[0]]}) at row {row}; "
+            f"remove or fix that transition"
+        )
     return arr
 
 
@@ -93,12 +113,15 @@ def _ends(path: Path, data: dict[str, np.ndarray], n: int) -> np.ndarray:
     elif "episode_ends" in data:
         stops = _numbers(path, data, "episode_ends", 1, None)
         if stops.size == 0 or not np.issubdtype(stops.dtype, np.integer):
-            raise UidError(f"{path}: episode_ends must be a non-empty array of integers, "
-                           f"got {stops.dtype} {stops.shape}")
+            raise UidError(
+                f"{path}: episode_ends must be a non-empty array of integers, got {stops.dtype} {stops.shape}"
+            )
         if (np.diff(stops) <= 0).any() or stops[0] <= 0 or stops[-1] != n:
-            raise UidError(f"{path}: episode_ends must be increasing exclusive stops with the last equal to the "
-                           f"number of rows {n}, got {stops[:5].tolist()}{' ...' if stops.size > 5 else ''} "
-                           f"ending in {int(stops[-1])}")
+            raise UidError(
+                f"{path}: episode_ends must be increasing exclusive stops with the last equal to the "
+                f"number of rows {n}, got {stops[:5].tolist()}{' ...' if stops.size > 5 else ''} "
+                f"ending in {int(stops[-1])}"
+            )
         dones = np.zeros(n, bool)
         dones[stops - 1] = True
     else:
@@ -108,8 +131,9 @@ def _ends(path: Path, data: dict[str, np.ndarray], n: int) -> np.ndarray:
     return dones
 
 
-def _how_ended(path: Path, data: dict[str, np.ndarray], dones: np.ndarray, max_steps: int
-               ) -> tuple[np.ndarray, np.ndarray]:
+def _how_ended(
+    path: Path, data: dict[str, np.ndarray], dones: np.ndarray, max_steps: int
+) -> tuple[np.ndarray, np.ndarray]:
     n = dones.size
     if "terminated" in data or "truncated" in data:
         if not ("terminated" in data and "truncated" in data):
@@ -154,13 +178,14 @@ def _sources(path: Path, data: dict[str, np.ndarray], n: int) -> tuple[np.ndarra
         return np.searchsorted(found, labels).astype(np.int64), tuple(str(int(v)) for v in found)
     bad = np.flatnonzero((labels < 0) | (labels >= len(names)))
     if bad.size:
-        raise UidError(f"{path}: sources label {int(labels[bad[0]])} at row {int(bad[0])} does not index "
-                       f"source_names ({len(names)} names)")
+        raise UidError(
+            f"{path}: sources label {int(labels[bad[0]])} at row {int(bad[0])} does not index "
+            f"source_names ({len(names)} names)"
+        )
     return labels.astype(np.int64), names
 
 
-def _next(path: Path, data: dict[str, np.ndarray], obs: np.ndarray, dones: np.ndarray
-          ) -> tuple[np.ndarray, np.ndarray]:
+def _next(path: Path, data: dict[str, np.ndarray], obs: np.ndarray, dones: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if "next_obs" in data:
         nxt = _numbers(path, data, "next_obs", 2, obs.shape[0])
         if nxt.shape != obs.shape:
@@ -197,8 +222,10 @@ def import_npz(path: PathLike, *, task: str | None = None) -> Demonstrations:
     if not any(k in data for k in ("dones", "episode_ends")) and not {"terminated", "truncated"} <= data.keys():
         missing.append("dones (or episode_ends)")
     if missing:
-        raise UidError(f"{path} is missing key(s) {', '.join(missing)}; keys present: "
-                       f"{', '.join(sorted(data)) or 'none'} (see docs/formats.md for the .npz keys)")
+        raise UidError(
+            f"{path} is missing key(s) {', '.join(missing)}; keys present: "
+            f"{', '.join(sorted(data)) or 'none'} (see docs/formats.md for the .npz keys)"
+        )
     obs = _numbers(path, data, "obs", 2, None)
     n = obs.shape[0]
     if n == 0:
@@ -218,14 +245,29 @@ def import_npz(path: PathLike, *, task: str | None = None) -> Demonstrations:
     rewards = _numbers(path, data, "rewards", 1, n) if "rewards" in data else None
     source, names = _sources(path, data, n)
     unknown = sorted(set(data) - set(KNOWN_KEYS))
-    metadata["importer"] = {"format": "npz", "file": str(path.resolve()), "max_episode_steps": max_steps,
-                            "ignored_keys": unknown, "before": metadata.get("importer")}
+    metadata["importer"] = {
+        "format": "npz",
+        "file": str(path.resolve()),
+        "max_episode_steps": max_steps,
+        "ignored_keys": unknown,
+        "before": metadata.get("importer"),
+    }
     metadata["task"] = task
     metadata.setdefault("env_kwargs", {})
     try:
-        return Demonstrations(observations=obs, actions=acts, next_observations=nxt, next_known=known,
-                              terminated=term, truncated=trunc, rewards=rewards, source=source,
-                              source_names=names, task=task, metadata=metadata)
+        return Demonstrations(
+            observations=obs,
+            actions=acts,
+            next_observations=nxt,
+            next_known=known,
+            terminated=term,
+            truncated=trunc,
+            rewards=rewards,
+            source=source,
+            source_names=names,
+            task=task,
+            metadata=metadata,
+        )
     except UidError as exc:
         raise UidError(f"{path}: {exc}") from exc
 
@@ -261,10 +303,16 @@ def export_npz(demos: Demonstrations, path: PathLike, overwrite: bool = False) -
     if path.exists() and not overwrite:
         raise UidError(f"{path} already exists; pass overwrite=True (--overwrite) to replace it")
     arrays: dict[str, np.ndarray] = {
-        "obs": demos.observations, "acts": demos.actions, "next_obs": demos.next_observations,
-        "next_known": demos.next_known, "dones": demos.dones, "terminated": demos.terminated,
-        "truncated": demos.truncated, "sources": np.asarray(demos.source_names)[demos.source],
-        "source_names": np.asarray(demos.source_names), "metadata": np.asarray(json.dumps(demos.metadata)),
+        "obs": demos.observations,
+        "acts": demos.actions,
+        "next_obs": demos.next_observations,
+        "next_known": demos.next_known,
+        "dones": demos.dones,
+        "terminated": demos.terminated,
+        "truncated": demos.truncated,
+        "sources": np.asarray(demos.source_names)[demos.source],
+        "source_names": np.asarray(demos.source_names),
+        "metadata": np.asarray(json.dumps(demos.metadata)),
     }
     if demos.rewards is not None:
         arrays["rewards"] = demos.rewards

@@ -62,12 +62,16 @@ def _concat(group: h5py.Group, keys: Sequence[str], where: str) -> np.ndarray:
     parts = []
     for key in keys:
         if key not in group:
-            raise UidError(f"{where} has no observation key {key!r} (it has: {', '.join(sorted(group)) or 'none'}); "
-                           f"choose keys with --obs-keys")
+            raise UidError(
+                f"{where} has no observation key {key!r} (it has: {', '.join(sorted(group)) or 'none'}); "
+                f"choose keys with --obs-keys"
+            )
         value = np.asarray(group[key][()], dtype=np.float64)
         if value.ndim not in (1, 2):
-            raise UidError(f"{where}: observation key {key!r} has shape {value.shape}; only low-dimensional keys "
-                           f"([N] or [N, d]) can be concatenated, leave it out of --obs-keys")
+            raise UidError(
+                f"{where}: observation key {key!r} has shape {value.shape}; only low-dimensional keys "
+                f"([N] or [N, d]) can be concatenated, leave it out of --obs-keys"
+            )
         parts.append(value.reshape(value.shape[0], -1))
     lengths = {p.shape[0] for p in parts}
     if len(lengths) != 1:
@@ -79,14 +83,17 @@ def _demo(group: h5py.Group, keys: Sequence[str], where: str, max_steps: int) ->
     """One demo as arrays: obs, next_obs, next_known, actions, rewards, terminated, truncated."""
     for need in ("obs", "actions"):
         if need not in group:
-            raise UidError(f"{where} has no {need!r} (it has: {', '.join(sorted(group)) or 'none'}); "
-                           f"is this a robomimic dataset?")
+            raise UidError(
+                f"{where} has no {need!r} (it has: {', '.join(sorted(group)) or 'none'}); is this a robomimic dataset?"
+            )
     obs = _concat(group["obs"], keys, f"{where}/obs")
     actions = np.asarray(group["actions"][()], dtype=np.float64)
     n = obs.shape[0]
     if n == 0 or actions.ndim != 2 or actions.shape[0] != n:
-        raise UidError(f"{where}: actions have shape {actions.shape}, observations {obs.shape}; they need the "
-                       f"same number of rows (at least one)")
+        raise UidError(
+            f"{where}: actions have shape {actions.shape}, observations {obs.shape}; they need the "
+            f"same number of rows (at least one)"
+        )
     if "next_obs" in group:
         nxt, known = _concat(group["next_obs"], keys, f"{where}/next_obs"), np.ones(n, bool)
         if nxt.shape != obs.shape:
@@ -106,8 +113,15 @@ def _demo(group: h5py.Group, keys: Sequence[str], where: str, max_steps: int) ->
         terminated[-1] = True
     else:
         truncated[-1] = True
-    return {"obs": obs, "next_obs": nxt, "next_known": known, "actions": actions, "rewards": rewards,
-            "terminated": terminated, "truncated": truncated}
+    return {
+        "obs": obs,
+        "next_obs": nxt,
+        "next_known": known,
+        "actions": actions,
+        "rewards": rewards,
+        "terminated": terminated,
+        "truncated": truncated,
+    }
 
 
 def _masks(f: h5py.File, demos: Sequence[str], masks: Sequence[str] | None, path: Path) -> dict[str, str] | None:
@@ -119,34 +133,49 @@ def _masks(f: h5py.File, demos: Sequence[str], masks: Sequence[str] | None, path
         return None
     missing = [m for m in chosen if m not in available]
     if missing:
-        raise UidError(f"{path} has no mask {', '.join(map(repr, missing))} (its masks: "
-                       f"{', '.join(available) or 'none'}); choose from those with --masks")
+        raise UidError(
+            f"{path} has no mask {', '.join(map(repr, missing))} (its masks: "
+            f"{', '.join(available) or 'none'}); choose from those with --masks"
+        )
     owner: dict[str, str] = {}
     for m in chosen:
         for demo in _names(f["mask"][m][()]):
             if demo not in f["data"]:
-                raise UidError(f"{path}: mask {m!r} names {demo!r}, which is not a demo in data/ "
-                               f"(it has {len(demos)} demos, {demos[0]} ... {demos[-1]}); the file is inconsistent")
+                raise UidError(
+                    f"{path}: mask {m!r} names {demo!r}, which is not a demo in data/ "
+                    f"(it has {len(demos)} demos, {demos[0]} ... {demos[-1]}); the file is inconsistent"
+                )
             if demo in owner:
-                raise UidError(f"{path}: {demo} is in both mask {owner[demo]!r} and {m!r}; choose masks that do not "
-                               f"overlap with --masks (e.g. worse,okay,better)")
+                raise UidError(
+                    f"{path}: {demo} is in both mask {owner[demo]!r} and {m!r}; choose masks that do not "
+                    f"overlap with --masks (e.g. worse,okay,better)"
+                )
             owner[demo] = m
     uncovered = [d for d in demos if d not in owner]
     if uncovered:
-        raise UidError(f"{path}: {len(uncovered)} demo(s) ({', '.join(uncovered[:3])}"
-                       f"{' ...' if len(uncovered) > 3 else ''}) are in none of the masks {', '.join(chosen)}; "
-                       f"list masks that cover every demo with --masks")
+        raise UidError(
+            f"{path}: {len(uncovered)} demo(s) ({', '.join(uncovered[:3])}"
+            f"{' ...' if len(uncovered) > 3 else ''}) are in none of the masks {', '.join(chosen)}; "
+            f"list masks that cover every demo with --masks"
+        )
     return owner
 
 
-def read_robomimic(path: PathLike, obs_keys: Sequence[str] | None = None, masks: Sequence[str] | None = None,
-                   max_steps: int = DEFAULT_MAX_EPISODE_STEPS, prefix: str | None = None) -> Demonstrations:
+def read_robomimic(
+    path: PathLike,
+    obs_keys: Sequence[str] | None = None,
+    masks: Sequence[str] | None = None,
+    max_steps: int = DEFAULT_MAX_EPISODE_STEPS,
+    prefix: str | None = None,
+) -> Demonstrations:
     """One robomimic file as demonstrations, one source per mask (or one for the file)."""
     path = Path(path)
     with _open(path, "robomimic dataset (.hdf5)") as f:
         if "data" not in f or not isinstance(f["data"], h5py.Group):
-            raise UidError(f"{path} is not a robomimic dataset: it has no 'data' group (found: "
-                           f"{', '.join(sorted(f.keys())) or 'nothing'})")
+            raise UidError(
+                f"{path} is not a robomimic dataset: it has no 'data' group (found: "
+                f"{', '.join(sorted(f.keys())) or 'nothing'})"
+            )
         demos = sorted(f["data"].keys(), key=_demo_order)
         if not demos:
             raise UidError(f"{path}: data/ holds no demos")
@@ -165,8 +194,11 @@ def read_robomimic(path: PathLike, obs_keys: Sequence[str] | None = None, masks:
     full = {m: (f"{prefix}/{m}" if prefix else m) for m in names} if owner else {stem: stem}
     index = {m: i for i, m in enumerate(names)}
     rewards = None if any(a["rewards"] is None for a in arrays) else np.concatenate([a["rewards"] for a in arrays])
-    info: dict[str, Any] = {"file": str(path.resolve()), "obs_keys": keys,
-                            "env_args": json.loads(env_args) if isinstance(env_args, str | bytes) else None}
+    info: dict[str, Any] = {
+        "file": str(path.resolve()),
+        "obs_keys": keys,
+        "env_args": json.loads(env_args) if isinstance(env_args, str | bytes) else None,
+    }
     try:
         return Demonstrations(
             observations=np.concatenate([a["obs"] for a in arrays]),
@@ -178,17 +210,28 @@ def read_robomimic(path: PathLike, obs_keys: Sequence[str] | None = None, masks:
             rewards=rewards,
             source=np.concatenate([np.full(len(a["obs"]), index[lab]) for a, lab in zip(arrays, labels)]),
             source_names=tuple(full[m] for m in names),
-            metadata={"sources": {full[m]: {**info, "mask": m if owner else None,
-                                            "demos": [d for d, lab in zip(demos, labels) if lab == m]}
-                                  for m in names}},
+            metadata={
+                "sources": {
+                    full[m]: {
+                        **info,
+                        "mask": m if owner else None,
+                        "demos": [d for d, lab in zip(demos, labels) if lab == m],
+                    }
+                    for m in names
+                }
+            },
         )
     except UidError as exc:
         raise UidError(f"{path}: {exc}") from None
 
 
-def import_robomimic(paths: PathLike | Sequence[PathLike], task: str | None = None,
-                     env_kwargs: dict[str, Any] | None = None, obs_keys: Sequence[str] | None = None,
-                     masks: Sequence[str] | None = None) -> Demonstrations:
+def import_robomimic(
+    paths: PathLike | Sequence[PathLike],
+    task: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+    obs_keys: Sequence[str] | None = None,
+    masks: Sequence[str] | None = None,
+) -> Demonstrations:
     """Import robomimic datasets: each demo one episode, one source per mask (robomimic's
     ``worse``/``okay``/``better`` by default, else one per file), observations the ``obs_keys``
     concatenated in order (default: every low-dimensional key, sorted). With several files, sources
@@ -202,8 +245,10 @@ def import_robomimic(paths: PathLike | Sequence[PathLike], task: str | None = No
         raise UidError("no robomimic files given")
     stems = [p.stem for p in paths]
     if len(set(stems)) != len(stems):
-        raise UidError(f"two files have the same name {', '.join(sorted({s for s in stems if stems.count(s) > 1}))}; "
-                       f"their sources would collide: rename one")
+        raise UidError(
+            f"two files have the same name {', '.join(sorted({s for s in stems if stems.count(s) > 1}))}; "
+            f"their sources would collide: rename one"
+        )
     if env_kwargs and task is None:
         raise UidError("environment keyword arguments need a task (--task)")
     spec = task_spec(task, env_kwargs) if task is not None else None
@@ -212,16 +257,27 @@ def import_robomimic(paths: PathLike | Sequence[PathLike], task: str | None = No
     parts = [read_robomimic(p, obs_keys, masks, max_steps, prefix=p.stem if prefix else None) for p in paths]
     dims = {(d.obs_dim, d.act_dim) for d in parts}
     if len(dims) != 1:
-        raise UidError(f"the files' observation/action sizes differ ({sorted(dims)}); give the same --obs-keys "
-                       f"layout for all of them")
+        raise UidError(
+            f"the files' observation/action sizes differ ({sorted(dims)}); give the same --obs-keys "
+            f"layout for all of them"
+        )
     demos = parts[0] if len(parts) == 1 else Demonstrations.concatenate(parts)
     keys = parts[0].metadata["sources"][parts[0].source_names[0]]["obs_keys"]
     if spec is not None:
-        check_fits(spec, demos.obs_dim, demos.act_dim,
-                   what=f"demonstrations in {', '.join(map(str, paths))} (observation keys {', '.join(keys)})")
+        check_fits(
+            spec,
+            demos.obs_dim,
+            demos.act_dim,
+            what=f"demonstrations in {', '.join(map(str, paths))} (observation keys {', '.join(keys)})",
+        )
     meta = {
-        "importer": {"format": "robomimic", "files": [str(p.resolve()) for p in paths], "max_episode_steps": max_steps,
-                     "obs_keys": keys, "masks": list(masks) if masks else None},
+        "importer": {
+            "format": "robomimic",
+            "files": [str(p.resolve()) for p in paths],
+            "max_episode_steps": max_steps,
+            "obs_keys": keys,
+            "masks": list(masks) if masks else None,
+        },
         "task": task,
         "env_kwargs": dict(env_kwargs or {}),
         "sources": demos.metadata["sources"],

@@ -26,12 +26,28 @@ import numpy as np
 
 #: Keyword arguments (as passed to ``gym.make``) whose effect :class:`DirectStepper` reproduces.
 SUPPORTED_KWARGS: dict[str, frozenset[str]] = {
-    "HalfCheetah-v5": frozenset({"forward_reward_weight", "ctrl_cost_weight", "reset_noise_scale",
-                                 "exclude_current_positions_from_observation", "max_episode_steps"}),
-    "Walker2d-v5": frozenset({"forward_reward_weight", "ctrl_cost_weight", "healthy_reward",
-                              "terminate_when_unhealthy", "healthy_z_range", "healthy_angle_range",
-                              "reset_noise_scale", "exclude_current_positions_from_observation",
-                              "max_episode_steps"}),
+    "HalfCheetah-v5": frozenset(
+        {
+            "forward_reward_weight",
+            "ctrl_cost_weight",
+            "reset_noise_scale",
+            "exclude_current_positions_from_observation",
+            "max_episode_steps",
+        }
+    ),
+    "Walker2d-v5": frozenset(
+        {
+            "forward_reward_weight",
+            "ctrl_cost_weight",
+            "healthy_reward",
+            "terminate_when_unhealthy",
+            "healthy_z_range",
+            "healthy_angle_range",
+            "reset_noise_scale",
+            "exclude_current_positions_from_observation",
+            "max_episode_steps",
+        }
+    ),
 }
 
 
@@ -150,7 +166,7 @@ class DirectStepper:
         else:
             reward = forward - ctrl_cost
             terminated = np.zeros(self.n, bool)
-        obs = np.concatenate((qpos_all[:, self.skip:], vel), axis=1)
+        obs = np.concatenate((qpos_all[:, self.skip :], vel), axis=1)
         return obs, reward, terminated
 
 

@@ -71,8 +71,10 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
             except (ValueError, SyntaxError):
                 value = raw
         if not_finite(value) or raw.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
-            raise UidError(f"--env-kwarg {key.strip()}={raw}: not a finite number (NaN and infinity are refused: "
-                           f"they would not survive config.json)")
+            raise UidError(
+                f"--env-kwarg {key.strip()}={raw}: not a finite number (NaN and infinity are refused: "
+                f"they would not survive config.json)"
+            )
         out[key.strip()] = value
     return out
 
@@ -118,8 +120,10 @@ def check_task_name(name: str) -> str:
     close = [lower[c] for c in difflib.get_close_matches(env_id.lower(), list(lower), n=3, cutoff=0.5)]
     hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     where = f" (module {name.partition(':')[0]} was imported but registers no {env_id!r})" if ":" in name else ""
-    raise UidError(f"unknown task {name!r}{where}.{hint} uidil's tasks: {', '.join(sorted(TASKS))}; any id registered "
-                   f"with gymnasium (e.g. Humanoid-v5) or module:EnvId (the module registers it) works too.")
+    raise UidError(
+        f"unknown task {name!r}{where}.{hint} uidil's tasks: {', '.join(sorted(TASKS))}; any id registered "
+        f"with gymnasium (e.g. Humanoid-v5) or module:EnvId (the module registers it) works too."
+    )
 
 
 def task_kwargs(name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -127,8 +131,9 @@ def task_kwargs(name: str, overrides: dict[str, Any] | None = None) -> dict[str,
     kw = {**TASKS.get(name, {}), **(overrides or {})}
     limit = kw.get("max_episode_steps")
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit <= 0):
-        raise UidError(f"max_episode_steps must be a positive integer, got {limit!r} "
-                       f"(e.g. --env-kwarg max_episode_steps=500)")
+        raise UidError(
+            f"max_episode_steps must be a positive integer, got {limit!r} (e.g. --env-kwarg max_episode_steps=500)"
+        )
     return kw
 
 
@@ -144,8 +149,9 @@ def check_steps(name: str, kwargs: dict[str, Any] | None = None) -> None:
     except UidError:
         raise
     except Exception as exc:  # noqa: BLE001 - whatever the task raises, said in one line
-        raise UidError(f"task {name} fails to step with keyword arguments {kwargs or {}}: "
-                       f"{type(exc).__name__}: {exc}") from None
+        raise UidError(
+            f"task {name} fails to step with keyword arguments {kwargs or {}}: {type(exc).__name__}: {exc}"
+        ) from None
     finally:
         env.close()
 

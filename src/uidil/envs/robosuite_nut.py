@@ -86,9 +86,11 @@ REWARDS = ("reach", "binary")
 #: where an episode starts: robosuite 0.3's initial pose (``default``) or a demonstration's first state
 STARTS = ("default", "demos")
 #: the ``start_file`` hint shown when ``start=demos`` lacks one or cannot use it
-START_FILE_HINT = ("--env-kwarg start_file=PATH, PATH a uidil demonstration file of this task (uid demos import "
-                   "../shared/data/roboturk-nutassembly-round/*.h5 --format uid-h5 --task robosuite/NutAssemblyRound "
-                   "--out nut.h5) or the folder of the RoboTurk .h5 files (../shared/data/roboturk-nutassembly-round)")
+START_FILE_HINT = (
+    "--env-kwarg start_file=PATH, PATH a uidil demonstration file of this task (uid demos import "
+    "../shared/data/roboturk-nutassembly-round/*.h5 --format uid-h5 --task robosuite/NutAssemblyRound "
+    "--out nut.h5) or the folder of the RoboTurk .h5 files (../shared/data/roboturk-nutassembly-round)"
+)
 
 
 def require_robosuite() -> Any:
@@ -98,8 +100,7 @@ def require_robosuite() -> Any:
             warnings.simplefilter("ignore")
             robosuite = importlib.import_module("robosuite")
     except ImportError as exc:
-        raise UidError(f"task {TASK_ID} needs robosuite 1.5 ({exc}): "
-                       f"{INSTALL_HINT}") from None
+        raise UidError(f"task {TASK_ID} needs robosuite 1.5 ({exc}): {INSTALL_HINT}") from None
     version = str(getattr(robosuite, "__version__", "unknown"))
     if not version.startswith(SUPPORTED):
         raise UidError(f"task {TASK_ID} needs robosuite 1.5, found {version}: {INSTALL_HINT}")
@@ -109,8 +110,7 @@ def require_robosuite() -> Any:
 def register() -> None:
     """Register the task with gymnasium (robosuite itself is imported only when it is built)."""
     if TASK_ID not in gym.registry:
-        gym.register(id=TASK_ID, entry_point="uidil.envs.robosuite_nut:NutAssemblyRoundEnv",
-                     max_episode_steps=HORIZON)
+        gym.register(id=TASK_ID, entry_point="uidil.envs.robosuite_nut:NutAssemblyRoundEnv", max_episode_steps=HORIZON)
 
 
 # ----------------------------------------------------------------------------- the controller fix
@@ -198,9 +198,15 @@ def controller_config(kp: float | list[float] | tuple[float, ...] = KP) -> dict[
 
     cfg = load_composite_controller_config(robot="Sawyer")
     arm = load_part_controller_config(default_controller="JOINT_VELOCITY")
-    arm.update(input_max=1, input_min=-1, output_max=list(JOINT_VELOCITY_RANGE),
-               output_min=[-v for v in JOINT_VELOCITY_RANGE], velocity_limits=None, interpolation=None,
-               kp=list(kp) if isinstance(kp, list | tuple) else kp)
+    arm.update(
+        input_max=1,
+        input_min=-1,
+        output_max=list(JOINT_VELOCITY_RANGE),
+        output_min=[-v for v in JOINT_VELOCITY_RANGE],
+        velocity_limits=None,
+        interpolation=None,
+        kp=list(kp) if isinstance(kp, list | tuple) else kp,
+    )
     cfg["body_parts"]["right"].update(arm)
     return cfg
 
@@ -218,12 +224,14 @@ def relative_quat(eef_wxyz: np.ndarray, obj_wxyz: np.ndarray) -> np.ndarray:
     with w >= 0 (robosuite's ``mat2quat`` sign), in float64 (robosuite 1.5 rounds through float32)."""
     w1, x1, y1, z1 = eef_wxyz[0], -eef_wxyz[1], -eef_wxyz[2], -eef_wxyz[3]
     w2, x2, y2, z2 = obj_wxyz
-    q = np.array([
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-    ])
+    q = np.array(
+        [
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        ]
+    )
     q /= np.linalg.norm(q)
     return -q if q[3] < 0 else q
 
@@ -263,14 +271,18 @@ def load_start_observations(path: str | os.PathLike[str]) -> tuple[np.ndarray, t
     if demos.task is not None and demos.task != TASK_ID:
         raise UidError(f"start_file {where} holds demonstrations of {demos.task}, not {TASK_ID}")
     if demos.obs_dim != OBS_DIM:
-        raise UidError(f"start_file {where} has observations of {demos.obs_dim} values; {TASK_ID}'s have {OBS_DIM} "
-                       f"(docs/tasks/nutassembly.md lists them)")
+        raise UidError(
+            f"start_file {where} has observations of {demos.obs_dim} values; {TASK_ID}'s have {OBS_DIM} "
+            f"(docs/tasks/nutassembly.md lists them)"
+        )
     firsts = np.array([demos.observations[a] for a, _ in demos.episode_bounds()], dtype=np.float64)
     norm = firsts[:, 0:7] ** 2 + firsts[:, 7:14] ** 2
     if not np.allclose(norm, 1.0, atol=1e-3):
-        raise UidError(f"start_file {where}: values 0-13 of its first observations are not the sines and cosines of "
-                       f"7 joint angles (sin^2 + cos^2 = {norm.min():.3g}..{norm.max():.3g}), so they are not "
-                       f"{TASK_ID}'s observations")
+        raise UidError(
+            f"start_file {where}: values 0-13 of its first observations are not the sines and cosines of "
+            f"7 joint angles (sin^2 + cos^2 = {norm.min():.3g}..{norm.max():.3g}), so they are not "
+            f"{TASK_ID}'s observations"
+        )
     names = tuple(demos.source_names[int(i)] for i in demos.episode_sources())
     return firsts, names
 
@@ -319,26 +331,38 @@ class NutAssemblyRoundEnv(gym.Env):
     def _record_state(self) -> None:
         import mujoco
 
-        mujoco.mj_getState(self.mj_model, self.mj_data, self.__dict__["physics_state"],
-                           mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_getState(
+            self.mj_model, self.mj_data, self.__dict__["physics_state"], mujoco.mjtState.mjSTATE_INTEGRATION
+        )
 
-    def __init__(self, reward: str = "reach", kp: float | list[float] | tuple[float, ...] = KP,
-                 fast: bool = True, start: str = "default", start_file: str | os.PathLike[str] | None = None) -> None:
+    def __init__(
+        self,
+        reward: str = "reach",
+        kp: float | list[float] | tuple[float, ...] = KP,
+        fast: bool = True,
+        start: str = "default",
+        start_file: str | os.PathLike[str] | None = None,
+    ) -> None:
         if reward not in REWARDS:
-            raise UidError(f"reward must be one of {', '.join(REWARDS)}, got {reward!r} "
-                           f"(e.g. --env-kwarg reward=binary)")
+            raise UidError(
+                f"reward must be one of {', '.join(REWARDS)}, got {reward!r} (e.g. --env-kwarg reward=binary)"
+            )
         if isinstance(kp, list | tuple) and len(kp) != ACT_DIM:
             raise UidError(f"kp must be one number or {ACT_DIM} (one per joint), got {len(kp)}")
         if start not in STARTS:
-            raise UidError(f"start must be one of {', '.join(STARTS)}, got {start!r} "
-                           f"(e.g. --env-kwarg start=demos --env-kwarg start_file=PATH)")
+            raise UidError(
+                f"start must be one of {', '.join(STARTS)}, got {start!r} "
+                f"(e.g. --env-kwarg start=demos --env-kwarg start_file=PATH)"
+            )
         if start == "demos" and start_file is None:
             raise UidError(f"start=demos needs the demonstrations' first states: {START_FILE_HINT}")
         if start_file is not None and not isinstance(start_file, str | os.PathLike):
             raise UidError(f"start_file must be a path, got {start_file!r}: {START_FILE_HINT}")
         if start == "default" and start_file is not None:
-            raise UidError(f"start_file={start_file} is read only with start=demos (--env-kwarg start=demos); "
-                           f"this task starts from robosuite 0.3's initial pose otherwise")
+            raise UidError(
+                f"start_file={start_file} is read only with start=demos (--env-kwarg start=demos); "
+                f"this task starts from robosuite 0.3's initial pose otherwise"
+            )
         firsts, names = load_start_observations(start_file) if start_file is not None else (np.zeros((0, OBS_DIM)), ())
         suite = require_robosuite()
         self.start = start
@@ -352,10 +376,20 @@ class NutAssemblyRoundEnv(gym.Env):
         with joint_velocity_fix(), warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self.rs = suite.make(
-                "NutAssemblyRound", robots="Sawyer", controller_configs=controller_config(kp),
-                has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, use_object_obs=True,
-                control_freq=CONTROL_FREQ, horizon=HORIZON, ignore_done=True, hard_reset=False,
-                reward_shaping=False, table_offset=(0.0, 0.0, TABLE_Z), seed=0,
+                "NutAssemblyRound",
+                robots="Sawyer",
+                controller_configs=controller_config(kp),
+                has_renderer=False,
+                has_offscreen_renderer=False,
+                use_camera_obs=False,
+                use_object_obs=True,
+                control_freq=CONTROL_FREQ,
+                horizon=HORIZON,
+                ignore_done=True,
+                hard_reset=False,
+                reward_shaping=False,
+                table_offset=(0.0, 0.0, TABLE_Z),
+                seed=0,
             )
         self._bind()
         self._disable_observables()
@@ -390,7 +424,8 @@ class NutAssemblyRoundEnv(gym.Env):
         self.mj_model.site_sameframe[self._site] = 0
         robot.init_qpos = np.array(INIT_QPOS)
         self.__dict__["physics_state"] = np.zeros(
-            mujoco.mj_stateSize(self.mj_model, mujoco.mjtState.mjSTATE_INTEGRATION))
+            mujoco.mj_stateSize(self.mj_model, mujoco.mjtState.mjSTATE_INTEGRATION)
+        )
         self._unblock_joint0()
         # no air: robosuite's medium (density 1.2, viscosity 2e-5) acts through MuJoCo's
         # inertia-box model on bodies with placeholder inertias (the fingers, the Sawyer's *_2
@@ -409,10 +444,17 @@ class NutAssemblyRoundEnv(gym.Env):
         """
         m = self.mj_model
         l0 = m.jnt_bodyid[m.joint(self.robot.robot_model.joints[0]).id]
-        fixed = [b for b in range(m.nbody) if m.body_weldid[b] == 0 and b != 0
-                 and m.body(b).name.startswith((self.robot.robot_model.naming_prefix, "mount"))]
-        for geoms, bit in (([g for g in range(m.ngeom) if m.geom_bodyid[g] == l0], 2),
-                           ([g for g in range(m.ngeom) if m.geom_bodyid[g] in fixed], 4)):
+        fixed = [
+            b
+            for b in range(m.nbody)
+            if m.body_weldid[b] == 0
+            and b != 0
+            and m.body(b).name.startswith((self.robot.robot_model.naming_prefix, "mount"))
+        ]
+        for geoms, bit in (
+            ([g for g in range(m.ngeom) if m.geom_bodyid[g] == l0], 2),
+            ([g for g in range(m.ngeom) if m.geom_bodyid[g] in fixed], 4),
+        ):
             for g in geoms:
                 if m.geom_contype[g] == 1 and m.geom_conaffinity[g] == 1:
                     m.geom_contype[g] = bit
@@ -425,8 +467,9 @@ class NutAssemblyRoundEnv(gym.Env):
 
     # --- gymnasium API -------------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         rs = self.rs
         rs.rng = self.np_random  # robosuite's initial-joint noise draws from gymnasium's generator
@@ -468,10 +511,16 @@ class NutAssemblyRoundEnv(gym.Env):
         limits, and the gripper's command is saturated (held open since :meth:`_open_gripper`)."""
         arm = self.robot.part_controllers["right"]
         gripper = self.robot.gripper["right"]
-        return (_FIXED is not None and isinstance(arm, _FIXED) and arm.interpolator is None and arm.velocity_limits is None
-                and not np.any(arm.ki) and not np.any(arm.kd)
-                and np.array_equal(gripper.current_action, [GRIPPER_OPEN, -GRIPPER_OPEN])
-                and self.robot.part_controllers["right_gripper"].interpolator is None)
+        return (
+            _FIXED is not None
+            and isinstance(arm, _FIXED)
+            and arm.interpolator is None
+            and arm.velocity_limits is None
+            and not np.any(arm.ki)
+            and not np.any(arm.kd)
+            and np.array_equal(gripper.current_action, [GRIPPER_OPEN, -GRIPPER_OPEN])
+            and self.robot.part_controllers["right_gripper"].interpolator is None
+        )
 
     def _fast_step(self, a: np.ndarray) -> None:
         """One control step as robosuite 1.5's ``env.step`` computes it for this task, without the
@@ -493,8 +542,11 @@ class NutAssemblyRoundEnv(gym.Env):
         arm.goal_vel = goal
         g_act = robot.gripper["right"].format_action(np.array([GRIPPER_OPEN]))
         g_goal = grip.scale_action(g_act) if grip.use_action_scaling else g_act
-        g_ctrl = (0.5 * (grip.actuator_max + grip.actuator_min)
-                  + 0.5 * (grip.actuator_max - grip.actuator_min) * g_goal) if grip.use_action_scaling else g_goal
+        g_ctrl = (
+            (0.5 * (grip.actuator_max + grip.actuator_min) + 0.5 * (grip.actuator_max - grip.actuator_min) * g_goal)
+            if grip.use_action_scaling
+            else g_goal
+        )
         grip.goal_qvel = g_goal
         acts = robot._ref_actuators_indexes_dict
         arm_idx, grip_idx = acts["right"], acts["right_gripper"]
@@ -542,9 +594,9 @@ class NutAssemblyRoundEnv(gym.Env):
         angle = rng.uniform(0.0, 2.0 * np.pi)
         adr = self._nut_joint.qposadr[0]
         pose = [x, y, TABLE_Z + NUT_REST_HEIGHT, np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)]  # (w, x, y, z)
-        self.mj_data.qpos[adr:adr + 7] = pose
+        self.mj_data.qpos[adr : adr + 7] = pose
         vadr = self._nut_joint.dofadr[0]
-        self.mj_data.qvel[vadr:vadr + 6] = 0.0
+        self.mj_data.qvel[vadr : vadr + 6] = 0.0
         self.rs.sim.forward()
 
     def _open_gripper(self) -> None:
@@ -571,8 +623,8 @@ class NutAssemblyRoundEnv(gym.Env):
         d.qvel[self._grip_qvel] = 0.0
         adr, vadr = self._nut_joint.qposadr[0], self._nut_joint.dofadr[0]
         x, y, z, w = obs[33:37]
-        d.qpos[adr:adr + 7] = np.r_[obs[30:33] + to_v15, w, x, y, z]
-        d.qvel[vadr:vadr + 6] = 0.0
+        d.qpos[adr : adr + 7] = np.r_[obs[30:33] + to_v15, w, x, y, z]
+        d.qvel[vadr : vadr + 6] = 0.0
         arm = self.robot.part_controllers["right"]
         arm.summed_err[:] = 0.0
         arm.last_err = np.zeros_like(arm.last_err)
@@ -622,12 +674,20 @@ class NutAssemblyRoundEnv(gym.Env):
         nut = d.xpos[self._nut_body]
         nut_quat = d.xquat[self._nut_body]
         rel_pos = d.xmat[self._hand].reshape(3, 3).T @ (nut - eef)  # nut in the end-effector frame
-        return np.concatenate([
-            np.sin(q), np.cos(q), d.qvel[self._qvel], d.qpos[self._grip_qpos],
-            eef + to_v03, quat_xyzw(eef_quat), nut + to_v03, quat_xyzw(nut_quat),
-            rel_pos, relative_quat(eef_quat, nut_quat),
-        ])
-
+        return np.concatenate(
+            [
+                np.sin(q),
+                np.cos(q),
+                d.qvel[self._qvel],
+                d.qpos[self._grip_qpos],
+                eef + to_v03,
+                quat_xyzw(eef_quat),
+                nut + to_v03,
+                quat_xyzw(nut_quat),
+                rel_pos,
+                relative_quat(eef_quat, nut_quat),
+            ]
+        )
 
 
 # ----------------------------------------------------------------------------- replaying a file
@@ -636,8 +696,9 @@ class NutAssemblyRoundEnv(gym.Env):
 REPLAY_FRACTIONS = (0.25, 0.5, 1.0)
 
 
-def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
-                         rewards: np.ndarray | None = None, name: str = "") -> dict[str, Any]:
+def replay_demonstration(
+    env: gym.Env, states: np.ndarray, actions: np.ndarray, rewards: np.ndarray | None = None, name: str = ""
+) -> dict[str, Any]:
     """Replay one demonstration open loop and compare it with what it recorded.
 
     ``env``: this task (wrapped or not; its unwrapped environment is stepped, so no time limit
@@ -670,8 +731,10 @@ def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
     a = np.asarray(actions, dtype=np.float64)
     n = s.shape[0] if s.ndim == 2 else 0
     if s.shape != (n, OBS_DIM) or a.shape != (n, ACT_DIM) or n < 2:
-        raise UidError(f"replay_demonstration needs states [N, {OBS_DIM}] and actions [N, {ACT_DIM}] with N >= 2, "
-                       f"got {s.shape} and {a.shape}")
+        raise UidError(
+            f"replay_demonstration needs states [N, {OBS_DIM}] and actions [N, {ACT_DIM}] with N >= 2, "
+            f"got {s.shape} and {a.shape}"
+        )
     raw.reset(seed=0)
     stored = np.empty(n)
     one_step = np.empty(n - 1)
@@ -705,16 +768,18 @@ def replay_demonstration(env: gym.Env, states: np.ndarray, actions: np.ndarray,
     }
     for f in REPLAY_FRACTIONS:
         row[f"eef_error_{round(100 * f)}"] = float(eef[int(round(f * (n - 1)))])
-    row.update({
-        "eef_error_mean": float(eef.mean()),
-        "eef_error_one_step": float(one_step.mean()),
-        "eef_step_stored": float(np.linalg.norm(np.diff(s[:, 23:26], axis=0), axis=1).mean()),
-        "eef_error_max": float(eef.max()),
-        "first_row_over_5cm": int(over[0]) if over.size else None,
-        "eef_travel": float(np.linalg.norm(s[:, 23:26] - s[0, 23:26], axis=1).max()),
-        "nut_moved": float(np.linalg.norm(replayed_obs[:, 30:33] - s[:, 30:33], axis=1).max()),
-        "eef_error": eef,
-        "reach_stored_rows": stored,
-        "reach_replayed_rows": replayed,
-    })
+    row.update(
+        {
+            "eef_error_mean": float(eef.mean()),
+            "eef_error_one_step": float(one_step.mean()),
+            "eef_step_stored": float(np.linalg.norm(np.diff(s[:, 23:26], axis=0), axis=1).mean()),
+            "eef_error_max": float(eef.max()),
+            "first_row_over_5cm": int(over[0]) if over.size else None,
+            "eef_travel": float(np.linalg.norm(s[:, 23:26] - s[0, 23:26], axis=1).max()),
+            "nut_moved": float(np.linalg.norm(replayed_obs[:, 30:33] - s[:, 30:33], axis=1).max()),
+            "eef_error": eef,
+            "reach_stored_rows": stored,
+            "reach_replayed_rows": replayed,
+        }
+    )
     return row

@@ -33,8 +33,11 @@ def get_state(env: Any) -> dict[str, Any]:
     if phys is not None:
         state["mujoco"] = pickle.dumps(phys[2])
     else:
-        state["attrs"] = {k: copy.deepcopy(v) for k, v in vars(env).items()
-                          if isinstance(v, (np.ndarray, int, float, bool, np.generic)) and not k.startswith("__")}
+        state["attrs"] = {
+            k: copy.deepcopy(v)
+            for k, v in vars(env).items()
+            if isinstance(v, (np.ndarray, int, float, bool, np.generic)) and not k.startswith("__")
+        }
     return state
 
 
@@ -52,8 +55,13 @@ def set_state(env: Any, state: dict[str, Any]) -> None:
 def venv_state(venv: Any, obs: np.ndarray, rng: np.random.Generator) -> dict[str, Any]:
     """The state of a :class:`~uidil.envs.vector.SerialVecEnv` mid-rollout: every copy, the
     running episode returns and lengths, the current observations and the action-noise generator."""
-    return {"envs": [get_state(e) for e in venv._raw], "ret": venv._ret.copy(), "len": venv._len.copy(),
-            "obs": np.array(obs, copy=True), "rng": copy.deepcopy(rng.bit_generator.state)}
+    return {
+        "envs": [get_state(e) for e in venv._raw],
+        "ret": venv._ret.copy(),
+        "len": venv._len.copy(),
+        "obs": np.array(obs, copy=True),
+        "rng": copy.deepcopy(rng.bit_generator.state),
+    }
 
 
 def set_venv_state(venv: Any, state: dict[str, Any], rng: np.random.Generator) -> np.ndarray:

@@ -66,8 +66,14 @@ def scripted_demos(episodes: int, noise: float = 0.0, seed: int = 0, name: str |
             obs = nxt
     n = len(obs_l)
     return Demonstrations(
-        observations=np.array(obs_l, np.float32), actions=np.array(act_l, np.float32),
-        next_observations=np.array(nxt_l, np.float32), next_known=np.ones(n, bool),
-        terminated=np.zeros(n, bool), truncated=np.array(trunc_l, bool), rewards=np.array(rew_l, np.float32),
-        source=np.zeros(n, np.int64), source_names=(name or f"expert-noise{noise}",), task=TASK_ID,
+        observations=np.array(obs_l, np.float32),
+        actions=np.array(act_l, np.float32),
+        next_observations=np.array(nxt_l, np.float32),
+        next_known=np.ones(n, bool),
+        terminated=np.zeros(n, bool),
+        truncated=np.array(trunc_l, bool),
+        rewards=np.array(rew_l, np.float32),
+        source=np.zeros(n, np.int64),
+        source_names=(name or f"expert-noise{noise}",),
+        task=TASK_ID,
     )

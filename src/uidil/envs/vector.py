@@ -51,8 +51,15 @@ class SerialVecEnv:
     to gymnasium's ``env.step``; otherwise (or with ``direct=False``) gymnasium steps them.
     """
 
-    def __init__(self, task: str, num_envs: int, env_kwargs: dict[str, Any] | None = None, seed: int = 0,
-                 index_offset: int = 0, direct: bool = True) -> None:
+    def __init__(
+        self,
+        task: str,
+        num_envs: int,
+        env_kwargs: dict[str, Any] | None = None,
+        seed: int = 0,
+        index_offset: int = 0,
+        direct: bool = True,
+    ) -> None:
         self.spec = task_spec(task, env_kwargs)
         self.num_envs = num_envs
         self.envs = [make_env(task, env_kwargs) for _ in range(num_envs)]
@@ -148,13 +155,20 @@ ROLLOUT_FIELDS = ("obs", "actions", "log_probs", "next_obs", "env_rewards", "ter
 
 
 def rollout_shapes(T: int, N: int, obs_dim: int, act_dim: int) -> dict[str, tuple[tuple[int, ...], Any]]:
-    return {"obs": ((T, N, obs_dim), np.float32), "actions": ((T, N, act_dim), np.float32),
-            "log_probs": ((T, N), np.float32), "next_obs": ((T, N, obs_dim), np.float32),
-            "env_rewards": ((T, N), np.float32), "terminated": ((T, N), np.bool_), "truncated": ((T, N), np.bool_)}
+    return {
+        "obs": ((T, N, obs_dim), np.float32),
+        "actions": ((T, N, act_dim), np.float32),
+        "log_probs": ((T, N), np.float32),
+        "next_obs": ((T, N, obs_dim), np.float32),
+        "env_rewards": ((T, N), np.float32),
+        "terminated": ((T, N), np.bool_),
+        "truncated": ((T, N), np.bool_),
+    }
 
 
-def run_rollout(venv: SerialVecEnv, actor, rng: np.random.Generator, obs: np.ndarray, out: dict[str, np.ndarray]
-                ) -> tuple[np.ndarray, list[tuple[int, float, int]]]:
+def run_rollout(
+    venv: SerialVecEnv, actor, rng: np.random.Generator, obs: np.ndarray, out: dict[str, np.ndarray]
+) -> tuple[np.ndarray, list[tuple[int, float, int]]]:
     """Fill ``out`` (arrays ``[T, n, ...]``, see ``rollout_shapes``) with T steps from ``obs``.
     Returns the observation after the last step and the episodes that ended."""
     episodes: list[tuple[int, float, int]] = []
@@ -181,8 +195,9 @@ def record_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[list[np.ndarr
     return _episodes(venv, actor, seed, keep_states=True)
 
 
-def _episodes(venv: SerialVecEnv, actor, seed: int, keep_states: bool
-              ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+def _episodes(
+    venv: SerialVecEnv, actor, seed: int, keep_states: bool
+) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     obs = venv.reset(seed)
     n = venv.num_envs
     returns = np.full(n, np.nan)
@@ -204,8 +219,9 @@ def _episodes(venv: SerialVecEnv, actor, seed: int, keep_states: bool
 _COLLECT, _EVAL, _CLOSE, _GET_STATE, _SET_STATE = 0, 1, 2, 3, 4
 
 
-def _worker(conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes, seed, rng_seed, direct=True
-            ) -> None:  # pragma: no cover - runs in a subprocess
+def _worker(
+    conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes, seed, rng_seed, direct=True
+) -> None:  # pragma: no cover - runs in a subprocess
     # Ctrl-C reaches the whole process group: the main process stops the run at an iteration's end
     # and still needs its workers to snapshot the environments for the checkpoint
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -216,8 +232,11 @@ def _worker(conn, task, env_kwargs, lo, hi, eval_lo, eval_hi, shm_names, shapes,
     full = {k: np.ndarray(shapes[k][0], shapes[k][1], blocks[k].buf) for k in ROLLOUT_FIELDS}
     out = {k: v[:, lo:hi] for k, v in full.items()}
     venv = SerialVecEnv(task, hi - lo, env_kwargs, seed=seed, index_offset=lo, direct=direct)
-    eval_venv = (SerialVecEnv(task, eval_hi - eval_lo, env_kwargs, index_offset=eval_lo, direct=direct)
-                 if eval_hi > eval_lo else None)
+    eval_venv = (
+        SerialVecEnv(task, eval_hi - eval_lo, env_kwargs, index_offset=eval_lo, direct=direct)
+        if eval_hi > eval_lo
+        else None
+    )
     rng = np.random.default_rng(rng_seed)
     obs = venv.reset()
     try:
@@ -255,9 +274,18 @@ class Collector:
     for a given seed and worker count. ``direct=False`` makes gymnasium step every copy (see
     :class:`SerialVecEnv`; the results are the same either way)."""
 
-    def __init__(self, task: str, num_envs: int, horizon: int, eval_episodes: int = 0,
-                 env_kwargs: dict[str, Any] | None = None, seed: int = 0, eval_seed: int = 10_000,
-                 num_workers: int = 0, direct: bool = True) -> None:
+    def __init__(
+        self,
+        task: str,
+        num_envs: int,
+        horizon: int,
+        eval_episodes: int = 0,
+        env_kwargs: dict[str, Any] | None = None,
+        seed: int = 0,
+        eval_seed: int = 10_000,
+        num_workers: int = 0,
+        direct: bool = True,
+    ) -> None:
         self.spec = task_spec(task, env_kwargs)
         self.num_envs, self.horizon, self.eval_episodes = num_envs, horizon, eval_episodes
         self.eval_seed, self.eval_calls = eval_seed, 0
@@ -271,8 +299,10 @@ class Collector:
             self.rng = np.random.default_rng([seed, 0])
             self.obs = self.venv.reset()
             return
-        self._blocks = {k: shared_memory.SharedMemory(create=True, size=max(int(np.prod(s)) * np.dtype(dt).itemsize, 1))
-                        for k, (s, dt) in shapes.items()}
+        self._blocks = {
+            k: shared_memory.SharedMemory(create=True, size=max(int(np.prod(s)) * np.dtype(dt).itemsize, 1))
+            for k, (s, dt) in shapes.items()
+        }
         self.buffers = {k: np.ndarray(s, dt, self._blocks[k].buf) for k, (s, dt) in shapes.items()}
         ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         b = np.linspace(0, num_envs, self.workers + 1).astype(int)
@@ -281,9 +311,24 @@ class Collector:
         self._conns, self._procs = [], []
         for w in range(self.workers):
             parent, child = ctx.Pipe()
-            p = ctx.Process(target=_worker, daemon=True,
-                            args=(child, task, env_kwargs, int(b[w]), int(b[w + 1]), int(eb[w]), int(eb[w + 1]),
-                                  names, shapes, seed, [seed, w], direct))
+            p = ctx.Process(
+                target=_worker,
+                daemon=True,
+                args=(
+                    child,
+                    task,
+                    env_kwargs,
+                    int(b[w]),
+                    int(b[w + 1]),
+                    int(eb[w]),
+                    int(eb[w + 1]),
+                    names,
+                    shapes,
+                    seed,
+                    [seed, w],
+                    direct,
+                ),
+            )
             p.start()
             child.close()
             self._conns.append(parent)

@@ -18,35 +18,69 @@ BACKENDS = ("local", "ray")
 
 @friendly
 def sweep_command(
-    spec: Annotated[str, typer.Argument(help="Spec file (TOML, see experiments/), or 'status' to show a sweep folder.")],
+    spec: Annotated[
+        str, typer.Argument(help="Spec file (TOML, see experiments/), or 'status' to show a sweep folder.")
+    ],
     folder: Annotated[Path | None, typer.Argument(help="With 'status': the sweep folder.")] = None,
-    out: Annotated[Path | None, typer.Option(help="Sweep folder: one run folder per run, resumable. Required "
-                                                "to run a spec (not with --dry-run or status).")] = None,
-    backend: Annotated[str, typer.Option(help="local (subprocesses of this machine) or ray (a Ray cluster).")
-                       ] = "local",
-    workers: Annotated[int | None, typer.Option(help="Runs at once (local default 1; ray default: the cluster's "
-                                                   "CPUs / --cpus-per-run).")] = None,
-    address: Annotated[str | None, typer.Option(help="ray: address of a running cluster (default: start a local "
-                                                   "Ray).")] = None,
-    cpus_per_run: Annotated[float, typer.Option(help="ray: CPUs each run holds (size it to the run's "
-                                                "--num-workers).")] = 2.0,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            help="Sweep folder: one run folder per run, resumable. Required "
+            "to run a spec (not with --dry-run or status)."
+        ),
+    ] = None,
+    backend: Annotated[
+        str, typer.Option(help="local (subprocesses of this machine) or ray (a Ray cluster).")
+    ] = "local",
+    workers: Annotated[
+        int | None,
+        typer.Option(help="Runs at once (local default 1; ray default: the cluster's CPUs / --cpus-per-run)."),
+    ] = None,
+    address: Annotated[
+        str | None, typer.Option(help="ray: address of a running cluster (default: start a local Ray).")
+    ] = None,
+    cpus_per_run: Annotated[
+        float, typer.Option(help="ray: CPUs each run holds (size it to the run's --num-workers).")
+    ] = 2.0,
     retries: Annotated[int, typer.Option(help="Attempts after the first for a failed run.")] = 2,
-    retry_failed: Annotated[bool, typer.Option(help="Give runs recorded as failed a fresh round of attempts (once "
-                                               "the cause, e.g. a full disk, is fixed).")] = False,
-    preset: Annotated[str | None, typer.Option(help="fast: every run at the fast preset's tiny budget (a smoke "
-                                                  "test of a spec).")] = None,
+    retry_failed: Annotated[
+        bool,
+        typer.Option(
+            help="Give runs recorded as failed a fresh round of attempts (once the cause, e.g. a full disk, is fixed)."
+        ),
+    ] = False,
+    preset: Annotated[
+        str | None, typer.Option(help="fast: every run at the fast preset's tiny budget (a smoke test of a spec).")
+    ] = None,
     dry_run: Annotated[bool, typer.Option(help="List the runs and the projected hours; run nothing.")] = False,
-    only: Annotated[list[str] | None, typer.Option(help="Only the runs whose folder name matches this glob, e.g. "
-                                                      "'HalfCheetah-v5/*' (repeatable).")] = None,
-    seeds: Annotated[str | None, typer.Option(help="Only these of the spec's seeds, e.g. 0,1,2 (a smaller "
-                                                 "sweep first; the rest later into the same --out).")] = None,
-    reuse: Annotated[list[Path] | None, typer.Option(help="A folder of finished runs (an earlier sweep, or a "
-                                                     "report's runs/ kept with --keep-runs) whose runs of the same "
-                                                     "name, budget and settings are copied in instead of trained: "
-                                                     "a sweep continued on a new machine (repeatable).")] = None,
-    steps: Annotated[int | None, typer.Option(help="Every online run's budget instead of the spec's (recorded "
-                                                 "in sweep.json; a later call with more steps extends the same "
-                                                 "runs by resuming them).")] = None,
+    only: Annotated[
+        list[str] | None,
+        typer.Option(help="Only the runs whose folder name matches this glob, e.g. 'HalfCheetah-v5/*' (repeatable)."),
+    ] = None,
+    seeds: Annotated[
+        str | None,
+        typer.Option(
+            help="Only these of the spec's seeds, e.g. 0,1,2 (a smaller "
+            "sweep first; the rest later into the same --out)."
+        ),
+    ] = None,
+    reuse: Annotated[
+        list[Path] | None,
+        typer.Option(
+            help="A folder of finished runs (an earlier sweep, or a "
+            "report's runs/ kept with --keep-runs) whose runs of the same "
+            "name, budget and settings are copied in instead of trained: "
+            "a sweep continued on a new machine (repeatable)."
+        ),
+    ] = None,
+    steps: Annotated[
+        int | None,
+        typer.Option(
+            help="Every online run's budget instead of the spec's (recorded "
+            "in sweep.json; a later call with more steps extends the same "
+            "runs by resuming them)."
+        ),
+    ] = None,
 ) -> None:
     """Run every run of a spec, each in its own folder under --out named from its settings.
 
@@ -73,8 +107,9 @@ def sweep_command(
 
         runs = [r for r in s.runs if any(fnmatch.fnmatchcase(r.name, pat) for pat in only)]
         if not runs:
-            raise UidError(f"no run of {spec} matches --only {' '.join(only)}; 'uid sweep {spec} --dry-run' lists "
-                           f"their names")
+            raise UidError(
+                f"no run of {spec} matches --only {' '.join(only)}; 'uid sweep {spec} --dry-run' lists their names"
+            )
         s = dataclasses.replace(s, runs=runs)
     if dry_run:
         from uidil.experiments.sweep import check_plan
@@ -103,24 +138,37 @@ def sweep_command(
 
     _stop_on_signals()
     try:
-        states = run_sweep(s, out, be, retries=retries, on_event=event, retry_failed=retry_failed,
-                           reuse=reuse, say=lambda line: console.print(line, highlight=False, markup=False,
-                                                                       soft_wrap=True))
+        states = run_sweep(
+            s,
+            out,
+            be,
+            retries=retries,
+            on_event=event,
+            retry_failed=retry_failed,
+            reuse=reuse,
+            say=lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True),
+        )
     except KeyboardInterrupt:
-        console.print(f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}",
-                      soft_wrap=True)
+        console.print(
+            f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}",
+            soft_wrap=True,
+        )
         raise typer.Exit(130) from None
     counts = {k: sum(st.state == k for st in states) for k in ("done", "failed", "running", "pending", "interrupted")}
     console.print(", ".join(f"{v} {k}" for k, v in counts.items() if v) + f" -> uid sweep status {out}", soft_wrap=True)
     if counts["failed"]:
-        console.print(f"{counts['failed']} failed (their errors: uid sweep status {out}); once the cause is fixed, "
-                      f"run them again with: uid sweep {spec} --out {out} --retry-failed",
-                      soft_wrap=True)
+        console.print(
+            f"{counts['failed']} failed (their errors: uid sweep status {out}); once the cause is fixed, "
+            f"run them again with: uid sweep {spec} --out {out} --retry-failed",
+            soft_wrap=True,
+        )
         raise typer.Exit(1)
     left = len(states) - counts["done"]
     if left:  # a run another process still holds, or one that stopped without finishing: not a finished sweep
-        console.print(f"{left} not finished by this sweep (uid sweep status {out}); run the same command again to "
-                      f"resume them", soft_wrap=True)
+        console.print(
+            f"{left} not finished by this sweep (uid sweep status {out}); run the same command again to resume them",
+            soft_wrap=True,
+        )
         raise typer.Exit(1)
 
 
@@ -138,14 +186,19 @@ def _budget(s, seeds: str | None, steps: int | None):
             raise UidError(f"--seeds expects seeds such as 0,1,2, got {seeds!r}") from None
         have = {r.config.seed for r in runs}
         if not wanted or not wanted <= have:
-            raise UidError(f"--seeds {seeds}: the spec's seeds are {', '.join(map(str, sorted(have)))}; give some of "
-                           f"them")
+            raise UidError(
+                f"--seeds {seeds}: the spec's seeds are {', '.join(map(str, sorted(have)))}; give some of them"
+            )
         runs = [r for r in runs if r.config.seed in wanted]
     if steps is not None:
         if steps <= 0:
             raise UidError(f"--steps must be positive, got {steps}")
-        runs = [r if get_method(r.config.method).budget != "steps" else
-                dataclasses.replace(r, config=dataclasses.replace(r.config, steps=steps)) for r in runs]
+        runs = [
+            r
+            if get_method(r.config.method).budget != "steps"
+            else dataclasses.replace(r, config=dataclasses.replace(r.config, steps=steps))
+            for r in runs
+        ]
     return dataclasses.replace(s, runs=runs)
 
 
@@ -173,8 +226,9 @@ def show_plan(spec, out: Path | None) -> None:
     from uidil.experiments.sweep import run_state
 
     measured = measured_throughput(out) if out is not None and out.exists() else None
-    table = Table("run", "method", "task", "demos", "seed", "steps", "state", "hours", title=f"{spec.path}: "
-                  f"{len(spec.runs)} runs")
+    table = Table(
+        "run", "method", "task", "demos", "seed", "steps", "state", "hours", title=f"{spec.path}: {len(spec.runs)} runs"
+    )
     total = 0.0
     for r in spec.runs:
         c = r.config
@@ -197,7 +251,13 @@ def show_status(folder: Path, retries: int) -> None:
     states = sweep_status(folder, retries)
     table = Table("run", "state", "step", "of", "final return", "error", title=str(folder))
     for st in sorted(states, key=lambda s: (STATES.index(s.state), s.name)):
-        table.add_row(st.name, st.state, f"{st.step:,}", f"{st.steps:,}",
-                      "" if st.final_return is None else f"{st.final_return:.1f}", st.error[:80])
+        table.add_row(
+            st.name,
+            st.state,
+            f"{st.step:,}",
+            f"{st.steps:,}",
+            "" if st.final_return is None else f"{st.final_return:.1f}",
+            st.error[:80],
+        )
     console.print(table)
     console.print(", ".join(f"{sum(s.state == k for s in states)} {k}" for k in STATES))

@@ -54,15 +54,33 @@ from uidil.algorithms.reads import fields_read, readers_of
 from uidil.config import FIELDS, TrainConfig, apply_preset
 from uidil.errors import UidError, unknown_name
 
-TOP_KEYS = ("description", "tasks", "methods", "demos", "seeds", "steps", "settings", "grid", "demo_sets", "arms",
-            "paper")
+TOP_KEYS = (
+    "description",
+    "tasks",
+    "methods",
+    "demos",
+    "seeds",
+    "steps",
+    "settings",
+    "grid",
+    "demo_sets",
+    "arms",
+    "paper",
+)
 ARM_KEYS = ("name", "methods", "tasks", "demos", "seeds", "steps", "settings", "grid")
 DEMO_KEYS = ("path", "format", "from", "optimal", "ratio", "per_optimal", "total", "non_optimal", "seed", "realign")
 #: sweeps evaluate densely only in the final window that gives the reported number (a spec may say otherwise)
 SWEEP_EVAL_SCHEDULE = "tail"
 #: fields a spec sets through its own keys (axes), never through [settings]
-AXES = {"method": "methods", "task": "tasks", "demos": "demos", "demos_name": "demos", "seed": "seeds",
-        "steps": "steps", "out": "the sweep's --out"}
+AXES = {
+    "method": "methods",
+    "task": "tasks",
+    "demos": "demos",
+    "demos_name": "demos",
+    "seed": "seeds",
+    "steps": "steps",
+    "out": "the sweep's --out",
+}
 
 
 @dataclass(frozen=True)
@@ -146,7 +164,9 @@ def _coerce(name: str, value: Any, where: str) -> Any:
     default = FIELDS[name].default
     if name == "hidden":
         if not (isinstance(value, list) and value and all(isinstance(v, int) and v > 0 for v in value)):
-            raise UidError(f"hidden in {where} must be a list of positive layer sizes such as [100, 100], got {value!r}")
+            raise UidError(
+                f"hidden in {where} must be a list of positive layer sizes such as [100, 100], got {value!r}"
+            )
         return tuple(value)
     if name == "env_kwargs":
         if not isinstance(value, dict):
@@ -183,11 +203,15 @@ def _parse_demo_sets(raw: dict[str, Any]) -> dict[str, DemoSet]:
             raise UidError(f"[demo_sets.{name}] must be a table with 'path' (or 'from', 'optimal' and 'ratio')")
         _check_keys(d, DEMO_KEYS, f"[demo_sets.{name}]")
         if ("path" in d) == ("from" in d):
-            raise UidError(f"[demo_sets.{name}] needs exactly one of 'path' (a file or the authors' files) and 'from' "
-                           f"(another set to mix)")
+            raise UidError(
+                f"[demo_sets.{name}] needs exactly one of 'path' (a file or the authors' files) and 'from' "
+                f"(another set to mix)"
+            )
         if "from" in d and ("optimal" not in d or "ratio" not in d):
-            raise UidError(f"[demo_sets.{name}] mixes set {d['from']!r}: give 'optimal' (the optimal source's name) "
-                           f"and 'ratio' (non-optimal transitions per optimal one, 3 for 1:3)")
+            raise UidError(
+                f"[demo_sets.{name}] mixes set {d['from']!r}: give 'optimal' (the optimal source's name) "
+                f"and 'ratio' (non-optimal transitions per optimal one, 3 for 1:3)"
+            )
         fmt = d.get("format", "auto")
         if fmt not in ("auto", "uid-h5", "uidil"):
             raise unknown_name(f"format in [demo_sets.{name}]", fmt, ("auto", "uid-h5", "uidil"))
@@ -196,10 +220,20 @@ def _parse_demo_sets(raw: dict[str, Any]) -> dict[str, DemoSet]:
         if not isinstance(realign, bool):
             raise UidError(f"[demo_sets.{name}] realign must be true or false, got {realign!r}")
         if realign and "from" in d:
-            raise UidError(f"[demo_sets.{name}] realign applies to a set read from files ('path'); a mixture "
-                           f"inherits it from the set it mixes (realign that one)")
-        sets[name] = DemoSet(name, path=d.get("path"), format=fmt, source=d.get("from"), optimal=d.get("optimal"),
-                             ratio=None if "ratio" not in d else float(d["ratio"]), options=opts, realign=realign)
+            raise UidError(
+                f"[demo_sets.{name}] realign applies to a set read from files ('path'); a mixture "
+                f"inherits it from the set it mixes (realign that one)"
+            )
+        sets[name] = DemoSet(
+            name,
+            path=d.get("path"),
+            format=fmt,
+            source=d.get("from"),
+            optimal=d.get("optimal"),
+            ratio=None if "ratio" not in d else float(d["ratio"]),
+            options=opts,
+            realign=realign,
+        )
     for s in sets.values():
         if s.source is not None and s.source not in sets:
             raise unknown_name(f"demonstration set in [demo_sets.{s.name}] from", s.source, sets)
@@ -243,12 +277,14 @@ def parse_spec(raw: dict[str, Any], path: Path, preset: str | None = None) -> Sp
                 run = dataclasses.replace(run, name=f"{run.name}-{hashlib.sha1(key.encode()).hexdigest()[:6]}")
             configs[key] = run.name
             runs[run.name] = run
-    return Spec(path=path, description=str(raw.get("description", "")), demo_sets=demo_sets,
-                runs=list(runs.values()), raw=raw)
+    return Spec(
+        path=path, description=str(raw.get("description", "")), demo_sets=demo_sets, runs=list(runs.values()), raw=raw
+    )
 
 
-def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dict[str, DemoSet],
-            preset: str | None) -> list[Run]:
+def _expand(
+    raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dict[str, DemoSet], preset: str | None
+) -> list[Run]:
     from uidil.algorithms.methods import get_method, resolve_defaults
     from uidil.envs.registry import check_task_name
 
@@ -280,20 +316,25 @@ def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dic
     settings = {**raw.get("settings", {}), **arm.get("settings", {})}
     grid = {**raw.get("grid", {}), **arm.get("grid", {})}
     settings = {k: _coerce(k, v, f"[settings] of {where}") for k, v in settings.items()}
-    grid = {k: [_coerce(k, v, f"[grid] of {where}") for v in _list(vals, f"grid key {k!r} of {where}", object)]
-            for k, vals in grid.items()}
+    grid = {
+        k: [_coerce(k, v, f"[grid] of {where}") for v in _list(vals, f"grid key {k!r} of {where}", object)]
+        for k, vals in grid.items()
+    }
     learners = {settings.get("learner", "trpo")} | set(grid.get("learner", []))
     read_any = set().union(*(fields_read(m, lr) for m in methods for lr in learners))
     for name in list(settings) + list(grid):
         if name not in read_any:
             users = readers_of(name)
-            raise UidError(f"{name!r} in {where} is read by none of its methods ({', '.join(methods)}); it is read by "
-                           f"{', '.join(users) if users else 'no method'}")
+            raise UidError(
+                f"{name!r} in {where} is read by none of its methods ({', '.join(methods)}); it is read by "
+                f"{', '.join(users) if users else 'no method'}"
+            )
     own = set(arm.get("settings", {})) | set(grid)  # what distinguishes this arm's runs in their names
     out = []
     keys = sorted(grid)
-    for task, dset, method, combo, seed in itertools.product(tasks, demos, methods,
-                                                             itertools.product(*(grid[k] for k in keys)), seeds):
+    for task, dset, method, combo, seed in itertools.product(
+        tasks, demos, methods, itertools.product(*(grid[k] for k in keys)), seeds
+    ):
         values = {**settings, **dict(zip(keys, combo))}
         learner = values.get("learner", "trpo")
         read = fields_read(method, learner)
@@ -303,8 +344,7 @@ def _expand(raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dic
         if steps is not None and "steps" in read:
             values["steps"] = steps
         m = get_method(method)
-        cfg = TrainConfig(method=method, task=task, seed=seed, demos_name=dset if m.family != "rl" else "",
-                          **values)
+        cfg = TrainConfig(method=method, task=task, seed=seed, demos_name=dset if m.family != "rl" else "", **values)
         if preset:  # the preset wins over the spec (``--preset fast`` runs any spec in seconds)
             cfg = apply_preset(cfg, preset, explicit=set())
         cfg = resolve_defaults(cfg)  # the plan records the values used, not "the default"

@@ -58,8 +58,9 @@ def _resolve(spec: Spec, pattern: str, task: str) -> Path:
     return p if p.is_absolute() else (spec.path.parent / p)
 
 
-def prepare_demos(spec: Spec, root: Path, runs: list[Run],
-                  say: Callable[[str], None] | None = None) -> dict[tuple[str, str], Path]:
+def prepare_demos(
+    spec: Spec, root: Path, runs: list[Run], say: Callable[[str], None] | None = None
+) -> dict[tuple[str, str], Path]:
     """Make (once) the demonstration file of every (set, task) the runs use; returns their paths.
     ``say`` gets one line per source of a ``realign`` set (what the replay check found)."""
     from uidil.data import import_uid_h5, load, save
@@ -88,8 +89,10 @@ def prepare_demos(spec: Spec, root: Path, runs: list[Run],
 
                     demos, checked = realign(demos, task)
                     for row in checked if say else []:
-                        say(f"[realign] {name} / {task} / {row['source']}: {verdict(row)}"
-                            + (f" (re-paired with a[t{row['best']:+d}])" if is_shifted(row) else ""))
+                        say(
+                            f"[realign] {name} / {task} / {row['source']}: {verdict(row)}"
+                            + (f" (re-paired with a[t{row['best']:+d}])" if is_shifted(row) else "")
+                        )
             save(demos, out, overwrite=True)
         made[(name, task)] = out
         return out
@@ -106,9 +109,11 @@ def source_files(spec: Spec, name: str, task: str) -> list[Path]:
     src = _resolve(spec, ds.path or "", task)
     files = sorted(src.glob("*.h5")) if src.is_dir() else sorted(src.parent.glob(src.name))
     if not files:
-        raise UidError(f"[demo_sets.{name}] path {ds.path!r} gives no .h5 file for {task} (looked in {src}); "
-                       f"the UID authors' files are in their public repository (imitation_data/): see ../shared/data "
-                       f"or README 'Install'")
+        raise UidError(
+            f"[demo_sets.{name}] path {ds.path!r} gives no .h5 file for {task} (looked in {src}); "
+            f"the UID authors' files are in their public repository (imitation_data/): see ../shared/data "
+            f"or README 'Install'"
+        )
     return files
 
 
@@ -196,11 +201,15 @@ def write_plan(root: Path, spec: Spec, configs: dict[str, TrainConfig]) -> None:
         if name in old:
             diff = config_differences(TrainConfig.from_dict(old[name]), cfg)
             if diff:
-                raise UidError(f"{root} already planned run {name} with other settings ({'; '.join(diff)}); use "
-                               f"another --out for the changed spec, or move that run away")
+                raise UidError(
+                    f"{root} already planned run {name} with other settings ({'; '.join(diff)}); use "
+                    f"another --out for the changed spec, or move that run away"
+                )
     runs = {**old, **{n: dataclasses.asdict(c) for n, c in configs.items()}}
-    text = json.dumps({"spec": str(spec.path), "description": spec.description, "runs": runs},
-                      indent=1, default=list) + "\n"
+    text = (
+        json.dumps({"spec": str(spec.path), "description": spec.description, "runs": runs}, indent=1, default=list)
+        + "\n"
+    )
     if not path.exists() or path.read_text() != text:
         atomic_write_text(path, text)
 
@@ -219,8 +228,11 @@ def config_differences(stored: TrainConfig, planned: TrainConfig) -> list[str]:
     a, b = dataclasses.asdict(stored), dataclasses.asdict(planned)
     skip = NOT_RESULT_FIELDS | RESUMABLE_CHANGES | {"demos"}
     read = fields_read(stored.method, stored.learner) | fields_read(planned.method, planned.learner) | {"method"}
-    return [f"{k}: {a[k]!r} -> {b[k]!r}" for k in sorted(a) if k in read and k not in skip and a.get(k) != b.get(k)
-            and not (k == "hidden" and tuple(a[k]) == tuple(b[k]))]
+    return [
+        f"{k}: {a[k]!r} -> {b[k]!r}"
+        for k in sorted(a)
+        if k in read and k not in skip and a.get(k) != b.get(k) and not (k == "hidden" and tuple(a[k]) == tuple(b[k]))
+    ]
 
 
 def refuse_other_settings(root: Path, name: str, cfg: TrainConfig) -> None:
@@ -262,8 +274,9 @@ def budget(cfg: TrainConfig) -> int:
     return get_method(cfg.method).budget_of(cfg)
 
 
-def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
-              status: dict[str, Any] | None = None) -> RunState:
+def run_state(
+    root: Path, name: str, cfg: TrainConfig, retries: int = 2, status: dict[str, Any] | None = None
+) -> RunState:
     """The state of one run, read from its folder (``status`` stands in for its status file where
     the sweep could not write one, e.g. on a full disk)."""
     d = Path(root) / name
@@ -287,7 +300,6 @@ def run_state(root: Path, name: str, cfg: TrainConfig, retries: int = 2,
 
 #: The small files of a finished run: what ``uid report --keep-runs`` keeps, and what a reused run copies.
 REUSED = "reused.json"
-
 
 
 def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path]) -> dict[str, tuple[bool, str]]:
@@ -349,8 +361,11 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
             before = _read_json(d / REUSED) or {}
             here = str(d.resolve())
-            note = {"from": here, "first_from": before.get("first_from", before.get("from", here)),
-                    "demos_was": before.get("demos_was", stored.get("demos"))}
+            note = {
+                "from": here,
+                "first_from": before.get("first_from", before.get("from", here)),
+                "demos_was": before.get("demos_was", stored.get("demos")),
+            }
             (tmp / REUSED).write_text(json.dumps(note, indent=1) + "\n")
             (tmp / "config.json").write_text(json.dumps({**stored, "demos": here_demos}, indent=2) + "\n")
             (root / name).parent.mkdir(parents=True, exist_ok=True)
@@ -413,9 +428,13 @@ class LocalBackend:
 
         # SIGTERM when the sweep dies: the run checkpoints and stops (a resumed sweep continues it), and a
         # kill -9 of the sweep leaves no orphan training on its own
-        proc = subprocess.Popen([sys.executable, "-m", "uidil.experiments.worker", str(root), name],
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                preexec_fn=lambda: die_with_parent(signal.SIGTERM))
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "uidil.experiments.worker", str(root), name],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            preexec_fn=lambda: die_with_parent(signal.SIGTERM),
+        )
         log.close()
         return proc
 
@@ -458,10 +477,17 @@ def _last_lines(path: Path, n: int = 3) -> str:
 INTERRUPTED_EXITS = ("exit code 130", "exit code 143")
 
 
-def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_seconds: float = 0.2,
-              on_event: Callable[[str, RunState | None], None] | None = None,
-              retry_failed: bool = False, reuse: list[Path] | None = None,
-              say: Callable[[str], None] | None = None) -> list[RunState]:
+def run_sweep(
+    spec: Spec,
+    root: Path,
+    backend: Any,
+    retries: int = 2,
+    poll_seconds: float = 0.2,
+    on_event: Callable[[str, RunState | None], None] | None = None,
+    retry_failed: bool = False,
+    reuse: list[Path] | None = None,
+    say: Callable[[str], None] | None = None,
+) -> list[RunState]:
     """Run every run of ``spec`` not yet done into ``root``; returns the final states.
 
     A run recorded as failed (its retries used up) is left alone unless ``retry_failed``, which gives
@@ -479,8 +505,10 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
     except OSError as exc:
         raise UidError(f"cannot make the sweep folder {root}: {exc.strerror or exc}; choose another --out") from None
     files = prepare_demos(spec, root, spec.runs, say=say)
-    configs = {r.name: (r.config if r.config.method == "rl" else
-                        r.with_root(root, str(files[(r.demo_set, r.config.task)]))) for r in spec.runs}
+    configs = {
+        r.name: (r.config if r.config.method == "rl" else r.with_root(root, str(files[(r.demo_set, r.config.task)])))
+        for r in spec.runs
+    }
     configs = {n: dataclasses.replace(c, out=str(root / n)) for n, c in configs.items()}
     # every run's settings and demonstrations are checked, and a run folder from an earlier sweep with
     # other settings refused, before anything trains
@@ -494,8 +522,9 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
         refuse_other_settings(root, name, cfg)
     # the plan names paths relative to the sweep folder, so that the folder can be moved or mounted
     # elsewhere (a Ray node) and still resume
-    write_plan(root, spec, {n: dataclasses.replace(c, out=n, demos=_relative(c.demos, root))
-                            for n, c in configs.items()})
+    write_plan(
+        root, spec, {n: dataclasses.replace(c, out=n, demos=_relative(c.demos, root)) for n, c in configs.items()}
+    )
     emit = on_event or (lambda *_: None)
     for name, (taken, how) in reuse_runs(root, configs, [Path(p) for p in reuse or []]).items():
         emit("reused" if taken else "not reused", RunState(name, "done" if taken else "pending", 0, 0, 0, how))
@@ -542,11 +571,18 @@ def run_sweep(spec: Spec, root: Path, backend: Any, retries: int = 2, poll_secon
                 msg = error or "finished without a summary"
                 detail = _last_lines(root / name / LOG)
                 if error in INTERRUPTED_EXITS:  # stopped by a signal sent to it alone, after a checkpoint
-                    record(name, {"state": "interrupted", "attempts": attempts,
-                                  "error": f"{msg} (stopped by a signal; resumes from its checkpoint)"})
+                    record(
+                        name,
+                        {
+                            "state": "interrupted",
+                            "attempts": attempts,
+                            "error": f"{msg} (stopped by a signal; resumes from its checkpoint)",
+                        },
+                    )
                 else:
-                    record(name, {"state": "failed", "attempts": attempts,
-                                  "error": f"{msg}: {detail}" if detail else msg})
+                    record(
+                        name, {"state": "failed", "attempts": attempts, "error": f"{msg}: {detail}" if detail else msg}
+                    )
                 state = state_of(name)
                 if attempts <= retries:
                     queue.append(name)
@@ -589,8 +625,13 @@ class RayBackend:
     chooses, so the sweep folder must be on a file system every node sees. Without ``address``
     a local Ray instance is started (``num_cpus`` of this machine)."""
 
-    def __init__(self, address: str | None = None, cpus_per_run: float = 2.0, workers: int | None = None,
-                 num_cpus: int | None = None) -> None:
+    def __init__(
+        self,
+        address: str | None = None,
+        cpus_per_run: float = 2.0,
+        workers: int | None = None,
+        num_cpus: int | None = None,
+    ) -> None:
         try:
             import ray
         except ImportError:

@@ -138,8 +138,9 @@ class ExpertFolder:
         """The GaussianPolicy of a checkpoint (sizes from the task, layers from config.json)."""
         ckpt = self.find(which)
         spec = self.spec
-        policy = GaussianPolicy(spec.obs_dim, spec.act_dim, self.hidden, self.log_std_init, self.obs_norm,
-                                self.tanh_mean)
+        policy = GaussianPolicy(
+            spec.obs_dim, spec.act_dim, self.hidden, self.log_std_init, self.obs_norm, self.tanh_mean
+        )
         state = _torch_load(ckpt.path)
         try:
             policy.load_state_dict(state["policy"])
@@ -230,8 +231,12 @@ def load_expert(path: PathLike) -> ExpertFolder:
         raise UidError(f"{index_path} has no 'final' checkpoint path")
     if final_name not in ckpts:
         state = _torch_load(root / final_name)
-        ckpts[final_name] = Checkpoint(final_name, root / final_name, int(state.get("step", -1)),
-                                       _opt_float(state.get("eval_return"), f"{root / final_name}"))
+        ckpts[final_name] = Checkpoint(
+            final_name,
+            root / final_name,
+            int(state.get("step", -1)),
+            _opt_float(state.get("eval_return"), f"{root / final_name}"),
+        )
     missing = [c.name for c in ckpts.values() if not c.path.is_file()]
     if missing:
         raise UidError(f"expert folder {root} lists checkpoint file(s) that do not exist: {', '.join(missing)}")
@@ -278,8 +283,9 @@ def write_expert_folder(
     elif isinstance(config, dict):
         cfg = dict(config)
     else:
-        cfg = dataclasses.asdict(TrainConfig(method="rl", task=task, env_kwargs=dict(env_kwargs or {}),
-                                             **_policy_layout(policies[0][0])))
+        cfg = dataclasses.asdict(
+            TrainConfig(method="rl", task=task, env_kwargs=dict(env_kwargs or {}), **_policy_layout(policies[0][0]))
+        )
     if cfg.get("task", task) != task:
         raise UidError(f"config is for task {cfg['task']!r} but the expert is for {task!r}")
     cfg["task"] = task
@@ -288,14 +294,22 @@ def write_expert_folder(
     spec = task_spec(task, env_kwargs)
     defaults = TrainConfig()
     hidden = tuple(cfg.get("hidden", defaults.hidden))
-    check = GaussianPolicy(spec.obs_dim, spec.act_dim, hidden, float(cfg.get("log_std_init", defaults.log_std_init)),
-                           bool(cfg.get("obs_norm", defaults.obs_norm)), cfg.get("policy_mean") == "tanh")
+    check = GaussianPolicy(
+        spec.obs_dim,
+        spec.act_dim,
+        hidden,
+        float(cfg.get("log_std_init", defaults.log_std_init)),
+        bool(cfg.get("obs_norm", defaults.obs_norm)),
+        cfg.get("policy_mean") == "tanh",
+    )
     for policy, step, _ in policies:
         try:
             check.load_state_dict(policy.state_dict())
         except RuntimeError as exc:
-            raise UidError(f"the policy of step {step} does not fit task {task} with hidden {list(hidden)}: "
-                           f"{str(exc).splitlines()[0]}") from exc
+            raise UidError(
+                f"the policy of step {step} does not fit task {task} with hidden {list(hidden)}: "
+                f"{str(exc).splitlines()[0]}"
+            ) from exc
     entries = []
     for policy, step, ret in sorted(policies, key=lambda t: int(t[1])):
         rel = f"checkpoints/step_{int(step)}.pt"
@@ -318,8 +332,14 @@ def _as_expert(expert: ExpertFolder | PathLike) -> ExpertFolder:
 def quality_stats(demos: Demonstrations) -> dict[str, Any]:
     """Episodes, transitions and mean/std/min/max episode return (std over episodes, ddof 0)."""
     r = demos.episode_returns()
-    return {"episodes": int(r.size), "transitions": demos.n, "mean_return": float(r.mean()),
-            "std_return": float(r.std()), "min_return": float(r.min()), "max_return": float(r.max())}
+    return {
+        "episodes": int(r.size),
+        "transitions": demos.n,
+        "mean_return": float(r.mean()),
+        "std_return": float(r.std()),
+        "min_return": float(r.min()),
+        "max_return": float(r.max()),
+    }
 
 
 def collect_episodes(
@@ -380,8 +400,9 @@ def collect_episodes(
         rewards=np.array(rew_l, np.float32), source=np.zeros(n, np.int64), source_names=(source_name,), task=task,
         metadata={"task": task, "env_kwargs": dict(env_kwargs or {})},
     )  # fmt: skip
-    return dataclasses.replace(demos, metadata={**demos.metadata,
-                                                "quality": {source_name: {**quality_stats(demos), "env_seed": seed}}})
+    return dataclasses.replace(
+        demos, metadata={**demos.metadata, "quality": {source_name: {**quality_stats(demos), "env_seed": seed}}}
+    )
 
 
 def _noise_seed(seed: int, name: str) -> list[int]:
@@ -407,17 +428,34 @@ def _collect_all(
         raise UidError(f"two demonstrators would get the same source name: {names}")
     parts, quality = [], {}
     for name, actor_fn, info in demonstrators:
-        part = collect_episodes(actor_fn, expert.task, expert.env_kwargs, transitions, seed, name,
-                                noise_seed=_noise_seed(seed, name), progress=progress)
+        part = collect_episodes(
+            actor_fn,
+            expert.task,
+            expert.env_kwargs,
+            transitions,
+            seed,
+            name,
+            noise_seed=_noise_seed(seed, name),
+            progress=progress,
+        )
         quality[name] = {**info, **part.metadata["quality"][name]}
         parts.append(part)
     demos = Demonstrations.concatenate(parts)
-    sources = {name: {k: v for k, v in q.items() if k in ("kind", "demonstrator", "checkpoint")}
-               for name, q in quality.items()}
-    meta = {"task": expert.task, "env_kwargs": dict(expert.env_kwargs),
-            "collection": {**collection, "expert": str(expert.path.resolve()), "seed": int(seed),
-                           "transitions_per_demonstrator": int(transitions)},
-            "quality": quality, "sources": sources}
+    sources = {
+        name: {k: v for k, v in q.items() if k in ("kind", "demonstrator", "checkpoint")} for name, q in quality.items()
+    }
+    meta = {
+        "task": expert.task,
+        "env_kwargs": dict(expert.env_kwargs),
+        "collection": {
+            **collection,
+            "expert": str(expert.path.resolve()),
+            "seed": int(seed),
+            "transitions_per_demonstrator": int(transitions),
+        },
+        "quality": quality,
+        "sources": sources,
+    }
     return dataclasses.replace(demos, metadata=meta)
 
 
@@ -472,19 +510,31 @@ def collect_d2(
         def act(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
             base = actor.mean_action(obs) if noise_model == "paper" else actor.act(obs, rng)[0]
             return base + np.float32(xi) * rng.standard_normal(base.shape).astype(np.float32)
+
         return act
 
     base = {"kind": "d2", **_ckpt_info(ckpt)}
     demonstrators: list[tuple[str, ActorFn, dict[str, Any]]] = []
     if include_optimal:
-        demonstrators.append((OPTIMAL, optimal, {**base, "demonstrator": f"{optimal_action} action", "noise": 0.0,
-                                                 "action": optimal_action}))
+        demonstrators.append(
+            (
+                OPTIMAL,
+                optimal,
+                {**base, "demonstrator": f"{optimal_action} action", "noise": 0.0, "action": optimal_action},
+            )
+        )
     for xi in sorted(levels):
         what = f"mean + N(0, {xi:g}^2)" if noise_model == "paper" else f"sample + N(0, {xi:g}^2)"
-        demonstrators.append((_noise_name(xi), noisy(xi), {**base, "demonstrator": what, "noise": xi,
-                                                           "noise_model": noise_model}))
-    collection = {"kind": "d2", "noise_model": noise_model, "noise_levels": sorted(levels),
-                  "optimal_action": optimal_action if include_optimal else None, "policy_std": sigma}
+        demonstrators.append(
+            (_noise_name(xi), noisy(xi), {**base, "demonstrator": what, "noise": xi, "noise_model": noise_model})
+        )
+    collection = {
+        "kind": "d2",
+        "noise_model": noise_model,
+        "noise_levels": sorted(levels),
+        "optimal_action": optimal_action if include_optimal else None,
+        "policy_std": sigma,
+    }
     return _collect_all(expert, demonstrators, transitions_per_demonstrator, seed, collection, progress)
 
 
@@ -509,8 +559,10 @@ def choose_checkpoints(
         raise UidError(f"the final checkpoint {expert.final.name} has no eval_return; list checkpoints explicitly")
     cands = [c for c in expert.checkpoints if c != expert.final and c.eval_return is not None]
     if len(cands) < len(fr):
-        raise UidError(f"{expert.path} has {len(cands)} evaluated checkpoint(s) besides the final one; "
-                       f"{len(fr)} are needed for fractions {fr}")
+        raise UidError(
+            f"{expert.path} has {len(cands)} evaluated checkpoint(s) besides the final one; "
+            f"{len(fr)} are needed for fractions {fr}"
+        )
     if baseline == "lowest":
         base = min(c.eval_return for c in cands)  # type: ignore[type-var]
     else:
@@ -519,8 +571,10 @@ def choose_checkpoints(
         except (TypeError, ValueError):
             raise UidError(f"baseline must be a number or 'lowest', got {baseline!r}") from None
     if final <= base:
-        raise UidError(f"the final return {final:.1f} is not above the baseline {base:.1f}, so fractions of it do not "
-                       f"order the checkpoints; use baseline 'lowest' (--baseline lowest) or list checkpoints")
+        raise UidError(
+            f"the final return {final:.1f} is not above the baseline {base:.1f}, so fractions of it do not "
+            f"order the checkpoints; use baseline 'lowest' (--baseline lowest) or list checkpoints"
+        )
     chosen: list[tuple[Checkpoint, float, float]] = []
     for f in fr:
         target = base + f * (final - base)
@@ -572,16 +626,30 @@ def collect_d1(
 
     demonstrators: list[tuple[str, ActorFn, dict[str, Any]]] = []
     if include_optimal:
-        demonstrators.append((OPTIMAL, make_actor(expert.final),
-                              {"kind": "d1", "demonstrator": f"final expert, {action} action", "action": action,
-                               **_ckpt_info(expert.final)}))
+        demonstrators.append(
+            (
+                OPTIMAL,
+                make_actor(expert.final),
+                {
+                    "kind": "d1",
+                    "demonstrator": f"final expert, {action} action",
+                    "action": action,
+                    **_ckpt_info(expert.final),
+                },
+            )
+        )
     for c, f, target in picked:
         info = {"kind": "d1", "demonstrator": f"checkpoint, {action} action", "action": action, **_ckpt_info(c)}
         if f is not None:
             info.update(fraction=f, target_return=target)
         demonstrators.append((f"step{c.step}", make_actor(c), info))
-    collection = {"kind": "d1", "action": action, "baseline": baseline if checkpoints is None else None,
-                  "fractions": None if checkpoints is not None else sorted(PAPER_FRACTIONS if fractions is None
-                                                                            else map(float, fractions)),
-                  "checkpoints": [c.name for c, _, _ in picked]}
+    collection = {
+        "kind": "d1",
+        "action": action,
+        "baseline": baseline if checkpoints is None else None,
+        "fractions": None
+        if checkpoints is not None
+        else sorted(PAPER_FRACTIONS if fractions is None else map(float, fractions)),
+        "checkpoints": [c.name for c, _, _ in picked],
+    }
     return _collect_all(expert, demonstrators, transitions_per_demonstrator, seed, collection, progress)

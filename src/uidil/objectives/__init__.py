@@ -13,5 +13,17 @@ from uidil.objectives.losses import (
     with_gradient_penalty,
 )
 
-__all__ = ["CORRECTIONS", "DIVERGENCES", "ExtraBatch", "ExtraInputs", "FDivergence", "fgan_loss", "gail_loss",
-           "get_divergence", "gradient_penalty", "on_logits", "uid_loss", "with_gradient_penalty"]
+__all__ = [
+    "CORRECTIONS",
+    "DIVERGENCES",
+    "ExtraBatch",
+    "ExtraInputs",
+    "FDivergence",
+    "fgan_loss",
+    "gail_loss",
+    "get_divergence",
+    "gradient_penalty",
+    "on_logits",
+    "uid_loss",
+    "with_gradient_penalty",
+]

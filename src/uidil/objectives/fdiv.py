@@ -48,22 +48,29 @@ class FDivergence:
 
 DIVERGENCES: dict[str, FDivergence] = {
     # T = log D = -softplus(-v);  f*(T) = -log(1 - e^T) = -log(1 - D) = softplus(v)
-    "js": FDivergence("js", lambda v: -F.softplus(-v), lambda v: F.softplus(v),
-                      "Jensen-Shannon, GAN form (GAIL, UID-GAIL)", sign=-1),
+    "js": FDivergence(
+        "js", lambda v: -F.softplus(-v), lambda v: F.softplus(v), "Jensen-Shannon, GAN form (GAIL, UID-GAIL)", sign=-1
+    ),
     # T = v;  f*(T) = exp(T - 1)
     "kl": FDivergence("kl", lambda v: v, lambda v: torch.exp(v - 1.0), "Kullback-Leibler"),
     # T = -exp(-v);  f*(T) = -1 - log(-T) = -1 + v
-    "reverse-kl": FDivergence("reverse-kl", lambda v: -torch.exp(-v), lambda v: v - 1.0, "reverse Kullback-Leibler",
-                              sign=-1),
+    "reverse-kl": FDivergence(
+        "reverse-kl", lambda v: -torch.exp(-v), lambda v: v - 1.0, "reverse Kullback-Leibler", sign=-1
+    ),
     # T = v;  f*(T) = T^2 / 4 + T
     "pearson": FDivergence("pearson", lambda v: v, lambda v: 0.25 * v * v + v, "Pearson chi-squared"),
     # T = 1 - exp(-v);  f*(T) = T / (1 - T) = exp(v) - 1
-    "squared-hellinger": FDivergence("squared-hellinger", lambda v: 1.0 - torch.exp(-v), lambda v: torch.exp(v) - 1.0,
-                                     "squared Hellinger"),
+    "squared-hellinger": FDivergence(
+        "squared-hellinger", lambda v: 1.0 - torch.exp(-v), lambda v: torch.exp(v) - 1.0, "squared Hellinger"
+    ),
     # T = v;  f*(T) = T: total variation's conjugate with an unbounded critic kept 1-Lipschitz by a
     # gradient penalty (WGAN, WAIL, UID-WAIL eq. 10); only meaningful with the penalty.
-    "wasserstein": FDivergence("wasserstein", lambda v: v, lambda v: v,
-                               "Wasserstein-1 / total variation with a Lipschitz critic (WAIL, UID-WAIL)"),
+    "wasserstein": FDivergence(
+        "wasserstein",
+        lambda v: v,
+        lambda v: v,
+        "Wasserstein-1 / total variation with a Lipschitz critic (WAIL, UID-WAIL)",
+    ),
     # T = tanh(v) / 2;  f*(T) = T
     "tv": FDivergence("tv", lambda v: 0.5 * torch.tanh(v), lambda v: 0.5 * torch.tanh(v), "total variation"),
 }
@@ -76,8 +83,13 @@ def bounded_critic(bound: float = 5.0) -> FDivergence:
     so for alpha != 0.5 the critic runs off to minus infinity; a bounded critic cannot."""
     if not bound > 0:
         raise ValueError(f"the critic's bound must be positive, got {bound}")
-    return FDivergence("wasserstein-bounded", lambda v: bound * torch.sigmoid(v), lambda v: bound * torch.sigmoid(v),
-                       f"Wasserstein / total variation with a critic bounded to (0, {bound:g})", sign=+1)
+    return FDivergence(
+        "wasserstein-bounded",
+        lambda v: bound * torch.sigmoid(v),
+        lambda v: bound * torch.sigmoid(v),
+        f"Wasserstein / total variation with a critic bounded to (0, {bound:g})",
+        sign=+1,
+    )
 
 
 def get_divergence(name: str | FDivergence) -> FDivergence:

@@ -21,8 +21,9 @@ from uidil.errors import UidError
 Metrics = dict[str, float]
 
 
-def iwgail_loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None, *,
-                normalize: bool = True) -> tuple[Tensor, Metrics]:
+def iwgail_loss(
+    logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None, *, normalize: bool = True
+) -> tuple[Tensor, Metrics]:
     """2IWIL's importance-weighted GAIL discriminator loss, to minimise:
 
         -E_e[w log D] / E_e[w]  -  E_theta[log(1 - D)]
@@ -58,12 +59,22 @@ def iwgail_loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None
     # -E_theta[log(1 - D)]
     agent_term = nll_agent.mean()
     total = demo_term + agent_term
-    return total, {"loss": float(total.detach()), "demo_term": float(demo_term.detach()),
-                   "agent_term": float(agent_term.detach()), "w_mean": w_mean}
+    return total, {
+        "loss": float(total.detach()),
+        "demo_term": float(demo_term.detach()),
+        "agent_term": float(agent_term.detach()),
+        "w_mean": w_mean,
+    }
 
 
-def icgail_loss(logits_conf_demo: Tensor, confidence: Tensor, logits_demo_all: Tensor, logits_agent: Tensor,
-                prior: float, conf_mean: float | None = None) -> tuple[Tensor, Metrics]:
+def icgail_loss(
+    logits_conf_demo: Tensor,
+    confidence: Tensor,
+    logits_demo_all: Tensor,
+    logits_agent: Tensor,
+    prior: float,
+    conf_mean: float | None = None,
+) -> tuple[Tensor, Metrics]:
     """IC-GAIL's discriminator loss, to minimise (Wu et al. Section 4.2, in our labelling):
 
         -E_p[log D]  -  prior E_theta[log(1 - D)]  -  c E_q[(1 - r) log(1 - D)]
@@ -87,8 +98,9 @@ def icgail_loss(logits_conf_demo: Tensor, confidence: Tensor, logits_demo_all: T
     if not (0.0 <= prior <= 1.0):
         raise UidError(f"the IC-GAIL prior alpha must be in [0, 1], got {prior}")
     if logits_conf_demo.shape != confidence.shape:
-        raise UidError(f"logits_conf_demo {tuple(logits_conf_demo.shape)} and confidence "
-                       f"{tuple(confidence.shape)} differ in shape")
+        raise UidError(
+            f"logits_conf_demo {tuple(logits_conf_demo.shape)} and confidence {tuple(confidence.shape)} differ in shape"
+        )
     r = confidence.to(logits_conf_demo.dtype)
     if bool((r < 0).any()) or bool((r > 1).any()):
         raise UidError("confidence must be in [0, 1]")
@@ -97,8 +109,9 @@ def icgail_loss(logits_conf_demo: Tensor, confidence: Tensor, logits_demo_all: T
     else:
         conf_mean = float(conf_mean)
         if not (0.0 <= conf_mean < 1.0):
-            raise UidError(f"conf_mean must be in [0, 1) (all-optimal demonstrations leave no non-optimal part), "
-                           f"got {conf_mean}")
+            raise UidError(
+                f"conf_mean must be in [0, 1) (all-optimal demonstrations leave no non-optimal part), got {conf_mean}"
+            )
         scale = (1.0 - prior) / (1.0 - conf_mean)
     # -E_p[log D]: every demonstration is the "real" class
     demo_term = F.softplus(-logits_demo_all).mean()
@@ -107,9 +120,13 @@ def icgail_loss(logits_conf_demo: Tensor, confidence: Tensor, logits_demo_all: T
     # -c E_q[(1 - r) log(1 - D)]: the non-optimal demonstrations' share of p', via confidence
     conf_term = scale * ((1.0 - r) * F.softplus(logits_conf_demo)).mean()
     total = demo_term + agent_term + conf_term
-    return total, {"loss": float(total.detach()), "demo_term": float(demo_term.detach()),
-                   "agent_term": float(agent_term.detach()), "conf_term": float(conf_term.detach()),
-                   "conf_scale": scale}
+    return total, {
+        "loss": float(total.detach()),
+        "demo_term": float(demo_term.detach()),
+        "agent_term": float(agent_term.detach()),
+        "conf_term": float(conf_term.detach()),
+        "conf_scale": scale,
+    }
 
 
 def icgail_logit_loss() -> Callable[..., tuple[Tensor, Metrics]]:
@@ -121,8 +138,15 @@ def icgail_logit_loss() -> Callable[..., tuple[Tensor, Metrics]]:
     ``confidence`` [Bc], and the constant ``prior`` (:func:`icgail_prior`). IC-GAIL takes no
     demonstration weights."""
 
-    def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None, *, logits_extra: Tensor,
-             confidence: Tensor, prior: float) -> tuple[Tensor, Metrics]:
+    def loss(
+        logits_demo: Tensor,
+        logits_agent: Tensor,
+        w_demo: Tensor | None = None,
+        *,
+        logits_extra: Tensor,
+        confidence: Tensor,
+        prior: float,
+    ) -> tuple[Tensor, Metrics]:
         if w_demo is not None:
             raise UidError("IC-GAIL's loss takes no demonstration weights")
         return icgail_loss(logits_extra, confidence, logits_demo, logits_agent, prior)

@@ -88,8 +88,14 @@ class ExtraInputs:
 
 
 class Objective(Protocol):
-    def __call__(self, disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
-                 extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]: ...
+    def __call__(
+        self,
+        disc: nn.Module,
+        x_demo: Tensor,
+        x_agent: Tensor,
+        w_demo: Tensor | None = None,
+        extra: ExtraBatch | None = None,
+    ) -> tuple[Tensor, Metrics]: ...
 
 
 def wmean(x: Tensor, w: Tensor | None = None) -> Tensor:
@@ -107,8 +113,11 @@ def fgan_loss(divergence: str | FDivergence = "js") -> LogitLoss:
         # E_theta[f*(T)]; for js: -E_theta[log(1 - D)] = E_theta[softplus(z)]
         agent_term = f.f_star_T(logits_agent).mean()
         total = demo_term + agent_term
-        return total, {"loss": float(total.detach()), "demo_term": float(demo_term.detach()),
-                       "agent_term": float(agent_term.detach())}
+        return total, {
+            "loss": float(total.detach()),
+            "demo_term": float(demo_term.detach()),
+            "agent_term": float(agent_term.detach()),
+        }
 
     return loss
 
@@ -118,8 +127,9 @@ def gail_loss() -> LogitLoss:
     return fgan_loss("js")
 
 
-def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergence = "js",
-             reference_share: float = 0.0) -> LogitLoss:
+def uid_loss(
+    alpha: float, correction: str = "nnpu", divergence: str | FDivergence = "js", reference_share: float = 0.0
+) -> LogitLoss:
     """UID for an f-divergence (paper Theorem 1; eq. 8 for ``js``), as a loss to minimise.
 
     The discriminator maximises  min{0, E_e[T] - alpha E_theta[T]} - alpha E_theta[f*(T)],
@@ -150,9 +160,11 @@ def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergen
     f = get_divergence(divergence)
     sign = f.sign
     if correction != "none" and sign == 0:
-        raise UidError(f"--correction {correction} enforces the sign of UID's bracket, but T of the {f.name!r} "
-                       f"divergence has no fixed sign; use --correction none (or a divergence with a signed T: "
-                       f"js, reverse-kl, or a bounded critic)")
+        raise UidError(
+            f"--correction {correction} enforces the sign of UID's bracket, but T of the {f.name!r} "
+            f"divergence has no fixed sign; use --correction none (or a divergence with a signed T: "
+            f"js, reverse-kl, or a bounded critic)"
+        )
 
     r = float(reference_share)
 
@@ -164,8 +176,9 @@ def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergen
             raise UidError("uid-ref's loss needs the reference pairs' logits (logits_extra)")
         return (1 - r) * values_agent.mean() + r * values_ref.mean()
 
-    def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None,
-             logits_extra: Tensor | None = None) -> tuple[Tensor, Metrics]:
+    def loss(
+        logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None, logits_extra: Tensor | None = None
+    ) -> tuple[Tensor, Metrics]:
         t_demo = f.T(logits_demo)
         ref = logits_extra if r > 0 else None
         # B = E_e[T] - alpha E_theta[T]
@@ -182,9 +195,13 @@ def uid_loss(alpha: float, correction: str = "nnpu", divergence: str | FDivergen
             total = clipped
         else:  # nnpu: a step on the bracket alone, towards its sign
             total = -s * bracket if wrong_sign else -bracket + agent_term
-        return total, {"loss": float(clipped.detach()), "bracket": float(bracket.detach()),
-                       "agent_term": float(agent_term.detach()), "bracket_positive": float(bracket.detach() > 0),
-                       "bracket_wrong_sign": float(wrong_sign)}
+        return total, {
+            "loss": float(clipped.detach()),
+            "bracket": float(bracket.detach()),
+            "agent_term": float(agent_term.detach()),
+            "bracket_positive": float(bracket.detach() > 0),
+            "bracket_wrong_sign": float(wrong_sign),
+        }
 
     return loss
 
@@ -225,14 +242,19 @@ def uid_wail_authors_loss(alpha: float, bound: float = 5.0) -> LogitLoss:
         agent_term = alpha * r_agent.mean()
         positive = bool(bracket.detach() >= 0)
         total = -(bracket - agent_term) if positive else -bracket
-        return total, {"loss": float(total.detach()), "bracket": float(bracket.detach()),
-                       "agent_term": float(agent_term.detach()), "bracket_positive": float(positive)}
+        return total, {
+            "loss": float(total.detach()),
+            "bracket": float(bracket.detach()),
+            "agent_term": float(agent_term.detach()),
+            "bracket_positive": float(positive),
+        }
 
     return loss
 
 
-def check_alpha(alpha: float, name: str = "alpha",
-                meaning: str = "the share of the demonstrations the agent already matches") -> None:
+def check_alpha(
+    alpha: float, name: str = "alpha", meaning: str = "the share of the demonstrations the agent already matches"
+) -> None:
     if not (0.0 <= float(alpha) <= 1.0) or alpha != alpha:
         raise UidError(f"{name} must be in [0, 1] ({meaning}), got {alpha}")
 
@@ -242,8 +264,9 @@ def on_logits(loss: LogitLoss) -> Objective:
     the method's extra batch). One forward pass scores ``[extra.x, x_demo, x_agent]``. (A method with
     several discriminator heads lifts its loss itself: ``Method.lift``.)"""
 
-    def objective(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
-                  extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]:
+    def objective(
+        disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None, extra: ExtraBatch | None = None
+    ) -> tuple[Tensor, Metrics]:
         kwargs: dict[str, Any] = {} if extra is None else dict(extra.kwargs)
         if extra is not None and extra.x is not None:
             n = len(extra.x)
@@ -251,7 +274,7 @@ def on_logits(loss: LogitLoss) -> Objective:
             kwargs["logits_extra"], logits = logits[:n], logits[n:]
         else:
             logits = disc(torch.cat([x_demo, x_agent]))
-        logits_demo, logits_agent = logits[: len(x_demo)], logits[len(x_demo):]
+        logits_demo, logits_agent = logits[: len(x_demo)], logits[len(x_demo) :]
         total, metrics = loss(logits_demo, logits_agent, w_demo, **kwargs)
         with torch.no_grad():
             metrics["acc_demo"] = float((logits_demo > 0).float().mean())
@@ -261,8 +284,7 @@ def on_logits(loss: LogitLoss) -> Objective:
     return objective
 
 
-def penalty_pairs(x_demo: Tensor, x_agent: Tensor, generator: torch.Generator | None = None
-                  ) -> tuple[Tensor, Tensor]:
+def penalty_pairs(x_demo: Tensor, x_agent: Tensor, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
     """The pairs whose connecting lines the gradient penalty samples: every demonstration row with an
     agent row drawn at random without replacement, anew at each call (as the UID authors do). The
     agent batch is time-major, so its first rows would be the same first time steps in every update."""
@@ -271,8 +293,9 @@ def penalty_pairs(x_demo: Tensor, x_agent: Tensor, generator: torch.Generator | 
     return x_demo[:n], x_agent[rows]
 
 
-def gradient_penalty(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, target: float = 1.0,
-                     generator: torch.Generator | None = None) -> Tensor:
+def gradient_penalty(
+    disc: nn.Module, x_demo: Tensor, x_agent: Tensor, target: float = 1.0, generator: torch.Generator | None = None
+) -> Tensor:
     """E_xhat[(||grad_x disc(xhat)|| - target)^2], xhat uniform on lines between paired samples
     (Gulrajani et al. 2017); summed over the heads of a discriminator with several (each its own network)."""
     x_demo, x_agent = penalty_pairs(x_demo, x_agent, generator)
@@ -294,8 +317,9 @@ def with_gradient_penalty(objective: Objective, weight: float = 10.0, target: fl
     if weight < 0:
         raise UidError(f"gradient penalty weight must be >= 0, got {weight}")
 
-    def wrapped(disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None,
-                extra: ExtraBatch | None = None) -> tuple[Tensor, Metrics]:
+    def wrapped(
+        disc: nn.Module, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None, extra: ExtraBatch | None = None
+    ) -> tuple[Tensor, Metrics]:
         total, metrics = objective(disc, x_demo, x_agent, w_demo, extra)
         # the penalty is on lines between demonstration and agent pairs (the extra pairs are not in it)
         gp = gradient_penalty(disc, x_demo, x_agent, target)

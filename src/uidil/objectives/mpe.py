@@ -25,8 +25,7 @@ import numpy as np
 from uidil.errors import UidError
 
 
-def bbe(scores_labelled: np.ndarray, scores_unlabeled: np.ndarray, delta: float = 0.1,
-        gamma: float = 0.01) -> float:
+def bbe(scores_labelled: np.ndarray, scores_unlabeled: np.ndarray, delta: float = 0.1, gamma: float = 0.01) -> float:
     """BBE's estimate of the labelled class's share of the unlabeled set, in [0, 1].
 
     ``scores_labelled`` [n_p], ``scores_unlabeled`` [n_u]: a classifier's scores (higher: more like the

@@ -79,8 +79,14 @@ def ril_co_loss(loss_name: str = "apl", prior: float = 0.5) -> Callable[..., tup
     if not 0.0 <= prior <= 1.0:
         raise UidError(f"--ril-prior is lambda, the pseudo-negatives' share in [0, 1], got {prior}")
 
-    def loss(logits_demo: Tensor, logits_agent: Tensor, w_demo: Tensor | None = None, *,
-             logits_pseudo: tuple[Tensor, Tensor], half: Tensor) -> tuple[Tensor, dict[str, float]]:
+    def loss(
+        logits_demo: Tensor,
+        logits_agent: Tensor,
+        w_demo: Tensor | None = None,
+        *,
+        logits_pseudo: tuple[Tensor, Tensor],
+        half: Tensor,
+    ) -> tuple[Tensor, dict[str, float]]:
         if w_demo is not None:
             raise UidError("ril-co does not take demonstration weights")
         total = torch.zeros((), device=logits_agent.device)
@@ -107,8 +113,9 @@ def ril_co_objective(loss: Callable[..., tuple[Tensor, dict[str, float]]]) -> Ca
     gradients scores the demonstration and agent batches and the chosen rows only (as the authors' code:
     the candidates, five per demonstration pair, would otherwise triple the discriminator's work)."""
 
-    def objective(disc, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None, extra=None
-                  ) -> tuple[Tensor, dict[str, float]]:
+    def objective(
+        disc, x_demo: Tensor, x_agent: Tensor, w_demo: Tensor | None = None, extra=None
+    ) -> tuple[Tensor, dict[str, float]]:
         if extra is None or extra.x is None:
             raise UidError("ril-co's objective needs its pseudo-label candidates (the method's extra inputs)")
         half_extra = extra.kwargs["half_extra"]

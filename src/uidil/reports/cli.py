@@ -26,16 +26,23 @@ def _pm(ms: tuple[float, float, int] | list | None) -> str:
 
 @friendly
 def report_command(
-    roots: Annotated[list[Path], typer.Argument(help="Folders holding run folders (searched recursively; a run "
-                                                     "folder holds config.json).")],
-    out: Annotated[Path, typer.Option("--out", help="Folder for the report (summary.csv, table2.md, curves/, ...).")
-                   ] = Path("report"),
+    roots: Annotated[
+        list[Path],
+        typer.Argument(help="Folders holding run folders (searched recursively; a run folder holds config.json)."),
+    ],
+    out: Annotated[
+        Path, typer.Option("--out", help="Folder for the report (summary.csv, table2.md, curves/, ...).")
+    ] = Path("report"),
     title: Annotated[str, typer.Option("--title", help="Title of the report and its figures.")] = "",
-    keep_runs: Annotated[bool, typer.Option(help="Also copy each run's config.json, metrics (metrics.jsonl.xz, numbers at 7 significant digits), summary.json "
-                                            "(and an expert's expert.json) "
-                                            "into OUT/runs/ (small files: the report can be remade from OUT "
-                                            "alone; checkpoints and TensorBoard files stay where they are).")
-                         ] = False,
+    keep_runs: Annotated[
+        bool,
+        typer.Option(
+            help="Also copy each run's config.json, metrics (metrics.jsonl.xz, numbers at 7 significant digits), summary.json "
+            "(and an expert's expert.json) "
+            "into OUT/runs/ (small files: the report can be remade from OUT "
+            "alone; checkpoints and TensorBoard files stay where they are)."
+        ),
+    ] = False,
 ) -> None:
     """Group runs by every setting but the seed and write the paper's tables and figures: summary.csv,
     Table 2 (mean +- std over seeds, with the paper's numbers), UID-vs-backbone t-tests, learning curves
@@ -50,8 +57,10 @@ def report_command(
     result = make_report(list(roots), out, title=title)
     if keep_runs:
         n, skipped = copy_run_files(list(roots), out / "runs")
-        result["files"].append(f"{out / RUNS_ARCHIVE} ({n} finished run folders"
-                               + (f"; {skipped} unfinished not kept)" if skipped else ")"))
+        result["files"].append(
+            f"{out / RUNS_ARCHIVE} ({n} finished run folders"
+            + (f"; {skipped} unfinished not kept)" if skipped else ")")
+        )
     console = Console()
     groups = result["groups"]
     last100 = any(g["return_last100"] for g in groups)
@@ -70,8 +79,10 @@ def report_command(
         table.add_row(*row)
     console.print(table)
     if result["unfinished"] or result["failed"]:
-        console.print(f"{len(result['unfinished'])} unfinished and {len(result['failed'])} failed run(s) left out "
-                      f"(listed in {Path(result['out']) / 'report.md'})")
+        console.print(
+            f"{len(result['unfinished'])} unfinished and {len(result['failed'])} failed run(s) left out "
+            f"(listed in {Path(result['out']) / 'report.md'})"
+        )
     for w in result["warnings"]:
         console.print(f"warning: {w}", style="yellow")
     console.print(f"wrote {len(result['files'])} files to {result['out']}:")
@@ -85,7 +96,7 @@ def root_names(roots: list[Path]) -> dict[Path, Path]:
     (``table2/runs/HalfCheetah-v5/D2/gail`` beside ``authors-recipe/runs/HalfCheetah-v5/D2/gail``)."""
     depth = {r: 1 for r in roots}
     while True:
-        names = {r: Path(*r.parts[-depth[r]:]) for r in roots}
+        names = {r: Path(*r.parts[-depth[r] :]) for r in roots}
         clash = [r for r in roots if sum(n == names[r] for n in names.values()) > 1 and depth[r] < len(r.parts) - 1]
         if not clash:
             return names

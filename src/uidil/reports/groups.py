@@ -226,8 +226,13 @@ class Run:
         if recorded and all("file_mean_return" in d for d in ds):
             return ds
         demos = self.config.get("demos")  # the file is read only for what the summary lacks
-        got = (_demo_sources_from_file(str(demos), str(self.config.get("mixing", "authors")),
-                                       self.config.get("per_source")) if demos and Path(str(demos)).is_file() else None)
+        got = (
+            _demo_sources_from_file(
+                str(demos), str(self.config.get("mixing", "authors")), self.config.get("per_source")
+            )
+            if demos and Path(str(demos)).is_file()
+            else None
+        )
         if not recorded:
             return [dict(d) for d in got] if got else None
         ds = [dict(d) for d in ds]
@@ -260,8 +265,9 @@ class Run:
 
     def series(self, key: str) -> tuple[np.ndarray, np.ndarray]:
         """(steps, values) of a metric over the rows that have it."""
-        rows = sorted((r for r in self.metrics if r.get(key) is not None and r.get("step") is not None),
-                      key=lambda r: r["step"])
+        rows = sorted(
+            (r for r in self.metrics if r.get(key) is not None and r.get("step") is not None), key=lambda r: r["step"]
+        )
         return np.array([float(r["step"]) for r in rows]), np.array([float(r[key]) for r in rows])
 
     def p_demo_sources(self) -> list[str]:
@@ -270,7 +276,7 @@ class Run:
         for r in self.metrics:
             for k in r:
                 if k.startswith(P_DEMO):
-                    names[k[len(P_DEMO):]] = None
+                    names[k[len(P_DEMO) :]] = None
         return list(names)
 
 
@@ -431,8 +437,10 @@ def group_runs(runs: list[Run], strict: bool = False) -> Grouping:
         ident = (run.key, json.dumps(run.seed))
         if ident in seen:
             first = seen[ident]
-            msg = (f"{run.path} and {first.path} are the same experiment with the same seed {run.seed}; "
-                   f"only {first.path} is counted")
+            msg = (
+                f"{run.path} and {first.path} are the same experiment with the same seed {run.seed}; "
+                f"only {first.path} is counted"
+            )
             if strict:
                 raise UidError(msg)
             duplicates.append((first, run))
@@ -446,8 +454,10 @@ def group_runs(runs: list[Run], strict: bool = False) -> Grouping:
     for g in groups:
         g.runs.sort(key=lambda r: (seed_order(r.seed), str(r.path)))
     if len({r.settings_source for g in groups for r in g.runs}) > 1:
-        warnings.append("some runs record their settings in summary.json and others only in config.json; "
-                        "groups are formed from what each records, so equal experiments may be split")
+        warnings.append(
+            "some runs record their settings in summary.json and others only in config.json; "
+            "groups are formed from what each records, so equal experiments may be split"
+        )
     return Grouping(groups, unfinished, failed, duplicates, warnings)
 
 
@@ -481,8 +491,26 @@ def collect(roots: list[Path] | list[str] | Path | str, strict: bool = False) ->
 
 
 #: Display order of methods in tables (the paper's order first).
-METHOD_ORDER = ("wail", "uid-wail", "gail", "uid-gail", "uid-f", "2iwil", "ic-gail", "t-rex", "d-rex", "pu-gail",
-                "wgail", "gail-filter", "gail-weight", "bcnd", "bc-filter", "bc-weight", "bc", "rl")
+METHOD_ORDER = (
+    "wail",
+    "uid-wail",
+    "gail",
+    "uid-gail",
+    "uid-f",
+    "2iwil",
+    "ic-gail",
+    "t-rex",
+    "d-rex",
+    "pu-gail",
+    "wgail",
+    "gail-filter",
+    "gail-weight",
+    "bcnd",
+    "bc-filter",
+    "bc-weight",
+    "bc",
+    "rl",
+)
 
 
 def method_order(method: str) -> int:

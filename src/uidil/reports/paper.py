@@ -26,7 +26,8 @@ _CELLS = [(demos, fam) for demos in ("D1", "D2") for fam in FAMILIES]
 #: (family, demos, method) -> (mean, std) of the paper's Table 2.
 TABLE2: dict[tuple[str, str, str], tuple[float, float]] = {
     (fam, demos, method): (float(m), float(s))
-    for method, row in _TABLE2_ROWS.items() for (demos, fam), (m, s) in zip(_CELLS, row)
+    for method, row in _TABLE2_ROWS.items()
+    for (demos, fam), (m, s) in zip(_CELLS, row)
 }
 
 #: (family, demos, uid method, backbone) -> p-value of the paper's Table 3 (only UID-GAIL vs GAIL).

@@ -56,6 +56,7 @@ def save_figure(fig: Any, out: str | Path, dpi: int = 120) -> Path:
 
 # ----------------------------------------------------------------------------- alignment
 
+
 def align(series: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
     """Put several (steps, values) series on one grid: the union of their steps between the latest
     first step and the earliest last step (the range every series covers), values interpolated
@@ -95,8 +96,9 @@ def group_curve(group: Group, key: str = RETURN_KEY) -> dict[str, Any] | None:
         return None
     out = {**summarise(grid, ys), "offline": all(_offline(r.method) for r in group.runs)}
     if out["offline"]:  # each seed's final return, as its summary records it (Run.final_return)
-        out["per_seed_final"] = np.array([r.final_return if r.final_return is not None else np.nan
-                                          for r in group.runs], float)
+        out["per_seed_final"] = np.array(
+            [r.final_return if r.final_return is not None else np.nan for r in group.runs], float
+        )
     return out
 
 
@@ -150,9 +152,13 @@ def offline_levels(curves: dict[str, dict[str, Any]]) -> dict[str, tuple[float, 
     return out
 
 
-def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str = "",
-                ylabel: str = "evaluation return (mean action)",
-                references: list[tuple[str, float]] | tuple = ()) -> Path:
+def plot_curves(
+    curves: dict[str, dict[str, Any]],
+    out: str | Path,
+    title: str = "",
+    ylabel: str = "evaluation return (mean action)",
+    references: list[tuple[str, float]] | tuple = (),
+) -> Path:
     """One line per curve (mean over seeds), shaded +- sample std (ddof=1) over seeds. Where online curves
     are present, an offline method's (behavioural cloning: its steps are gradient steps, not
     environment steps) is drawn as a dashed level at its seeds' mean final return, across the online
@@ -162,16 +168,28 @@ def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str =
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, level in references:
         ax.axhline(level, color="0.55", linewidth=0.8, linestyle=(0, (4, 3)), zorder=0)
-        ax.annotate(f"{name} {level:.0f}", xy=(0.01, level), xycoords=("axes fraction", "data"), xytext=(0, 2),
-                    textcoords="offset points", fontsize=7, color="0.4", va="bottom")
+        ax.annotate(
+            f"{name} {level:.0f}",
+            xy=(0.01, level),
+            xycoords=("axes fraction", "data"),
+            xytext=(0, 2),
+            textcoords="offset points",
+            fontsize=7,
+            color="0.4",
+            va="bottom",
+        )
     if len(curves) > 10:  # matplotlib's default cycle repeats after 10 colours
         ax.set_prop_cycle(color=[plt.get_cmap("tab20")(i) for i in range(20)])
     levels = offline_levels(curves)
     for label, c in curves.items():
         if label in levels:
             lo, hi, level, spread = levels[label]
-            (line,) = ax.plot([lo, hi], [level, level], linestyle="--",
-                              label=_wrap(f"{label} (offline, final return, {_seeds(c['n'])})"))
+            (line,) = ax.plot(
+                [lo, hi],
+                [level, level],
+                linestyle="--",
+                label=_wrap(f"{label} (offline, final return, {_seeds(c['n'])})"),
+            )
             if c["n"] > 1:
                 ax.fill_between([lo, hi], level - spread, level + spread, alpha=0.12, color=line.get_color())
             continue
@@ -184,8 +202,13 @@ def plot_curves(curves: dict[str, dict[str, Any]], out: str | Path, title: str =
     return save_figure(fig, out)
 
 
-def plot_learning_curves(run_dirs: list[Path], out: str | Path, title: str = "", key: str = RETURN_KEY,
-                         references: list[tuple[str, float]] | tuple = ()) -> Path:
+def plot_learning_curves(
+    run_dirs: list[Path],
+    out: str | Path,
+    title: str = "",
+    key: str = RETURN_KEY,
+    references: list[tuple[str, float]] | tuple = (),
+) -> Path:
     """Learning curves of the finished runs among ``run_dirs``: one line per group of seeds (``references``:
     levels such as the demonstrators' returns, :func:`plot_curves`)."""
     grouping = group_runs([load_run(Path(d)) for d in run_dirs])
@@ -200,6 +223,7 @@ def plot_learning_curves(run_dirs: list[Path], out: str | Path, title: str = "",
 
 # ----------------------------------------------------------------------------- Figure 3
 
+
 def verdict_series(run: Run) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None:
     """(steps, accuracy on the optimal source = p_demo of it) and (steps, accuracy on the others =
     1 - mean p_demo over them), or None when the run logs no verdicts or its optimal source is unknown."""
@@ -208,8 +232,10 @@ def verdict_series(run: Run) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.nd
     if opt is None or opt not in sources:
         return None
     others = [s for s in sources if s != opt]
-    rows = sorted((r for r in run.metrics if r.get(P_DEMO + opt) is not None and r.get("step") is not None),
-                  key=lambda r: r["step"])
+    rows = sorted(
+        (r for r in run.metrics if r.get(P_DEMO + opt) is not None and r.get("step") is not None),
+        key=lambda r: r["step"],
+    )
     steps = np.array([float(r["step"]) for r in rows])
     acc_opt = np.array([float(r[P_DEMO + opt]) for r in rows])
     rows_n = [r for r in rows if others and all(r.get(P_DEMO + s) is not None for s in others)]
@@ -241,9 +267,11 @@ def figure3_data(grouping: Grouping) -> tuple[dict[tuple[str, str], dict[str, di
         if entry:
             data[g.cell][g.label] = entry
     if missing:
-        notes.append(f"figure 3: {missing} run(s) that log discriminator verdicts were left out: their optimal "
-                     f"source is unknown (no demo_sources in summary.json and no readable demonstration file) or "
-                     f"not among the logged sources")
+        notes.append(
+            f"figure 3: {missing} run(s) that log discriminator verdicts were left out: their optimal "
+            f"source is unknown (no demo_sources in summary.json and no readable demonstration file) or "
+            f"not among the logged sources"
+        )
     return dict(data), notes
 
 
@@ -251,6 +279,7 @@ def figure3_markdown(data: dict[tuple[str, str], dict[str, dict[str, Any]]], tai
     """Figure 3 at the end of training, as a table: per cell and group, the discriminator's accuracy
     on the optimal source (share called "demonstration") and on the others (share called "agent"),
     each the mean of the seed-mean curve over the last ``tail`` of its steps, +- the mean std there."""
+
     def end(curve: dict[str, Any] | None) -> str:
         if curve is None or not len(curve["steps"]):
             return "-"
@@ -258,15 +287,19 @@ def figure3_markdown(data: dict[tuple[str, str], dict[str, dict[str, Any]]], tai
         keep = steps >= steps[-1] - tail * (steps[-1] - steps[0])
         return f"{float(np.mean(curve['mean'][keep])):.2f} +- {float(np.mean(curve['std'][keep])):.2f}"
 
-    out = (f"Discriminator accuracy at the end of training (mean of the seed-mean curve over the last "
-           f"{tail:.0%} of the steps, +- the std over seeds there):\n\n"
-           "| task | demos | group | seeds | optimal: called demonstration | non-optimal: called agent |\n"
-           "|---|---|---|---|---|---|\n")
+    out = (
+        f"Discriminator accuracy at the end of training (mean of the seed-mean curve over the last "
+        f"{tail:.0%} of the steps, +- the std over seeds there):\n\n"
+        "| task | demos | group | seeds | optimal: called demonstration | non-optimal: called agent |\n"
+        "|---|---|---|---|---|---|\n"
+    )
     for cell in sorted(data):
         for label, entry in data[cell].items():
             n = max(int(entry[k]["n"]) for k in entry)
-            out += (f"| {cell[0]} | {cell[1]} | {label} | {n} | {end(entry.get('optimal'))} | "
-                    f"{end(entry.get('non_optimal'))} |\n")
+            out += (
+                f"| {cell[0]} | {cell[1]} | {label} | {n} | {end(entry.get('optimal'))} | "
+                f"{end(entry.get('non_optimal'))} |\n"
+            )
     return out
 
 
@@ -289,13 +322,13 @@ def plot_figure3(data: dict[tuple[str, str], dict[str, dict[str, Any]]], out: st
             ax.grid(alpha=0.3)
         _legend(row[1])
         row[0].set_ylabel("discriminator accuracy")
-    fig.suptitle((title + ": " if title else "") + "discriminator verdicts (mean over seeds, band +- std)",
-                 fontsize=10)
+    fig.suptitle((title + ": " if title else "") + "discriminator verdicts (mean over seeds, band +- std)", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, out)
 
 
 # ----------------------------------------------------------------------------- Figure 1
+
 
 def figure1_data(grouping: Grouping) -> dict[str, dict[str, list[dict[str, Any]]]]:
     """task -> line label -> points sorted by optimal share: {"share", "mean", "std", "n", "group"}.
@@ -351,8 +384,9 @@ def plot_figure1(data: dict[str, dict[str, list[dict[str, Any]]]], out: str | Pa
     for ax, task in zip(axes[0], tasks):
         for label, pts in sorted(data[task].items()):
             x = [100 * p["share"] for p in pts]
-            ax.errorbar(x, [p["mean"] for p in pts], yerr=[p["std"] for p in pts], marker="o", capsize=3,
-                        label=_wrap(label))
+            ax.errorbar(
+                x, [p["mean"] for p in pts], yerr=[p["std"] for p in pts], marker="o", capsize=3, label=_wrap(label)
+            )
         ax.set_xlabel("optimal share of the training set (%)")
         ax.set_ylabel("return as in Table 2 (mean over seeds, +- std)")
         ax.set_title(task, fontsize=10)
@@ -365,6 +399,7 @@ def plot_figure1(data: dict[str, dict[str, list[dict[str, Any]]]], out: str | Pa
 
 
 # ----------------------------------------------------------------------------- IQM
+
 
 def plot_iqm(rows: list[dict[str, Any]], out: str | Path, title: str = "") -> Path:
     """IQM of normalised returns per group with its 95% bootstrap interval."""
@@ -386,8 +421,10 @@ def plot_iqm(rows: list[dict[str, Any]], out: str | Path, title: str = "") -> Pa
 
 # ----------------------------------------------------------------------------- per-source verdicts
 
-def plot_source_verdicts(run_dirs: list[Path], out: str | Path, title: str = "", prefix: str = "disc/D_mean/"
-                         ) -> Path | None:
+
+def plot_source_verdicts(
+    run_dirs: list[Path], out: str | Path, title: str = "", prefix: str = "disc/D_mean/"
+) -> Path | None:
     """The discriminator's mean output D(s, a) on each demonstration source during training, one panel
     per group of seeds, averaged over seeds (the paper's Figure 3 signal: a UID discriminator should
     rate the optimal source as "demonstration" and the others as "agent"). ``prefix="disc/p_demo/"``
@@ -396,8 +433,9 @@ def plot_source_verdicts(run_dirs: list[Path], out: str | Path, title: str = "",
     plt = _plt()
     grouping = group_runs([load_run(Path(d)) for d in run_dirs])
     # unfinished runs get a panel each (any run folder with verdicts is plotted)
-    groups = list(grouping.groups) + [Group(r.settings, [r], label=f"{r.method} (unfinished)")
-                                      for r in grouping.unfinished]
+    groups = list(grouping.groups) + [
+        Group(r.settings, [r], label=f"{r.method} (unfinished)") for r in grouping.unfinished
+    ]
     panels = []
     for g in groups:
         sources: dict[str, None] = {}
@@ -405,7 +443,7 @@ def plot_source_verdicts(run_dirs: list[Path], out: str | Path, title: str = "",
             for row in r.metrics:
                 for k in row:
                     if k.startswith(prefix):
-                        sources[k[len(prefix):]] = None
+                        sources[k[len(prefix) :]] = None
         if sources:
             panels.append((g, list(sources)))
     if not panels:

@@ -25,8 +25,14 @@ RANDOM_RETURNS_COMMAND = "python benchmarks/random_returns.py --episodes 10 --se
 
 #: task -> mean return of the uniform random policy over 10 episodes (see the module docstring).
 RANDOM_RETURNS: dict[str, float] = {
-    "HalfCheetah-v5": -246.0, "Walker2d-v5": 5.7, "Hopper-v5": 31.1, "Ant-v5": -48.0,
-    "HalfCheetah-v4": -246.0, "Walker2d-v4": 5.8, "Hopper-v4": 32.1, "Ant-v4": -47.1,
+    "HalfCheetah-v5": -246.0,
+    "Walker2d-v5": 5.7,
+    "Hopper-v5": 31.1,
+    "Ant-v5": -48.0,
+    "HalfCheetah-v4": -246.0,
+    "Walker2d-v4": 5.8,
+    "Hopper-v4": 32.1,
+    "Ant-v4": -47.1,
 }
 
 

@@ -34,15 +34,19 @@ def _fmt(x: float | None, digits: int = 1) -> str:
 
 
 def figure1_markdown(data: dict[str, dict[str, list[dict[str, Any]]]]) -> str:
-    s = ("The number Table 2 reports (the mean of the last 100 evaluations; the final return for a group whose runs have fewer "
-         "than 100 evaluations, such as offline ones) against the optimal share of the training set (transitions of the "
-         "best demonstrator / all transitions), mean +- sample std (ddof=1) over seeds, one point per group.\n\n")
+    s = (
+        "The number Table 2 reports (the mean of the last 100 evaluations; the final return for a group whose runs have fewer "
+        "than 100 evaluations, such as offline ones) against the optimal share of the training set (transitions of the "
+        "best demonstrator / all transitions), mean +- sample std (ddof=1) over seeds, one point per group.\n\n"
+    )
     for task in sorted(data):
         s += f"### {task}\n\n| line | optimal share | mean +- std | seeds | group |\n|---|---|---|---|---|\n"
         for label, pts in sorted(data[task].items()):
             for p in pts:
-                s += (f"| {label} | {100 * p['share']:.1f}% | {_fmt(p['mean'], 0)} ± {_fmt(p['std'], 0)} | {p['n']} | "
-                      f"{p['group']} |\n")
+                s += (
+                    f"| {label} | {100 * p['share']:.1f}% | {_fmt(p['mean'], 0)} ± {_fmt(p['std'], 0)} | {p['n']} | "
+                    f"{p['group']} |\n"
+                )
         s += "\n"
     return s
 
@@ -95,8 +99,14 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
         files.append(p)
         curve_files.append((cell, name))
         curves_info[f"{cell[0]} {cell[1]}"] = {
-            label: {"first_step": float(c["steps"][0]), "last_step": float(c["steps"][-1]), "points": len(c["steps"]),
-                    "seeds": c["n"]} for label, c in curves.items()}
+            label: {
+                "first_step": float(c["steps"][0]),
+                "last_step": float(c["steps"][-1]),
+                "points": len(c["steps"]),
+                "seeds": c["n"],
+            }
+            for label, c in curves.items()
+        }
 
     # figure 1: return against the optimal share
     f1 = plots.figure1_data(grouping)
@@ -108,8 +118,10 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
         write("figure1.md", "# Figure 1: return against the optimal share\n\n" + f1_md + "![](figure1.png)\n")
     else:
         f1_md = ""
-        notes.append("figure 1 skipped: no task's runs span 2 or more optimal shares of the training set "
-                     "(from summary.json demo_sources, or the demonstration file)")
+        notes.append(
+            "figure 1 skipped: no task's runs span 2 or more optimal shares of the training set "
+            "(from summary.json demo_sources, or the demonstration file)"
+        )
 
     # figure 3: the discriminator's verdicts
     f3, f3_notes = plots.figure3_data(grouping)
@@ -120,8 +132,10 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
         figure3 = plots.plot_figure3(f3, out / "figure3.png", title=title)
         files.append(figure3)
         f3_md = plots.figure3_markdown(f3)
-        write("figure3.md", "# Figure 3: the discriminator's verdicts on the hidden sources\n\n" + f3_md
-              + "\n![](figure3.png)\n")
+        write(
+            "figure3.md",
+            "# Figure 3: the discriminator's verdicts on the hidden sources\n\n" + f3_md + "\n![](figure3.png)\n",
+        )
     else:
         notes.append("figure 3 skipped: no run logs disc/p_demo/<source> with a known optimal source")
 
@@ -129,8 +143,12 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
     iqm_rows, iqm_notes = tables.iqm_table(grouping)
     notes += iqm_notes
     iqm_md = tables.iqm_markdown(iqm_rows, iqm_notes)
-    write("iqm.md", "# IQM of normalised returns\n\n" + iqm_md
-          + f"\nRandom-policy returns: `uidil.reports.reference` (`{RANDOM_RETURNS_COMMAND}`).\n")
+    write(
+        "iqm.md",
+        "# IQM of normalised returns\n\n"
+        + iqm_md
+        + f"\nRandom-policy returns: `uidil.reports.reference` (`{RANDOM_RETURNS_COMMAND}`).\n",
+    )
     iqm_png = None
     if iqm_rows:
         iqm_png = plots.plot_iqm(iqm_rows, out / "iqm.png", title=title)
@@ -139,19 +157,41 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
     groups_info = []
     for g in grouping.groups:
         m, s, n = mean_std(g.final_values())
-        groups_info.append({"label": g.label, "task": g.task, "demos": g.demos_name, "method": g.method,
-                            "seeds": g.seeds, "n_seeds": g.n_seeds, "mean": m, "std": s, "measure": g.measure,
-                            "final_return": mean_std([r.final_return for r in g.runs if r.final_return is not None]),
-                            "return_last100": mean_std([r.return_last100 for r in g.runs]) if g.has_last100 else None,
-                            "runs": [str(r.path) for r in g.runs], "settings": g.settings})
+        groups_info.append(
+            {
+                "label": g.label,
+                "task": g.task,
+                "demos": g.demos_name,
+                "method": g.method,
+                "seeds": g.seeds,
+                "n_seeds": g.n_seeds,
+                "mean": m,
+                "std": s,
+                "measure": g.measure,
+                "final_return": mean_std([r.final_return for r in g.runs if r.final_return is not None]),
+                "return_last100": mean_std([r.return_last100 for r in g.runs]) if g.has_last100 else None,
+                "runs": [str(r.path) for r in g.runs],
+                "settings": g.settings,
+            }
+        )
     readme = _readme(title, grouping, t2_md, tt_md, iqm_md, iqm_png is not None, curve_files, f1_md, f3_md, notes)
     write("report.md", readme)
-    return {"out": str(out), "files": [str(p) for p in files], "runs": len(grouping.runs),
-            "groups": groups_info, "unfinished": [str(r.path) for r in grouping.unfinished],
-            "failed": [{"run": str(r.path), "error": r.error} for r in grouping.failed],
-            "duplicates": [[str(a.path), str(b.path)] for a, b in grouping.duplicates],
-            "warnings": list(grouping.warnings), "notes": notes, "curves": curves_info, "ttests": tt, "iqm": iqm_rows,
-            "figure1": str(figure1) if figure1 else None, "figure3": str(figure3) if figure3 else None}
+    return {
+        "out": str(out),
+        "files": [str(p) for p in files],
+        "runs": len(grouping.runs),
+        "groups": groups_info,
+        "unfinished": [str(r.path) for r in grouping.unfinished],
+        "failed": [{"run": str(r.path), "error": r.error} for r in grouping.failed],
+        "duplicates": [[str(a.path), str(b.path)] for a, b in grouping.duplicates],
+        "warnings": list(grouping.warnings),
+        "notes": notes,
+        "curves": curves_info,
+        "ttests": tt,
+        "iqm": iqm_rows,
+        "figure1": str(figure1) if figure1 else None,
+        "figure3": str(figure3) if figure3 else None,
+    }
 
 
 def _progress(path: Path) -> str:
@@ -165,23 +205,37 @@ def _progress(path: Path) -> str:
         return ""
 
 
-def _readme(title: str, grouping: Grouping, t2_md: str, tt_md: str, iqm_md: str, iqm_png: bool,
-            curve_files: list[tuple[tuple[str, str], str]], f1_md: str, f3_md: str, notes: list[str]) -> str:
+def _readme(
+    title: str,
+    grouping: Grouping,
+    t2_md: str,
+    tt_md: str,
+    iqm_md: str,
+    iqm_png: bool,
+    curve_files: list[tuple[tuple[str, str], str]],
+    f1_md: str,
+    f3_md: str,
+    notes: list[str],
+) -> str:
     n_runs = len(grouping.runs)
     s = f"# {title or 'Report'}\n\n"
-    s += (f"{n_runs} finished run{'s' if n_runs != 1 else ''} in {len(grouping.groups)} group"
-          f"{'s' if len(grouping.groups) != 1 else ''} (a group: runs equal in every setting but the seed); "
-          f"{len(grouping.unfinished)} unfinished, {len(grouping.failed)} failed. "
-          f"One row per run: [summary.csv](summary.csv).\n\n")
+    s += (
+        f"{n_runs} finished run{'s' if n_runs != 1 else ''} in {len(grouping.groups)} group"
+        f"{'s' if len(grouping.groups) != 1 else ''} (a group: runs equal in every setting but the seed); "
+        f"{len(grouping.unfinished)} unfinished, {len(grouping.failed)} failed. "
+        f"One row per run: [summary.csv](summary.csv).\n\n"
+    )
     s += "## Groups\n\n| group | task | demos | seeds | runs |\n|---|---|---|---|---|\n"
     for g in grouping.groups:
         s += f"| {g.label} | {g.task} | {g.demos_name} | {g.n_seeds} ({', '.join(map(str, g.seeds))}) | {len(g.runs)} |\n"
     s += "\n## Table 2\n\n" + t2_md + "\n(LaTeX: [table2.tex](table2.tex))\n"
     s += "\n## t-tests (Table 3)\n\n" + tt_md + "\n(LaTeX: [ttests.tex](ttests.tex))\n"
     s += "\n## IQM\n\n" + iqm_md + ("\n![IQM](iqm.png)\n" if iqm_png else "")
-    s += ("\n## Learning curves\n\nMean evaluation return over seeds, band +- sample std (ddof=1), drawn over the steps "
-          "every run of the group reached (runs with different evaluation steps interpolated onto the union of "
-          "their steps).\n\n")
+    s += (
+        "\n## Learning curves\n\nMean evaluation return over seeds, band +- sample std (ddof=1), drawn over the steps "
+        "every run of the group reached (runs with different evaluation steps interpolated onto the union of "
+        "their steps).\n\n"
+    )
     for cell, name in curve_files:
         s += f"- [{cell[0]} {cell[1]}]({name})\n"
     for cell, name in curve_files:
@@ -189,15 +243,19 @@ def _readme(title: str, grouping: Grouping, t2_md: str, tt_md: str, iqm_md: str,
     if f1_md:
         s += "\n## Figure 1\n\n" + f1_md + "![Figure 1](figure1.png)\n"
     if f3_md:
-        s += ("\n## Figure 3\n\nDiscriminator accuracy during training: on the optimal source, the share of its "
-              "pairs called demonstration (disc/p_demo/<optimal>); on the others, 1 - the mean share called "
-              "demonstration. Mean over seeds, band +- std.\n\n![Figure 3](figure3.png)\n\n" + f3_md)
+        s += (
+            "\n## Figure 3\n\nDiscriminator accuracy during training: on the optimal source, the share of its "
+            "pairs called demonstration (disc/p_demo/<optimal>); on the others, 1 - the mean share called "
+            "demonstration. Mean over seeds, band +- std.\n\n![Figure 3](figure3.png)\n\n" + f3_md
+        )
     if grouping.unfinished or grouping.failed:
         s += "\n## Unfinished and failed runs (not in the tables)\n\n"
         for r in grouping.unfinished:
             n = r.n_evals
-            s += (f"- unfinished: `{r.path}` ({r.method}, {r.task}, seed {r.seed}; {n} evaluation{'s' if n != 1 else ''}"
-                  f"{_progress(r.path)})\n")
+            s += (
+                f"- unfinished: `{r.path}` ({r.method}, {r.task}, seed {r.seed}; {n} evaluation{'s' if n != 1 else ''}"
+                f"{_progress(r.path)})\n"
+            )
         for r in grouping.failed:
             s += f"- failed: `{r.path}`: {r.error}\n"
     if grouping.warnings or notes:

@@ -116,9 +116,13 @@ def iqm(values: Sequence[float] | np.ndarray, axis: int | None = None) -> float 
     return _st.trim_mean(x, 0.25, axis=axis)
 
 
-def stratified_bootstrap_ci(strata: Mapping[str, Sequence[float]] | Sequence[Sequence[float]],
-                            statistic: Callable[..., np.ndarray] | None = None, reps: int = 2000,
-                            confidence: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+def stratified_bootstrap_ci(
+    strata: Mapping[str, Sequence[float]] | Sequence[Sequence[float]],
+    statistic: Callable[..., np.ndarray] | None = None,
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float, float]:
     """(point estimate, low, high): the statistic (IQM by default) of all values pooled, and its
     percentile confidence interval from ``reps`` stratified bootstrap samples: each stratum (a task,
     a cell) is resampled with replacement to its own size, the strata are pooled, the statistic is

@@ -16,18 +16,55 @@ from uidil.reports.groups import Group, Grouping, collect, method_order
 from uidil.reports.reference import random_return
 
 #: summary.csv columns, in order (a legacy row's other keys follow them).
-COLUMNS = ["task", "demos", "method", "seed", "steps", "final_return", "return_last100", "best_return", "last_return",
-           "evaluations", "group", "alpha", "correction", "grad_penalty", "divergence", "wail_form", "learner",
-           "mixing", "batch_size", "eval_schedule", "disc_actions", "optimal_share", "best_demo_return",
-           "normalised_return", "steps_per_second", "train_seconds", "wall_seconds", "run"]
+COLUMNS = [
+    "task",
+    "demos",
+    "method",
+    "seed",
+    "steps",
+    "final_return",
+    "return_last100",
+    "best_return",
+    "last_return",
+    "evaluations",
+    "group",
+    "alpha",
+    "correction",
+    "grad_penalty",
+    "divergence",
+    "wail_form",
+    "learner",
+    "mixing",
+    "batch_size",
+    "eval_schedule",
+    "disc_actions",
+    "optimal_share",
+    "best_demo_return",
+    "normalised_return",
+    "steps_per_second",
+    "train_seconds",
+    "wall_seconds",
+    "run",
+]
 #: Settings copied into summary.csv (empty where the run's method does not read them).
-KEY_SETTINGS = ["alpha", "correction", "grad_penalty", "divergence", "wail_form", "learner", "mixing", "batch_size",
-                "eval_schedule", "disc_actions"]
+KEY_SETTINGS = [
+    "alpha",
+    "correction",
+    "grad_penalty",
+    "divergence",
+    "wail_form",
+    "learner",
+    "mixing",
+    "batch_size",
+    "eval_schedule",
+    "disc_actions",
+]
 
 PM = "±"
 
 
 # ----------------------------------------------------------------------------- summary rows
+
 
 def run_rows(grouping: Grouping) -> list[dict[str, Any]]:
     """One row per counted finished run (see :data:`COLUMNS`)."""
@@ -36,16 +73,29 @@ def run_rows(grouping: Grouping) -> list[dict[str, Any]]:
         for r in g.runs:
             s = r.summary or {}
             final = g.final_value(r)
-            rows.append({
-                "task": r.task, "demos": r.demos_name, "method": r.method, "seed": r.seed,
-                "steps": s.get("steps", r.config.get("steps")), "final_return": r.final_return,
-                "return_last100": r.return_last100, "best_return": r.best_return,
-                "last_return": s.get("last_return"), "evaluations": r.n_evals, "group": g.label,
-                **{k: r.setting(k) for k in KEY_SETTINGS},
-                "optimal_share": r.optimal_share, "best_demo_return": r.best_demo_return,
-                "normalised_return": normalised(final, r.task, r.best_demo_return),
-                "steps_per_second": s.get("steps_per_second"), "train_seconds": s.get("train_seconds"),
-                "wall_seconds": s.get("wall_seconds"), "run": str(r.path)})
+            rows.append(
+                {
+                    "task": r.task,
+                    "demos": r.demos_name,
+                    "method": r.method,
+                    "seed": r.seed,
+                    "steps": s.get("steps", r.config.get("steps")),
+                    "final_return": r.final_return,
+                    "return_last100": r.return_last100,
+                    "best_return": r.best_return,
+                    "last_return": s.get("last_return"),
+                    "evaluations": r.n_evals,
+                    "group": g.label,
+                    **{k: r.setting(k) for k in KEY_SETTINGS},
+                    "optimal_share": r.optimal_share,
+                    "best_demo_return": r.best_demo_return,
+                    "normalised_return": normalised(final, r.task, r.best_demo_return),
+                    "steps_per_second": s.get("steps_per_second"),
+                    "train_seconds": s.get("train_seconds"),
+                    "wall_seconds": s.get("wall_seconds"),
+                    "run": str(r.path),
+                }
+            )
     return rows
 
 
@@ -92,6 +142,7 @@ def method_means(rows: list[dict[str, Any]], key: str = "final_return") -> dict[
 
 
 # ----------------------------------------------------------------------------- Table 2 and pairs
+
 
 def pairs(groups: list[Group]) -> list[tuple[Group, Group]]:
     """(UID group, backbone group) pairs of one cell. A UID group is paired with the group of its
@@ -144,8 +195,9 @@ def table2(grouping: Grouping) -> Table2:
     for g in groups:
         m, s, n = stats.mean_std(g.final_values())
         smoke = any((r.config or {}).get("preset") == "fast" for r in g.runs)  # the paper's numbers mean nothing there
-        t.entries[(g.label, g.cell)] = Entry(m, s, n, g.measure,
-                                             None if smoke else paper.paper_result(g.task, g.demos_name, g.method))
+        t.entries[(g.label, g.cell)] = Entry(
+            m, s, n, g.measure, None if smoke else paper.paper_result(g.task, g.demos_name, g.method)
+        )
     for cell in t.cells:
         for a, b in pairs([g for g in groups if g.cell == cell]):
             ea, eb = t.entries[(a.label, cell)], t.entries[(b.label, cell)]
@@ -170,16 +222,22 @@ def table2_caption(t: Table2) -> str:
     if measures == {"return_last100"}:
         what = "the mean of the last 100 evaluations of each run (the paper's measure)"
     elif measures == {"final_return"}:
-        what = ("final_return of each run: the mean of its last 10 evaluations, or for an offline method its "
-                "final policy's evaluation (some run of every group has fewer than 100 evaluations)")
+        what = (
+            "final_return of each run: the mean of its last 10 evaluations, or for an offline method its "
+            "final policy's evaluation (some run of every group has fewer than 100 evaluations)"
+        )
     else:
-        what = ("the mean of the last 100 evaluations of each run (the paper's measure); entries marked † use "
-                "final_return, because some run of that group has fewer than 100 evaluations: the mean of the "
-                "last 10, or for an offline method (BC, BCND, ...) its final policy's evaluation")
-    return (f"Entries: mean {PM} std ({stats.STD_NAME}) over seeds of {what}; n = seeds. Bold: the better "
-            f"of each UID / backbone pair (uid-gail / gail, uid-wail / wail) in a column. In brackets: the "
-            f"paper's Table 2 ({paper.PAPER_MEASURE.removeprefix('paper (').rstrip(')')}) where it has the "
-            f"method and cell.")
+        what = (
+            "the mean of the last 100 evaluations of each run (the paper's measure); entries marked † use "
+            "final_return, because some run of that group has fewer than 100 evaluations: the mean of the "
+            "last 10, or for an offline method (BC, BCND, ...) its final policy's evaluation"
+        )
+    return (
+        f"Entries: mean {PM} std ({stats.STD_NAME}) over seeds of {what}; n = seeds. Bold: the better "
+        f"of each UID / backbone pair (uid-gail / gail, uid-wail / wail) in a column. In brackets: the "
+        f"paper's Table 2 ({paper.PAPER_MEASURE.removeprefix('paper (').rstrip(')')}) where it has the "
+        f"method and cell."
+    )
 
 
 #: how a Table 2 entry is written: +-, bold, the dagger, the seed count, the paper's number
@@ -212,25 +270,42 @@ def table2_markdown(t: Table2) -> str:
 
 
 def tex_escape(s: str) -> str:
-    for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("$", r"\$"), ("#", r"\#"),
-                 ("_", r"\_"), ("{", r"\{"), ("}", r"\}"), ("~", r"\textasciitilde{}"), ("^", r"\^{}")):
+    for a, b in (
+        ("\\", r"\textbackslash{}"),
+        ("&", r"\&"),
+        ("%", r"\%"),
+        ("$", r"\$"),
+        ("#", r"\#"),
+        ("_", r"\_"),
+        ("{", r"\{"),
+        ("}", r"\}"),
+        ("~", r"\textasciitilde{}"),
+        ("^", r"\^{}"),
+    ):
         s = s.replace(a, b)
     return s
 
 
 def table2_latex(t: Table2) -> str:
     cols = "l" + "c" * len(t.cells)
-    lines = [r"\begin{table}[t]", r"\centering", r"\small", rf"\begin{{tabular}}{{{cols}}}", r"\toprule",
-             "group & " + " & ".join(tex_escape(cell_name(c)) for c in t.cells) + r" \\", r"\midrule"]
+    lines = [
+        r"\begin{table}[t]",
+        r"\centering",
+        r"\small",
+        rf"\begin{{tabular}}{{{cols}}}",
+        r"\toprule",
+        "group & " + " & ".join(tex_escape(cell_name(c)) for c in t.cells) + r" \\",
+        r"\midrule",
+    ]
     for label in t.rows:
         cols_ = [_entry(t, t.entries.get((label, c)), LATEX) for c in t.cells]
         lines.append(tex_escape(label) + " & " + " & ".join(cols_) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{tex_escape(table2_caption(t))}}}",
-              r"\end{table}"]
+    lines += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{tex_escape(table2_caption(t))}}}", r"\end{table}"]
     return "\n".join(lines).replace(PM, r"$\pm$").replace("†", r"$^\dagger$") + "\n"
 
 
 # ----------------------------------------------------------------------------- t-tests (Table 3)
+
 
 def ttests(grouping: Grouping) -> list[dict[str, Any]]:
     """Per cell and UID / backbone pair: means, the paper's test (Student, one-sided: UID better), Welch's
@@ -243,11 +318,29 @@ def ttests(grouping: Grouping) -> list[dict[str, Any]]:
             _, pw = stats.welch(va, vb)
             ma, sa, na = stats.mean_std(va)
             mb, sb, nb = stats.mean_std(vb)
-            out.append({"task": cell[0], "demos": cell[1], "uid": a.label, "uid_mean": ma, "uid_std": sa, "uid_n": na,
-                        "backbone": b.label, "backbone_mean": mb, "backbone_std": sb, "backbone_n": nb,
-                        "t": t, "p": p, "p_welch": pw, "paper_p": paper.paper_pvalue(cell[0], cell[1], a.method, b.method),
-                        "measure": "return_last100" if a.has_last100 and b.has_last100 else "mixed"
-                        if a.has_last100 or b.has_last100 else "final_return"})
+            out.append(
+                {
+                    "task": cell[0],
+                    "demos": cell[1],
+                    "uid": a.label,
+                    "uid_mean": ma,
+                    "uid_std": sa,
+                    "uid_n": na,
+                    "backbone": b.label,
+                    "backbone_mean": mb,
+                    "backbone_std": sb,
+                    "backbone_n": nb,
+                    "t": t,
+                    "p": p,
+                    "p_welch": pw,
+                    "paper_p": paper.paper_pvalue(cell[0], cell[1], a.method, b.method),
+                    "measure": "return_last100"
+                    if a.has_last100 and b.has_last100
+                    else "mixed"
+                    if a.has_last100 or b.has_last100
+                    else "final_return",
+                }
+            )
     for r, adjusted in zip(out, stats.holm([r["p_welch"] for r in out])):
         r["p_welch_holm"] = adjusted
     return out
@@ -264,41 +357,56 @@ def _t(x: float | None) -> str:
     return "-" if x is None or math.isnan(x) else f"{x:.2f}"
 
 
-TTEST_CAPTION = ("Tests of each run's final number (as in Table 2), UID against its backbone in the same cell; "
-                 "mean +- sample std (ddof=1). t, p: the paper's Table 3 test, Student's t-test with equal "
-                 "variances, one-sided (H1: UID better; scipy.stats.ttest_ind(alternative='greater')). Welch p: "
-                 "Welch's t-test, two-sided; Holm: the Welch p-values corrected for the table's pairs (Holm's "
-                 "step-down). '-' where a side has fewer than 2 seeds. Paper p: the paper's Table 3 (UID-GAIL vs "
-                 "GAIL only).")
+TTEST_CAPTION = (
+    "Tests of each run's final number (as in Table 2), UID against its backbone in the same cell; "
+    "mean +- sample std (ddof=1). t, p: the paper's Table 3 test, Student's t-test with equal "
+    "variances, one-sided (H1: UID better; scipy.stats.ttest_ind(alternative='greater')). Welch p: "
+    "Welch's t-test, two-sided; Holm: the Welch p-values corrected for the table's pairs (Holm's "
+    "step-down). '-' where a side has fewer than 2 seeds. Paper p: the paper's Table 3 (UID-GAIL vs "
+    "GAIL only)."
+)
 
 
 def ttests_markdown(rows: list[dict[str, Any]]) -> str:
     if not rows:
         return "No UID / backbone pair (uid-gail / gail, uid-wail / wail) in any cell.\n"
-    s = ("| cell | UID | mean (n) | backbone | mean (n) | t | p (one-sided) | Welch p | Holm | paper p |\n"
-         "|---|---|---|---|---|---|---|---|---|---|\n")
+    s = (
+        "| cell | UID | mean (n) | backbone | mean (n) | t | p (one-sided) | Welch p | Holm | paper p |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
+    )
     for r in rows:
-        s += (f"| {r['task']} {r['demos']} | {r['uid']} | {_num(r['uid_mean'])} {PM} {_num(r['uid_std'])} "
-              f"({r['uid_n']}) | {r['backbone']} | {_num(r['backbone_mean'])} {PM} {_num(r['backbone_std'])} "
-              f"({r['backbone_n']}) | {_t(r['t'])} | {_p(r['p'])} | {_p(r['p_welch'])} | {_p(r['p_welch_holm'])} "
-              f"| {_p(r['paper_p'])} |\n")
+        s += (
+            f"| {r['task']} {r['demos']} | {r['uid']} | {_num(r['uid_mean'])} {PM} {_num(r['uid_std'])} "
+            f"({r['uid_n']}) | {r['backbone']} | {_num(r['backbone_mean'])} {PM} {_num(r['backbone_std'])} "
+            f"({r['backbone_n']}) | {_t(r['t'])} | {_p(r['p'])} | {_p(r['p_welch'])} | {_p(r['p_welch_holm'])} "
+            f"| {_p(r['paper_p'])} |\n"
+        )
     return s + "\n" + TTEST_CAPTION + "\n"
 
 
 def ttests_latex(rows: list[dict[str, Any]]) -> str:
-    lines = [r"\begin{table}[t]", r"\centering", r"\small", r"\begin{tabular}{llcclcccc}", r"\toprule",
-             r"cell & UID & mean (n) & backbone & mean (n) & p (one-sided) & Welch p & Holm & paper p \\",
-             r"\midrule"]
+    lines = [
+        r"\begin{table}[t]",
+        r"\centering",
+        r"\small",
+        r"\begin{tabular}{llcclcccc}",
+        r"\toprule",
+        r"cell & UID & mean (n) & backbone & mean (n) & p (one-sided) & Welch p & Holm & paper p \\",
+        r"\midrule",
+    ]
     for r in rows:
-        lines.append(f"{tex_escape(r['task'] + ' ' + r['demos'])} & {tex_escape(r['uid'])} & "
-                     f"{_num(r['uid_mean'])} $\\pm$ {_num(r['uid_std'])} ({r['uid_n']}) & {tex_escape(r['backbone'])} & "
-                     f"{_num(r['backbone_mean'])} $\\pm$ {_num(r['backbone_std'])} ({r['backbone_n']}) & "
-                     f"{_p(r['p'])} & {_p(r['p_welch'])} & {_p(r['p_welch_holm'])} & {_p(r['paper_p'])} \\\\")
+        lines.append(
+            f"{tex_escape(r['task'] + ' ' + r['demos'])} & {tex_escape(r['uid'])} & "
+            f"{_num(r['uid_mean'])} $\\pm$ {_num(r['uid_std'])} ({r['uid_n']}) & {tex_escape(r['backbone'])} & "
+            f"{_num(r['backbone_mean'])} $\\pm$ {_num(r['backbone_std'])} ({r['backbone_n']}) & "
+            f"{_p(r['p'])} & {_p(r['p_welch'])} & {_p(r['p_welch_holm'])} & {_p(r['paper_p'])} \\\\"
+        )
     lines += [r"\bottomrule", r"\end{tabular}", rf"\caption{{{tex_escape(TTEST_CAPTION)}}}", r"\end{table}"]
     return "\n".join(lines) + "\n"
 
 
 # ----------------------------------------------------------------------------- IQM
+
 
 def iqm_table(grouping: Grouping, reps: int = 2000, seed: int = 0) -> tuple[list[dict[str, Any]], list[str]]:
     """IQM of normalised final returns with 95% stratified-bootstrap CIs: one row per group label,
@@ -327,22 +435,34 @@ def iqm_table(grouping: Grouping, reps: int = 2000, seed: int = 0) -> tuple[list
         notes.append(f"{task}: no random-policy return in uidil.reports.reference, skipped by the IQM")
     if missing_runs:
         shown = "; ".join(missing_groups[:5]) + ("; ..." if len(missing_groups) > 5 else "")
-        notes.append(f"IQM: {missing_runs} run(s) in {len(missing_groups)} group(s) without the returns of their "
-                     f"demonstration sources (summary.json demo_sources, or a readable demonstration file) "
-                     f"skipped: {shown}")
+        notes.append(
+            f"IQM: {missing_runs} run(s) in {len(missing_groups)} group(s) without the returns of their "
+            f"demonstration sources (summary.json demo_sources, or a readable demonstration file) "
+            f"skipped: {shown}"
+        )
     rows = []
     for label, by_cell in strata.items():
         point, lo, hi = stats.stratified_bootstrap_ci(by_cell, reps=reps, seed=seed)
-        rows.append({"group": label, "cells": ", ".join(cell_name(c) for c in sorted(by_cell)),
-                     "runs": sum(len(v) for v in by_cell.values()), "iqm": point, "ci_low": lo, "ci_high": hi})
+        rows.append(
+            {
+                "group": label,
+                "cells": ", ".join(cell_name(c) for c in sorted(by_cell)),
+                "runs": sum(len(v) for v in by_cell.values()),
+                "iqm": point,
+                "ci_low": lo,
+                "ci_high": hi,
+            }
+        )
     rows.sort(key=lambda r: -r["iqm"])
     return rows, notes
 
 
-IQM_CAPTION = ("Interquartile mean (mean of the middle 50% of runs) of normalised final returns (random policy 0, "
-               "best demonstrator of the run's training set 1; final number as in Table 2), pooled over the cells "
-               "a group appears in, with a 95% percentile stratified-bootstrap interval (runs resampled with "
-               "replacement within each cell, 2,000 resamples, seed 0; rliable's method).")
+IQM_CAPTION = (
+    "Interquartile mean (mean of the middle 50% of runs) of normalised final returns (random policy 0, "
+    "best demonstrator of the run's training set 1; final number as in Table 2), pooled over the cells "
+    "a group appears in, with a 95% percentile stratified-bootstrap interval (runs resampled with "
+    "replacement within each cell, 2,000 resamples, seed 0; rliable's method)."
+)
 
 
 def iqm_markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
@@ -357,4 +477,3 @@ def iqm_markdown(rows: list[dict[str, Any]], notes: list[str]) -> str:
     if notes:
         s += "\n" + "".join(f"- {n}\n" for n in notes)
     return s
-

@@ -37,9 +37,16 @@ class Rollout:
         return x.reshape(x.shape[0] * x.shape[1], *x.shape[2:])
 
 
-def compute_gae(rewards: np.ndarray, values: np.ndarray, next_values: np.ndarray, terminated: np.ndarray,
-                truncated: np.ndarray, gamma: float, lam: float, bootstrap_truncation: bool = True
-                ) -> tuple[np.ndarray, np.ndarray]:
+def compute_gae(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    next_values: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    gamma: float,
+    lam: float,
+    bootstrap_truncation: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
     """Advantages and returns (Schulman et al. 2016), all arrays ``[T, N]``.
 
     delta_t = r_t + gamma * (1 - terminal_t) * V(s_{t+1}) - V(s_t)
@@ -72,14 +79,26 @@ def update_inputs(value_fn: torch.nn.Module, batch: Rollout, cfg) -> tuple[torch
         v = value_fn(obs).cpu().numpy().reshape(T, N)
         nv = value_fn(next_obs).cpu().numpy().reshape(T, N)
     assert batch.rewards is not None, "set rollout.rewards before the update"
-    adv, ret = compute_gae(batch.rewards, v, nv, batch.terminated, batch.truncated, cfg.gamma, cfg.gae_lambda,
-                           cfg.bootstrap_truncation)
-    return (obs, torch.as_tensor(batch.flat("actions"), device=device),
-            torch.as_tensor(adv.reshape(-1), device=device), torch.as_tensor(ret.reshape(-1), device=device))
+    adv, ret = compute_gae(
+        batch.rewards, v, nv, batch.terminated, batch.truncated, cfg.gamma, cfg.gae_lambda, cfg.bootstrap_truncation
+    )
+    return (
+        obs,
+        torch.as_tensor(batch.flat("actions"), device=device),
+        torch.as_tensor(adv.reshape(-1), device=device),
+        torch.as_tensor(ret.reshape(-1), device=device),
+    )
 
 
-def fit_value(value_fn: torch.nn.Module, opt: torch.optim.Optimizer, obs: torch.Tensor, returns: torch.Tensor,
-              epochs: int, minibatch: int, generator: torch.Generator) -> float:
+def fit_value(
+    value_fn: torch.nn.Module,
+    opt: torch.optim.Optimizer,
+    obs: torch.Tensor,
+    returns: torch.Tensor,
+    epochs: int,
+    minibatch: int,
+    generator: torch.Generator,
+) -> float:
     """A few epochs of mean-squared regression of V on the returns; the last epoch's mean loss."""
     n = len(obs)
     loss_sum, count = 0.0, 0
@@ -87,7 +106,7 @@ def fit_value(value_fn: torch.nn.Module, opt: torch.optim.Optimizer, obs: torch.
         perm = torch.randperm(n, generator=generator).to(obs.device)
         loss_sum, count = 0.0, 0
         for i in range(0, n, minibatch):
-            idx = perm[i:i + minibatch]
+            idx = perm[i : i + minibatch]
             loss = (value_fn(obs[idx]) - returns[idx]).pow(2).mean()
             opt.zero_grad()
             loss.backward()

@@ -43,7 +43,7 @@ class PPO:
         for _ in range(cfg.epochs):
             perm = torch.randperm(n, generator=self.gen).to(obs.device)
             for i in range(0, n, cfg.minibatch):
-                idx = perm[i:i + cfg.minibatch]
+                idx = perm[i : i + cfg.minibatch]
                 adv = adv_all[idx]
                 adv = (adv - adv.mean()) / (adv.std() + 1e-8)
                 logratio = self.policy.log_prob(obs[idx], act[idx]) - logp_old[idx]
@@ -63,8 +63,13 @@ class PPO:
                     clip_frac = float(((ratio - 1).abs() > cfg.clip).float().mean())
                     kl = float(((ratio - 1) - logratio).mean())
                 pl, vl = float(policy_loss.detach()), float(value_loss.detach())
-        return {"policy/loss": pl, "policy/kl": kl, "policy/clip_frac": clip_frac, "value/loss": vl,
-                "policy/std": float(torch.exp(self.policy.log_std.detach()).mean())}
+        return {
+            "policy/loss": pl,
+            "policy/kl": kl,
+            "policy/clip_frac": clip_frac,
+            "value/loss": vl,
+            "policy/std": float(torch.exp(self.policy.log_std.detach()).mean()),
+        }
 
     def state_dict(self) -> dict:
         return {"opt": self.opt.state_dict(), "gen": self.gen.get_state()}

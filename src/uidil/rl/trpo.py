@@ -42,7 +42,7 @@ def set_flat_params(module: nn.Module, flat: torch.Tensor) -> None:
     i = 0
     for p in module.parameters():
         n = p.numel()
-        p.data.copy_(flat[i:i + n].view_as(p))
+        p.data.copy_(flat[i : i + n].view_as(p))
         i += n
 
 
@@ -120,11 +120,15 @@ class TRPO:
             if not accepted:
                 set_flat_params(self.policy, old)
                 kl_val = 0.0
-        v_loss = fit_value(self.value, self.value_opt, obs, ret, cfg.value_epochs,
-                           cfg.value_minibatch, self.gen)
-        return {"policy/kl": kl_val, "policy/improvement": float(new_loss - old_loss) if accepted else 0.0,
-                "policy/expected_improvement": expected, "policy/step_accepted": float(accepted),
-                "policy/std": float(torch.exp(self.policy.log_std.detach()).mean()), "value/loss": v_loss}
+        v_loss = fit_value(self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen)
+        return {
+            "policy/kl": kl_val,
+            "policy/improvement": float(new_loss - old_loss) if accepted else 0.0,
+            "policy/expected_improvement": expected,
+            "policy/step_accepted": float(accepted),
+            "policy/std": float(torch.exp(self.policy.log_std.detach()).mean()),
+            "value/loss": v_loss,
+        }
 
     def state_dict(self) -> dict:
         return {"value_opt": self.value_opt.state_dict(), "gen": self.gen.get_state()}
