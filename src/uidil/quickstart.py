@@ -34,8 +34,9 @@ HINT = (
 METHODS = ("bc", "bc-select", "gail", "uid-gail")
 #: environment steps of each online method (offline ones train their own gradient-step budget)
 STEPS = 1_000_000
-#: evaluations of each online run (the last quarter's mean is its number), episodes per evaluation
-EVALUATIONS, EPISODES = 20, 5
+#: the tail evaluation schedule of each online run: every steps / SPARSE steps for the curve, then WINDOW
+#: evaluations in the final WINDOW / DENSE of training, whose mean is the run's number; EPISODES per evaluation
+SPARSE, DENSE, WINDOW, EPISODES = 20, 50, 10, 5
 
 
 def resolve_demos(demos: Path | None, out: Path) -> tuple[Path, str]:
@@ -77,13 +78,17 @@ def quickstart_spec(
         "demos": ["D2"],
         "seeds": [seed],
         "steps": steps,
-        "settings": {"eval_schedule": "paper", "torch_threads": torch_threads},
+        "settings": {"eval_schedule": "tail", "torch_threads": torch_threads},
         "demo_sets": {"D2": {"path": str(Path(demo_file).resolve())}},
         "arms": [{"methods": list(methods)}],
     }
     if preset == "paper":  # the fast preset sets its own evaluations
         raw["settings"].update(
-            eval_every=max(1, steps // EVALUATIONS), eval_episodes=EPISODES, final_window=max(1, EVALUATIONS // 4)
+            eval_every=max(1, steps // DENSE),
+            eval_sparse_every=max(1, steps // SPARSE),
+            eval_window=WINDOW,
+            final_window=WINDOW,
+            eval_episodes=EPISODES,
         )
     return parse_spec(raw, out / "quickstart.toml", preset)
 
