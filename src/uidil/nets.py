@@ -14,8 +14,9 @@ from torch import nn
 
 def adam(params, lr: float, eps: float = 1e-8) -> torch.optim.Adam:
     """Adam with its multi-tensor ("foreach") update: the same arithmetic as the per-tensor loop that torch
-    picks by default on the CPU, bit for bit (tests/test_rl.py), in fewer kernel calls: the small networks'
-    updates are dominated by per-call overhead (benchmarks/update_path.py)."""
+    picks by default on the CPU, bit for bit (tests/test_rl.py), in fewer kernel calls. Measured by
+    ``python benchmarks/update_path.py`` on 2026-12-18 (one run each, idle 2-core machine): the update path of one
+    iteration 337 vs 373 ms with two torch threads (1.11x), about the same with one (513-542 vs 507-521 ms)."""
     return torch.optim.Adam(params, lr=lr, eps=eps, foreach=True)
 
 
