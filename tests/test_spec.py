@@ -38,6 +38,11 @@ def test_table2_spec_lists_its_80_runs():
     assert {r.config.seed for r in s.runs} == {0, 1, 2, 3, 4}
     assert all(r.config.eval_schedule == "tail" for r in s.runs)
     assert len({r.name for r in s.runs}) == 80
+    if not (ROOT.parent / "shared" / "data" / "uid-official" / "TRAJ_h5_D1").is_dir():
+        pytest.skip(
+            "the dry run reads the UID authors' files, not in ../shared/data "
+            "(get them: uid demos fetch uid-official --out ../shared/data/uid-official)"
+        )
     res = runner.invoke(app, ["sweep", str(ROOT / "experiments" / "table2.toml"), "--dry-run"])
     assert res.exit_code == 0, res.output
     assert "80 runs" in res.output and "hours" in res.output
