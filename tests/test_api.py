@@ -294,3 +294,17 @@ def test_command_lists_show_each_summary_on_one_paragraph():
     res = CliRunner().invoke(app, ["demos", "--help"], env={"COLUMNS": "250"})
     line = next(x for x in res.output.splitlines() if " import " in x)
     assert "one source per file, robomimic one per mask" in line
+
+
+def test_command_help_keeps_sentences_on_one_line():
+    """Each command's own help (`uid train --help`, ...) breaks lines where the terminal does, not where the
+    docstring's source does; list items keep their own lines."""
+    from uidil.cli import app, reflow
+
+    assert reflow("A b.\n\nSome text that\ngoes on.\n- one\n- two\n    uid x") == (
+        "A b.\n\nSome text that goes on.\n- one\n- two\n    uid x"
+    )
+    res = CliRunner().invoke(app, ["quickstart", "--help"], env={"COLUMNS": "250"})
+    assert "its share of the optimal demonstrator's and its wall time;" in res.output
+    res = CliRunner().invoke(app, ["sweep", "--help"], env={"COLUMNS": "250"})
+    assert "a failed run is retried up to --retries times" in res.output

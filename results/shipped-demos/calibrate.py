@@ -74,6 +74,17 @@ def add_initial_checkpoint(expert_dir: Path) -> bool:
     return True
 
 
+def as_of(expert, step: int | None):
+    """The expert folder as if its training had stopped at checkpoint ``step``: that checkpoint is the final
+    policy (the optimal demonstrator) and only the checkpoints before it remain (D1's candidates)."""
+    if step is None:
+        return expert
+    import dataclasses as dc
+
+    final = expert.find(step)
+    return dc.replace(expert, final=final, checkpoints=tuple(c for c in expert.checkpoints if c.step <= final.step))
+
+
 def collect_d2_set(expert, levels: list[float], args) -> object:
     """D2 with the optimal demonstrator at ``--optimal-transitions`` and each noise level at ``--transitions``:
     collected apart (each demonstrator has its own noise stream and the same start states either way) and
@@ -122,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         "--checkpoint",
         type=int,
         default=None,
-        help="d2: the step of the expert's checkpoint that acts as the optimal demonstrator (default: the final one)",
+        help="the step of the expert's checkpoint that acts as the optimal demonstrator (default: the final one); "
+        "D1's candidates are then the checkpoints before it",
     )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--table", default=None, help="JSON file for the quality table (default: beside --out)")
@@ -132,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.kind == "d1" and add_initial_checkpoint(Path(args.expert)):
         print("added the initial policy (step 0) to the expert's checkpoints", flush=True)
-    expert = load_expert(args.expert)
+    expert = as_of(load_expert(args.expert), args.checkpoint)
+    args.checkpoint = None  # the expert now ends there
     targets = TARGETS[args.kind]
     # the probe collects each candidate exactly as the set will (same transitions, seed and noise stream per
     # demonstrator), so the chosen demonstrators' shares in the set are the measured ones

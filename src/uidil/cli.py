@@ -316,16 +316,34 @@ def _mount_demos() -> None:
 _mount_demos()
 
 
-def one_line_summaries(group: typer.Typer) -> None:
-    """Give every command of ``group`` (and of its sub-groups) without a ``short_help`` the first paragraph of
-    its docstring on one line: the command lists of ``uid --help`` and ``uid demos --help`` would otherwise break
-    it where the source breaks its lines."""
+def reflow(doc: str) -> str:
+    """A docstring with each paragraph on one line, so that the help's width decides where lines break, not the
+    source's; lines that start a list item or are indented (examples) keep their own line."""
     import inspect
 
+    out = []
+    for para in inspect.cleandoc(doc).split("\n\n"):
+        lines: list[str] = []
+        for line in para.split("\n"):
+            keep = line[:1].isspace() or line.lstrip().startswith(("- ", "* ", "$ ", "uid ")) or not lines
+            if keep:
+                lines.append(line)
+            else:
+                lines[-1] += " " + line.strip()
+        out.append("\n".join(lines))
+    return "\n\n".join(out)
+
+
+def one_line_summaries(group: typer.Typer) -> None:
+    """Give every command of ``group`` (and of its sub-groups) its docstring reflowed (``reflow``) as its help and,
+    without a ``short_help``, the first paragraph on one line: ``uid --help``, ``uid demos --help`` and each
+    command's help would otherwise break sentences where the source breaks its lines."""
     for info in group.registered_commands:
         doc = info.help or (info.callback.__doc__ if info.callback else None)
-        if info.short_help is None and doc:
-            info.short_help = " ".join(inspect.cleandoc(doc).split("\n\n")[0].split())
+        if doc:
+            info.help = reflow(doc)
+            if info.short_help is None:
+                info.short_help = info.help.split("\n\n")[0].replace("\n", " ")
     for sub in group.registered_groups:
         if sub.typer_instance is not None:
             one_line_summaries(sub.typer_instance)
