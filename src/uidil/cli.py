@@ -208,7 +208,7 @@ def quickstart(
         typer.Option(
             help="Environment steps of each online method (offline methods train their own gradient-step budget)."
         ),
-    ] = 2_000_000,
+    ] = 1_000_000,
     seed: Annotated[int, typer.Option(help="Seed.")] = 0,
     workers: Annotated[int, typer.Option(help="Methods trained at once, each in its own process (one per core).")] = 2,
     torch_threads: Annotated[int, typer.Option(help="Torch threads per method (1: one core each).")] = 1,

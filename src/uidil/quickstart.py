@@ -33,7 +33,7 @@ HINT = (
 #: the methods a quickstart trains unless --methods says otherwise
 METHODS = ("bc", "bc-select", "gail", "uid-gail")
 #: environment steps of each online method (offline ones train their own gradient-step budget)
-STEPS = 2_000_000
+STEPS = 1_000_000
 #: the tail evaluation schedule of each online run: every steps / SPARSE steps for the curve, then WINDOW
 #: evaluations in the final WINDOW / DENSE of training, whose mean is the run's number; EPISODES per evaluation
 SPARSE, DENSE, WINDOW, EPISODES = 20, 50, 10, 5
