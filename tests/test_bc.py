@@ -179,3 +179,31 @@ def test_bcnd_weights_expert_pairs_above_noisy_ones():
     # the ensemble's mean action solves the task (BC on this mixture does too: the noise is zero-mean)
     returns, _ = run_episodes(SerialVecEnv(TASK_ID, 10, seed=0), EnsemblePolicy(members), seed=123)
     assert returns.mean() > -15
+
+
+def test_evaluation_in_rounds_gives_each_episode_its_seed(monkeypatch):
+    """A task whose copies are heavy (robosuite) is evaluated a few copies at a time, never one per episode at once
+    (200 robosuite copies took 21 GB); every episode keeps its seed, so the returns are those of one big round (to
+    float rounding: the policy's matrix products may round differently for another number of rows)."""
+    from uidil.envs import registry
+    from uidil.envs.vector import run_episodes_in_rounds
+
+    torch.manual_seed(0)
+    actor = NumpyActor(GaussianPolicy(2, 2, (8,)))
+    one = run_episodes(SerialVecEnv(TASK_ID, 7, seed=0), actor, seed=50)
+    built: list[int] = []
+    real = SerialVecEnv.__init__
+
+    def counting(self, task, n, *a, **k):
+        built.append(n)
+        real(self, task, n, *a, **k)
+
+    monkeypatch.setattr(SerialVecEnv, "__init__", counting)
+    assert registry.copies_at_once(TASK_ID, 7) == 7 and registry.copies_at_once("robosuite/NutAssemblyRound", 200) == 10
+    light = run_episodes_in_rounds(TASK_ID, 7, None, actor, 50)
+    monkeypatch.setitem(registry.HEAVY_COPIES, TASK_ID, 3)
+    heavy = run_episodes_in_rounds(TASK_ID, 7, None, actor, 50)
+    assert built == [7, 3, 3, 1]
+    assert np.array_equal(light[0], one[0]) and np.array_equal(light[1], one[1])  # light tasks: one round, as before
+    assert np.allclose(heavy[0], one[0], rtol=1e-7, atol=1e-6) and np.array_equal(heavy[1], one[1])
+    assert not np.allclose(run_episodes_in_rounds(TASK_ID, 7, None, actor, 51)[0], one[0])  # the seeds matter

@@ -9,7 +9,7 @@ import numpy as np
 from uidil.api import Policy
 from uidil.api import load_policy as _load
 from uidil.config import TrainConfig
-from uidil.envs.vector import SerialVecEnv, run_episodes
+from uidil.envs.vector import run_episodes_in_rounds
 from uidil.errors import UidError
 from uidil.runs import RunDir
 
@@ -43,11 +43,8 @@ def evaluate_policy(policy: Policy, episodes: int = 10, seed: int = 12345, stoch
     """Returns of ``episodes`` episodes of ``policy`` on its task (episode ``i`` reset with ``seed + i``): its
     mean action, or actions sampled from it with ``stochastic`` (the policy's own generator draws them)."""
     _check(episodes, seed)
-    venv = SerialVecEnv(policy.task, episodes, policy.env_kwargs)
-    try:
-        returns, _ = run_episodes(venv, _Sampler(policy) if stochastic else policy, seed)
-    finally:
-        venv.close()
+    actor = _Sampler(policy) if stochastic else policy
+    returns, _ = run_episodes_in_rounds(policy.task, episodes, policy.env_kwargs, actor, seed)
     return returns
 
 

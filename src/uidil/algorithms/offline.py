@@ -26,7 +26,7 @@ from uidil.algorithms.progress import ProgressReporter
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
-from uidil.envs.vector import SerialVecEnv, run_episodes
+from uidil.envs.vector import SerialVecEnv, run_episodes, run_episodes_in_rounds
 from uidil.errors import UidError
 from uidil.nets import GaussianPolicy, NumpyActor
 from uidil.runs import MetricsLog, RunDir, atomic_torch_save
@@ -50,12 +50,14 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     eval_seconds = 0.0
 
     def evaluate(step: int, actor, metrics: dict[str, Any], state: dict[str, Any], final: bool = False) -> None:
-        nonlocal eval_seconds, venv
+        nonlocal eval_seconds
         t0 = time.perf_counter()
+        seed = cfg.seed + 10_000 + len(returns) * cfg.eval_episodes
         if final:  # the final policy's return, the run's reported number: final_window evaluations' episodes
-            venv.close()
-            venv = SerialVecEnv(cfg.task, cfg.eval_episodes * cfg.final_window, cfg.env_kwargs)
-        rets, lengths = run_episodes(venv, actor, cfg.seed + 10_000 + len(returns) * cfg.eval_episodes)
+            total = cfg.eval_episodes * cfg.final_window
+            rets, lengths = run_episodes_in_rounds(cfg.task, total, cfg.env_kwargs, actor, seed)
+        else:
+            rets, lengths = run_episodes(venv, actor, seed)
         eval_seconds += time.perf_counter() - t0
         run.save_best(state, step, float(rets.mean()), returns)
         returns.append(float(rets.mean()))

@@ -156,6 +156,19 @@ def check_steps(name: str, kwargs: dict[str, Any] | None = None) -> None:
         env.close()
 
 
+#: simultaneous copies of a task whose every copy holds a heavy simulation (robosuite: about 180 MB each), where
+#: an evaluation of many episodes runs them in rounds; other tasks build one copy per episode at once
+HEAVY_COPIES = {"robosuite/": 10}
+
+
+def copies_at_once(name: str, episodes: int) -> int:
+    """How many copies of task ``name`` an evaluation of ``episodes`` episodes builds at once."""
+    for prefix, cap in HEAVY_COPIES.items():
+        if name.startswith(prefix):
+            return max(1, min(episodes, cap))
+    return episodes
+
+
 def make_env(name: str, kwargs: dict[str, Any] | None = None, **make_kwargs: Any):
     """Build one gymnasium environment of a registered task (with its TimeLimit wrapper)."""
     import gymnasium as gym

@@ -189,6 +189,26 @@ def run_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[np.ndarray, np.n
     return returns, lengths
 
 
+def run_episodes_in_rounds(
+    task: str, episodes: int, env_kwargs: dict | None, actor, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``episodes`` episodes of the mean action (episode ``i`` reset with ``seed + i``), on as many copies at once
+    as the task allows (:func:`uidil.envs.registry.copies_at_once`: one per episode, or rounds of a few where each
+    copy holds a heavy simulation such as robosuite's); returns (returns, lengths) ``[episodes]``."""
+    from uidil.envs.registry import copies_at_once
+
+    at_once = copies_at_once(task, episodes)
+    parts = []
+    for start in range(0, episodes, at_once):
+        venv = SerialVecEnv(task, min(at_once, episodes - start), env_kwargs)
+        try:
+            parts.append(run_episodes(venv, actor, seed + start))
+        finally:
+            venv.close()
+    returns, lengths = (np.concatenate(x) for x in zip(*parts, strict=True))
+    return returns, lengths
+
+
 def record_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     """Like :func:`run_episodes`, also returning each copy's visited observations ``[T_i, obs_dim]`` (the
     states its actions were chosen at, the reset state first)."""
