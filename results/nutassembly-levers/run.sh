@@ -21,6 +21,7 @@ declare -A ARMS_OPTS=(
   [demo-starts+bc-init]="$starts --init-policy bc"
   [demo-starts+bc-init+features]="$starts --init-policy bc $feat"
   [demo-starts+bc-init+features+no-penalty]="$starts --init-policy bc $feat --grad-penalty 0"
+  [demo-starts+bc-init+features+small-std]="$starts --init-policy bc $feat --log-std-init -1.6"
 )
 jobs=()
 for method in ${METHODS:-gail uid-gail}; do

@@ -18,8 +18,7 @@ def main(root: str) -> int:
         s = json.loads(summary.read_text())
         evals = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines() if x.strip()]
         rets = np.array([e["eval/return_mean"] for e in evals if "eval/return_mean" in e])
-        init = next((e for e in evals if "init/val_mse" in e), None)
-        first = f"{rets[0]:.1f}" if init is not None and len(rets) else "-"
+        first = f"{rets[0]:.1f}" if len(rets) else "-"
         rows.append(
             f"| {run.parent.parent.name} | {run.parent.name} | {run.name} | {s['steps']:,} | {rets[-10:].mean():.1f} | "
             f"{rets.max():.1f} | {int((rets > 0).sum())} of {len(rets)} | {first} | "
@@ -30,7 +29,7 @@ def main(root: str) -> int:
         return 1
     print(
         "| method | arm | seed | steps | mean of the last 10 evaluations | best | evaluations above 0 | first "
-        "evaluation (after BC init) | training steps/s |"
+        "evaluation (25,000 steps) | training steps/s |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
