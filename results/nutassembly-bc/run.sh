@@ -7,9 +7,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 root=sweeps/nutassembly-bc
-files=../shared/data/roboturk-nutassembly-round
-mkdir -p "$root"
-[ -f "$root/nut.h5" ] || uid demos import "$files"/*.h5 --format uid-h5 --task robosuite/NutAssemblyRound --out "$root/nut.h5" > /dev/null
+. results/nut-runs.sh
+nut_setup "$root"
 # lever name -> uid train options
 declare -A LEVERS=(
   [default]=""
@@ -32,5 +31,4 @@ for start in ${STARTS:-default demos}; do
     done
   done
 done
-printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -I{} bash -c '{} > /dev/null 2>&1 || echo "failed: {}"'
-echo "done: $(find "$root" -name summary.json | wc -l) runs"
+run_jobs "$root" "${jobs[@]}"

@@ -8,9 +8,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 root=sweeps/nutassembly-levers
-files=../shared/data/roboturk-nutassembly-round
-mkdir -p "$root"
-[ -f "$root/nut.h5" ] || uid demos import "$files"/*.h5 --format uid-h5 --task robosuite/NutAssemblyRound --out "$root/nut.h5" > /dev/null
+. results/nut-runs.sh
+nut_setup "$root"
 starts="--env-kwarg start=demos --env-kwarg start_file=$files"
 # the features that can match across the two simulators: grip-site position (23-25), nut position (30-32),
 # nut position in the end-effector frame (37-39); docs/tasks/nutassembly.md has the layout
@@ -32,5 +31,4 @@ for method in ${METHODS:-gail uid-gail}; do
     jobs+=("uid train --method $method --task robosuite/NutAssemblyRound --demos $root/nut.h5 --env-kwarg reward=binary ${ARMS_OPTS[$arm]} --steps ${STEPS:-500000} --seed ${SEED:-0} --torch-threads 1 --eval-every 25000 --checkpoint-every 100000 --out $out $resume --quiet")
   done
 done
-printf '%s\n' "${jobs[@]}" | xargs -P "${JOBS:-2}" -I{} bash -c '{} > /dev/null 2>&1 || echo "failed: {}"'
-echo "done: $(find "$root" -name summary.json | wc -l) runs"
+run_jobs "$root" "${jobs[@]}"
