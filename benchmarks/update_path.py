@@ -20,6 +20,7 @@ Run::
     python benchmarks/update_path.py                 # one torch thread (two runs at a time, one core each)
     python benchmarks/update_path.py --threads 2     # both cores for the updates (one run at a time)
     python benchmarks/update_path.py --quick         # smoke run, seconds
+    python benchmarks/update_path.py --profile       # also torch's profiler over 5 iterations: time per operator
 """
 
 from __future__ import annotations
@@ -110,6 +111,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=20, help="iterations timed per arm (after 2 warm-up ones)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads for the updates")
     ap.add_argument("--quick", action="store_true", help="smoke run: 2 iterations of a small batch")
+    ap.add_argument("--profile", action="store_true", help="also print torch's profiler table over 5 iterations")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     repeats, T = (2, 25) if args.quick else (args.repeats, 250)
@@ -134,6 +136,24 @@ def main() -> None:
     a, b = final.values()
     print(f"parameters after {repeats + 2} iterations bit-identical: {torch.equal(a, b)}")
     print(f"update path: uidil {totals[0]:.1f} ms, reference {totals[1]:.1f} ms, ratio {totals[1] / totals[0]:.2f}x")
+    if args.profile:
+        profile(T, repeats=2 if args.quick else 5)
+
+
+def profile(T: int, repeats: int) -> None:
+    """torch's profiler over ``repeats`` iterations' updates (the discriminator's, TRPO's): self time per operator."""
+    from torch.profiler import ProfilerActivity
+    from torch.profiler import profile as torch_profile
+
+    _, demos, trainer = build(False)
+    for i in range(2):
+        one_iteration(trainer, rollout(demos, T, 20, seed=i))
+    with torch_profile(activities=[ProfilerActivity.CPU]) as prof:
+        for i in range(repeats):
+            buf = rollout(demos, T, 20, seed=10 + i)
+            trainer.reward(buf)
+            trainer.learner.update(buf)
+    print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15))
 
 
 if __name__ == "__main__":
