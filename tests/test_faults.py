@@ -430,3 +430,32 @@ def test_a_run_dies_with_a_sweep_driver_killed_in_its_first_second(tmp_path, toy
         time.sleep(0.1)
     assert not any(alive(c) for c in children), f"worker {children} outlived its sweep driver"
     assert not list((tmp_path / "sweep").rglob("summary.json"))
+
+
+def test_sigint_to_a_background_quickstart_stops_it(tmp_path):
+    """`uid quickstart ... &` ignores SIGINT unless it says otherwise: kill -INT of its driver alone went on training
+    (seen at step 2.1M of 3M 90 s later). It now stops as a Ctrl-C does: exit 130, the run stopped at a checkpoint."""
+    from helpers import wait_for_step
+
+    out = tmp_path / "qs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uidil.cli", "quickstart", "--methods", "gail", "--steps", "2000000", "--workers", "1"]
+        + ["--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    run = out / "HalfCheetah-v5" / "D2" / "gail" / "seed0"
+    try:
+        wait_for_step(run, 5000, 1_500_000, proc)
+        os.kill(proc.pid, signal.SIGINT)  # the driver alone, not its process group
+        text, _ = proc.communicate(timeout=90)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, text
+    assert "interrupted" in text and "Traceback" not in text
+    step = json.loads((run / "progress.json").read_text())["step"]
+    assert step < 2_000_000 and not (run / "summary.json").exists()

@@ -221,24 +221,30 @@ def quickstart(
     Prints the demonstrators' returns, then each method's return, its share of the optimal demonstrator's and
     its wall time; writes OUT/learning-curves.png (every method's curve, the demonstrators as dashed lines).
     """
+    from uidil.experiments.cli import stop_on_signals
     from uidil.quickstart import run_quickstart
 
+    stop_on_signals()  # SIGINT (also in a job started with &, which ignores it) and SIGTERM stop it as Ctrl-C does
     names = tuple(m.strip() for m in methods.split(",") if m.strip())
     if not names:
         raise UidError("--methods names no method; e.g. --methods bc,gail")
-    run_quickstart(
-        demos_dir,
-        out,
-        steps,
-        seed,
-        preset,
-        overwrite,
-        console,
-        methods=names,
-        workers=workers,
-        torch_threads=torch_threads,
-        progress=not quiet,
-    )
+    try:
+        run_quickstart(
+            demos_dir,
+            out,
+            steps,
+            seed,
+            preset,
+            overwrite,
+            console,
+            methods=names,
+            workers=workers,
+            torch_threads=torch_threads,
+            progress=not quiet,
+        )
+    except KeyboardInterrupt:
+        console.print(f"interrupted; the runs resume from their checkpoints with the same command (--out {out})")
+        raise typer.Exit(130) from None
 
 
 expert_app = typer.Typer(name="expert", help="Train experts by RL on the environment's reward.", no_args_is_help=True)

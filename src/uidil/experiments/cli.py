@@ -136,7 +136,7 @@ def sweep_command(
         ret = f", final return {state.final_return:.1f}" if kind == "done" and state.final_return is not None else ""
         console.print(f"[{kind}] {state.name}{ret}{extra}", highlight=False, markup=False, soft_wrap=True)
 
-    _stop_on_signals()
+    stop_on_signals()
     try:
         states = run_sweep(
             s,
@@ -202,7 +202,7 @@ def _budget(s, seeds: str | None, steps: int | None):
     return dataclasses.replace(s, runs=runs)
 
 
-def _stop_on_signals() -> None:
+def stop_on_signals() -> None:
     """SIGINT and SIGTERM stop the sweep the way Ctrl-C does (its runs checkpoint, the command that
     resumes is printed), also when SIGINT was ignored (a job started in the background with ``&``,
     whose runs still stop on it) and for SIGTERM (a scheduler's stop), which would otherwise kill the
