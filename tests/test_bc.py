@@ -190,7 +190,11 @@ def test_evaluation_in_rounds_gives_each_episode_its_seed(monkeypatch):
 
     torch.manual_seed(0)
     actor = NumpyActor(GaussianPolicy(2, 2, (8,)))
-    one = run_episodes(SerialVecEnv(TASK_ID, 7, seed=0), actor, seed=50)
+    venv = SerialVecEnv(TASK_ID, 7, seed=0)
+    one = run_episodes(venv, actor, seed=50)
+    venv.close()
+    venv.close()  # a second close does nothing (an offline run closes its evaluation copies before the final rounds)
+    assert venv.envs == []
     built: list[int] = []
     real = SerialVecEnv.__init__
 

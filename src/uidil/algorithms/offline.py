@@ -54,6 +54,7 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
         t0 = time.perf_counter()
         seed = cfg.seed + 10_000 + len(returns) * cfg.eval_episodes
         if final:  # the final policy's return, the run's reported number: final_window evaluations' episodes
+            venv.close()  # the periodic evaluation's copies are done: free them first (robosuite's are heavy)
             total = cfg.eval_episodes * cfg.final_window
             rets, lengths = run_episodes_in_rounds(cfg.task, total, cfg.env_kwargs, actor, seed)
         else:

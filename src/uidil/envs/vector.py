@@ -145,8 +145,10 @@ class SerialVecEnv:
         return StepResult(obs, rew, te, tr & ~te, final, episodes)
 
     def close(self) -> None:
+        """Close every copy and let them go (a second call does nothing)."""
         for env in self.envs:
             env.close()
+        self.envs, self._raw, self._direct = [], [], None
 
 
 # ----------------------------------------------------------------------------- rollouts
