@@ -18,7 +18,8 @@ parameters after both are compared bit for bit, and the last line is the ratio o
 Run::
 
     python benchmarks/update_path.py                 # one torch thread (two runs at a time, one core each)
-    python benchmarks/update_path.py --threads 2     # both cores for the updates (one run at a time)
+    python benchmarks/update_path.py --threads 2     # both cores for the updates (one run at a time); also
+                                                     # TRPO's value fit beside its policy step against in sequence
     python benchmarks/update_path.py --quick         # smoke run, seconds
     python benchmarks/update_path.py --profile       # also torch's profiler over 5 iterations: time per operator
 """
@@ -46,6 +47,7 @@ def build(default_adam: bool, seed: int = 0):
     )
     labelled, demos, _ = validate(cfg)
     trainer = OnlineTrainer(cfg, labelled, demos)
+    trainer.learner.cfg.overlap_value_fit = False  # the pieces are timed one after the other (overlap(): beside)
     if default_adam:
         assert trainer.imitation is not None
         trainer.imitation.disc_opt = torch.optim.Adam(
@@ -136,8 +138,44 @@ def main() -> None:
     a, b = final.values()
     print(f"parameters after {repeats + 2} iterations bit-identical: {torch.equal(a, b)}")
     print(f"update path: uidil {totals[0]:.1f} ms, reference {totals[1]:.1f} ms, ratio {totals[1] / totals[0]:.2f}x")
+    if args.threads > 1:
+        overlap(T, repeats, args.threads)
     if args.profile:
         profile(T, repeats=2 if args.quick else 5)
+
+
+def overlap(T: int, repeats: int, threads: int) -> None:
+    """TRPO's update with ``threads`` torch threads: the value fit in a second thread beside the policy step
+    (uidil's default) against the two in sequence, timed on the same batch; the overlapped parameters are
+    compared bit for bit with the sequential update on one thread."""
+    import copy
+
+    _, demos, trainer = build(False)
+    buf = rollout(demos, T, 20, seed=0)
+    trainer.reward(buf)
+    ms, final = {}, {}
+    for name, n, on in (("one thread", 1, False), ("in sequence", threads, False), ("overlapped", threads, True)):
+        learner = copy.deepcopy(trainer.learner)
+        learner.cfg.overlap_value_fit = on
+        torch.set_num_threads(n)
+        times = []
+        for i in range(repeats + 2):
+            t0 = time.perf_counter()
+            learner.update(buf)
+            if i >= 2:
+                times.append(time.perf_counter() - t0)
+        ms[name] = 1000 * statistics.median(times)
+        final[name] = torch.cat(
+            [p.detach().reshape(-1) for m in (learner.policy, learner.value) for p in m.parameters()]
+        )
+    torch.set_num_threads(threads)
+    same = torch.equal(final["overlapped"], final["one thread"])
+    print(
+        f"trpo update (advantages, policy step, value fit) at {threads} threads, median of {repeats}: in sequence "
+        f"{ms['in sequence']:.1f} ms, value fit beside the policy step {ms['overlapped']:.1f} ms "
+        f"(one thread {ms['one thread']:.1f} ms); ratio {ms['in sequence'] / ms['overlapped']:.2f}x; "
+        f"parameters equal to one thread's in sequence: {same}"
+    )
 
 
 def profile(T: int, repeats: int) -> None:

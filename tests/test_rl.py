@@ -174,3 +174,105 @@ def test_adam_is_the_per_tensor_update_bit_for_bit():
     assert opt.defaults["foreach"] is False and adam([torch.zeros(1, requires_grad=True)], 1e-3).defaults["foreach"]
     assert (final[0] - start).abs().max() > 1e-3  # the fit moved the parameters
     assert torch.equal(final[0], final[1])
+
+
+def _trpo_problem(seed: int = 0, kl_std: str = "tied", overlap: bool = True):
+    """A TRPO learner on a random 6-D task's batch with a reward: rewards set, bigger than the bandit."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    pol = GaussianPolicy(6, 3, (32, 32), obs_norm=False)
+    val = ValueNet(6, (32, 32))
+    T, N = 64, 8
+    obs = rng.standard_normal((T, N, 6)).astype(np.float32)
+    act, logp = NumpyActor(pol).act(obs.reshape(T * N, 6), rng)
+    rew = (-((act - obs.reshape(T * N, 6)[:, :3]) ** 2).sum(1)).reshape(T, N).astype(np.float32)
+    batch = Rollout(
+        obs=obs,
+        actions=act.reshape(T, N, 3),
+        log_probs=logp.reshape(T, N),
+        next_obs=np.roll(obs, -1, axis=0),
+        env_rewards=rew,
+        terminated=np.zeros((T, N), bool),
+        truncated=np.zeros((T, N), bool),
+        rewards=rew,
+    )
+    return TRPO(pol, val, TRPOConfig(max_kl=0.05, kl_std=kl_std, overlap_value_fit=overlap), seed=seed), batch
+
+
+def _params(algo) -> torch.Tensor:
+    return torch.cat([p.detach().reshape(-1) for m in (algo.policy, algo.value) for p in m.parameters()])
+
+
+def test_value_fit_beside_the_policy_step_is_the_one_thread_update_bit_for_bit(monkeypatch):
+    """With two torch threads TRPO fits the value function in a second thread beside the policy step: the
+    parameters after three updates equal those of the two in sequence on one thread exactly, the fit did run in
+    that thread, and torch's thread count is back to two."""
+    import threading
+
+    import uidil.rl.trpo as trpo_module
+
+    fit_threads = []
+    real_fit = trpo_module.fit_value
+
+    def recording_fit(*args, **kwargs):
+        fit_threads.append(threading.current_thread().name)
+        return real_fit(*args, **kwargs)
+
+    monkeypatch.setattr(trpo_module, "fit_value", recording_fit)
+    before = torch.get_num_threads()
+    results = {}
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            algo, batch = _trpo_problem()
+            for _ in range(3):
+                metrics = algo.update(batch)
+            assert torch.get_num_threads() == threads
+            results[threads] = (_params(algo), metrics)
+    finally:
+        torch.set_num_threads(before)
+    assert fit_threads == ["MainThread"] * 3 + ["trpo-value-fit"] * 3
+    assert torch.equal(results[1][0], results[2][0])
+    assert results[1][1] == results[2][1]
+
+
+def test_an_error_in_the_value_fit_thread_reaches_the_caller(monkeypatch):
+    import uidil.rl.trpo as trpo_module
+
+    def failing_fit(*args, **kwargs):
+        raise FloatingPointError("value fit failed")
+
+    monkeypatch.setattr(trpo_module, "fit_value", failing_fit)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        algo, batch = _trpo_problem()
+        with pytest.raises(FloatingPointError, match="value fit failed"):
+            algo.update(batch)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("kl_std", ["tied", "full"])
+def test_trpo_kl_std_sets_what_the_trust_region_measures(kl_std):
+    """--trpo-kl-std: the KL the line search accepts is, with "full", the KL from the old policy (mean and std,
+    frozen before the step) to the new one; with "tied" (every earlier result), the old std is the live one, so
+    the KL is that of the mean's step at the new std and the std's own change is left out."""
+    from uidil.nets import gaussian_kl
+
+    algo, batch = _trpo_problem(kl_std=kl_std)
+    obs = torch.as_tensor(batch.flat("obs"))
+    with torch.no_grad():
+        mean_old, log_std_old = (x.clone() for x in algo.policy(obs))
+    metrics = algo.update(batch)
+    assert metrics["policy/step_accepted"] == 1.0
+    with torch.no_grad():
+        mean, log_std = algo.policy(obs)
+        full = float(gaussian_kl(mean_old, log_std_old, mean, log_std).mean())
+        mean_only = float(gaussian_kl(mean_old, log_std, mean, log_std).mean())
+    assert not torch.equal(log_std, log_std_old)  # the std moved, so the two measures differ
+    assert abs(full - mean_only) > 1e-4
+    expected = full if kl_std == "full" else mean_only
+    assert metrics["policy/kl"] == pytest.approx(expected, rel=1e-4, abs=1e-7)
+    assert metrics["policy/kl"] <= 1.5 * 0.05 + 1e-6

@@ -475,12 +475,19 @@ def test_bad_schedule_fails_before_anything_is_written(tmp_path, monkeypatch, fi
         (["--env-kwarg", "forward_reward_weight=abc"], "fails to step"),
         (["--env-kwarg", "max_episode_steps=-1"], "max_episode_steps"),
         (["--disc-updates", "0"], "untrained"),
+        (["--trpo-kl-std", "ful"], "Did you mean 'full'"),
     ],
 )
 def test_more_bad_input_fails_before_anything_is_written(d2_demos, tmp_path, args, message):
     res = fast(d2_demos, tmp_path / "r", *args)
     assert res.exit_code == 2 and message in res.output and res.output.startswith("error:"), res.output
     assert not (tmp_path / "r").exists()
+
+
+def test_trpo_kl_std_full_trains_and_is_recorded(d2_demos, tmp_path):
+    res = fast(d2_demos, tmp_path / "r", "--trpo-kl-std", "full")
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "r" / "config.json").read_text())["trpo_kl_std"] == "full"
 
 
 def test_an_out_that_cannot_be_made_is_a_clean_error(d2_demos, tmp_path):

@@ -40,6 +40,7 @@ PANELS: dict[str, tuple[str, ...]] = {
         "gamma",
         "gae_lambda",
         "max_kl",
+        "trpo_kl_std",
         "hidden",
         "log_std_init",
         "entropy_coef",

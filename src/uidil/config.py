@@ -283,6 +283,13 @@ class TrainConfig:
     gamma: float = setting(0.995, "Discount factor.", "online", low=0.0, high=1.0)
     gae_lambda: float = setting(0.97, "GAE lambda.", "online", low=0.0, high=1.0)
     max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo", low=0.0, open_low=True)
+    trpo_kl_std: str = setting(
+        "tied",
+        "The policy's std in TRPO's trust region: tied (the KL's old std is the live parameter, so the KL bounds "
+        "the mean's step only and the std moves by the damped gradient: every result of this project so far) or "
+        "full (the old std frozen, the KL of both, as in Schulman et al. 2015).",
+        "trpo",
+    )
     log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0)
     entropy_coef: float = setting(
         0.0,

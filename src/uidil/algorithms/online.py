@@ -91,6 +91,7 @@ class OnlineTrainer:
                     gamma=cfg.gamma,
                     gae_lambda=cfg.gae_lambda,
                     max_kl=cfg.max_kl,
+                    kl_std=cfg.trpo_kl_std,
                     bootstrap_truncation=cfg.bootstrap_truncation,
                     entropy_coef=cfg.entropy_coef,
                 ),

@@ -36,6 +36,7 @@ from uidil.version import record_stamp
 
 DISC_ACTIONS = ("clip", "raw")
 POLICY_MEANS = ("linear", "tanh")
+TRPO_KL_STDS = ("tied", "full")
 
 
 def validate(
@@ -62,6 +63,8 @@ def validate(
         raise unknown_name("learner", cfg.learner, LEARNERS)
     if cfg.policy_mean not in POLICY_MEANS:
         raise unknown_name("policy mean", cfg.policy_mean, POLICY_MEANS)
+    if cfg.trpo_kl_std not in TRPO_KL_STDS:
+        raise unknown_name("TRPO KL std option", cfg.trpo_kl_std, TRPO_KL_STDS)
     if cfg.init_policy not in INIT_POLICIES:
         raise unknown_name("policy initialisation", cfg.init_policy, INIT_POLICIES)
     if cfg.init_policy == "bc" and method.family in ("rl", "offline"):

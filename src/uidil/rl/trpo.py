@@ -6,7 +6,9 @@ layers for policy and value, value function fitted with Adam 3e-4 for 3 epochs.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import nn
@@ -32,6 +34,14 @@ class TRPOConfig:
     bootstrap_truncation: bool = True
     #: weight of the policy's entropy in the surrogate (0: none, the paper; the UID authors' code: 1e-4)
     entropy_coef: float = 0.0
+    #: with more than one torch thread for the updates (one run using the machine's cores), fit the value
+    #: function in a second thread beside the policy step, each on one torch thread (the same numbers as
+    #: --torch-threads 1, in less time); False: one after the other on every thread
+    overlap_value_fit: bool = True
+    #: the policy's std in the trust region: "tied" (the KL's old log-std is the live parameter, so the KL and
+    #: the Fisher products see the mean only and the std moves by the damped gradient; every result so far)
+    #: or "full" (the old log-std frozen, the KL of both moments as in Schulman et al. 2015)
+    kl_std: str = "tied"
 
 
 def flat_params(module: nn.Module) -> torch.Tensor:
@@ -75,14 +85,53 @@ class TRPO:
     def update(self, batch: Rollout) -> dict[str, float]:
         cfg = self.cfg
         obs, act, adv, ret = update_inputs(self.value, batch, cfg)
+        threads = torch.get_num_threads()
+        if not (cfg.overlap_value_fit and threads > 1 and obs.device.type == "cpu"):
+            metrics = self.policy_step(obs, act, adv)
+            v_loss = fit_value(self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen)
+            return {**metrics, "value/loss": v_loss}
+        # The policy step and the value fit read the same batch and write disjoint parameters (the fit has its
+        # own generator): with more than one core for the updates, fit the value in a second thread beside
+        # the policy step, each on one torch thread (torch's operators release the GIL). The result is bit
+        # for bit that of the two in sequence on one thread (tests/test_trpo.py), i.e. of --torch-threads 1.
+        out: dict[str, Any] = {}
+
+        def fit() -> None:
+            torch.set_num_threads(1)
+            try:
+                out["v_loss"] = fit_value(
+                    self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen
+                )
+            except BaseException as exc:  # re-raised in the caller's thread
+                out["error"] = exc
+
+        torch.set_num_threads(1)
+        worker = threading.Thread(target=fit, name="trpo-value-fit")
+        worker.start()
+        try:
+            metrics = self.policy_step(obs, act, adv)
+        finally:
+            worker.join()
+            torch.set_num_threads(threads)
+        if "error" in out:
+            raise out["error"]
+        return {**metrics, "value/loss": out["v_loss"]}
+
+    def policy_step(self, obs: torch.Tensor, act: torch.Tensor, adv: torch.Tensor) -> dict[str, float]:
+        """The natural-gradient step on the surrogate within the KL trust region (conjugate gradient, line search)."""
+        cfg = self.cfg
         adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         params = [p for p in self.policy.parameters()]
+        # one forward pass gives the old distribution and the surrogate to differentiate
+        mean, log_std = self.policy(obs)
+        mean_old = mean.detach()
+        # the policy returns its log-std parameter itself: as "old" it is the live parameter (kl_std "tied",
+        # this project's TRPO so far: the KL and its curvature see the mean only) or a frozen copy ("full")
+        log_std_old = log_std.detach().clone() if cfg.kl_std == "full" else log_std
         with torch.no_grad():
-            mean_old, log_std_old = self.policy(obs)
             logp_old = gaussian_log_prob(mean_old, log_std_old, act)
 
-        def surrogate() -> torch.Tensor:
-            mean, log_std = self.policy(obs)
+        def surrogate(mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
             # E[pi(a|s) / pi_old(a|s) * A] (+ c H[pi])
             surr = (torch.exp(gaussian_log_prob(mean, log_std, act) - logp_old) * adv).mean()
             if cfg.entropy_coef:
@@ -93,7 +142,7 @@ class TRPO:
             mean, log_std = self.policy(obs[sub])
             return gaussian_kl(mean_old[sub], log_std_old, mean, log_std).mean()
 
-        loss = surrogate()
+        loss = surrogate(mean, log_std)
         g = torch.cat([x.reshape(-1) for x in torch.autograd.grad(loss, params)])
         kl_grads = torch.autograd.grad(mean_kl(slice(None, None, cfg.fvp_subsample)), params, create_graph=True)
         flat_kl_grad = torch.cat([x.reshape(-1) for x in kl_grads])
@@ -112,7 +161,9 @@ class TRPO:
         with torch.no_grad():
             for _ in range(cfg.line_search_steps):
                 set_flat_params(self.policy, old + frac * step)
-                new_loss, kl_val = float(surrogate()), float(mean_kl())
+                mean, log_std = self.policy(obs)  # one forward pass for the surrogate and the KL
+                new_loss = float(surrogate(mean, log_std))
+                kl_val = float(gaussian_kl(mean_old, log_std_old, mean, log_std).mean())
                 if kl_val <= 1.5 * cfg.max_kl and new_loss - old_loss > 0:
                     accepted = True
                     break
@@ -120,14 +171,12 @@ class TRPO:
             if not accepted:
                 set_flat_params(self.policy, old)
                 kl_val = 0.0
-        v_loss = fit_value(self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen)
         return {
             "policy/kl": kl_val,
             "policy/improvement": float(new_loss - old_loss) if accepted else 0.0,
             "policy/expected_improvement": expected,
             "policy/step_accepted": float(accepted),
             "policy/std": float(torch.exp(self.policy.log_std.detach()).mean()),
-            "value/loss": v_loss,
         }
 
     def state_dict(self) -> dict:
