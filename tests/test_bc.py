@@ -129,6 +129,29 @@ def test_fit_bc_fits_the_normaliser_and_calls_back():
         fit_bc(pol, obs, act, steps=1, weights=np.zeros(300))
 
 
+def test_obs_noise_fits_the_action_also_near_the_states_and_leaves_minibatches_alone():
+    """--bc-obs-noise: noise of k column stds on the observations of a = 2 s dilutes a linear clone's slope to
+    2 / (1 + k^2) (the regression of a on the noisy s); 0 is the plain fit, bit for bit; a negative value is refused."""
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((2000, 1)).astype(np.float32) * 3.0
+    act = 2.0 * obs
+    slopes = {}
+    for noise in (0.0, 1.0):
+        torch.manual_seed(0)
+        pol = GaussianPolicy(1, 1, hidden=(), obs_norm=False)
+        fit_bc(pol, obs, act, steps=3000, batch_size=256, lr=1e-2, obs_noise=noise)
+        slopes[noise] = float(pol.mu[0].weight.detach())
+        if noise == 0.0:
+            torch.manual_seed(0)
+            plain = GaussianPolicy(1, 1, hidden=(), obs_norm=False)
+            fit_bc(plain, obs, act, steps=3000, batch_size=256, lr=1e-2)
+            assert all(torch.equal(a, b) for a, b in zip(pol.parameters(), plain.parameters(), strict=True))
+    assert slopes[0.0] == pytest.approx(2.0, abs=0.05)
+    assert slopes[1.0] == pytest.approx(1.0, abs=0.15)
+    with pytest.raises(UidError, match="obs_noise must be >= 0"):
+        fit_bc(GaussianPolicy(1, 1, hidden=()), obs, act, steps=1, obs_noise=-0.1)
+
+
 def test_bc_learns_point_goal_from_expert_demos():
     demos = scripted_demos(20, noise=0.0, seed=0).without_labels()
     torch.manual_seed(0)

@@ -490,6 +490,15 @@ def test_trpo_kl_std_full_trains_and_is_recorded(d2_demos, tmp_path):
     assert json.loads((tmp_path / "r" / "config.json").read_text())["trpo_kl_std"] == "full"
 
 
+def test_bc_obs_noise_trains_and_is_recorded(d2_demos, tmp_path):
+    res = fast(d2_demos, tmp_path / "r", "--method", "bc", "--bc-obs-noise", "0.1")
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "r" / "config.json").read_text())["bc_obs_noise"] == 0.1
+    res = fast(d2_demos, tmp_path / "bad", "--method", "bc", "--bc-obs-noise", "-1")
+    assert res.exit_code == 2 and "bc-obs-noise" in res.output, res.output
+    assert not (tmp_path / "bad").exists()
+
+
 def test_an_out_that_cannot_be_made_is_a_clean_error(d2_demos, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")

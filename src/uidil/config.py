@@ -185,6 +185,14 @@ class TrainConfig:
         "method",
         low=1,
     )
+    bc_obs_noise: float = setting(
+        0.0,
+        "bc, bc-filter, bc-weight, bc-select: Gaussian noise added to each minibatch's observations, in units of "
+        "each column's std over the training pairs (an offline stand-in for DART's noise injection, which needs "
+        "the demonstrator online to label the perturbed states); 0: none.",
+        "method",
+        low=0.0,
+    )
     select_clones: int = setting(
         3,
         "bc-select: clones of each kind (bc, bc-weight, bc-filter) among which it "

@@ -120,6 +120,7 @@ def fit_bc(
     eval_every: int = 0,
     update_norm: bool = True,
     validation: tuple[np.ndarray, np.ndarray] | None = None,
+    obs_noise: float = 0.0,
 ) -> dict[str, float]:
     """Train ``policy`` in place by Adam on :func:`bc_loss` over shuffled minibatches.
 
@@ -140,12 +141,19 @@ def fit_bc(
       budget, and the policy ends as it was at the best measurement (early stopping: a clone of few
       pairs overfits long before the budget ends); the last ``callback`` sees the selected policy.
 
+    - ``obs_noise`` > 0: each minibatch's observations get Gaussian noise of ``obs_noise`` times each column's
+      std over ``obs`` (from a generator of its own, seeded by ``seed``: the minibatches are those of 0), so
+      the clone learns the demonstrated action also near the demonstrated states (input-noise augmentation,
+      an offline stand-in for DART's noise injection).
+
     Returns ``{"bc/loss": mean minibatch loss over the last interval (the last eval_every steps,
     or the last min(steps, 100)), "bc/log_std": mean log std, "bc/steps": steps}``, with validation
     also ``"bc/val_mse"`` (the selected policy's) and ``"bc/selected_step"``.
     """
     if steps < 1:
         raise UidError(f"steps must be at least 1, got {steps}")
+    if not obs_noise >= 0:
+        raise UidError(f"obs_noise must be >= 0 (a multiple of each observation column's std), got {obs_noise}")
     if batch_size < 1:
         raise UidError(f"batch_size must be at least 1, got {batch_size}")
     o_np, a_np = _as_arrays(obs, act)
@@ -156,6 +164,8 @@ def fit_bc(
     o, a = torch.from_numpy(o_np), torch.from_numpy(a_np)
     bs = min(batch_size, n)
     gen = torch.Generator().manual_seed(int(seed))
+    noise_gen = torch.Generator().manual_seed(int(seed) + 1) if obs_noise > 0 else None
+    noise_scale = obs_noise * o.std(0, keepdim=True) if obs_noise > 0 else None
     opt = adam(policy.parameters(), lr=lr)
     window = eval_every if eval_every > 0 else min(steps, 100)
     perm, pos = torch.randperm(n, generator=gen), 0
@@ -171,7 +181,10 @@ def fit_bc(
             perm, pos = torch.randperm(n, generator=gen), 0
         idx = perm[pos : pos + bs]
         pos += bs
-        loss = bc_loss(policy, o[idx], a[idx], None if w is None else w[idx], normalize=False)
+        ob = o[idx]
+        if noise_scale is not None:
+            ob = ob + noise_scale * torch.randn(ob.shape, generator=noise_gen)
+        loss = bc_loss(policy, ob, a[idx], None if w is None else w[idx], normalize=False)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()

@@ -488,7 +488,7 @@ METHODS: dict[str, Method] = {
         None,
         None,
         family="offline",
-        reads=("bc_steps", "bc_holdout", "bc_ensemble"),
+        reads=("bc_steps", "bc_holdout", "bc_ensemble", "bc_obs_noise"),
         fit=_offline_fit("bc"),
         defaults=(("bc_holdout", 0.0),),
     ),
@@ -510,7 +510,7 @@ METHODS: dict[str, Method] = {
         None,
         family="offline",
         fit=_offline_fit("bc_filter"),
-        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "keep_share"),
+        reads=("bc_steps", "bc_holdout", "bc_ensemble", "bc_obs_noise", "scorer", "score_steps", "keep_share"),
         defaults=(("bc_holdout", 0.2),),
     ),
     "bc-weight": Method(
@@ -521,7 +521,15 @@ METHODS: dict[str, Method] = {
         None,
         family="offline",
         fit=_offline_fit("bc_weight"),
-        reads=("bc_steps", "bc_holdout", "bc_ensemble", "scorer", "score_steps", "score_temperature"),
+        reads=(
+            "bc_steps",
+            "bc_holdout",
+            "bc_ensemble",
+            "bc_obs_noise",
+            "scorer",
+            "score_steps",
+            "score_temperature",
+        ),
         defaults=(("bc_holdout", 0.2),),
     ),
     "bc-select": Method(
@@ -537,6 +545,7 @@ METHODS: dict[str, Method] = {
         reads=(
             "bc_steps",
             "bc_holdout",
+            "bc_obs_noise",
             "scorer",
             "score_steps",
             "keep_share",

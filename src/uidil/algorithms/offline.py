@@ -190,6 +190,7 @@ def _clone(
         weights=weights,
         validation=validation,
         callback=None if on_eval is None else (lambda step, m: on_eval(policy, step, m)),
+        obs_noise=float(job.cfg.bc_obs_noise),
     )
     return policy
 
