@@ -17,7 +17,7 @@ from uidil.reports.cli import report_command
 from uidil.reports.groups import collect
 from uidil.reports.plots import cell_curves, figure1_data, figure3_data, figure3_markdown, plot_source_verdicts
 from uidil.reports.reference import RANDOM_RETURNS
-from uidil.reports.tables import method_means, table2, ttests
+from uidil.reports.tables import method_means, table2, ttests, versus_tests
 
 SOURCES = [
     {"name": "optimal", "transitions": 1000, "mean_return": 5000.0, "file_mean_return": 5000.0},
@@ -344,6 +344,28 @@ def test_ttest_matches_scipy_and_bold_marks_the_better_of_each_pair(tmp_path: Pa
     tt = (tmp_path / "report" / "ttests.md").read_text()
     assert f"{want:.4f}" in tt and "0.0038" in tt and (tmp_path / "report" / "ttests.tex").exists()
     assert res["ttests"][0]["p"] == pytest.approx(want) or res["ttests"][1]["p"] == pytest.approx(want)
+
+
+def test_versus_tests_every_group_against_a_baseline_and_refuses_an_absent_method(tmp_path: Path) -> None:
+    """uid report --versus gail: each other group of the cell against GAIL's, the p-values scipy's, Holm over the
+    rows; a method with no runs is an error before anything is written."""
+    vals = _pairs_fixture(tmp_path)
+    rows = {r["group"]: r for r in versus_tests(collect(tmp_path), ["gail"])}
+    assert set(rows) == {"uid-gail", "uid-wail", "wail"} and all(r["versus"] == "gail" for r in rows.values())
+    for k, r in rows.items():
+        assert r["p"] == pytest.approx(scipy.stats.ttest_ind(vals[k], vals["gail"], alternative="greater").pvalue)
+        assert r["p_welch"] == pytest.approx(scipy.stats.ttest_ind(vals[k], vals["gail"], equal_var=False).pvalue)
+        assert r["group_mean"] == pytest.approx(np.mean(vals[k])) and r["versus_n"] == 3
+    order = list(rows)
+    assert [rows[k]["p_welch_holm"] for k in order] == pytest.approx(stats.holm([rows[k]["p_welch"] for k in order]))
+    runs, runner = str(tmp_path), CliRunner()
+    res = runner.invoke(cli_app(), ["report", runs, "--out", str(tmp_path / "r"), "--versus", "gail"])
+    assert res.exit_code == 0, res.output
+    md = (tmp_path / "r" / "versus.md").read_text()
+    assert f"{rows['uid-gail']['p_welch']:.4f}" in md and "versus.md" not in md
+    assert "against a baseline" in (tmp_path / "r" / "report.md").read_text()
+    res = runner.invoke(cli_app(), ["report", runs, "--out", str(tmp_path / "bad"), "--versus", "bcc"])
+    assert res.exit_code == 2 and "bcc" in res.stderr and not (tmp_path / "bad").exists()
 
 
 def test_an_offline_runs_number_is_its_final_policys_evaluation(tmp_path: Path) -> None:

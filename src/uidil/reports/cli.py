@@ -43,6 +43,13 @@ def report_command(
             "alone; checkpoints and TensorBoard files stay where they are)."
         ),
     ] = False,
+    versus: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Also test every group against this method's group in each cell (e.g. bc: versus.md, Student's "
+            "one-sided and Welch's two-sided tests, Holm-corrected; repeatable)."
+        ),
+    ] = None,
 ) -> None:
     """Group runs by every setting but the seed and write the paper's tables and figures: summary.csv,
     Table 2 (mean +- std over seeds, with the paper's numbers), UID-vs-backbone t-tests, learning curves
@@ -54,7 +61,7 @@ def report_command(
     for root in roots:
         if not root.exists():
             raise UidError(f"{root} does not exist (pass folders that hold run folders)")
-    result = make_report(list(roots), out, title=title)
+    result = make_report(list(roots), out, title=title, versus=versus or ())
     if keep_runs:
         n, skipped = copy_run_files(list(roots), out / "runs")
         result["files"].append(

@@ -13,6 +13,7 @@ import json
 import math
 import re
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -51,12 +52,13 @@ def figure1_markdown(data: dict[str, dict[str, list[dict[str, Any]]]]) -> str:
     return s
 
 
-def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]:
+def make_report(roots: list[Path], out: Path, title: str = "", versus: Sequence[str] = ()) -> dict[str, Any]:
     """Write the report of every run folder under ``roots`` into ``out``; returns what was written:
     ``files`` (paths), ``groups`` (label, cell, seeds, mean, std, measure, runs), ``unfinished``,
     ``failed``, ``warnings``, ``notes``, ``curves`` (per cell and label, the step range drawn),
-    ``ttests``, ``iqm``, ``figure1`` / ``figure3`` (path or None). Raises UidError when a root does
-    not exist or no run folder is found."""
+    ``ttests``, ``versus``, ``iqm``, ``figure1`` / ``figure3`` (path or None). ``versus``: methods every group is
+    tested against (``versus.md``). Raises UidError when a root does not exist, no run folder is found or a
+    ``versus`` method has no runs."""
     roots = [Path(r) for r in ([roots] if isinstance(roots, (str, Path)) else roots)]
     if not roots:
         raise UidError("give at least one folder holding run folders")
@@ -64,6 +66,7 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
     if not dirs:
         raise UidError(f"no run folders (folders holding config.json) under {', '.join(map(str, roots))}")
     grouping = collect(roots)
+    vs = tables.versus_tests(grouping, list(versus)) if versus else []  # a bad name fails before anything is written
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
@@ -87,6 +90,11 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
     tt_md = tables.ttests_markdown(tt)
     write("ttests.md", "# t-tests: UID vs its backbone (Table 3)\n\n" + tt_md)
     write("ttests.tex", tables.ttests_latex(tt))
+
+    vs_md = ""
+    if versus:
+        vs_md = tables.versus_markdown(vs)
+        write("versus.md", f"# t-tests: every group against {', '.join(versus)}\n\n" + vs_md)
 
     # learning curves, one image per cell
     curves_info: dict[str, dict[str, Any]] = {}
@@ -174,7 +182,9 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
                 "settings": g.settings,
             }
         )
-    readme = _readme(title, grouping, t2_md, tt_md, iqm_md, iqm_png is not None, curve_files, f1_md, f3_md, notes)
+    readme = _readme(
+        title, grouping, t2_md, tt_md, iqm_md, iqm_png is not None, curve_files, f1_md, f3_md, notes, vs_md
+    )
     write("report.md", readme)
     return {
         "out": str(out),
@@ -188,6 +198,7 @@ def make_report(roots: list[Path], out: Path, title: str = "") -> dict[str, Any]
         "notes": notes,
         "curves": curves_info,
         "ttests": tt,
+        "versus": vs,
         "iqm": iqm_rows,
         "figure1": str(figure1) if figure1 else None,
         "figure3": str(figure3) if figure3 else None,
@@ -216,6 +227,7 @@ def _readme(
     f1_md: str,
     f3_md: str,
     notes: list[str],
+    vs_md: str = "",
 ) -> str:
     n_runs = len(grouping.runs)
     s = f"# {title or 'Report'}\n\n"
@@ -230,6 +242,8 @@ def _readme(
         s += f"| {g.label} | {g.task} | {g.demos_name} | {g.n_seeds} ({', '.join(map(str, g.seeds))}) | {len(g.runs)} |\n"
     s += "\n## Table 2\n\n" + t2_md + "\n(LaTeX: [table2.tex](table2.tex))\n"
     s += "\n## t-tests (Table 3)\n\n" + tt_md + "\n(LaTeX: [ttests.tex](ttests.tex))\n"
+    if vs_md:
+        s += "\n## t-tests against a baseline (--versus)\n\n" + vs_md
     s += "\n## IQM\n\n" + iqm_md + ("\n![IQM](iqm.png)\n" if iqm_png else "")
     s += (
         "\n## Learning curves\n\nMean evaluation return over seeds, band +- sample std (ddof=1), drawn over the steps "

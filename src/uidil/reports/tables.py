@@ -7,10 +7,12 @@ import csv
 import io
 import math
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from uidil.errors import unknown_name
 from uidil.reports import paper, stats
 from uidil.reports.groups import Group, Grouping, collect, method_order
 from uidil.reports.reference import random_return
@@ -344,6 +346,71 @@ def ttests(grouping: Grouping) -> list[dict[str, Any]]:
     for r, adjusted in zip(out, stats.holm([r["p_welch"] for r in out])):
         r["p_welch_holm"] = adjusted
     return out
+
+
+def versus_tests(grouping: Grouping, against: Sequence[str]) -> list[dict[str, Any]]:
+    """``uid report --versus METHOD``: per cell, every group against each group of the methods in ``against``
+    (e.g. BC, the baseline a user has to beat): means, Student's one-sided test (H1: the group better), Welch's
+    two-sided test, Holm's correction of the Welch p-values over the table's rows. Raises UidError for a method
+    with no group in the runs."""
+    present = sorted({g.method for g in grouping.groups})
+    for name in against:
+        if name not in present:
+            raise unknown_name("method to compare against (--versus)", name, present)
+    out = []
+    for cell in grouping.cells():
+        groups = [g for g in grouping.groups if g.cell == cell]
+        for ref in (g for name in against for g in groups if g.method == name):
+            for g in groups:
+                if g is ref:
+                    continue
+                va, vb = g.final_values(), ref.final_values()
+                t, p = stats.one_sided_student(va, vb)
+                _, pw = stats.welch(va, vb)
+                ma, sa, na = stats.mean_std(va)
+                mb, sb, nb = stats.mean_std(vb)
+                out.append(
+                    {
+                        "task": cell[0],
+                        "demos": cell[1],
+                        "group": g.label,
+                        "group_mean": ma,
+                        "group_std": sa,
+                        "group_n": na,
+                        "versus": ref.label,
+                        "versus_mean": mb,
+                        "versus_std": sb,
+                        "versus_n": nb,
+                        "t": t,
+                        "p": p,
+                        "p_welch": pw,
+                    }
+                )
+    for r, adjusted in zip(out, stats.holm([r["p_welch"] for r in out]), strict=True):
+        r["p_welch_holm"] = adjusted
+    return out
+
+
+VERSUS_CAPTION = (
+    "Each group against the named method's group in the same cell, on each run's final number (as in Table 2); "
+    "mean +- sample std (ddof=1). t, p: Student's t-test with equal variances, one-sided (H1: the group better; "
+    "the paper's Table 3 test). Welch p: Welch's t-test, two-sided; Holm: the Welch p-values corrected for the "
+    "table's rows. '-' where a side has fewer than 2 seeds."
+)
+
+
+def versus_markdown(rows: list[dict[str, Any]]) -> str:
+    s = (
+        "| cell | group | mean (n) | versus | mean (n) | t | p (one-sided) | Welch p | Holm |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
+    )
+    for r in rows:
+        s += (
+            f"| {r['task']} {r['demos']} | {r['group']} | {_num(r['group_mean'])} {PM} {_num(r['group_std'])} "
+            f"({r['group_n']}) | {r['versus']} | {_num(r['versus_mean'])} {PM} {_num(r['versus_std'])} "
+            f"({r['versus_n']}) | {_t(r['t'])} | {_p(r['p'])} | {_p(r['p_welch'])} | {_p(r['p_welch_holm'])} |\n"
+        )
+    return s + "\n" + VERSUS_CAPTION + "\n"
 
 
 def _p(x: float | None) -> str:
