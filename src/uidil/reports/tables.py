@@ -309,50 +309,48 @@ def table2_latex(t: Table2) -> str:
 # ----------------------------------------------------------------------------- t-tests (Table 3)
 
 
+def compare(cell: tuple[str, str], a: Group, b: Group, names: tuple[str, str]) -> dict[str, Any]:
+    """One test row of groups ``a`` against ``b`` in ``cell``: means, the paper's test (Student, one-sided: ``a``
+    better) and Welch's two-sided test, on each run's final number; keys ``<name>``, ``<name>_mean`` / ``_std`` /
+    ``_n`` for ``names`` = (a's, b's)."""
+    row: dict[str, Any] = {"task": cell[0], "demos": cell[1]}
+    for name, g in zip(names, (a, b), strict=True):
+        m, sd, n = stats.mean_std(g.final_values())
+        row.update({name: g.label, f"{name}_mean": m, f"{name}_std": sd, f"{name}_n": n})
+    row["t"], row["p"] = stats.one_sided_student(a.final_values(), b.final_values())
+    row["p_welch"] = stats.welch(a.final_values(), b.final_values())[1]
+    return row
+
+
+def _holm(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    for r, adjusted in zip(rows, stats.holm([r["p_welch"] for r in rows]), strict=True):
+        r["p_welch_holm"] = adjusted
+    return rows
+
+
 def ttests(grouping: Grouping) -> list[dict[str, Any]]:
     """Per cell and UID / backbone pair: means, the paper's test (Student, one-sided: UID better), Welch's
     two-sided test, Holm's correction of the Welch p-values over the table's pairs, the paper's p."""
     out = []
     for cell in grouping.cells():
         for a, b in pairs([g for g in grouping.groups if g.cell == cell]):
-            va, vb = a.final_values(), b.final_values()
-            t, p = stats.one_sided_student(va, vb)
-            _, pw = stats.welch(va, vb)
-            ma, sa, na = stats.mean_std(va)
-            mb, sb, nb = stats.mean_std(vb)
-            out.append(
-                {
-                    "task": cell[0],
-                    "demos": cell[1],
-                    "uid": a.label,
-                    "uid_mean": ma,
-                    "uid_std": sa,
-                    "uid_n": na,
-                    "backbone": b.label,
-                    "backbone_mean": mb,
-                    "backbone_std": sb,
-                    "backbone_n": nb,
-                    "t": t,
-                    "p": p,
-                    "p_welch": pw,
-                    "paper_p": paper.paper_pvalue(cell[0], cell[1], a.method, b.method),
-                    "measure": "return_last100"
-                    if a.has_last100 and b.has_last100
-                    else "mixed"
-                    if a.has_last100 or b.has_last100
-                    else "final_return",
-                }
+            row = compare(cell, a, b, ("uid", "backbone"))
+            row["paper_p"] = paper.paper_pvalue(cell[0], cell[1], a.method, b.method)
+            row["measure"] = (
+                "return_last100"
+                if a.has_last100 and b.has_last100
+                else "mixed"
+                if a.has_last100 or b.has_last100
+                else "final_return"
             )
-    for r, adjusted in zip(out, stats.holm([r["p_welch"] for r in out])):
-        r["p_welch_holm"] = adjusted
-    return out
+            out.append(row)
+    return _holm(out)
 
 
 def versus_tests(grouping: Grouping, against: Sequence[str]) -> list[dict[str, Any]]:
     """``uid report --versus METHOD``: per cell, every group against each group of the methods in ``against``
-    (e.g. BC, the baseline a user has to beat): means, Student's one-sided test (H1: the group better), Welch's
-    two-sided test, Holm's correction of the Welch p-values over the table's rows. Raises UidError for a method
-    with no group in the runs."""
+    (e.g. BC, the baseline a user has to beat): :func:`compare`'s row and Holm's correction of the Welch p-values
+    over the table's rows. Raises UidError for a method with no group in the runs."""
     present = sorted({g.method for g in grouping.groups})
     for name in against:
         if name not in present:
@@ -361,34 +359,8 @@ def versus_tests(grouping: Grouping, against: Sequence[str]) -> list[dict[str, A
     for cell in grouping.cells():
         groups = [g for g in grouping.groups if g.cell == cell]
         for ref in (g for name in against for g in groups if g.method == name):
-            for g in groups:
-                if g is ref:
-                    continue
-                va, vb = g.final_values(), ref.final_values()
-                t, p = stats.one_sided_student(va, vb)
-                _, pw = stats.welch(va, vb)
-                ma, sa, na = stats.mean_std(va)
-                mb, sb, nb = stats.mean_std(vb)
-                out.append(
-                    {
-                        "task": cell[0],
-                        "demos": cell[1],
-                        "group": g.label,
-                        "group_mean": ma,
-                        "group_std": sa,
-                        "group_n": na,
-                        "versus": ref.label,
-                        "versus_mean": mb,
-                        "versus_std": sb,
-                        "versus_n": nb,
-                        "t": t,
-                        "p": p,
-                        "p_welch": pw,
-                    }
-                )
-    for r, adjusted in zip(out, stats.holm([r["p_welch"] for r in out]), strict=True):
-        r["p_welch_holm"] = adjusted
-    return out
+            out += [compare(cell, g, ref, ("group", "versus")) for g in groups if g is not ref]
+    return _holm(out)
 
 
 VERSUS_CAPTION = (
