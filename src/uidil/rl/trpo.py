@@ -86,22 +86,23 @@ class TRPO:
         cfg = self.cfg
         obs, act, adv, ret = update_inputs(self.value, batch, cfg)
         threads = torch.get_num_threads()
+
+        def fit_v() -> float:
+            return fit_value(self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen)
+
         if not (cfg.overlap_value_fit and threads > 1 and obs.device.type == "cpu"):
             metrics = self.policy_step(obs, act, adv)
-            v_loss = fit_value(self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen)
-            return {**metrics, "value/loss": v_loss}
+            return {**metrics, "value/loss": fit_v()}
         # The policy step and the value fit read the same batch and write disjoint parameters (the fit has its
         # own generator): with more than one core for the updates, fit the value in a second thread beside
         # the policy step, each on one torch thread (torch's operators release the GIL). The result is bit
-        # for bit that of the two in sequence on one thread (tests/test_trpo.py), i.e. of --torch-threads 1.
+        # for bit that of the two in sequence on one thread (tests/test_rl.py), i.e. of --torch-threads 1.
         out: dict[str, Any] = {}
 
         def fit() -> None:
             torch.set_num_threads(1)
             try:
-                out["v_loss"] = fit_value(
-                    self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen
-                )
+                out["v_loss"] = fit_v()
             except BaseException as exc:  # re-raised in the caller's thread
                 out["error"] = exc
 
