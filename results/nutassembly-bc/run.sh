@@ -20,12 +20,14 @@ declare -A LEVERS=(
   [wide]="--hidden 256,256"
   [obs-noise]="--bc-obs-noise 0.1"
   [ensemble5+obs-noise]="--bc-ensemble 5 --bc-obs-noise 0.1"
+  [history2]="--bc-history 2"
+  [ensemble5+history2]="--bc-ensemble 5 --bc-history 2"
 )
 jobs=()
 for start in ${STARTS:-default demos}; do
   kw="--env-kwarg reward=binary"
   [ "$start" = demos ] && kw="$kw --env-kwarg start=demos --env-kwarg start_file=$files"
-  for lever in ${ONLY_LEVERS:-default steps50k ensemble5 ensemble10 holdout no-obs-norm wide obs-noise ensemble5+obs-noise}; do
+  for lever in ${ONLY_LEVERS:-default steps50k ensemble5 ensemble10 holdout no-obs-norm wide obs-noise ensemble5+obs-noise history2 ensemble5+history2}; do
     for seed in ${SEEDS:-0 1 2}; do
       out=$root/start-$start/$lever/seed$seed
       [ -f "$out/summary.json" ] && continue

@@ -28,6 +28,7 @@ from uidil.data.formats import load as _load_file
 from uidil.data.formats import save as _save_file
 from uidil.errors import UidError
 from uidil.fileio import atomic_path
+from uidil.history import HistoryActor
 from uidil.nets import GaussianPolicy, NumpyActor
 
 #: ``format`` key of a policy file written by :meth:`Policy.save`
@@ -124,6 +125,10 @@ class Policy:
     item is the recurrent state, which these policies do not have): the mean action, or a sample
     with ``deterministic=False``, clipped to the action space as the simulator receives it. A BCND
     policy is its ensemble: the members' mean, or one member's sample per row.
+
+    A policy trained with an observation history (``history`` = K > 0, ``--bc-history``) keeps each row's last
+    K observations itself (:class:`uidil.history.HistoryActor`): pass ``episode_start`` (a bool, or [B] bools)
+    to ``predict`` at each episode's first observation, or call :meth:`start_episodes` after resetting.
     """
 
     def __init__(
@@ -136,9 +141,12 @@ class Policy:
         action_high: np.ndarray,
         info: dict[str, Any] | None = None,
         seed: int | None = None,
+        history: int = 0,
     ) -> None:
         if not networks:
             raise UidError("a policy needs at least one network")
+        if history < 0 or int(networks[0].obs_dim) % (history + 1):
+            raise UidError(f"a history of {history} steps does not fit networks of input size {networks[0].obs_dim}")
         self.networks = networks
         self.task = task
         self.env_kwargs = dict(env_kwargs or {})
@@ -148,16 +156,34 @@ class Policy:
         self._actors = [NumpyActor(net) for net in networks]
         self._rng = np.random.default_rng(seed)
         first = networks[0]
-        self.obs_dim = int(first.obs_dim)
+        self.history = int(history)
+        self.obs_dim = int(first.obs_dim) // (self.history + 1)
         self.act_dim = int(first.log_std.shape[0])
+        self._stack = HistoryActor(None, self.history) if self.history else None
+
+    def start_episodes(self) -> None:
+        """Forget the observation history (a policy with ``history`` > 0): the next call starts new episodes."""
+        if self._stack is not None:
+            self._stack.start_episodes()
+
+    def _rows(self, obs: np.ndarray, starts: Any = None) -> np.ndarray:
+        """The networks' input rows for observations ``obs`` [B, obs_dim]: themselves, or with the history."""
+        if self._stack is None:
+            return obs
+        flags = None if starts is None else np.broadcast_to(np.asarray(starts, bool), (obs.shape[0],))
+        return self._stack.push(obs, flags)
 
     def __repr__(self) -> str:
         members = f", ensemble of {len(self.networks)}" if len(self.networks) > 1 else ""
-        return f"Policy(task={self.task!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}{members})"
+        past = f", history={self.history}" if self.history else ""
+        return f"Policy(task={self.task!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}{members}{past})"
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         """The mean action of a batch (the members' mean for an ensemble), not clipped."""
-        return np.mean([a.mean_action(obs) for a in self._actors], axis=0)
+        return self._mean(self._rows(obs))
+
+    def _mean(self, rows: np.ndarray) -> np.ndarray:
+        return np.mean([a.mean_action(rows) for a in self._actors], axis=0)
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
@@ -178,15 +204,16 @@ class Policy:
             )
         if not np.isfinite(batch).all():
             raise UidError("predict got an observation with NaN or infinite values")
+        rows = self._rows(batch, episode_start)
         if deterministic:
-            act = self.mean_action(batch)
+            act = self._mean(rows)
         else:
             pick = self._rng.integers(len(self._actors), size=batch.shape[0])
             act = np.empty((batch.shape[0], self.act_dim), np.float32)
             for k, actor in enumerate(self._actors):
-                rows = pick == k
-                if rows.any():
-                    act[rows] = actor.act(batch[rows], self._rng)[0]
+                mine = pick == k
+                if mine.any():
+                    act[mine] = actor.act(rows[mine], self._rng)[0]
         act = np.clip(act, self.action_low, self.action_high).astype(np.float32)
         return (act[0] if single else act), None
 
@@ -206,6 +233,7 @@ class Policy:
             "hidden": hidden,
             "obs_norm": not isinstance(first.norm, torch.nn.Identity),
             "tanh_mean": first.tanh_mean,
+            "history": self.history,
             "action_low": self.action_low.tolist(),
             "action_high": self.action_high.tolist(),
             "networks": [net.state_dict() for net in self.networks],
@@ -230,8 +258,10 @@ def load_policy(path: str | Path, checkpoint: str = "latest", seed: int | None =
     blob = _torch_load(path)
     if not isinstance(blob, dict) or blob.get("format") != POLICY_FORMAT:
         raise UidError(f"{path} is not a policy file written by Policy.save (for a run folder, pass the folder)")
+    history = int(blob.get("history", 0))
+    inputs = blob["obs_dim"] * (history + 1)
     nets = [
-        _network(blob["obs_dim"], blob["act_dim"], tuple(blob["hidden"]), blob["obs_norm"], blob["tanh_mean"], sd, path)
+        _network(inputs, blob["act_dim"], tuple(blob["hidden"]), blob["obs_norm"], blob["tanh_mean"], sd, path)
         for sd in blob["networks"]
     ]
     return Policy(
@@ -242,6 +272,7 @@ def load_policy(path: str | Path, checkpoint: str = "latest", seed: int | None =
         action_high=blob["action_high"],
         info=blob.get("info"),
         seed=seed,
+        history=history,
     )
 
 
@@ -265,8 +296,11 @@ def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
     state = _torch_load(file)
     spec = task_spec(cfg.task, cfg.env_kwargs)
     sds = state["ensemble"] if "ensemble" in state else [state["policy"]]
+    history = int(cfg.bc_history)
     nets = [
-        _network(spec.obs_dim, spec.act_dim, cfg.hidden, cfg.obs_norm, cfg.policy_mean == "tanh", sd, file)
+        _network(
+            spec.obs_dim * (history + 1), spec.act_dim, cfg.hidden, cfg.obs_norm, cfg.policy_mean == "tanh", sd, file
+        )
         for sd in sds
     ]
     info = {
@@ -285,6 +319,7 @@ def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
         action_high=np.asarray(spec.action_high),
         info=info,
         seed=seed,
+        history=history,
     )
 
 

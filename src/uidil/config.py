@@ -193,6 +193,14 @@ class TrainConfig:
         "method",
         low=0.0,
     )
+    bc_history: int = setting(
+        0,
+        "bc, bc-filter, bc-weight: past observations the policy sees beside the current one (its input: o_t, o_t-1, "
+        "..., o_t-K concatenated, an episode's first observation repeated before it); 0: the current one only.",
+        "method",
+        low=0,
+        high=50,
+    )
     select_clones: int = setting(
         3,
         "bc-select: clones of each kind (bc, bc-weight, bc-filter) among which it "

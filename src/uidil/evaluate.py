@@ -35,6 +35,9 @@ class _Sampler:
     def __init__(self, policy: Policy) -> None:
         self.policy = policy
 
+    def start_episodes(self) -> None:
+        self.policy.start_episodes()
+
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         return self.policy.predict(obs, deterministic=False)[0]
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from uidil.errors import UidError
 from uidil.fileio import atomic_path
+from uidil.history import start_episodes
 
 INSTALL_HINT = 'pip install -e ".[video]" in a clone of uidil, or pip install "uidil[video]"'
 #: backends tried in order when MUJOCO_GL is not set, and the Debian packages each needs
@@ -176,6 +177,7 @@ def _play(env: Any, actor: Any, seed: int, task: str, width: int, height: int, w
     """One episode of the mean action, each frame sent to ``write``; returns (return, steps)."""
     low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
     obs, _ = env.reset(seed=seed)
+    start_episodes(actor)
     write(_frame(env, task, width, height))
     ret, steps, done = 0.0, 0, False
     while not done:

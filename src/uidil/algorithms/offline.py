@@ -28,6 +28,7 @@ from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import SerialVecEnv, run_episodes, run_episodes_in_rounds
 from uidil.errors import UidError
+from uidil.history import HistoryActor, stack_history
 from uidil.nets import GaussianPolicy, NumpyActor
 from uidil.runs import MetricsLog, RunDir, atomic_torch_save
 
@@ -40,7 +41,9 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     summary fields of the training itself."""
     spec = task_spec(cfg.task, cfg.env_kwargs)
     torch.manual_seed(cfg.seed)
-    obs = demos.observations
+    history = int(cfg.bc_history)
+    # with a history the policy's rows are [o_t, ..., o_t-K] within each demonstration (uidil.history)
+    obs = stack_history(demos.observations, demos.episode_bounds(), history)
     # the simulator receives clipped actions; the likelihood is fitted to those
     act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
     venv = SerialVecEnv(cfg.task, cfg.eval_episodes, cfg.env_kwargs)
@@ -52,6 +55,8 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     def evaluate(step: int, actor, metrics: dict[str, Any], state: dict[str, Any], final: bool = False) -> None:
         nonlocal eval_seconds
         t0 = time.perf_counter()
+        if history:  # the policy plays on plain observations, keeping each copy's last K itself
+            actor = HistoryActor(actor, history)
         seed = cfg.seed + 10_000 + len(returns) * cfg.eval_episodes
         if final:  # the final policy's return, the run's reported number: final_window evaluations' episodes
             venv.close()  # the periodic evaluation's copies are done: free them first (robosuite's are heavy)
@@ -79,7 +84,12 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
 
     def make_policy() -> GaussianPolicy:
         return GaussianPolicy(
-            spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm, cfg.policy_mean == "tanh"
+            spec.obs_dim * (history + 1),
+            spec.act_dim,
+            cfg.hidden,
+            cfg.log_std_init,
+            cfg.obs_norm,
+            cfg.policy_mean == "tanh",
         )
 
     every = max(1, cfg.bc_steps // 10)

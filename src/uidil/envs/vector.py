@@ -28,6 +28,7 @@ import numpy as np
 from uidil.envs.fast import direct_stepper
 from uidil.envs.registry import make_env, task_spec
 from uidil.envs.snapshot import set_venv_state, venv_state
+from uidil.history import start_episodes
 
 
 @dataclass
@@ -221,6 +222,7 @@ def _episodes(
     venv: SerialVecEnv, actor, seed: int, keep_states: bool
 ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     obs = venv.reset(seed)
+    start_episodes(actor)  # an actor with an observation history (uidil.history) starts afresh
     n = venv.num_envs
     returns = np.full(n, np.nan)
     lengths = np.zeros(n, dtype=np.int64)
