@@ -3,14 +3,11 @@
 gymnasium's ``HalfCheetah-v5`` and ``Walker2d-v5`` spend about a quarter of each step outside
 MuJoCo: ``do_simulation``'s shape check, ``_get_obs``, ``_get_rew``, the ``info`` dict, property
 look-ups. :class:`DirectStepper` steps the same environments' own ``model``/``data`` with
-``mujoco.mj_step(..., nstep=frame_skip)`` (what gymnasium's ``_step_mujoco_simulation`` calls), then
-computes the observations, rewards and terminations of all copies at once with NumPy, with the same
-float64 arithmetic in the same order as gymnasium's code, so the results are bit-identical
-(``tests/test_envs.py`` checks it over thousands of steps with resets). gymnasium also calls
-``mj_rnePostConstraint`` after each step; it only fills ``cacc``, ``cfrc_int`` and ``cfrc_ext`` (outputs that no
-later step reads, and that these two tasks' observations and rewards do not use: Ant's contact forces do, and Ant
-takes gymnasium's path), so it is skipped: about 9% of a Walker2d step (``benchmarks/direct_step.py``). Those three
-fields of a directly stepped copy's ``MjData`` are therefore stale; nothing in uidil reads them. Resets still go through gymnasium (``env.reset()``), so its random initial states and
+``mujoco.mj_step(..., nstep=frame_skip)`` and ``mj_rnePostConstraint`` (exactly what gymnasium's
+``_step_mujoco_simulation`` calls), then computes the observations, rewards and terminations of all
+copies at once with NumPy, with the same float64 arithmetic in the same order as gymnasium's code,
+so the results are bit-identical (``tests/test_envs.py`` checks it over thousands of steps with
+resets). Resets still go through gymnasium (``env.reset()``), so its random initial states and
 seeding are untouched.
 
 Only what is reproduced here takes this path: the exact gymnasium classes below, gymnasium 1.x, no
@@ -105,6 +102,7 @@ class DirectStepper:
         import mujoco
 
         self._mj_step = mujoco.mj_step
+        self._mj_rne = mujoco.mj_rnePostConstraint
         self.task = task
         self.envs = raw_envs
         e0 = raw_envs[0]
@@ -144,13 +142,14 @@ class DirectStepper:
         Returns float64 observations ``[n, obs_dim]``, float64 rewards ``[n]`` and the terminated
         flags ``[n]``, each equal to what gymnasium's ``env.step`` returns for that copy.
         """
-        mj_step, fs = self._mj_step, self.frame_skip
+        mj_step, mj_rne, fs = self._mj_step, self._mj_rne, self.frame_skip
         qpos_all, qvel_all, x_before = self._qpos_all, self._qvel_all, self._x_before
         for i in range(self.n):
             qpos = self._qpos[i]
             x_before[i] = qpos[0]
             self._ctrl[i][:] = actions[i]
-            mj_step(self.models[i], self.datas[i], nstep=fs)  # no mj_rnePostConstraint: see the module's note
+            mj_step(self.models[i], self.datas[i], nstep=fs)
+            mj_rne(self.models[i], self.datas[i])
             qpos_all[i] = qpos
             qvel_all[i] = self._qvel[i]
         # _get_rew: forward_reward_weight * (x_after - x_before) / dt - ctrl_cost_weight * sum(a^2)
