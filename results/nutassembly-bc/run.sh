@@ -22,12 +22,13 @@ declare -A LEVERS=(
   [ensemble5+obs-noise]="--bc-ensemble 5 --bc-obs-noise 0.1"
   [history2]="--bc-history 2"
   [ensemble5+history2]="--bc-ensemble 5 --bc-history 2"
+  [ensemble5+wide]="--bc-ensemble 5 --hidden 256,256"
 )
 jobs=()
 for start in ${STARTS:-default demos}; do
   kw="--env-kwarg reward=binary"
   [ "$start" = demos ] && kw="$kw --env-kwarg start=demos --env-kwarg start_file=$files"
-  for lever in ${ONLY_LEVERS:-default steps50k ensemble5 ensemble10 holdout no-obs-norm wide obs-noise ensemble5+obs-noise history2 ensemble5+history2}; do
+  for lever in ${ONLY_LEVERS:-default steps50k ensemble5 ensemble10 holdout no-obs-norm wide obs-noise ensemble5+obs-noise history2 ensemble5+history2 ensemble5+wide}; do
     for seed in ${SEEDS:-0 1 2}; do
       out=$root/start-$start/$lever/seed$seed
       [ -f "$out/summary.json" ] && continue
