@@ -358,6 +358,9 @@ def icgail_inputs(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) ->
     )
 
 
+#: what every cloning method reads (bc, bc-filter, bc-weight; bc-select reads its own set)
+CLONE_READS = ("bc_steps", "bc_holdout", "bc_ensemble", "bc_obs_noise", "bc_history")
+
 METHODS: dict[str, Method] = {
     "gail": Method(
         "gail",
@@ -488,7 +491,7 @@ METHODS: dict[str, Method] = {
         None,
         None,
         family="offline",
-        reads=("bc_steps", "bc_holdout", "bc_ensemble", "bc_obs_noise", "bc_history"),
+        reads=CLONE_READS,
         fit=_offline_fit("bc"),
         defaults=(("bc_holdout", 0.0),),
     ),
@@ -511,11 +514,7 @@ METHODS: dict[str, Method] = {
         family="offline",
         fit=_offline_fit("bc_filter"),
         reads=(
-            "bc_steps",
-            "bc_holdout",
-            "bc_ensemble",
-            "bc_obs_noise",
-            "bc_history",
+            *CLONE_READS,
             "scorer",
             "score_steps",
             "keep_share",
@@ -531,11 +530,7 @@ METHODS: dict[str, Method] = {
         family="offline",
         fit=_offline_fit("bc_weight"),
         reads=(
-            "bc_steps",
-            "bc_holdout",
-            "bc_ensemble",
-            "bc_obs_noise",
-            "bc_history",
+            *CLONE_READS,
             "scorer",
             "score_steps",
             "score_temperature",
