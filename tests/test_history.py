@@ -44,7 +44,9 @@ def test_history_actor_shifts_and_starts_afresh_on_demand():
     np.testing.assert_array_equal(actor.mean_action(np.array([[2.0], [6.0]])), [[2, 1, 1], [6, 5, 5]])
     np.testing.assert_array_equal(actor.mean_action(np.array([[3.0], [7.0]])), [[3, 2, 1], [7, 6, 5]])
     # one copy starts a new episode, the other goes on
-    np.testing.assert_array_equal(actor.push(np.array([[9.0], [8.0]]), np.array([True, False])), [[9, 9, 9], [8, 7, 6]])
+    np.testing.assert_array_equal(
+        actor.history.push(np.array([[9.0], [8.0]]), np.array([True, False])), [[9, 9, 9], [8, 7, 6]]
+    )
     actor.start_episodes()
     np.testing.assert_array_equal(actor.mean_action(np.array([[4.0], [4.0]])), [[4, 4, 4], [4, 4, 4]])
     with pytest.raises(UidError, match="at least one past step"):

@@ -28,7 +28,7 @@ from uidil.data.formats import load as _load_file
 from uidil.data.formats import save as _save_file
 from uidil.errors import UidError
 from uidil.fileio import atomic_path
-from uidil.history import HistoryActor
+from uidil.history import ObservationHistory
 from uidil.nets import GaussianPolicy, NumpyActor
 
 #: ``format`` key of a policy file written by :meth:`Policy.save`
@@ -127,7 +127,7 @@ class Policy:
     policy is its ensemble: the members' mean, or one member's sample per row.
 
     A policy trained with an observation history (``history`` = K > 0, ``--bc-history``) keeps each row's last
-    K observations itself (:class:`uidil.history.HistoryActor`): pass ``episode_start`` (a bool, or [B] bools)
+    K observations itself (:class:`uidil.history.ObservationHistory`): pass ``episode_start`` (a bool, or [B] bools)
     to ``predict`` at each episode's first observation, or call :meth:`start_episodes` after resetting.
     """
 
@@ -159,7 +159,7 @@ class Policy:
         self.history = int(history)
         self.obs_dim = int(first.obs_dim) // (self.history + 1)
         self.act_dim = int(first.log_std.shape[0])
-        self._stack = HistoryActor(None, self.history) if self.history else None
+        self._stack = ObservationHistory(self.history) if self.history else None
 
     def start_episodes(self) -> None:
         """Forget the observation history (a policy with ``history`` > 0): the next call starts new episodes."""
