@@ -234,3 +234,69 @@ def test_evaluation_in_rounds_gives_each_episode_its_seed(monkeypatch):
     assert np.array_equal(light[0], one[0]) and np.array_equal(light[1], one[1])  # light tasks: one round, as before
     assert np.allclose(heavy[0], one[0], rtol=1e-7, atol=1e-6) and np.array_equal(heavy[1], one[1])
     assert not np.allclose(run_episodes_in_rounds(TASK_ID, 7, None, actor, 51)[0], one[0])  # the seeds matter
+
+
+# ----------------------------------------------------------------------------- COBC
+
+
+def test_cobc_schedule_and_small_loss_rows_by_hand():
+    from uidil.algorithms.bc import cobc_remember_rate, small_loss_rows
+
+    # 40 steps per epoch, forget rate 0.4 reached linearly over 10 epochs: epoch e keeps 1 - 0.04 e
+    assert cobc_remember_rate(0, 40, 0.4) == 1.0
+    assert cobc_remember_rate(39, 40, 0.4) == 1.0
+    assert cobc_remember_rate(40, 40, 0.4) == pytest.approx(0.96)
+    assert cobc_remember_rate(200, 40, 0.4) == pytest.approx(0.8)
+    assert cobc_remember_rate(400, 40, 0.4) == pytest.approx(0.6)
+    assert cobc_remember_rate(10_000, 40, 0.4) == pytest.approx(0.6)
+    errors = torch.tensor([0.5, 0.1, 0.9, 0.3, 0.2])
+    assert small_loss_rows(errors, 0.6).tolist() == [1, 4, 3]
+    assert small_loss_rows(errors, 0.0).tolist() == [1]  # never an empty step
+
+
+def test_cobc_ignores_a_minority_of_contradicting_pairs_that_bc_averages_in():
+    """70% of the pairs say a = s, 30% say a = -s: BC's least squares fits the average slope 0.4; the two
+    co-teaching clones hand each other the pairs they fit best, so both end on the majority's slope 1."""
+    from uidil.algorithms.bc import fit_cobc
+
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (2000, 1)).astype(np.float32)
+    act = np.where((rng.random(2000) < 0.3)[:, None], -obs, obs).astype(np.float32)
+
+    def slope(p):
+        with torch.no_grad():
+            m = p(torch.tensor([[0.0], [1.0]]))[0]
+        return float(m[1] - m[0])
+
+    torch.manual_seed(0)
+    f, g, b = (GaussianPolicy(1, 1, hidden=(), obs_norm=False) for _ in range(3))
+    info = fit_cobc((f, g), obs, act, steps=2000, seed=0)
+    fit_bc(b, obs, act, steps=2000, seed=0)
+    assert slope(f) == pytest.approx(1.0, abs=0.05) and slope(g) == pytest.approx(1.0, abs=0.05)
+    assert slope(b) == pytest.approx(0.4, abs=0.05)
+    assert info["cobc/remember"] == pytest.approx(0.6)
+    with pytest.raises(UidError, match="forget rate"):
+        fit_cobc((f, g), obs, act, steps=1, forget_rate=1.0)
+
+
+def test_cobc_early_stopping_keeps_the_best_held_out_clones():
+    from uidil.algorithms.bc import fit_cobc
+
+    rng = np.random.default_rng(1)
+    obs = rng.uniform(-1, 1, (600, 1)).astype(np.float32)
+    act = obs.copy()
+    torch.manual_seed(0)
+    f, g = (GaussianPolicy(1, 1, hidden=(), obs_norm=False) for _ in range(2))
+    seen = []
+    info = fit_cobc(
+        (f, g),
+        obs,
+        act,
+        steps=300,
+        seed=0,
+        validation=(obs[:100], act[:100] + 5.0),
+        callback=lambda s, m: seen.append(s),
+        eval_every=100,
+    )
+    # every step moves the clones away from a held-out set shifted by 5: the best is the first measurement
+    assert info["bc/selected_step"] == 6.0 and seen == [100, 200]

@@ -93,6 +93,55 @@ def test_learners_never_see_hidden_labels(d2_demos, tmp_path, method):
     assert returns(tmp_path / "orig") == returns(tmp_path / "shuf")
 
 
+def _policy_tensors(run) -> dict:
+    import torch
+
+    state = torch.load(run / "checkpoints" / "latest.pt", map_location="cpu", weights_only=False)
+    out = {f"policy.{k}": v for k, v in state["policy"].items()}
+    for i, member in enumerate(state.get("ensemble", [])):
+        out |= {f"ensemble{i}.{k}": v for k, v in member.items()}
+    return out
+
+
+#: methods that read the environment's reward by design: RL itself
+READS_REWARD = {"rl"}
+
+
+@pytest.mark.parametrize("method", [m for m in BLIND if m not in READS_REWARD] + ["rl"])
+def test_the_environment_reward_never_reaches_a_label_free_method(d2_demos, tmp_path, method):
+    """The reward-channel half of the label-shuffle test: the task's reward replaced by a constant in a wrapper
+    (tests/reward_channel.py: termination and observations unchanged) leaves every method that claims to read no
+    reward with the same policy, bit for bit, and the same episode lengths; RL, which does read it, is the check
+    that the test can fail (a method choosing by rollout return fails it as RL does)."""
+    import dataclasses
+
+    import torch
+
+    from uidil.config import apply_preset
+    from uidil.data import load
+
+    runs = {}
+    for task in ("reward_channel:Same-v5", "reward_channel:Constant-v5"):
+        out = tmp_path / task.split(":")[1]
+        demos = tmp_path / f"{out.name}.h5"  # the same rows, recorded on the wrapped task
+        save(dataclasses.replace(load(d2_demos), task=task), demos)
+        cfg = TrainConfig(method=method, demos=str(demos), out=str(out), task=task, mixing="all")
+        train_run(apply_preset(cfg, "fast", explicit={"mixing", "demos", "out", "task"}), progress=False)
+        runs[task] = _policy_tensors(out)
+    same, constant = runs.values()
+    identical = same.keys() == constant.keys() and all(torch.equal(same[k], constant[k]) for k in same)
+    assert identical == (method not in READS_REWARD), method
+    lengths = {
+        t: [
+            json.loads(x)["eval/length_mean"]
+            for x in (tmp_path / t.split(":")[1] / "metrics.jsonl").read_text().splitlines()
+        ]
+        for t in runs
+    }
+    if method not in READS_REWARD:
+        assert lengths["reward_channel:Same-v5"] == lengths["reward_channel:Constant-v5"]
+
+
 @pytest.mark.parametrize(
     "args, message",
     [

@@ -169,10 +169,10 @@ class TrainConfig:
     bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1)
     bc_holdout: float | None = setting(
         None,
-        "bc, bc-filter, bc-weight: share of the pairs (blocks of 50 "
+        "bc, bc-filter, bc-weight, bc-select, cobc: share of the pairs (blocks of 50 "
         "consecutive rows) held out to stop cloning at the best held-out likelihood; "
-        "0 trains the whole budget (default: 0 for bc, 0.2 for bc-filter and "
-        "bc-weight).",
+        "0 trains the whole budget (default: 0 for bc, 0.2 for the others: bc-filter, "
+        "bc-weight, bc-select, cobc).",
         "method",
         low=0.0,
         high=1.0,
@@ -200,6 +200,15 @@ class TrainConfig:
         "method",
         low=0,
         high=50,
+    )
+    cobc_forget: float = setting(
+        0.4,
+        "cobc: the share of each minibatch a clone leaves to its peer once the schedule has ramped up (10 epochs); "
+        "VILD's 0.4.",
+        "method",
+        low=0.0,
+        high=1.0,
+        open_high=True,
     )
     select_clones: int = setting(
         3,

@@ -214,6 +214,114 @@ def fit_bc(
     return {"bc/loss": last, "bc/log_std": float(policy.log_std.detach().mean()), "bc/steps": float(steps), **selected}
 
 
+# ----------------------------------------------------------------------------- COBC
+
+
+def cobc_remember_rate(step: int, steps_per_epoch: float, forget_rate: float, gradual_epochs: int = 10) -> float:
+    """Co-teaching's schedule: the share 1 - R(e) of each minibatch a clone keeps at epoch e = step // steps_per_epoch,
+    with the forget rate R(e) = forget_rate * min(e / gradual_epochs, 1) rising linearly over the first
+    ``gradual_epochs`` epochs (Han et al. 2018; VILD's COBC: forget_rate 0.4, 10 epochs)."""
+    epoch = int(step // max(steps_per_epoch, 1.0))
+    ramp = 1.0 if gradual_epochs <= 0 else min(epoch / gradual_epochs, 1.0)
+    return 1.0 - forget_rate * ramp
+
+
+def small_loss_rows(errors: Tensor, remember: float) -> Tensor:
+    """The indices of the ``max(1, int(remember * B))`` rows of ``errors`` [B] with the smallest values, smallest
+    first: the pairs a co-teaching clone finds easiest (likely clean) and hands to its peer."""
+    keep = max(1, int(remember * errors.shape[0]))
+    return torch.argsort(errors)[:keep]
+
+
+def fit_cobc(
+    policies: tuple[GaussianPolicy, GaussianPolicy],
+    obs: np.ndarray,
+    act: np.ndarray,
+    *,
+    steps: int,
+    forget_rate: float = 0.4,
+    gradual_epochs: int = 10,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    seed: int = 0,
+    validation: tuple[np.ndarray, np.ndarray] | None = None,
+    callback: Callable[[int, dict[str, float]], None] | None = None,
+    eval_every: int = 0,
+) -> dict[str, float]:
+    """Co-teaching BC (COBC, the label-free baseline of VILD, Tangkaratt et al. ICML 2020; co-teaching: Han et al.,
+    NeurIPS 2018): two clones f, g trained together, each on the pairs its *peer* finds easiest.
+
+    Per minibatch B (the same rows for both, drawn as in :func:`fit_bc`):
+
+        e_f(i) = 0.5 mean_d (mu_f(s_i)_d - a_i,d)^2      (and e_g: each clone's per-pair error, no gradient)
+        S_f = the (1 - R(t)) |B| rows of smallest e_f,   S_g likewise   (:func:`small_loss_rows`)
+        f <- Adam step on bc_loss(f, S_g),   g <- Adam step on bc_loss(g, S_f)
+
+    with R(t) of :func:`cobc_remember_rate`. Small-loss pairs are likely clean; two clones that learn differently
+    filter each other's mistakes. ``bc_loss`` is this project's likelihood loss (VILD's: the mean's squared error),
+    so COBC differs from BC here in which rows each step trains on, nothing else.
+
+    - ``validation`` (obs, act): early stopping as :func:`fit_bc` (the first clone's held-out squared error of the
+      mean action, measured :data:`VALIDATION_CHECKS` times; both clones end as they were at its best).
+    - ``callback(step, metrics)`` every ``eval_every`` steps before the last (the clones as they stand). Returns ``{"cobc/loss", "cobc/remember",
+      "bc/steps"}`` and with validation ``"bc/val_mse"``, ``"bc/selected_step"``.
+    The first clone is the one played (VILD evaluates its first network).
+    """
+    if steps < 1:
+        raise UidError(f"steps must be at least 1, got {steps}")
+    if not 0.0 <= forget_rate < 1.0:
+        raise UidError(f"cobc forget rate must be in [0, 1), got {forget_rate}")
+    o_np, a_np = _as_arrays(obs, act)
+    n = o_np.shape[0]
+    f, g = policies
+    for p in policies:
+        if isinstance(getattr(p, "norm", None), RunningNorm):
+            p.norm.update(o_np)
+    o, a = torch.from_numpy(o_np), torch.from_numpy(a_np)
+    bs = min(batch_size, n)
+    per_epoch = n / bs
+    gen = torch.Generator().manual_seed(int(seed))
+    opt_f, opt_g = adam(f.parameters(), lr=lr), adam(g.parameters(), lr=lr)
+    val = None if validation is None else tuple(torch.from_numpy(x) for x in _as_arrays(*validation))
+    check = max(1, steps // VALIDATION_CHECKS)
+    best: tuple[float, int, list[dict[str, Tensor]]] | None = None
+    perm, pos = torch.randperm(n, generator=gen), 0
+    loss_sum, loss_count, remember = 0.0, 0, 1.0
+    for step in range(1, steps + 1):
+        if pos + bs > n:
+            perm, pos = torch.randperm(n, generator=gen), 0
+        idx = perm[pos : pos + bs]
+        pos += bs
+        ob, ab = o[idx], a[idx]
+        remember = cobc_remember_rate(step - 1, per_epoch, forget_rate, gradual_epochs)
+        with torch.no_grad():  # each clone's per-pair error of its mean action
+            e_f = 0.5 * ((f(ob)[0] - ab) ** 2).mean(-1)
+            e_g = 0.5 * ((g(ob)[0] - ab) ** 2).mean(-1)
+        keep_f, keep_g = small_loss_rows(e_f, remember), small_loss_rows(e_g, remember)
+        loss_f = bc_loss(f, ob[keep_g], ab[keep_g])  # f learns from what g finds easy
+        loss_g = bc_loss(g, ob[keep_f], ab[keep_f])
+        for opt, loss in ((opt_f, loss_f), (opt_g, loss_g)):
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+        loss_sum += float(loss_f.item())
+        loss_count += 1
+        if val is not None and (step % check == 0 or step == steps):
+            with torch.no_grad():
+                v = float(((f(val[0])[0] - val[1]) ** 2).sum(-1).mean())
+            if best is None or v < best[0]:
+                best = (v, step, [{k: t.detach().clone() for k, t in p.state_dict().items()} for p in policies])
+        if eval_every > 0 and step % eval_every == 0 and step < steps and callback is not None:
+            callback(step, {"cobc/loss": loss_sum / loss_count, "cobc/remember": remember})
+            loss_sum, loss_count = 0.0, 0
+    out = {"cobc/loss": loss_sum / max(loss_count, 1), "cobc/remember": remember, "bc/steps": float(steps)}
+    if best is not None:
+        for p, sd in zip(policies, best[2], strict=True):
+            p.load_state_dict(sd)
+        out |= {"bc/val_mse": best[0], "bc/selected_step": float(best[1])}
+    return out
+
+
 # ----------------------------------------------------------------------------- BCND
 
 

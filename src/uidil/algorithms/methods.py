@@ -45,6 +45,10 @@ if TYPE_CHECKING:
     from uidil.data import Demonstrations
 
 RewardMap = Callable[[Tensor], Tensor]
+#: the metric a method's setup writes with the environment steps it took outside its training loop and outside
+#: evaluation (uid-ref's reference rollouts, D-REX's ranked rollouts, bc-select's selection rollouts); a run's
+#: summary adds them to its loop's steps as ``env_steps``
+SETUP_ENV_STEPS = "env_steps/setup"
 WAIL_FORMS = ("paper", "authors")
 FAMILIES = ("adversarial", "reward", "rl", "offline")
 
@@ -209,7 +213,7 @@ def reference_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, di
     )
     rows = np.concatenate(r.trajectories)
     x = disc_input(rows[:, : demos.obs_dim], rows[:, demos.obs_dim :])
-    metrics = {"ref/pairs": float(len(rows))}
+    metrics = {"ref/pairs": float(len(rows)), SETUP_ENV_STEPS: float(len(rows))}
     for eps in REFERENCE_NOISE:
         metrics[f"ref/return_eps{eps:g}"] = float(np.mean([g for e, g in zip(r.noise, r.returns) if e == eps]))
     return ExtraInputs(x=x, metrics=metrics, negative_share=float(cfg.ref_share))
@@ -558,6 +562,18 @@ METHODS: dict[str, Method] = {
             "select_clones",
             "select_episodes",
         ),
+        defaults=(("bc_holdout", 0.2),),
+    ),
+    "cobc": Method(
+        "cobc",
+        "Co-teaching BC: two clones, each trained on the pairs of every minibatch its peer finds easiest "
+        "(small-loss selection, forget rate --cobc-forget); VILD's label-free baseline",
+        "Tangkaratt et al., ICML 2020 (VILD's COBC; co-teaching: Han et al., NeurIPS 2018)",
+        None,
+        None,
+        family="offline",
+        fit=_offline_fit("cobc"),
+        reads=("bc_steps", "bc_holdout", "cobc_forget"),
         defaults=(("bc_holdout", 0.2),),
     ),
     "gail-filter": Method(

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from uidil.algorithms.bc import EnsemblePolicy, effective_sample_fraction, fit_bc, fit_bcnd
-from uidil.algorithms.methods import get_method
+from uidil.algorithms.bc import EnsemblePolicy, effective_sample_fraction, fit_bc, fit_bcnd, fit_cobc
+from uidil.algorithms.methods import SETUP_ENV_STEPS, get_method
 from uidil.algorithms.progress import ProgressReporter
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
@@ -51,9 +51,11 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     returns: list[float] = []
     started = time.perf_counter()
     eval_seconds = 0.0
+    setup_env_steps = 0
 
     def evaluate(step: int, actor, metrics: dict[str, Any], state: dict[str, Any], final: bool = False) -> None:
-        nonlocal eval_seconds
+        nonlocal eval_seconds, setup_env_steps
+        setup_env_steps = int(metrics.get(SETUP_ENV_STEPS, setup_env_steps))
         t0 = time.perf_counter()
         if history:  # the policy plays on plain observations, keeping each copy's last K itself
             actor = HistoryActor(actor, history)
@@ -107,7 +109,7 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
         log.close()
     return {
         "steps": cfg.bc_steps,
-        "env_steps": 0,
+        "env_steps": setup_env_steps,  # outside evaluation: bc-select's selection rollouts, else none
         "eval_returns": returns,
         "steps_per_second": None,
         "train_seconds": time.perf_counter() - started - eval_seconds,
@@ -266,6 +268,37 @@ def fit_bcnd_method(job: OfflineJob) -> dict[str, Any]:
     return {"policy": members[0].state_dict(), "ensemble": [m.state_dict() for m in members]}
 
 
+def fit_cobc_method(job: OfflineJob) -> dict[str, Any]:
+    """``cobc``: co-teaching BC (:func:`uidil.algorithms.bc.fit_cobc`), two clones with their own seeds
+    (:func:`_clone_seed` 0 and 1) on every pair, each stepping on the pairs its peer finds easiest; the first is
+    played. Early stopping as every clone here (``bc_holdout``; 0 is VILD's, which trains the whole budget)."""
+    cfg = job.cfg
+    obs, act, _, validation = _split(job, job.obs, job.act, None)
+    clones = []
+    for k in range(2):
+        torch.manual_seed(_clone_seed(cfg.seed, k))
+        clones.append(job.make_policy())
+    pair = (clones[0], clones[1])
+
+    def on_eval(step: int, m: dict[str, float]) -> None:
+        job.evaluate(step, NumpyActor(pair[0]), m, _state([pair[0]]))
+
+    info = fit_cobc(
+        pair,
+        obs,
+        act,
+        steps=cfg.bc_steps,
+        forget_rate=float(cfg.cobc_forget),
+        seed=cfg.seed,
+        validation=validation,
+        callback=on_eval,
+        eval_every=job.every,
+    )
+    state = {**_state([pair[0]]), "peer": pair[1].state_dict()}
+    job.evaluate(cfg.bc_steps, NumpyActor(pair[0]), info, state, final=True)
+    return state
+
+
 def _scores(job: OfflineJob):
     from uidil.algorithms.scoring import scores_for
 
@@ -348,6 +381,7 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
         "select/chosen": float(best),
         "select/criterion": criteria[best],
         "select/env_steps": float(env_steps),
+        SETUP_ENV_STEPS: float(env_steps),
         "select/d_max": d_max,
         "score/kept_share": kept.size / job.demos.n,
     }

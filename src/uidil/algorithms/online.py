@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from uidil.algorithms.adversarial import AdversarialImitation, obs_columns
-from uidil.algorithms.methods import get_method
+from uidil.algorithms.methods import SETUP_ENV_STEPS, get_method
 from uidil.algorithms.progress import ProgressReporter
 from uidil.algorithms.rex import LearnedReward
 from uidil.config import TrainConfig, next_eval_step
@@ -346,8 +346,11 @@ def train_online(
         reporter.stop(trainer.step, last_return(), trainer.steps_per_second, finished=finished)
         collector.close()
         log.close()
+    setup = int(trainer.evaluation_metrics().get(SETUP_ENV_STEPS, 0))
     return {
         "steps": trainer.step,
+        # outside evaluation: the loop's steps and any setup's rollouts (uid-ref's reference, D-REX's)
+        "env_steps": trainer.step + setup,
         "eval_returns": list(trainer.eval_returns),
         "steps_per_second": trainer.steps_per_second,
         "train_seconds": trainer.train_time,

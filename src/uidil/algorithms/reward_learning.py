@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from uidil.algorithms.methods import SETUP_ENV_STEPS
 from uidil.algorithms.rex import (
     RewardNet,
     drex_rollouts,
@@ -50,6 +51,7 @@ def prepare_drex(cfg, labelled: Demonstrations | None, demos: Demonstrations):
     for eps in sorted(set(rollouts.noise)):
         rets = [r for e, r in zip(rollouts.noise, rollouts.returns) if e == eps]
         metrics[f"drex/return_eps{eps:g}"] = float(np.mean(rets))
+    metrics[SETUP_ENV_STEPS] = float(sum(rollouts.lengths))
     return reward, metrics
 
 

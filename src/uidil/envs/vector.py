@@ -31,6 +31,17 @@ from uidil.envs.snapshot import set_venv_state, venv_state
 from uidil.history import start_episodes
 
 
+def bookkeeping_stripped(env: Any) -> Any:
+    """``env`` less the outer wrappers that ``gym.make`` adds for bookkeeping (the time limit, which
+    :class:`SerialVecEnv` applies itself, the order check and the passive checker): the first wrapper of
+    any other kind (a task's reward or observation wrapper) is kept with everything inside it."""
+    from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker, TimeLimit
+
+    while isinstance(env, (TimeLimit, OrderEnforcing, PassiveEnvChecker)):
+        env = env.env
+    return env
+
+
 @dataclass
 class StepResult:
     """One vectorised step. Shapes: obs/final_obs ``[N, obs_dim]``, the rest ``[N]``."""
@@ -67,7 +78,11 @@ class SerialVecEnv:
         # Step the bare environments and apply the time limit here: gymnasium's wrappers cost
         # several microseconds a step, a sizeable share of a MuJoCo step (about 35 us).
         self._raw = [env.unwrapped for env in self.envs]
-        self._direct = direct_stepper(task, self.spec.kwargs, self._raw) if direct and num_envs > 0 else None
+        # what step() calls: each copy less gymnasium's bookkeeping wrappers only, so a task's own wrappers (a
+        # reward or observation wrapper of a module:EnvId task) still act; for gymnasium's tasks it is the bare env
+        self._stepped = [bookkeeping_stripped(env) for env in self.envs]
+        bare = all(e is r for e, r in zip(self._stepped, self._raw, strict=True))
+        self._direct = direct_stepper(task, self.spec.kwargs, self._raw) if direct and bare and num_envs > 0 else None
         self._limit = self.spec.max_episode_steps
         self.low = np.asarray(self.spec.action_low, dtype=np.float64)
         self.high = np.asarray(self.spec.action_high, dtype=np.float64)
@@ -109,7 +124,7 @@ class SerialVecEnv:
         term = np.zeros(n, bool)
         trunc = np.zeros(n, bool)
         episodes: list[tuple[int, float, int]] = []
-        for i, env in enumerate(self._raw):
+        for i, env in enumerate(self._stepped):
             o, r, te, tr, _ = env.step(actions[i])
             rew[i] = r
             self._ret[i] += r
@@ -149,7 +164,7 @@ class SerialVecEnv:
         """Close every copy and let them go (a second call does nothing)."""
         for env in self.envs:
             env.close()
-        self.envs, self._raw, self._direct = [], [], None
+        self.envs, self._raw, self._stepped, self._direct = [], [], [], None
 
 
 # ----------------------------------------------------------------------------- rollouts
