@@ -57,3 +57,6 @@ def test_bc_select_trains_under_the_fast_preset_and_chooses_the_smallest_criteri
     state = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
     assert state["selected"] == names[int(last["select/chosen"])]
     assert summary["settings"]["select_clones"] == 3 and summary["settings"]["bc_holdout"] == 0.2
+    # the ensemble of all nine clones is analysis only: a return, never a candidate, not in the method's steps
+    assert np.isfinite(last["select/all-ensemble/return"]) and "select/all-ensemble/criterion" not in last
+    assert summary["env_steps"] == last["select/env_steps"] > 0

@@ -347,9 +347,11 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     }
     k_total, n_kinds = int(cfg.select_clones), len(SELECT_KINDS)
     candidates: list[tuple[str, Any, dict[str, Any]]] = []
+    every_member: list[Any] = []
     for i, kind in enumerate(SELECT_KINDS):
         data = _split(job, *rows[kind])
         members = [_clone(job, data, k) for k in range(k_total)]
+        every_member += members
         candidates += [(f"{kind}/{k}", NumpyActor(p), _state([p])) for k, p in enumerate(members)]
         if k_total > 1:
             candidates.append((f"{kind}/ensemble", EnsemblePolicy(members), _state(members)))
@@ -371,6 +373,9 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
             visits.append([nearest_distances(s, reference, scale) for s in states])
             returns.append(float(rets.mean()))
             env_steps += int(lengths.sum())
+        # analysis only, never read by the choice and not counted in the method's environment steps: the mean
+        # ensemble of every candidate clone on the same selection episodes (what choosing adds beyond averaging)
+        _, all_rets, _ = record_episodes(venv, EnsemblePolicy(every_member), cfg.seed + SELECT_SEED)
     finally:
         venv.close()
     d_max = max(float(d.max()) for v in visits for d in v)
@@ -388,5 +393,6 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     for (cname, _, _), c, r in zip(candidates, criteria, returns, strict=True):
         metrics[f"select/{cname}/criterion"] = c
         metrics[f"select/{cname}/return"] = r  # analysis only: the choice above never read it
+    metrics["select/all-ensemble/return"] = float(all_rets.mean())
     job.evaluate(cfg.bc_steps, actor, metrics, state, final=True)
     return {**state, "selected": name}
