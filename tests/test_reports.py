@@ -398,6 +398,7 @@ def test_return_last100_only_with_100_evaluations(tmp_path: Path) -> None:
         "method",
         "seed",
         "steps",
+        "env_steps",
         "final_return",
         "best_return",
         "steps_per_second",

@@ -37,6 +37,7 @@ def test_fast_preset_end_to_end(d2_demos, tmp_path, method, learner):
     for key in ("method", "task", "seed", "steps", "final_return", "steps_per_second"):
         assert summary[key] is not None
     assert summary["method"] == method and summary["steps"] >= 2000
+    assert summary["env_steps"] == summary["steps"]  # no setup rollouts: the training loop's steps only
     config = json.loads((out / "config.json").read_text())
     assert config["preset"] == "fast" and config["method"] == method
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
@@ -232,6 +233,7 @@ def test_quickstart_fast(d2_files, tmp_path):
     for method in ("bc", "gail", "uid-gail"):
         assert f"{method} done" in res.output
     summary = json.loads((out / "HalfCheetah-v5/D2/bc/seed0/summary.json").read_text())
+    assert summary["env_steps"] == 0  # cloning steps no environment outside its evaluations
     share = f"{100 * summary['final_return'] / 4129.034184807655:.0f}%"
     assert f"│ bc │ {summary['final_return']:.1f} │ {share} │" in text, text
     assert (out / "learning-curves.png").stat().st_size > 0

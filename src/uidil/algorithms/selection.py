@@ -11,7 +11,9 @@ states. For each candidate policy pi_c, E rollouts s_0 .. s_{T_e - 1} (mean acti
 
 the occupancy distance to the reference states x_j (the best-scoring episodes, ``keep_share`` of the set;
 sigma the std of every demonstration state, per dimension), with H the task's time limit. An episode that
-ends before H has left the demonstrations for good (they never end early): its remaining H - T_e steps
+ends before H has left the demonstrations for good (on HalfCheetah no demonstration ends early; on Walker2d
+and Hopper the best-scoring episodes rarely do, though some do: the authors' Walker2d D1 optimal source
+falls at step 833, and noisier sources fall more often): its remaining H - T_e steps
 sit in an absorbing state no demonstration visits, at the largest distance d_max (the absorbing-state view
 of Kostrikov et al., ICLR 2019); d_max is the largest d of any candidate's visited state, so C is in
 [0, d_max]. The candidate with the smallest C is chosen (:func:`choose`). No reward, source or label is

@@ -24,6 +24,7 @@ COLUMNS = [
     "method",
     "seed",
     "steps",
+    "env_steps",
     "final_return",
     "return_last100",
     "best_return",
@@ -82,6 +83,9 @@ def run_rows(grouping: Grouping) -> list[dict[str, Any]]:
                     "method": r.method,
                     "seed": r.seed,
                     "steps": s.get("steps", r.config.get("steps")),
+                    # environment steps outside evaluation (training and any setup rollouts; 0 for pure cloning;
+                    # empty for a run written before summaries recorded it)
+                    "env_steps": s.get("env_steps"),
                     "final_return": r.final_return,
                     "return_last100": r.return_last100,
                     "best_return": r.best_return,

@@ -1,0 +1,60 @@
+"""What bc-select's choice is worth, per run: its selection rollouts' mean return (5 episodes per candidate, the
+same start states for every candidate; the choice never read them) of the candidate it chose, of a random candidate
+(the mean over its 12), of the best one (an oracle that reads the hidden return) and of the mean ensemble of all
+nine candidate clones (logged from commit 188c1fd on). Writes choice.csv beside this file.
+
+    python results/fair-play/choice.py [RUN_FOLDER_GLOB ...]   (default: every bc-select run of sweeps/fair-play)
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import sys
+from pathlib import Path
+
+from uidil.runs import RunDir
+
+HERE = Path(__file__).resolve().parent
+FIELDS = ["task", "demos", "seed", "chosen", "random", "oracle", "all_ensemble", "candidates", "run"]
+
+
+def choice_row(folder: str) -> dict[str, object] | None:
+    """The row of one bc-select run folder (``.../TASK/DEMOS/bc-select/seedN``), None when it has not finished."""
+    rows = RunDir(folder).read_metrics()
+    if not rows or "select/chosen" not in rows[-1]:
+        return None
+    last = rows[-1]
+    names = [
+        k[len("select/") : -len("/criterion")]
+        for k in last
+        if k.startswith("select/") and k.endswith("/criterion") and k != "select/criterion"
+    ]
+    ret = [float(last[f"select/{n}/return"]) for n in names]
+    parts = Path(folder).parts
+    return {
+        "task": parts[-4],
+        "demos": parts[-3],
+        "seed": parts[-1].removeprefix("seed"),
+        "chosen": ret[int(last["select/chosen"])],
+        "random": sum(ret) / len(ret),
+        "oracle": max(ret),
+        "all_ensemble": last.get("select/all-ensemble/return", ""),
+        "candidates": len(ret),
+        "run": folder,
+    }
+
+
+def main(patterns: list[str]) -> int:
+    patterns = patterns or ["sweeps/fair-play/*/*/bc-select/seed*"]
+    out = [r for d in sorted({p for pat in patterns for p in glob.glob(pat)}) if (r := choice_row(d))]
+    with open(HERE / "choice.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, FIELDS)
+        w.writeheader()
+        w.writerows(out)
+    print(f"wrote {HERE / 'choice.csv'}: {len(out)} runs")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
