@@ -324,10 +324,9 @@ def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
 
 
 def _torch_load(path: Path) -> Any:
-    try:
-        return torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as exc:  # noqa: BLE001 - a corrupt or foreign file, said in one line
-        raise UidError(f"cannot read {path}: {type(exc).__name__}: {exc}") from None
+    from uidil.fileio import load_torch_data
+
+    return load_torch_data(path, "a policy or checkpoint")
 
 
 def _network(
@@ -340,9 +339,11 @@ def _network(
     where: Path,
 ) -> GaussianPolicy:
     net = GaussianPolicy(obs_dim, act_dim, hidden, 0.0, obs_norm, tanh_mean)
+    if not isinstance(state_dict, dict):
+        raise UidError(f"{where}: its policy entry is a {type(state_dict).__name__}, not a network's weights")
     try:
         net.load_state_dict(state_dict)
-    except RuntimeError as exc:
+    except (RuntimeError, TypeError, AttributeError) as exc:
         raise UidError(
             f"{where}: the weights do not fit a policy of sizes {obs_dim} -> {hidden} -> {act_dim}: "
             f"{str(exc).splitlines()[0]}"

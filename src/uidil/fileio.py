@@ -10,6 +10,7 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 
 def _umask() -> int:
@@ -93,3 +94,58 @@ def die_with_parent(sig: int | None = None) -> None:
         return
     if os.getppid() != parent or parent == 1:  # the parent died before the request took effect
         os._exit(1)
+
+
+# ----------------------------------------------------------------------------- loading without running code
+
+
+def _numpy_safe_globals() -> list[Any]:
+    """The few NumPy names a checkpoint needs beyond torch's own (arrays, their dtypes, NumPy scalars: RNG
+    states, environment snapshots, normaliser statistics), each under the module name pickles use for it
+    (``numpy.core`` in files of NumPy 1 and 2, ``numpy._core`` in NumPy 2's own). Loading them constructs
+    arrays only: an object array's items go through the same restricted unpickler."""
+    import numpy as np
+
+    try:
+        from numpy._core import multiarray
+    except ImportError:  # NumPy 1
+        from numpy.core import multiarray  # type: ignore[no-redef]
+    out: list[Any] = [np.ndarray, np.dtype]
+    for module in ("numpy.core.multiarray", "numpy._core.multiarray"):
+        out += [(multiarray._reconstruct, f"{module}._reconstruct"), (multiarray.scalar, f"{module}.scalar")]
+    dtypes = getattr(np, "dtypes", None)  # NumPy >= 1.25: a dtype pickles as its class, e.g. Float64DType
+    if dtypes is not None:
+        out += [getattr(dtypes, n) for n in dir(dtypes) if n.endswith("DType") and n != "StringDType"]
+    return out
+
+
+def load_torch_data(path: str | os.PathLike, what: str = "file") -> Any:
+    """``torch.load`` that never runs code from the file: ``weights_only=True`` (tensors, numbers, strings,
+    lists, tuples, dicts) plus NumPy arrays and scalars, on the CPU. A file holding anything else (a pickled
+    function or object, as a malicious file would) is refused in one line without executing it, as is a
+    corrupt or foreign one."""
+    import pickle
+
+    import torch
+
+    from uidil.errors import UidError
+
+    path = Path(path)
+    try:
+        with torch.serialization.safe_globals(_numpy_safe_globals()):
+            return torch.load(path, weights_only=True, map_location="cpu")
+    except pickle.UnpicklingError as exc:
+        found = next((ln.strip() for ln in str(exc).splitlines() if "GLOBAL" in ln or "Unsupported" in ln), "")
+        name = found.split("GLOBAL", 1)[1].split()[0] if "GLOBAL" in found else "an object that is not plain data"
+        raise UidError(
+            f"refused to load {path} ({what}): it holds {name}, which uidil never writes (a file made by other "
+            f"code, possibly to run commands on this machine); nothing in it was executed. uidil loads only "
+            f"tensors, arrays, numbers and strings: load only files from people you trust"
+        ) from None
+    except FileNotFoundError:
+        raise UidError(f"{path} ({what}) does not exist") from None
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for a truncated or foreign file
+        first = (str(exc).splitlines() or [""])[0]
+        raise UidError(
+            f"cannot read {path} ({what}; corrupt or not a torch file): {type(exc).__name__}: {first}"
+        ) from None

@@ -29,6 +29,7 @@ from uidil.data import Demonstrations, build_training_set, load
 from uidil.device import resolve_device
 from uidil.envs.registry import check_fits, check_steps, not_finite, task_spec
 from uidil.errors import UidError, unknown_name
+from uidil.fileio import load_torch_data
 from uidil.objectives.losses import CORRECTIONS, check_alpha
 from uidil.rl import LEARNERS
 from uidil.runs import LOCK_FILE, RunDir, atomic_write_text
@@ -181,7 +182,7 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
         # built before the folder is written: a method's setup (2IWIL's classifier, T-REX's reward)
         # can still refuse the demonstrations
         # loaded on the CPU, then copied onto the run's device: a checkpoint resumes on any device
-        state = torch.load(run.checkpoint_path, weights_only=False, map_location="cpu") if resume else None
+        state = load_torch_data(run.checkpoint_path, "the run's checkpoint") if resume else None
         trainer = OnlineTrainer(cfg, labelled, demos, checkpoint=state)
         if state is not None:
             trainer.load_state_dict(state)

@@ -200,7 +200,9 @@ def discriminator_logits(demos: Demonstrations, run_dir: str | Path) -> Scores:
     run = RunDir(run_dir)
     if not run.checkpoint_path.exists():
         raise UidError(f"no checkpoint in {run.path} (checkpoints/latest.pt): train an adversarial run there first")
-    state = torch.load(run.checkpoint_path, weights_only=False, map_location="cpu")
+    from uidil.fileio import load_torch_data
+
+    state = load_torch_data(run.checkpoint_path, "a run's checkpoint")
     if not isinstance(state, dict) or "disc" not in state:
         raise UidError(
             f"the run in {run.path} has no discriminator (method {run.read_config().get('method')!r}); "

@@ -51,7 +51,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from torch import nn
 
 from uidil.config import TrainConfig
@@ -168,10 +167,9 @@ def _read_json(path: Path, what: str) -> Any:
 def _torch_load(path: Path) -> dict[str, Any]:
     if not path.exists():
         raise UidError(f"checkpoint {path} does not exist")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # torch raises many kinds for a truncated or foreign file
-        raise UidError(f"cannot read checkpoint {path} (corrupt or not a torch file): {exc}") from exc
+    from uidil.fileio import load_torch_data
+
+    state = load_torch_data(path, "an expert checkpoint")
     if not isinstance(state, dict) or "policy" not in state:
         raise UidError(f"checkpoint {path} has no 'policy' entry (expected a dict with policy, step, eval_return)")
     return state

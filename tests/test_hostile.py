@@ -1,0 +1,159 @@
+"""What the library promises a user who loads files from someone else (docs/reliability.md): no file it loads runs
+code. Each entry point that loads a policy, checkpoint or expert gets a real file of its kind with one extra pickled
+object whose unpickling would run a shell command; the command must never run and the refusal is one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from uidil.cli import app
+from uidil.errors import UidError
+
+runner = CliRunner()
+
+
+class Payload:
+    """Unpickling this calls ``os.system("touch MARKER")``: what a malicious checkpoint would do."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def poison(file: Path, marker: Path) -> None:
+    """Add the payload to a (trusted, test-made) torch file of uidil's."""
+    state = torch.load(file, weights_only=False)  # the test's own file
+    state["note"] = Payload(marker)
+    torch.save(state, file)
+
+
+@pytest.fixture(scope="module")
+def gail_run(d2_demos, tmp_path_factory) -> Path:
+    from uidil.algorithms.run import train_run
+    from uidil.config import TrainConfig
+
+    out = tmp_path_factory.mktemp("hostile") / "gail"
+    train_run(TrainConfig.from_preset("fast", method="gail", demos=str(d2_demos), out=str(out)), progress=False)
+    assert (out / "checkpoints" / "latest.pt").exists() and (out / "checkpoints" / "best.pt").exists()
+    return out
+
+
+def _run_copy(gail_run: Path, tmp_path: Path) -> Path:
+    run = tmp_path / "run"
+    shutil.copytree(gail_run, run)
+    return run
+
+
+def _cli(*args: object) -> tuple[int, str]:
+    res = runner.invoke(app, [str(a) for a in args])
+    return res.exit_code, res.output
+
+
+def _eval_latest(run: Path, tmp: Path, marker: Path):
+    poison(run / "checkpoints" / "latest.pt", marker)
+    return _cli("eval", run, "--episodes", "1")
+
+
+def _eval_best(run: Path, tmp: Path, marker: Path):
+    poison(run / "checkpoints" / "best.pt", marker)
+    return _cli("eval", run, "--checkpoint", "best", "--episodes", "1")
+
+
+def _api_run(run: Path, tmp: Path, marker: Path):
+    import uidil
+
+    poison(run / "checkpoints" / "latest.pt", marker)
+    uidil.load_policy(run)
+
+
+def _api_policy_file(run: Path, tmp: Path, marker: Path):
+    import uidil
+
+    file = uidil.load_policy(run).save(tmp / "policy.pt")
+    poison(file, marker)
+    uidil.load_policy(file)
+
+
+def _resume(run: Path, tmp: Path, marker: Path):
+    poison(run / "checkpoints" / "latest.pt", marker)
+    return _cli("train", "--out", run, "--resume", "--steps", "4000", "--quiet")
+
+
+def _score_by_discriminator(run: Path, tmp: Path, marker: Path):
+    poison(run / "checkpoints" / "latest.pt", marker)
+    demos = json.loads((run / "config.json").read_text())["demos"]
+    return _cli("demos", "score", demos, "--by", "discriminator", "--run", run, "--out", tmp / "scored.h5")
+
+
+def _collect(run: Path, tmp: Path, marker: Path):
+    from uidil.api import load_policy
+    from uidil.experts import write_expert_folder
+
+    policy = load_policy(run).networks[0]
+    expert = tmp / "expert"
+    write_expert_folder(expert, "HalfCheetah-v5", [(policy, 1000, 0.0), (policy, 2000, 1.0)])
+    final = json.loads((expert / "expert.json").read_text())["final"]
+    poison(expert / final, marker)
+    return _cli("demos", "collect", expert, "--kind", "d2", "--out", tmp / "d2.h5", "--transitions", "100")
+
+
+ENTRY_POINTS = {
+    "uid eval RUN": _eval_latest,
+    "uid eval RUN --checkpoint best": _eval_best,
+    "uidil.load_policy(RUN)": _api_run,
+    "uidil.load_policy(POLICY.pt)": _api_policy_file,
+    "uid train --resume": _resume,
+    "uid demos score --by discriminator --run RUN": _score_by_discriminator,
+    "uid demos collect EXPERT": _collect,
+}
+
+
+@pytest.mark.parametrize("entry", list(ENTRY_POINTS))
+def test_a_loaded_file_never_runs_code(gail_run, tmp_path, entry):
+    marker = tmp_path / "MARKER"
+    run = _run_copy(gail_run, tmp_path)
+    try:
+        result = ENTRY_POINTS[entry](run, tmp_path, marker)
+    except UidError as exc:  # the Python API
+        message = str(exc)
+    else:
+        code, message = result
+        assert code == 2, message
+    assert not marker.exists(), f"{entry} ran the file's code"
+    text = " ".join(message.split())
+    assert "refused to load" in text and "system" in text and "nothing in it was executed" in text, message
+    assert "Traceback" not in message
+
+
+def test_a_checkpoint_whose_policy_is_not_weights_is_refused_in_one_line(gail_run, tmp_path):
+    import uidil
+
+    run = _run_copy(gail_run, tmp_path)
+    file = run / "checkpoints" / "latest.pt"
+    state = torch.load(file, weights_only=False)
+    state["policy"] = [1, 2, 3]
+    torch.save(state, file)
+    with pytest.raises(UidError, match="policy entry is a list"):
+        uidil.load_policy(run)
+
+
+def test_the_files_uidil_writes_load_without_any_pickled_object(gail_run, tmp_path):
+    """Checkpoints (an online run's holds NumPy RNG and environment state) and saved policies load under the
+    restricted loader, so refusing pickled objects costs a user nothing."""
+    import uidil
+    from uidil.fileio import load_torch_data
+
+    for f in (gail_run / "checkpoints").glob("*.pt"):
+        assert isinstance(load_torch_data(f), dict)
+    file = uidil.load_policy(gail_run).save(tmp_path / "p.pt")
+    assert load_torch_data(file)["format"]
+    assert uidil.load_policy(file).act_dim == 6
