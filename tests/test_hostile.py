@@ -157,3 +157,68 @@ def test_the_files_uidil_writes_load_without_any_pickled_object(gail_run, tmp_pa
     file = uidil.load_policy(gail_run).save(tmp_path / "p.pt")
     assert load_torch_data(file)["format"]
     assert uidil.load_policy(file).act_dim == 6
+
+
+# ----------------------------------------------------------------------------- a folder is a run folder only when uidil made it
+
+
+def _user_folder(tmp_path: Path) -> Path:
+    """A folder of someone's own files that look like a run's."""
+    d = tmp_path / "mine"
+    (d / "tb").mkdir(parents=True)
+    (d / "tb" / "events").write_text("user's")
+    (d / "summary.json").write_text('{"mine": 1}')
+    (d / "metrics.jsonl").write_text('{"step": 1}\n')
+    return d
+
+
+def _snapshot(d: Path) -> dict[str, str]:
+    return {str(p.relative_to(d)): p.read_text() for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("extra", [[], ["--overwrite"]])
+def test_train_never_writes_into_a_folder_uidil_did_not_make(d2_demos, tmp_path, extra):
+    d = _user_folder(tmp_path)
+    (d / "config.json").write_text('{"name": "my project"}')  # a config.json that is not uidil's
+    before = _snapshot(d)
+    code, out = _cli("train", "--demos", d2_demos, "--preset", "fast", "--out", d, "--quiet", *extra)
+    assert code == 2 and "did not write" in out, out
+    assert _snapshot(d) == before
+
+
+def test_the_root_folder_is_never_a_run_folder():
+    from uidil.runs import RunDir
+
+    with pytest.raises(UidError, match="did not write"):
+        RunDir(Path("/")).check_new(overwrite=True)
+
+
+def test_a_sweep_never_takes_over_a_folder_uidil_did_not_make(tmp_path, d2_demos):
+    d = tmp_path / "s"
+    d.mkdir()
+    (d / "sweep.json").write_text('{"my": "plan"}')
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'tasks = ["HalfCheetah-v5"]\nmethods = ["bc"]\nseeds = [0]\n[demo_sets.D]\npath = "{d2_demos}"\n')
+    code, out = _cli("sweep", spec, "--out", d, "--preset", "fast")
+    assert code == 2 and "did not write" in out, out
+    assert (d / "sweep.json").read_text() == '{"my": "plan"}' and sorted(p.name for p in d.iterdir()) == ["sweep.json"]
+
+
+def test_runs_of_earlier_versions_without_a_marker_still_resume_and_overwrite(gail_run, tmp_path, d2_demos):
+    from uidil.runs import RUN_MARKER
+
+    run = _run_copy(gail_run, tmp_path)
+    (run / RUN_MARKER).unlink()  # as written before the marker existed: its config.json is uidil's
+    code, out = _cli("train", "--out", run, "--resume", "--steps", "4000", "--quiet")
+    assert code == 0, out
+    code, out = _cli("train", "--demos", d2_demos, "--preset", "fast", "--out", run, "--quiet", "--overwrite")
+    assert code == 0, out
+    assert (run / RUN_MARKER).is_file()
+
+
+def test_a_failed_start_in_an_empty_folder_leaves_it_empty(tmp_path, d2_demos):
+    d = tmp_path / "empty"
+    d.mkdir()
+    code, out = _cli("train", "--demos", d2_demos, "--preset", "fast", "--out", d, "--alpha", "7", "--quiet")
+    assert code == 2
+    assert list(d.iterdir()) == []

@@ -68,6 +68,7 @@ def train(
         raise UidError("config.out is required: the run folder to create, e.g. TrainConfig(..., out='runs/uid0')")
     out = Path(config.out).expanduser().resolve()
     existed = out.exists()
+    had_marker = (out / ".uidil-run").exists()
     made: Path | None = None
     if isinstance(demos, Demonstrations):
         if resume:
@@ -75,6 +76,10 @@ def train(
         from uidil.runs import RunDir
 
         RunDir(out).check_new(overwrite)
+        from uidil.runs import RUN_MARKER, write_marker
+
+        out.mkdir(parents=True, exist_ok=True)
+        write_marker(out, RUN_MARKER)  # before demos.h5: the folder is uidil's from its first file
         made = _save_file(demos, out / "demos.h5", overwrite=True)
         cfg = dataclasses.replace(config, out=str(out), demos=str(made))
     elif demos is not None:
@@ -89,6 +94,8 @@ def train(
             made.unlink(missing_ok=True)
             if not existed:
                 shutil.rmtree(out, ignore_errors=True)
+            elif not had_marker:
+                (out / ".uidil-run").unlink(missing_ok=True)
         raise
     return {**summary, "run_dir": str(out)}
 

@@ -135,8 +135,15 @@ def load_torch_data(path: str | os.PathLike, what: str = "file") -> Any:
         with torch.serialization.safe_globals(_numpy_safe_globals()):
             return torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as exc:
-        found = next((ln.strip() for ln in str(exc).splitlines() if "GLOBAL" in ln or "Unsupported" in ln), "")
-        name = found.split("GLOBAL", 1)[1].split()[0] if "GLOBAL" in found else "an object that is not plain data"
+        text = str(exc)
+        if "GLOBAL" not in text:  # not uidil's kind of data: corrupt, or an opcode the restricted loader refuses
+            why = next((ln.strip() for ln in text.splitlines() if "Unsupported" in ln), "")
+            why = why or (text.splitlines() or [""])[0]
+            raise UidError(
+                f"cannot read {path} ({what}): corrupt or not a torch file uidil wrote ({why}); nothing in it was executed"
+            ) from None
+        found = next(ln.strip() for ln in text.splitlines() if "GLOBAL" in ln)
+        name = found.split("GLOBAL", 1)[1].split()[0]
         raise UidError(
             f"refused to load {path} ({what}): it holds {name}, which uidil never writes (a file made by other "
             f"code, possibly to run commands on this machine); nothing in it was executed. uidil loads only "

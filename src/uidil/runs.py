@@ -25,6 +25,62 @@ from uidil.errors import UidError
 from uidil.fileio import atomic_path, disk_full
 
 LOCK_FILE = ".lock"
+#: the file that makes a folder a uidil run folder (written when uidil creates or first trains into it): a command
+#: trains, overwrites or deletes only in a folder that is absent, empty, or holds it (or, for runs made before it
+#: existed, a config.json of uidil's)
+RUN_MARKER = ".uidil-run"
+#: the same for a sweep folder
+SWEEP_MARKER = ".uidil-sweep"
+MARKER_FORMAT = 1
+
+
+def write_marker(folder: Path, name: str) -> None:
+    """Mark ``folder`` as made by uidil (``name``: :data:`RUN_MARKER` or :data:`SWEEP_MARKER`); kept if there."""
+    path = Path(folder) / name
+    if not path.exists():
+        atomic_write_text(path, json.dumps({"format": MARKER_FORMAT, "made_by": "uidil"}) + "\n")
+
+
+def _json_dict(path: Path) -> dict[str, Any] | None:
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def foreign_entries(folder: Path, marker: str, legacy: Any = None) -> list[str]:
+    """The names in ``folder`` that make it a folder uidil did not make (empty: absent, empty, marked with
+    ``marker``, or ``legacy(folder)`` true, a folder of an earlier version), at most 6."""
+    folder = Path(folder)
+    if not folder.is_dir() or (folder / marker).is_file() or (legacy is not None and legacy(folder)):
+        return []
+    names = []
+    for entry in folder.iterdir():
+        if entry.name == LOCK_FILE:  # uidil's own lock (a writer that died before its first file)
+            continue
+        names.append(entry.name)
+        if len(names) == 6:
+            break
+    return sorted(names)
+
+
+def legacy_run(folder: Path) -> bool:
+    """A run folder of a version before :data:`RUN_MARKER`: its config.json is uidil's."""
+    cfg = _json_dict(Path(folder) / "config.json")
+    return cfg is not None and {"uidil_version", "method", "task"} <= cfg.keys()
+
+
+def refuse_foreign(folder: Path, marker: str, legacy: Any, what: str) -> None:
+    """Refuse (:class:`UidError`) a folder with files uidil did not write, before anything is written."""
+    names = foreign_entries(folder, marker, legacy)
+    if names:
+        raise UidError(
+            f"--out {folder} holds files that uidil did not write ({', '.join(names)}{', ...' if len(names) == 6 else ''}):"
+            f" {what} goes into a new or empty folder, or one uidil made; nothing was changed. Choose another --out"
+        )
+
+
 #: a finished run's metrics as a study keeps them (``uid report --keep-runs``, :func:`kept_metrics`): xz of
 #: ``metrics.jsonl`` with numbers at 7 significant digits, read the same way (:meth:`RunDir.read_metrics`);
 #: a run that trains on writes ``metrics.jsonl``
@@ -322,6 +378,8 @@ class RunDir:
                 d.rmdir()
         self.release()
         (self.path / LOCK_FILE).unlink(missing_ok=True)
+        if not had_files:  # this start made the folder: its marker goes with it
+            (self.path / RUN_MARKER).unlink(missing_ok=True)
         if not had_files and not any(self.path.iterdir()):
             self.path.rmdir()
         return True
@@ -348,9 +406,11 @@ class RunDir:
         return held()
 
     def check_new(self, overwrite: bool = False) -> None:
-        """Fail before training if this folder holds a run (so nothing is lost by accident)."""
+        """Fail before training if this folder holds a run (so nothing is lost by accident) or files that
+        uidil did not write (then neither a new run nor --overwrite may touch it)."""
         if self.path.exists() and not self.path.is_dir():
             raise UidError(f"--out {self.path} exists and is not a folder")
+        refuse_foreign(self.path, RUN_MARKER, legacy_run, "a run")
         if self.config_path.exists() and not overwrite:
             raise UidError(
                 f"{self.path} already holds a run; pass --overwrite to replace it, --resume to "
@@ -372,6 +432,7 @@ class RunDir:
                 f"cannot make the run folder {self.path}: {exc.strerror or exc}; choose another --out"
             ) from None
         self.acquire()  # held until the process ends or the trainer releases it
+        write_marker(self.path, RUN_MARKER)
         if overwrite:
             for p in (
                 self.metrics_path,

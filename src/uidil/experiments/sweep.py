@@ -38,7 +38,16 @@ from uidil.algorithms.reads import fields_read
 from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig
 from uidil.errors import UidError
 from uidil.experiments.spec import Run, Spec, family, safe
-from uidil.runs import METRICS_KEPT, RUN_FILES, RunDir, atomic_write_text
+from uidil.runs import (
+    METRICS_KEPT,
+    RUN_FILES,
+    RUN_MARKER,
+    SWEEP_MARKER,
+    RunDir,
+    atomic_write_text,
+    refuse_foreign,
+    write_marker,
+)
 
 PLAN = "sweep.json"
 STATUS = "sweep-status.json"
@@ -214,6 +223,15 @@ def write_plan(root: Path, spec: Spec, configs: dict[str, TrainConfig]) -> None:
         atomic_write_text(path, text)
 
 
+def legacy_sweep(folder: Path) -> bool:
+    """A sweep folder of a version before :data:`SWEEP_MARKER`: its sweep.json is a uidil plan."""
+    try:
+        plan = json.loads((Path(folder) / PLAN).read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(plan, dict) and {"spec", "runs"} <= plan.keys() and isinstance(plan["runs"], dict)
+
+
 def read_plan(root: Path) -> dict[str, TrainConfig]:
     path = Path(root) / PLAN
     if not path.exists():
@@ -368,6 +386,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             }
             (tmp / REUSED).write_text(json.dumps(note, indent=1) + "\n")
             (tmp / "config.json").write_text(json.dumps({**stored, "demos": here_demos}, indent=2) + "\n")
+            write_marker(tmp, RUN_MARKER)
             (root / name).parent.mkdir(parents=True, exist_ok=True)
             os.rename(tmp, root / name)
             found[name] = True, f"from {src}"
@@ -421,6 +440,7 @@ class LocalBackend:
     def submit(self, root: Path, name: str) -> Any:
         d = Path(root) / name
         d.mkdir(parents=True, exist_ok=True)
+        write_marker(d, RUN_MARKER)  # the sweep made this run folder: its log below does not make it foreign
         log = open(d / LOG, "a")  # noqa: SIM115 - the worker writes it until it ends; closed below
         log.write(f"\n=== {time.strftime('%Y-%m-%d %H:%M:%S')} attempt on {socket.gethostname()}\n")
         log.flush()
@@ -500,8 +520,10 @@ def run_sweep(
     if root.exists() and not root.is_dir():
         raise UidError(f"--out {root} is a file, not a folder: give a folder for the sweep (e.g. --out sweeps/NAME)")
     check_plan(spec, spec.runs)  # nothing is written for a plan the runs would refuse
+    refuse_foreign(root, SWEEP_MARKER, legacy_sweep, "a sweep")
     try:
         root.mkdir(parents=True, exist_ok=True)
+        write_marker(root, SWEEP_MARKER)
     except OSError as exc:
         raise UidError(f"cannot make the sweep folder {root}: {exc.strerror or exc}; choose another --out") from None
     files = prepare_demos(spec, root, spec.runs, say=say)
@@ -601,6 +623,7 @@ def run_sweep(
 def lock(d: Path) -> None:
     """Mark run folder ``d`` as being trained by this process (the worker)."""
     d.mkdir(parents=True, exist_ok=True)
+    write_marker(d, RUN_MARKER)
     atomic_write_text(d / LOCK, json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "time": time.time()}))
 
 
