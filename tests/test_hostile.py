@@ -222,3 +222,68 @@ def test_a_failed_start_in_an_empty_folder_leaves_it_empty(tmp_path, d2_demos):
     code, out = _cli("train", "--demos", d2_demos, "--preset", "fast", "--out", d, "--alpha", "7", "--quiet")
     assert code == 2
     assert list(d.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- uid report --keep-runs never removes what it reports
+
+
+def _fake_run(d: Path, ret: float) -> None:
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"method": "bc", "task": "HalfCheetah-v5"}))
+    (d / "summary.json").write_text(json.dumps({"final_return": ret}))
+    (d / "metrics.jsonl").write_text(json.dumps({"step": 1, "eval/return_mean": ret}) + "\n")
+
+
+def _archived(archive: Path) -> list[str]:
+    import tarfile
+
+    with tarfile.open(archive) as t:
+        return sorted(m.name for m in t.getmembers() if m.isfile())
+
+
+def test_keep_runs_from_the_folder_holding_runs_keeps_every_file(gail_run, tmp_path, monkeypatch):
+    from uidil.reports.cli import copy_run_files
+
+    monkeypatch.setenv("UIDIL_CACHE", str(tmp_path / "cache"))
+    runs = tmp_path / "runs"
+    shutil.copytree(gail_run, runs / "gail" / "seed0")  # checkpoints, tb/, metrics: a real run
+    (runs / "notes.txt").write_text("mine")
+    before = {str(p.relative_to(runs)): p.read_bytes() for p in runs.rglob("*") if p.is_file()}
+    kept, _ = copy_run_files([runs], tmp_path / "runs")  # `uid report runs --out . --keep-runs`
+    assert kept == 1
+    assert {str(p.relative_to(runs)): p.read_bytes() for p in runs.rglob("*") if p.is_file()} == before
+    assert "runs/gail/seed0/summary.json" in _archived(tmp_path / "runs.tar.xz")
+
+
+def test_keep_runs_follows_no_link(tmp_path, monkeypatch):
+    from uidil.reports.cli import copy_run_files
+
+    monkeypatch.setenv("UIDIL_CACHE", str(tmp_path / "cache"))
+    root = tmp_path / "sweep"
+    _fake_run(root / "a" / "seed0", 1.0)
+    _fake_run(tmp_path / "elsewhere" / "seed0", 2.0)
+    (root / "linked").symlink_to(tmp_path / "elsewhere")  # a linked run folder
+    _fake_run(root / "b" / "seed0", 3.0)
+    (root / "b" / "seed0" / "summary.json").unlink()
+    (root / "b" / "seed0" / "summary.json").symlink_to("/etc/hostname")  # a linked file
+    copy_run_files([root], tmp_path / "out" / "runs")
+    names = _archived(tmp_path / "out" / "runs.tar.xz")
+    assert "runs/a/seed0/summary.json" in names
+    assert not any("linked" in n or n.startswith("runs/b/") for n in names), names
+
+
+def test_keep_runs_gives_every_run_of_several_roots_its_own_path(tmp_path, monkeypatch):
+    """Issue 37: a root named D2-realigned holding bc-select/seed0 and one named D2-realigned/bc-select holding
+    seed0 (taken one level deeper because a third root is also named bc-select) used to share an archive path."""
+    from uidil.reports.cli import copy_run_files
+
+    monkeypatch.setenv("UIDIL_CACHE", str(tmp_path / "cache"))
+    r1 = tmp_path / "x" / "HalfCheetah-v5" / "D2-realigned"
+    r2 = tmp_path / "y" / "Walker2d-v5" / "D2-realigned" / "bc-select"
+    r3 = tmp_path / "z" / "bc-select"
+    _fake_run(r1 / "bc-select" / "seed0", 1.0)
+    _fake_run(r2 / "seed0", 2.0)
+    _fake_run(r3 / "seed0", 3.0)
+    assert copy_run_files([r1, r2, r3], tmp_path / "out" / "runs") == (3, 0)
+    summaries = [n for n in _archived(tmp_path / "out" / "runs.tar.xz") if n.endswith("summary.json")]
+    assert len(summaries) == 3, summaries

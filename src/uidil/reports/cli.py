@@ -97,18 +97,42 @@ def report_command(
         console.print(f"  {f}", soft_wrap=True)
 
 
-def root_names(roots: list[Path]) -> dict[Path, Path]:
+def root_names(roots: list[Path], runs: dict[Path, list[Path]] | None = None) -> dict[Path, Path]:
     """A folder name under the kept runs for each of several (resolved, distinct) roots: its last path
     component, or as many trailing components as it takes to tell it from the others
-    (``table2/runs/HalfCheetah-v5/D2/gail`` beside ``authors-recipe/runs/HalfCheetah-v5/D2/gail``)."""
+    (``table2/runs/HalfCheetah-v5/D2/gail`` beside ``authors-recipe/runs/HalfCheetah-v5/D2/gail``) and to give
+    every run of ``runs`` (root -> its run folders) its own archive path: a root named ``D2-realigned`` holding
+    ``bc-select/seed0`` and another named ``D2-realigned/bc-select`` holding ``seed0`` would both give
+    ``D2-realigned/bc-select/seed0``, so both go one component deeper."""
     depth = {r: 1 for r in roots}
     while True:
         names = {r: Path(*r.parts[-depth[r] :]) for r in roots}
-        clash = [r for r in roots if sum(n == names[r] for n in names.values()) > 1 and depth[r] < len(r.parts) - 1]
+        clash = {r for r in roots if sum(n == names[r] for n in names.values()) > 1}
+        if runs:
+            where: dict[Path, set[Path]] = {}
+            for r in roots:
+                for run in runs.get(r, []):
+                    where.setdefault(names[r] / run.relative_to(r), set()).add(r)
+            clash |= {r for owners in where.values() if len(owners) > 1 for r in owners}
+        clash = {r for r in clash if depth[r] < len(r.parts) - 1}
         if not clash:
             return names
         for r in clash:
             depth[r] += 1
+
+
+#: the files a kept run holds (an older report's ``runs/`` folder holds nothing else)
+KEPT_NAMES = frozenset(RUN_FILES) | {"inputs.json"}
+
+
+def _older_layout(dest: Path) -> bool:
+    """Whether ``dest`` (``OUT/runs``) is a kept-runs folder of the older layout: only kept-run files (no
+    checkpoints, TensorBoard files, logs or anything of anyone else's), none of them a link. Only such a folder is
+    packed into the archive and removed."""
+    if not dest.is_dir() or dest.is_symlink():
+        return False
+    files = [f for f in dest.rglob("*") if not f.is_dir() or f.is_symlink()]
+    return bool(files) and all(f.is_file() and not f.is_symlink() and f.name in KEPT_NAMES for f in files)
 
 
 def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
@@ -116,15 +140,18 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
     (``dest`` = ``OUT/runs``: ``OUT/runs.tar.xz``, :func:`uidil.runs.pack_runs`, merged with what it holds),
     under their relative paths, metrics at 7 significant digits; return (runs kept, unfinished runs skipped).
     A run still going (or interrupted) has no summary.json: a copy of its half-written metrics would be
-    neither a result nor resumable. A ``runs/`` folder of the older layout at ``dest`` goes into the archive."""
+    neither a result nor resumable. A ``runs/`` folder of the older layout at ``dest`` (kept-run files only)
+    goes into the archive and is removed; any other folder there (a sweep's runs with their checkpoints, say)
+    is read like any root and never removed. Links are not followed: a linked file or run folder is not kept."""
     import shutil
     import tempfile
 
     dest = Path(dest)
+    older = _older_layout(dest)
     staging = Path(tempfile.mkdtemp(prefix=".kept-runs-", dir=dest.parent if dest.parent.exists() else None))
     try:
-        kept, skipped = _stage_run_files(roots, dest, staging)
-        if dest.is_dir():  # the older layout: every file into the archive, then the folder goes
+        kept, skipped = _stage_run_files(roots, dest if older else None, staging)
+        if older:  # every file into the archive, then the folder goes
             for f in sorted(dest.rglob("*")):
                 if f.is_file() and not (staging / f.relative_to(dest)).exists():
                     target = staging / f.relative_to(dest)
@@ -135,30 +162,53 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
                         shutil.copyfile(f, target)
         dest.parent.mkdir(parents=True, exist_ok=True)
         pack_runs(staging, dest.with_name(dest.name + ".tar.xz"))  # OUT/runs -> OUT/runs.tar.xz
-        if dest.is_dir():
+        if older:
             shutil.rmtree(dest)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return kept, skipped
 
 
-def _stage_run_files(roots: list[Path], dest: Path, staging: Path) -> tuple[int, int]:
+def _linked(path: Path, root: Path) -> bool:
+    """Whether ``path`` or a folder between ``root`` and it is a symbolic link."""
+    p = path
+    while p != root and p != p.parent:
+        if p.is_symlink():
+            return True
+        p = p.parent
+    return False
+
+
+def _stage_run_files(roots: list[Path], older: Path | None, staging: Path) -> tuple[int, int]:
     count = skipped = 0
     roots = list(dict.fromkeys(Path(r).resolve() for r in roots))
-    names = root_names(roots)
+    runs: dict[Path, list[Path]] = {}
     for root in roots:
+        found = []
         for cfg in sorted(root.rglob("config.json")):
             run = cfg.parent
-            if dest.resolve() in run.resolve().parents:
+            if _linked(cfg, root) or (older is not None and older.resolve() in run.resolve().parents):
                 continue
-            if not (run / "summary.json").exists():
+            found.append(run)
+        runs[root] = found
+    names = root_names(roots, runs) if len(roots) > 1 else {}
+    seen: set[Path] = set()
+    for root in roots:
+        for run in runs[root]:
+            if run.resolve() in seen:  # one run under two nested roots is kept once
+                continue
+            seen.add(run.resolve())
+            if not (run / "summary.json").is_file() or (run / "summary.json").is_symlink():
                 skipped += 1
                 continue
             rel = run.relative_to(root) if len(roots) == 1 else names[root] / run.relative_to(root)
             (staging / rel).mkdir(parents=True, exist_ok=True)
             for name in RUN_FILES:
-                if name not in ("metrics.jsonl", METRICS_KEPT) and (run / name).exists():
-                    (staging / rel / name).write_bytes((run / name).read_bytes())
-            (staging / rel / "metrics.jsonl").write_text(kept_metrics_text(RunDir(run).metrics_text()))
+                f = run / name
+                if name not in ("metrics.jsonl", METRICS_KEPT) and f.is_file() and not f.is_symlink():
+                    (staging / rel / name).write_bytes(f.read_bytes())
+            metrics = [run / "metrics.jsonl", run / METRICS_KEPT]
+            text = "" if any(m.is_symlink() for m in metrics) else RunDir(run).metrics_text()
+            (staging / rel / "metrics.jsonl").write_text(kept_metrics_text(text))
             count += 1
     return count, skipped
