@@ -613,3 +613,24 @@ def test_fast_preset_runs_get_no_paper_numbers_beside_them(tmp_path: Path) -> No
         (tmp_path / f"gail-{seed}" / "config.json").write_text(json.dumps({**cfg, "preset": "fast"}))
     t = table2(collect(tmp_path))
     assert t.entries[("gail", ("HalfCheetah-v5", "D2"))].paper is None
+
+
+def test_fair_play_reads_vilds_reference_numbers_from_its_readme():
+    """results/fair-play/compare.py takes VILD's numbers from ../shared/data/vild/README.md, never from its own
+    text: the parsed table has every cell and column of the file."""
+    import importlib.util
+
+    here = Path(__file__).resolve().parents[1]
+    readme = here.parent / "shared" / "data" / "vild" / "README.md"
+    if not readme.is_file():
+        pytest.skip("../shared/data/vild is not here")
+    spec = importlib.util.spec_from_file_location("fair_play_compare", here / "results" / "fair-play" / "compare.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    refs = mod.vild_references(readme)
+    assert set(refs) == {(t, f"VILD-{n}") for t in ("HalfCheetah-v5", "Walker2d-v5") for n in ("normal", "SDNTN")}
+    text = readme.read_text()
+    part = text[text.index("## Reference numbers") :].splitlines()
+    row = next(ln for ln in part if ln.startswith("| Walker2d SDNTN |"))
+    assert [f"{v:g}" for v in refs[("Walker2d-v5", "VILD-SDNTN")].values()] == [c.strip() for c in row.split("|")[2:-1]]
+    assert mod.vild_references(here / "README.md") == {}  # a file without the table gives nothing, not a guess
