@@ -9,7 +9,7 @@ here=results/fair-play
 uid report sweeps/fair-play --out "$here" --keep-runs --title "bc-select against baselines at equal care (issue 36)" > /dev/null
 python - "$here/reused.csv" <<'PY'
 import csv, sys
-keep_groups = {"bc", "bc-select", "gail (grad_penalty=0)", "gail (grad_penalty=10)", "uid-gail"}
+keep_groups = {"bc", "bc-select", "gail (grad_penalty=0)", "gail (grad_penalty=10)", "uid-gail"}  # fair-play's own rows come first and win
 rows = [r for r in csv.DictReader(open("results/label-free/summary.csv"))
         if r["demos"] in ("D1", "D2-realigned", "D2") and r["group"] in keep_groups]
 with open(sys.argv[1], "w", newline="") as f:
