@@ -287,3 +287,112 @@ def test_keep_runs_gives_every_run_of_several_roots_its_own_path(tmp_path, monke
     assert copy_run_files([r1, r2, r3], tmp_path / "out" / "runs") == (3, 0)
     summaries = [n for n in _archived(tmp_path / "out" / "runs.tar.xz") if n.endswith("summary.json")]
     assert len(summaries) == 3, summaries
+
+
+# ----------------------------------------------------------------------------- silently wrong results, the API's own errors
+
+
+def test_an_edited_config_task_is_refused_by_eval(gail_run, tmp_path):
+    run = _run_copy(gail_run, tmp_path)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["task"] = "Walker2d-v5"  # the same sizes as HalfCheetah-v5
+    (run / "config.json").write_text(json.dumps(cfg))
+    code, out = _cli("eval", run, "--episodes", "1")
+    assert code == 2 and "made on 'HalfCheetah-v5'" in " ".join(out.split()), out
+
+
+def test_a_preset_in_a_python_config_is_applied_and_an_unknown_one_refused(d2_demos, tmp_path):
+    import uidil
+    from uidil.config import TrainConfig
+
+    summary = uidil.train(TrainConfig(preset="fast", method="bc", demos=str(d2_demos), out=str(tmp_path / "r")))
+    assert summary["settings"]["bc_steps"] == TrainConfig.from_preset("fast").bc_steps != TrainConfig().bc_steps
+    with pytest.raises(UidError, match="unknown preset 'turbo'"):
+        uidil.train(TrainConfig(preset="turbo", method="bc", demos=str(d2_demos), out=str(tmp_path / "t")))
+    assert not (tmp_path / "t").exists()
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        ("mean_action(np.zeros((2, 5)))", "size 17"),
+        ("predict(np.zeros(17) + 1j)", "complex"),
+        ("load_policy(None)", "takes a run folder"),
+        ("load_policy(5)", "takes a run folder"),
+        ("load_demonstrations(None)", "takes a file path"),
+        ("train(TrainConfig(task=None, out=str(tmp)))", "config.task must be"),
+        ("history_predict(np.zeros((2, 17)), episode_start=[True, False, True])", "episode_start must be"),
+    ],
+)
+def test_the_api_raises_the_librarys_own_error(gail_run, d2_demos, tmp_path, call, message):
+    import numpy as np
+
+    import uidil
+    from uidil.config import TrainConfig
+
+    policy = uidil.load_policy(gail_run)
+    if "history" in call:
+        cfg = TrainConfig.from_preset("fast", method="bc", bc_history=1, demos=str(d2_demos), out=str(tmp_path / "h"))
+        history = uidil.load_policy(uidil.train(cfg)["run_dir"])
+        assert history.history == 1
+    else:
+        history = policy
+    scope = {
+        "np": np,
+        "tmp": tmp_path / "x",
+        "TrainConfig": TrainConfig,
+        "mean_action": policy.mean_action,
+        "predict": policy.predict,
+        "history_predict": history.predict,
+        "load_policy": uidil.load_policy,
+        "load_demonstrations": uidil.load_demonstrations,
+        "train": uidil.train,
+    }
+    with pytest.raises(UidError, match=message):
+        eval(call, scope)  # noqa: S307 - the test's own expressions
+
+
+def _spec(tmp_path: Path, sets: str, demos: list[str], name: str = "spec.toml") -> Path:
+    spec = tmp_path / name
+    listed = ", ".join(f'"{d}"' for d in demos)
+    spec.write_text(
+        f'tasks = ["HalfCheetah-v5"]\nmethods = ["bc"]\nseeds = [0]\ndemos = [{listed}]\nsteps = 2000\n{sets}'
+    )
+    return spec
+
+
+def test_a_sweep_refuses_a_demonstration_file_made_from_another_definition(tmp_path, d2_files):
+    """Issue 37: a changed demo set (same name, another path) used to reuse the stale demos/<set>-<task>.h5."""
+    four = tmp_path / "four"
+    four.mkdir()
+    for f in d2_files:
+        (four / f.name).symlink_to(f)
+    three = tmp_path / "three"
+    three.mkdir()
+    for f in d2_files[:3]:
+        (three / f.name).symlink_to(f)
+    out = tmp_path / "s"
+    spec = _spec(tmp_path, f'[demo_sets.D]\npath = "{four}"\n', ["D"])
+    code, text = _cli("sweep", spec, "--out", out, "--preset", "fast")
+    assert code == 0, text
+    stamp = (out / "demos" / "D-HalfCheetah-v5.h5").read_bytes()
+    spec = _spec(tmp_path, f'[demo_sets.D]\npath = "{three}"\n', ["D"])
+    code, text = _cli("sweep", spec, "--out", out, "--preset", "fast", "--seeds", "0")
+    assert code == 2 and "changed since this sweep made" in " ".join(text.split()), text
+    assert (out / "demos" / "D-HalfCheetah-v5.h5").read_bytes() == stamp
+
+
+@pytest.mark.parametrize(
+    "names, message",
+    [
+        (["one-set", "one:set"], "would share the folder"),
+        (["."], "cannot name a folder"),
+        ([".."], "cannot name"),
+        ([""], "cannot name"),
+    ],
+)
+def test_demonstration_set_names_that_would_share_or_escape_a_folder_are_refused(tmp_path, d2_demos, names, message):
+    sets = "".join(f'[demo_sets."{n}"]\npath = "{d2_demos}"\n' for n in names)
+    code, text = _cli("sweep", _spec(tmp_path, sets, names), "--out", tmp_path / "s", "--preset", "fast")
+    assert code == 2 and message in " ".join(text.split()), text
+    assert not (tmp_path / "s").exists()

@@ -39,6 +39,11 @@ CHECKPOINTS = ("latest", "best")
 def load_demonstrations(path: str | Path) -> Demonstrations:
     """A demonstration set from a uidil file (``uid demos import`` / ``collect`` / ``mix`` make them),
     or one shipped with the package by name: ``halfcheetah-v5-d2``, ``halfcheetah-v5-d1``."""
+    if not isinstance(path, (str, Path)):
+        raise UidError(
+            f"load_demonstrations takes a file path or a shipped set's name (e.g. 'halfcheetah-v5-d2'), "
+            f"got {type(path).__name__}"
+        )
     return _load_file(path)  # formats.load resolves a shipped set's name (uidil.data.shipped)
 
 
@@ -58,9 +63,15 @@ def train(
     summary (``summary.json``) with ``run_dir``, the run folder.
     """
     from uidil.algorithms.run import train_run
+    from uidil.data.shipped import resolve as shipped_or_path
 
     if not isinstance(config, TrainConfig):
         raise UidError(f"config must be a uidil.TrainConfig, got {type(config).__name__}")
+    config = _with_preset(config)
+    for name, example in (("task", "HalfCheetah-v5"), ("method", "uid-gail")):
+        value = getattr(config, name)
+        if not isinstance(value, str) or not value:
+            raise UidError(f"config.{name} must be a name such as {example!r}, got {value!r}")
     if demos is not None and not isinstance(demos, (Demonstrations, str, Path)):
         raise UidError(f"demos must be a uidil.Demonstrations, a file path or None, got {type(demos).__name__}")
     _check_explicit_reads(config)
@@ -83,9 +94,9 @@ def train(
         made = _save_file(demos, out / "demos.h5", overwrite=True)
         cfg = dataclasses.replace(config, out=str(out), demos=str(made))
     elif demos is not None:
-        cfg = dataclasses.replace(config, out=str(out), demos=str(Path(demos).expanduser().resolve()))
+        cfg = dataclasses.replace(config, out=str(out), demos=str(shipped_or_path(demos).expanduser().resolve()))
     else:
-        demos_path = str(Path(config.demos).expanduser().resolve()) if config.demos else ""
+        demos_path = str(shipped_or_path(config.demos).expanduser().resolve()) if config.demos else ""
         cfg = dataclasses.replace(config, out=str(out), demos=demos_path)
     try:
         summary = train_run(cfg, overwrite=overwrite, resume=resume, progress=progress)
@@ -98,6 +109,21 @@ def train(
                 (out / ".uidil-run").unlink(missing_ok=True)
         raise
     return {**summary, "run_dir": str(out)}
+
+
+def _with_preset(config: TrainConfig) -> TrainConfig:
+    """``config`` with its ``preset`` applied to every field still at its default (what
+    :meth:`TrainConfig.from_preset` and ``uid train --preset`` do), so that ``TrainConfig(preset="fast", ...)`` runs
+    the fast preset it records; an unknown preset is refused."""
+    from uidil.config import PRESETS, apply_preset
+
+    if not isinstance(config.preset, str) or config.preset not in PRESETS:
+        from uidil.errors import unknown_name
+
+        raise unknown_name("preset", str(config.preset), PRESETS)
+    default = TrainConfig()
+    explicit = {f.name for f in dataclasses.fields(config) if getattr(config, f.name) != getattr(default, f.name)}
+    return apply_preset(config, config.preset, explicit - {"preset"})
 
 
 def _check_explicit_reads(config: TrainConfig) -> None:
@@ -177,7 +203,15 @@ class Policy:
         """The networks' input rows for observations ``obs`` [B, obs_dim]: themselves, or with the history."""
         if self._stack is None:
             return obs
-        flags = None if starts is None else np.broadcast_to(np.asarray(starts, bool), (obs.shape[0],))
+        flags = None
+        if starts is not None:
+            given = np.asarray(starts)
+            if given.ndim > 1 or (given.ndim == 1 and given.shape[0] not in (1, obs.shape[0])):
+                raise UidError(
+                    f"episode_start must be one bool or {obs.shape[0]} (one per observation of the batch), "
+                    f"got shape {given.shape}"
+                )
+            flags = np.broadcast_to(given.astype(bool), (obs.shape[0],))
         return self._stack.push(obs, flags)
 
     def __repr__(self) -> str:
@@ -186,8 +220,31 @@ class Policy:
         return f"Policy(task={self.task!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}{members}{past})"
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
-        """The mean action of a batch (the members' mean for an ensemble), not clipped."""
-        return self._mean(self._rows(obs))
+        """The mean action of a batch [B, obs_dim] (the members' mean for an ensemble), not clipped."""
+        return self._mean(self._rows(self._batch(obs, "mean_action")[1]))
+
+    def _batch(self, observation: Any, what: str) -> tuple[bool, np.ndarray]:
+        """(single, batch [B, obs_dim] float32) of an observation or a batch, refused (:class:`UidError`) unless
+        it is real finite numbers of the policy's observation size."""
+        if np.iscomplexobj(observation):
+            raise UidError(f"{what} got complex numbers: observations are real ({self.task}, size {self.obs_dim})")
+        try:
+            obs = np.asarray(observation, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise UidError(
+                f"{what} expects numbers: an observation of size {self.obs_dim} or a batch "
+                f"[B, {self.obs_dim}], got {type(observation).__name__} {observation!r:.60}"
+            ) from None
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
+            raise UidError(
+                f"{what} expects an observation of size {self.obs_dim} or a batch [B, {self.obs_dim}] "
+                f"({self.task}), got shape {obs.shape}"
+            )
+        if not np.isfinite(batch).all():
+            raise UidError(f"{what} got an observation with NaN or infinite values")
+        return single, batch
 
     def _mean(self, rows: np.ndarray) -> np.ndarray:
         return np.mean([a.mean_action(rows) for a in self._actors], axis=0)
@@ -195,22 +252,7 @@ class Policy:
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, None]:
-        try:
-            obs = np.asarray(observation, dtype=np.float32)
-        except (TypeError, ValueError):
-            raise UidError(
-                f"predict expects numbers: an observation of size {self.obs_dim} or a batch "
-                f"[B, {self.obs_dim}], got {type(observation).__name__} {observation!r:.60}"
-            ) from None
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
-            raise UidError(
-                f"predict expects an observation of size {self.obs_dim} or a batch [B, {self.obs_dim}] "
-                f"({self.task}), got shape {obs.shape}"
-            )
-        if not np.isfinite(batch).all():
-            raise UidError("predict got an observation with NaN or infinite values")
+        single, batch = self._batch(observation, "predict")
         rows = self._rows(batch, episode_start)
         if deterministic:
             act = self._mean(rows)
@@ -257,6 +299,8 @@ class Policy:
 def load_policy(path: str | Path, checkpoint: str = "latest", seed: int | None = None) -> Policy:
     """A trained policy from a run folder (``checkpoint``: ``latest``, the end of training, or
     ``best``, the best evaluation), or from a file written by :meth:`Policy.save`."""
+    if not isinstance(path, (str, Path)):
+        raise UidError(f"load_policy takes a run folder or a policy file's path, got {type(path).__name__}")
     path = Path(path)
     if path.is_dir():
         return _from_run(path, checkpoint, seed)
@@ -301,6 +345,9 @@ def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
             + (" (best.pt is written at each evaluation that beats the earlier ones)" if checkpoint == "best" else "")
         )
     state = _torch_load(file)
+    if not isinstance(state, dict):
+        raise UidError(f"{file} is not a uidil checkpoint (it holds a {type(state).__name__}, not a dict)")
+    _check_task(run_dir, cfg.task, state, run.read_summary() if run.summary_path.exists() else None)
     spec = task_spec(cfg.task, cfg.env_kwargs)
     sds = state["ensemble"] if "ensemble" in state else [state["policy"]]
     history = int(cfg.bc_history)
@@ -328,6 +375,25 @@ def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
         seed=seed,
         history=history,
     )
+
+
+def _check_task(run_dir: Path, task: str, state: dict[str, Any], summary: Any) -> None:
+    """Refuse a run folder whose config.json names another task than the one its checkpoint or summary was made
+    on (an edited config.json would run a policy on a task it never saw, whenever the sizes happen to fit)."""
+    recorded = [
+        (where, t)
+        for where, t in (
+            ("its checkpoint", state.get("task") or (state.get("config") or {}).get("task")),
+            ("summary.json", summary.get("task") if isinstance(summary, dict) else None),
+        )
+        if t
+    ]
+    for where, t in recorded:
+        if t != task:
+            raise UidError(
+                f"{run_dir}/config.json names task {task!r}, but {where} was made on {t!r}: the folder was edited "
+                f"or mixed up; restore its config.json (task {t!r})"
+            )
 
 
 def _torch_load(path: Path) -> Any:

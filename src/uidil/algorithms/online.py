@@ -192,6 +192,7 @@ class OnlineTrainer:
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:
         s = {
+            "task": self.cfg.task,  # checked against config.json when the run is loaded (uidil.load_policy)
             "policy": self.policy.state_dict(),
             "value": self.value.state_dict(),
             "learner": self.learner.state_dict(),

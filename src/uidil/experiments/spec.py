@@ -234,6 +234,20 @@ def _parse_demo_sets(raw: dict[str, Any]) -> dict[str, DemoSet]:
             options=opts,
             realign=realign,
         )
+    folders: dict[str, str] = {}
+    for name in sets:
+        folder = safe(name)
+        if folder in ("", ".", "..") or folder.startswith("."):
+            raise UidError(
+                f"demonstration set name {name!r} cannot name a folder (its runs go in TASK/{folder}/...): use "
+                f"letters, digits and - _ . = (not starting with a dot)"
+            )
+        if folder in folders:
+            raise UidError(
+                f"demonstration sets {folders[folder]!r} and {name!r} would share the folder {folder!r} (names map "
+                f"characters other than letters, digits and - _ . = to '-'): rename one of them"
+            )
+        folders[folder] = name
     for s in sets.values():
         if s.source is not None and s.source not in sets:
             raise unknown_name(f"demonstration set in [demo_sets.{s.name}] from", s.source, sets)

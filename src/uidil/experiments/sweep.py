@@ -45,6 +45,7 @@ from uidil.runs import (
     SWEEP_MARKER,
     RunDir,
     atomic_write_text,
+    file_sha256,
     refuse_foreign,
     write_marker,
 )
@@ -82,6 +83,8 @@ def prepare_demos(
             return made[(name, task)]
         out = demos_file(root, name, task)
         ds = spec.demo_sets[name]
+        recipe = demos_recipe(spec, name, task)
+        check_recipe(out, recipe)
         if not out.exists():
             if ds.source is not None:
                 base = load(make(ds.source, task))
@@ -103,6 +106,8 @@ def prepare_demos(
                             + (f" (re-paired with a[t{row['best']:+d}])" if is_shifted(row) else "")
                         )
             save(demos, out, overwrite=True)
+        if not out.with_suffix(".json").exists():
+            atomic_write_text(out.with_suffix(".json"), json.dumps(recipe, indent=1, sort_keys=True) + "\n")
         made[(name, task)] = out
         return out
 
@@ -110,6 +115,39 @@ def prepare_demos(
         if run.config.method != "rl":
             make(run.demo_set, run.config.task)
     return made
+
+
+def demos_recipe(spec: Spec, name: str, task: str) -> dict[str, Any]:
+    """What a sweep's demonstration file of set ``name`` for ``task`` is made from: the set's definition and, for a
+    set read from files, each file's name, size and SHA-256 (a mixture: its source set's recipe). Kept beside the
+    file (``demos/<set>-<task>.json``), so that a later sweep whose spec changed the set is refused."""
+    ds = spec.demo_sets[name]
+    out: dict[str, Any] = {"task": task, **{k: v for k, v in dataclasses.asdict(ds).items() if k != "name"}}
+    if ds.source is not None:
+        out["from_recipe"] = demos_recipe(spec, ds.source, task)
+    else:
+        out["files"] = [[f.name, f.stat().st_size, file_sha256(f)] for f in source_files(spec, name, task)]
+    return json.loads(json.dumps(out))  # as the JSON file holds it (tuples as lists)
+
+
+def check_recipe(file: Path, recipe: dict[str, Any]) -> None:
+    """Refuse a sweep folder's demonstration file that was made from another definition or other source files
+    than the spec now gives (runs that used it trained on the old set). A file of a sweep made before recipes were
+    kept is taken as it is."""
+    kept = file.with_suffix(".json")
+    if not file.exists() or not kept.exists():
+        return
+    try:
+        old = json.loads(kept.read_text())
+    except (OSError, ValueError):
+        raise UidError(f"{kept} is corrupt: delete it (and check {file.name} is what the spec names)") from None
+    if old != recipe:
+        diff = sorted(k for k in set(old) | set(recipe) if old.get(k) != recipe.get(k))
+        raise UidError(
+            f"the spec's demonstration set for {file.stem} changed since this sweep made {file} ({', '.join(diff)} "
+            f"differ): runs in this folder trained on the old set. Use another --out for the changed spec, or move "
+            f"{file.parent} and the runs that used it away"
+        )
 
 
 def source_files(spec: Spec, name: str, task: str) -> list[Path]:
