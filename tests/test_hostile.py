@@ -396,3 +396,74 @@ def test_demonstration_set_names_that_would_share_or_escape_a_folder_are_refused
     code, text = _cli("sweep", _spec(tmp_path, sets, names), "--out", tmp_path / "s", "--preset", "fast")
     assert code == 2 and message in " ".join(text.split()), text
     assert not (tmp_path / "s").exists()
+
+
+def test_import_into_a_folder_is_refused_before_reading_anything(tmp_path, d2_files):
+    d = tmp_path / "folder"
+    d.mkdir()
+    code, text = _cli("demos", "import", d2_files[0], "--task", "HalfCheetah-v5", "--out", d, "--overwrite")
+    assert code == 2 and "is a folder" in text and list(d.iterdir()) == []
+
+
+def test_t_rex_on_one_demonstrator_says_what_to_do_on_the_command_line(d2_demos, tmp_path):
+    from uidil.data import load, save
+
+    demos = load(d2_demos)
+    one = demos.select(demos.source == 0)
+    save(one, tmp_path / "one.h5")
+    code, text = _cli(
+        "train", "--method", "t-rex", "--demos", tmp_path / "one.h5", "--preset", "fast", "--out", tmp_path / "r"
+    )
+    text = " ".join(text.split())
+    assert code == 2 and "uid demos import FILE1 FILE2" in text and "by='episode'" not in text, text
+
+
+def test_a_sweep_never_retrains_a_run_another_driver_finished(tmp_path, d2_demos):
+    """Two drivers on one --out: a run the other finished after this driver made its queue is not trained again."""
+    from uidil.experiments.spec import load_spec
+    from uidil.experiments.sweep import run_sweep
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(
+        f'tasks = ["HalfCheetah-v5"]\nmethods = ["bc"]\nseeds = [0, 1]\n[demo_sets.D]\npath = "{d2_demos}"\n'
+    )
+    plan = load_spec(spec, preset="fast")
+    out = tmp_path / "s"
+    submitted: list[str] = []
+
+    class OtherDriverFinishes:
+        workers = 1
+
+        def submit(self, root: Path, name: str) -> str:
+            submitted.append(name)
+            for r in plan.runs:  # meanwhile the other driver finishes every other run
+                if r.name != name:
+                    (root / r.name).mkdir(parents=True, exist_ok=True)
+                    (root / r.name / "summary.json").write_text(json.dumps({"steps": 10**9, "final_return": 0.0}))
+            (root / name).mkdir(parents=True, exist_ok=True)
+            (root / name / "summary.json").write_text(json.dumps({"steps": 10**9, "final_return": 1.0}))
+            return name
+
+        def poll(self, handle: str) -> tuple[bool, str | None]:
+            return True, None
+
+        def close(self) -> None:
+            pass
+
+    states = run_sweep(plan, out, OtherDriverFinishes(), poll_seconds=0.0)
+    assert len(submitted) == 1 and all(s.state == "done" for s in states)
+
+
+def test_fetch_refuses_a_mirror_file_of_the_wrong_size_without_reading_it(tmp_path):
+    from uidil.data.fetch import UID_OFFICIAL
+
+    first = next(iter(UID_OFFICIAL))
+    huge = tmp_path / "mirror" / first
+    huge.parent.mkdir(parents=True)
+    with open(huge, "wb") as f:
+        f.truncate(1 << 34)  # 16 GiB, sparse: reading it whole would take minutes and fill the disk
+    code, text = _cli(
+        "demos", "fetch", "uid-official", "--out", tmp_path / "got", "--base-url", (tmp_path / "mirror").as_uri() + "/"
+    )
+    assert code == 2 and "not the published file" in text and "announced" in text, text
+    assert not list((tmp_path / "got").rglob("*.part")) and not (tmp_path / "got" / first).exists()

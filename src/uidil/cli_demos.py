@@ -219,6 +219,8 @@ def import_(
     for (option, formats), value in zip(FORMAT_OPTIONS.items(), extra.values()):
         if value and format not in formats:
             raise UidError(f"{option} is for --format {' or '.join(formats)}, not {format}")
+    if out.is_dir():
+        raise UidError(f"--out {out} is a folder; give the demonstration file to write (e.g. {out / 'demos.h5'})")
     if out.exists() and not overwrite:
         raise UidError(f"{out} already exists; pass --overwrite to replace it")
     kwargs = {k: v for k, v in extra.items() if v}

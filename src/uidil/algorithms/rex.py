@@ -377,7 +377,8 @@ def trex_trajectories(
         if len(means) < 2:
             raise UidError(
                 f"T-REX ranking by demonstrator needs at least two demonstrators, these demonstrations "
-                f"have one ({demos_labelled.source_names[int(sources[0])]!r}); use by='episode'"
+                f"have one ({demos_labelled.source_names[int(sources[0])]!r}): give T-REX a set of several "
+                f"demonstrators (uid demos import FILE1 FILE2 ..., one source per file, or uid demos collect)"
             )
     else:
         ranks = [float(r) for r in returns]

@@ -135,7 +135,20 @@ def fetch(
         try:
             try:
                 with urllib.request.urlopen(base + rel, timeout=timeout) as r, open(tmp, "wb") as f:
+                    declared = r.headers.get("Content-Length") if hasattr(r, "headers") else None
+                    if declared is not None and declared.isdigit() and int(declared) != size:
+                        raise UidError(
+                            f"{base + rel} is not the published file ({declared} bytes announced, expected "
+                            f"{size}); nothing was downloaded"
+                        )
+                    got_bytes = 0
                     while block := r.read(1 << 20):
+                        got_bytes += len(block)
+                        if got_bytes > size:  # a mirror's file larger than the published one: stop reading it
+                            raise UidError(
+                                f"{base + rel} is not the published file (more than its {size} bytes); nothing "
+                                f"was kept"
+                            )
                         f.write(block)
             except (urllib.error.URLError, OSError, ValueError) as exc:
                 reason = getattr(exc, "reason", None) or exc

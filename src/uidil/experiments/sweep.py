@@ -376,7 +376,10 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
         target = budget(cfg)
         for src in sources:
             d = Path(src) / name
-            summary, stored = _read_json(d / "summary.json"), _read_json(d / "config.json")
+            summary, stored, corrupt = _finished_run(d)
+            if corrupt:
+                found[name] = False, f"not taken from {src}: {corrupt}"
+                continue
             if summary is None or stored is None:
                 continue
             if int(summary.get("steps") or 0) < target:
@@ -415,7 +418,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             if isinstance(summary.get("settings"), dict) and "demos" in summary["settings"]:
                 summary["settings"]["demos"] = here_demos
             (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-            before = _read_json(d / REUSED) or {}
+            before = _json_object(d / REUSED) or {}
             here = str(d.resolve())
             note = {
                 "from": here,
@@ -430,6 +433,40 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             found[name] = True, f"from {src}"
             break
     return found
+
+
+def _finished_run(d: Path) -> tuple[dict[str, Any] | None, dict[str, Any] | None, str]:
+    """A finished run folder's (summary, config, ""); (None, None, "") when ``d`` holds no finished run (no
+    summary.json or config.json); (None, None, what is wrong) when either is corrupt, so it is not taken."""
+    from uidil.reports.groups import summary_problem
+
+    run = RunDir(d)
+    if not run.summary_path.is_file() or not run.config_path.is_file():
+        return None, None, ""
+    try:
+        summary, stored = run.read_summary(), run.read_config()
+        run.read_metrics()  # refuses rows that are not metrics rows
+    except UidError as exc:
+        return None, None, str(exc)
+    assert summary is not None
+    steps = summary.get("steps")
+    problem = summary_problem(summary)
+    if problem is None and steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, float))):
+        problem = f"steps is {steps!r}, not a number"
+    if problem is None and isinstance(steps, float) and not np.isfinite(steps):
+        problem = f"steps is {steps!r}, not a finite number"
+    if problem:
+        return None, None, f"{run.summary_path} is corrupt: {problem}"
+    return summary, stored, ""
+
+
+def _json_object(path: Path) -> dict[str, Any] | None:
+    """A JSON file's object; None when the file is absent, unreadable, not JSON or not an object."""
+    try:
+        value = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
 
 
 def sweep_status(root: Path, retries: int = 2) -> list[RunState]:
@@ -610,8 +647,8 @@ def run_sweep(
         while queue or active:
             while queue and len(active) < backend.workers:
                 name = queue.pop(0)
-                if state_of(name).state == "running":
-                    continue  # another sweep process has it
+                if state_of(name).state in ("running", "done"):
+                    continue  # another sweep process has it, or finished it since the queue was made
                 active[name] = backend.submit(root, name)
                 emit("start", state_of(name))
             time.sleep(poll_seconds)
