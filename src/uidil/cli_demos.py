@@ -497,20 +497,33 @@ def score_(
     ] = "all",
     steps: Annotated[int, typer.Option("--steps", help="Gradient steps of each BC clone.")] = 3000,
     seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+    table: Annotated[
+        Path | None,
+        typer.Option(
+            "--table",
+            help="Per-episode table to write (CSV; the same as JSON beside it): episode, start, length, score, "
+            "rank, and for analysis the hidden source and return. Default: OUT with .episodes.csv.",
+        ),
+    ] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
 ) -> None:
     """Score each episode and transition without labels (higher: more like the good part of the set).
 
     The scorer reads only observations, actions and episode ends. For analysis only, the table then
     shows each hidden source's mean score and Spearman's correlation of episode scores with the
-    hidden episode returns; the scores are written as an analysis column that no learner reads."""
-    from uidil.algorithms.scoring import score, spearman
+    hidden episode returns, beside the same for the "shorter is better" baseline (minus each episode's
+    length), which a score has to beat; the scores are written as an analysis column that no learner reads,
+    and a per-episode table (--table) for curation (`uid demos filter`)."""
+    from uidil.algorithms.scoring import episode_table, length_baseline, score, spearman
     from uidil.data import build_training_set
     from uidil.data.formats import save_scores
 
     _check_out(out, overwrite)
     if out.resolve() == path.resolve():
         raise UidError(f"--out {out} is the input file; write the scored set to a new file")
+    table_csv = table or out.with_suffix(".episodes.csv")
+    for f in (table_csv, table_csv.with_suffix(".json")):
+        _check_out(f, overwrite)
     import torch
 
     torch.set_num_threads(1)  # small networks: one thread is the fastest, and leaves the other cores be
@@ -578,7 +591,106 @@ def score_(
         f"Spearman correlation of the {scores.episode.size} episode scores with the hidden episode returns: "
         f"{'n/a' if np.isnan(rho) else f'{rho:.3f}'}{share}"
     )
+    lengths = np.asarray([b - a for a, b in demos.episode_bounds()])
+    if lengths.size >= 3 and np.ptp(lengths) > 0:
+        base = spearman(length_baseline(demos), demos)
+        if np.isnan(base) or np.isnan(rho):
+            verdict = ""
+        else:  # either direction of length: on locomotion a falling demonstrator's episodes are the short ones
+            verdict = (
+                " (the score beats length alone)" if rho > abs(base) else " (the score does NOT beat length alone)"
+            )
+        typer.echo(
+            f'the "shorter is better" baseline (minus each episode\'s length): '
+            f"{'n/a' if np.isnan(base) else f'{base:.3f}'}; longer is better: "
+            f"{'n/a' if np.isnan(base) else f'{-base:.3f}'}{verdict}"
+        )
+    else:
+        typer.echo('the "shorter is better" baseline: n/a (every episode has the same length)')
+    rows = episode_table(demos, scores)
+    _write_table(rows, table_csv)
     typer.echo(f"wrote {out} (scores/{by}: transition [{demos.n}], episode [{scores.episode.size}])")
+    typer.echo(f"wrote {table_csv} and {table_csv.with_suffix('.json')} (one row per episode)")
+
+
+def _write_table(rows: list[dict[str, Any]], path: Path) -> None:
+    """The per-episode table as CSV at ``path`` and JSON beside it, each written atomically."""
+    import csv
+    import io
+    import json
+
+    from uidil.runs import atomic_write_text
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, list(rows[0]) if rows else ["episode"])
+    w.writeheader()
+    w.writerows([{k: ("" if v is None else v) for k, v in r.items()} for r in rows])
+    atomic_write_text(path, buf.getvalue())
+    atomic_write_text(path.with_suffix(".json"), json.dumps(rows, indent=1) + "\n")
+
+
+@app.command("filter")
+@friendly
+def filter_(
+    path: Annotated[Path, typer.Argument(help="A scored uidil demonstration file (uid demos score --out).")],
+    out: Annotated[Path, typer.Option("--out", help="The curated set to write: .h5 (uidil) or .npz.")],
+    keep_share: Annotated[
+        float | None,
+        typer.Option(
+            "--keep-share", help="Keep the best-scoring whole episodes holding this share of the transitions."
+        ),
+    ] = None,
+    min_score: Annotated[
+        float | None, typer.Option("--min-score", help="Keep the episodes whose score is at least this.")
+    ] = None,
+    by: Annotated[
+        str | None, typer.Option("--by", help="Which scores of the file (its scorer's name; default: its only one).")
+    ] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
+) -> None:
+    """Write the curated set: the best-scoring whole episodes of a scored file (by --keep-share or --min-score),
+    their sources and rewards kept as they are."""
+    from uidil.algorithms.scoring import Scores, top_episodes
+    from uidil.data.formats import load_scores
+
+    if (keep_share is None) == (min_score is None):
+        raise UidError("give exactly one of --keep-share (e.g. 0.25) and --min-score")
+    if out.suffix not in (".h5", ".npz"):
+        raise UidError(f"--out {out}: write a .h5 (uidil) or .npz file")
+    _check_out(out, overwrite)
+    if out.resolve() == path.resolve():
+        raise UidError(f"--out {out} is the input file; write the curated set to a new file")
+    demos = load(path)
+    groups = load_scores(path)
+    if not groups:
+        raise UidError(f"{path} has no scores: score it first (uid demos score {path} --out SCORED.h5)")
+    name = by or (next(iter(groups)) if len(groups) == 1 else None)
+    if name is None or name not in groups:
+        raise unknown_name("scorer of the file (--by)", str(by), list(groups))
+    g = groups[name]
+    scores = Scores(np.asarray(g["transition"]), np.asarray(g["episode"]), name)
+    if keep_share is not None:
+        rows = top_episodes(demos, scores, keep_share)
+    else:
+        keep = np.flatnonzero(scores.episode >= min_score)
+        if keep.size == 0:
+            raise UidError(
+                f"no episode scores at least {min_score} (scores from {scores.episode.min():.3f} to "
+                f"{scores.episode.max():.3f})"
+            )
+        bounds = demos.episode_bounds()
+        rows = np.concatenate([np.arange(*bounds[e]) for e in keep])
+    curated = demos.select(rows)
+    if out.suffix == ".npz":
+        from uidil.data.npz_io import export_npz
+
+        export_npz(curated, out, overwrite=overwrite)
+    else:
+        save(curated, out, overwrite=overwrite)
+    typer.echo(
+        f"wrote {out}: {curated.n} of {demos.n} transitions ({100 * curated.n / demos.n:.0f}%), "
+        f"{len(curated.episode_bounds())} of {len(demos.episode_bounds())} episodes, by {name} scores"
+    )
 
 
 # ----------------------------------------------------------------------------- collect and mix

@@ -307,6 +307,42 @@ def episode_weights(demos: Demonstrations, scores: Scores, temperature: float) -
     return w / w.mean()
 
 
+def episode_table(demos: Demonstrations, scores: Scores) -> list[dict[str, Any]]:
+    """One row per episode, in file order: its index, first row, length, score, rank by score (1: the best),
+    and, for analysis only, its hidden source and return where the file has them."""
+    bounds = demos.episode_bounds()
+    if len(bounds) != scores.episode.size:
+        raise UidError(f"{scores.episode.size} episode scores for a set of {len(bounds)} episodes")
+    order = np.argsort(-scores.episode, kind="stable")
+    rank = np.empty(len(bounds), int)
+    rank[order] = np.arange(1, len(bounds) + 1)
+    sources = demos.episode_sources()
+    returns = demos.episode_returns() if demos.rewards is not None else None
+    rows = []
+    for e, (a, b) in enumerate(bounds):
+        rows.append(
+            {
+                "episode": e,
+                "start": int(a),
+                "length": int(b - a),
+                "score": float(scores.episode[e]),
+                "rank": int(rank[e]),
+                "source (hidden)": demos.source_names[int(sources[e])],
+                "return (hidden)": None if returns is None else float(returns[e]),
+            }
+        )
+    return rows
+
+
+def length_baseline(demos: Demonstrations) -> Scores:
+    """The "shorter is better" baseline a curation score has to beat: each episode scored by minus its length
+    (in human teleoperation data worse operators' demonstrations are longer: robomimic's multi-human sets)."""
+    bounds = demos.episode_bounds()
+    episode = -np.asarray([b - a for a, b in bounds], np.float64)
+    transition = np.concatenate([np.full(b - a, episode[e]) for e, (a, b) in enumerate(bounds)])
+    return Scores(transition, episode, "shorter-is-better")
+
+
 def spearman(scores: Scores, demos: Demonstrations) -> float:
     """Spearman's rank correlation of episode scores with the hidden episode returns (an analysis:
     reads the rewards); NaN without rewards or with fewer than 3 episodes."""
