@@ -12,12 +12,15 @@ tells exactly which fields a run's method reads, so that setting one it ignores 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+import types
+import typing
 from dataclasses import dataclass, field
 from typing import Any
 
 from uidil.errors import UidError, unknown_name
-from uidil.version import RECORD_SCHEMA, record_stamp
+from uidil.version import RECORD_KEYS, RECORD_SCHEMA, __version__, record_stamp
 
 #: Who reads a field: every run; methods that take demonstrations; the online generator learner
 #: (adversarial, reward-learning and RL methods); the adversarial discriminator; or the methods
@@ -358,6 +361,8 @@ class TrainConfig:
         method-dependent default as a value (:func:`uidil.algorithms.methods.resolve_defaults`); a
         ``None`` there comes from a run made before the defaults changed (gradient penalty 0 for
         GAIL-type, critic unbounded for WAIL) and reads as the value that run used."""
+        if not isinstance(d, dict):
+            raise UidError(f"not a uidil run configuration: {stored_config_problem(d)}")
         d = dict(d)
         schema = d.pop("schema", None)
         d.pop("uidil_version", None)
@@ -366,6 +371,9 @@ class TrainConfig:
                 f"this configuration was written with record schema {schema}, newer than this uidil's "
                 f"({RECORD_SCHEMA}): upgrade uidil to read it"
             )
+        problem = stored_config_problem(d)
+        if problem:
+            raise UidError(f"not a uidil run configuration: {problem}")
         method = d.get("method", "uid-gail")
         for name, legacy in LEGACY_DEFAULTS.items():
             if name in d and d[name] is None and method in legacy:
@@ -395,6 +403,79 @@ class TrainConfig:
 
 
 FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(TrainConfig)}
+
+
+def _fits(value: Any, hint: Any) -> bool:
+    """Whether a stored value has a field's declared type, in JSON's forms (a list for a tuple, an integer
+    for a float; ``true`` is not a number)."""
+    if typing.get_origin(hint) in (types.UnionType, typing.Union):
+        return any(_fits(value, h) for h in typing.get_args(hint))
+    if hint is type(None) or value is None:
+        return hint is type(None) and value is None
+    if hint is Any:
+        return True
+    if isinstance(value, bool):
+        return hint is bool
+    if hint is float:
+        return isinstance(value, (int, float))
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is tuple:
+        return isinstance(value, (list, tuple)) and all(_fits(v, args[0]) for v in value)
+    if origin is dict:
+        return isinstance(value, dict) and all(isinstance(k, str) for k in value)
+    return isinstance(value, origin or hint)
+
+
+_KINDS = {
+    int: "an integer",
+    float: "a number",
+    str: "a string",
+    bool: "true or false",
+    type(None): "null",
+}
+
+
+def _kind(hint: Any) -> str:
+    """A field's type in words (``an integer``, ``a number or null``, ...)."""
+    if typing.get_origin(hint) in (types.UnionType, typing.Union):
+        return " or ".join(_kind(h) for h in typing.get_args(hint))
+    if typing.get_origin(hint) is tuple:
+        return f"a list of {_kind(typing.get_args(hint)[0])[3:]}s"
+    if typing.get_origin(hint) is dict:
+        return "an object (JSON {...})"
+    return _KINDS.get(hint, str(hint))
+
+
+def stored_config_problem(d: Any) -> str | None:
+    """What makes ``d`` (a parsed ``config.json`` or a sweep plan's entry) not a stored :class:`TrainConfig`: not
+    a JSON object, a key that is no setting, or a value of the wrong type; None when it is one. A configuration
+    of a newer record schema is not judged (:meth:`TrainConfig.from_dict` says to upgrade)."""
+    import difflib
+
+    if not isinstance(d, dict):
+        kind = {list: "a list", str: "a string", type(None): "null"}.get(type(d), type(d).__name__)
+        return f"it holds {kind}, not an object of settings"
+    schema = d.get("schema")
+    if isinstance(schema, int) and not isinstance(schema, bool) and schema > RECORD_SCHEMA:
+        return None
+    for key in d:
+        if key not in FIELDS and key not in RECORD_KEYS:
+            close = difflib.get_close_matches(str(key), list(FIELDS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            return f"{key!r} is no setting of uidil {__version__}{hint}"
+    hints = _hints()
+    for key, value in d.items():
+        if key in FIELDS and not _fits(value, hints[key]):
+            return f"{key} must be {_kind(hints[key])}, got {value!r}"
+    return None
+
+
+@functools.cache
+def _hints() -> dict[str, Any]:
+    """Each :class:`TrainConfig` field's declared type."""
+    return typing.get_type_hints(TrainConfig)
+
+
 #: --init-policy: a random policy, or a behavioural clone of the demonstrations
 INIT_POLICIES = ("none", "bc")
 #: --alpha-estimate: the class prior as given, or re-estimated by Best Bin Estimation (--alpha auto)

@@ -231,6 +231,46 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
         torch.save(obj, tmp)
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def json_kind(value: Any) -> str:
+    """A parsed JSON value's kind in words (``a list``, ``a string``, ...)."""
+    kinds = {dict: "an object", list: "a list", str: "a string", bool: "true or false", type(None): "null"}
+    return kinds.get(type(value), "a number")
+
+
+def read_json_file(path: Path) -> tuple[Any, str | None]:
+    """(parsed JSON, None), or (None, what is wrong: not readable, not UTF-8 text, not JSON)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        return None, f"it cannot be read ({exc.strerror or exc})"
+    try:
+        return json.loads(data.decode("utf-8")), None
+    except UnicodeDecodeError as exc:
+        return None, f"it is not UTF-8 text ({exc.reason} at byte {exc.start})"
+    except json.JSONDecodeError as exc:
+        return None, f"it is not JSON ({exc})"
+
+
+#: the longest file name most file systems allow, in bytes (NAME_MAX)
+NAME_MAX = 255
+
+
+def _too_long(path: Path) -> str | None:
+    """Why ``path`` cannot be a folder because of its length (a name over :data:`NAME_MAX` bytes), or None."""
+    for part in path.parts:
+        if len(os.fsencode(part)) > NAME_MAX:
+            short = part if len(part) <= 40 else part[:20] + "..." + part[-10:]
+            return (
+                f"the name {short!r} is {len(os.fsencode(part))} bytes long, more than the {NAME_MAX} a file "
+                f"name may have"
+            )
+    return None
+
+
 class RunDir:
     """A run folder. ``create`` refuses a folder that already holds a run unless ``overwrite``."""
 
@@ -408,6 +448,9 @@ class RunDir:
     def check_new(self, overwrite: bool = False) -> None:
         """Fail before training if this folder holds a run (so nothing is lost by accident) or files that
         uidil did not write (then neither a new run nor --overwrite may touch it)."""
+        too_long = _too_long(self.path)  # the file system refuses even to look it up
+        if too_long:
+            raise UidError(f"cannot make the run folder {self.path}: {too_long}; choose a shorter --out")
         if self.path.exists() and not self.path.is_dir():
             raise UidError(f"--out {self.path} exists and is not a folder")
         refuse_foreign(self.path, RUN_MARKER, legacy_run, "a run")
@@ -424,7 +467,7 @@ class RunDir:
             )
 
     def create(self, config_json: str, overwrite: bool = False) -> None:
-        self.check_new(overwrite)
+        self.check_new(overwrite)  # also refuses a name too long, before mkdir makes the folders above it
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -470,14 +513,33 @@ class RunDir:
         return ""
 
     def read_metrics(self) -> list[dict[str, Any]]:
+        """The metrics rows (a line cut by an interruption is dropped). Raises UidError for a file that is not
+        UTF-8 text or holds a row that is not an object with a numeric ``step``."""
+        try:
+            text = self.metrics_text()
+        except UnicodeDecodeError as exc:
+            raise UidError(
+                f"{self.metrics_path} is corrupt: not UTF-8 text ({exc.reason} at byte {exc.start}); "
+                f"restore it from a copy of the run, or remake the run"
+            ) from None
+        name = self.metrics_path if self.metrics_path.exists() else self.path / METRICS_KEPT
         rows = []
-        for line in self.metrics_text().splitlines():
+        for n, line in enumerate(text.splitlines(), 1):
             line = line.strip()
-            if line:
-                try:
-                    rows.append(json.loads(line))
-                except json.JSONDecodeError:  # a line cut by an interruption
-                    continue
+            if not line:
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:  # a line cut by an interruption
+                continue
+            step = row.get("step") if isinstance(row, dict) else None
+            if not isinstance(row, dict) or not (step is None or _is_number(step)):
+                what = f"its step is {step!r}, not a number" if isinstance(row, dict) else "it is not a JSON object"
+                raise UidError(
+                    f"{name} is corrupt: line {n} is not a metrics row ({what}); "
+                    f"restore it from a copy of the run, or remake the run"
+                )
+            rows.append(row)
         return rows
 
     def unpack_metrics(self) -> None:
@@ -494,12 +556,37 @@ class RunDir:
         atomic_write_text(self.metrics_path, "".join(json.dumps(r) + "\n" for r in rows))
 
     def read_config(self) -> dict[str, Any]:
-        if not self.config_path.exists():
+        """The run's ``config.json``, checked to be a stored configuration (:func:`uidil.config.stored_config_problem`):
+        UidError naming the file and what is wrong otherwise."""
+        from uidil.config import stored_config_problem
+
+        try:
+            found = self.config_path.exists()
+        except OSError as exc:  # a name too long, say
+            raise UidError(f"{self.path} is not a run folder: {exc.strerror or exc}") from None
+        if not found:
             raise UidError(f"{self.path} is not a run folder (no config.json)")
-        return json.loads(self.config_path.read_text())
+        value, problem = read_json_file(self.config_path)
+        problem = problem or stored_config_problem(value)
+        if problem:
+            raise UidError(
+                f"{self.config_path} is not a uidil run configuration: {problem}; correct the file or restore it "
+                f"from a copy of the run, or remake the run"
+            )
+        return value
 
     def read_summary(self) -> dict[str, Any] | None:
-        return json.loads(self.summary_path.read_text()) if self.summary_path.exists() else None
+        """The run's ``summary.json`` (None before the run finished); UidError when it is not a JSON object."""
+        if not self.summary_path.exists():
+            return None
+        value, problem = read_json_file(self.summary_path)
+        if problem is None and not isinstance(value, dict):
+            problem = f"it holds {json_kind(value)}, not an object"
+        if problem:
+            raise UidError(
+                f"{self.summary_path} is corrupt: {problem}; restore it from a copy of the run, or remake the run"
+            )
+        return value
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         atomic_write_text(self.summary_path, json.dumps(summary, indent=2) + "\n")

@@ -146,8 +146,7 @@ def fetch(
                         got_bytes += len(block)
                         if got_bytes > size:  # a mirror's file larger than the published one: stop reading it
                             raise UidError(
-                                f"{base + rel} is not the published file (more than its {size} bytes); nothing "
-                                f"was kept"
+                                f"{base + rel} is not the published file (more than its {size} bytes); nothing was kept"
                             )
                         f.write(block)
             except (urllib.error.URLError, OSError, ValueError) as exc:

@@ -161,6 +161,11 @@ def _as_fraction(ratio: float) -> Fraction:
     if not np.isfinite(value) or value <= 0:
         raise UidError(f"ratio must be a positive number (1:3 is ratio 3), got {ratio}")
     frac = Fraction(value).limit_denominator(1000)
+    if frac == 0:  # below 1/2000 the nearest such fraction is 0: no non-optimal transition at all
+        raise UidError(
+            f"ratio {ratio} is below the smallest ratio, 1/1000 (one non-optimal transition per 1,000 optimal "
+            f"ones): give a ratio of at least 0.001"
+        )
     if abs(float(frac) - value) > 1e-9 * max(1.0, value):
         raise UidError(f"ratio {ratio} is not a fraction with a denominator up to 1000, so no counts match it exactly")
     return frac

@@ -107,6 +107,8 @@ class Run:
     config: dict[str, Any]
     summary: dict[str, Any] | None = None
     error: str = ""
+    #: whether :attr:`error` is a corrupt file (a warning names it) rather than a run that ended without a result
+    corrupt: bool = False
     #: where :attr:`settings` came from: "summary", "config-read" (the fields the method reads) or "config"
     settings_source: str = ""
 
@@ -401,24 +403,71 @@ def find_run_dirs(roots: list[Path] | list[str] | Path | str) -> list[Path]:
     return sorted(found)
 
 
-def load_run(path: Path) -> Run:
-    """Read a run folder's config.json and summary.json (an unreadable one makes a failed run)."""
-    path = Path(path)
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def summary_problem(summary: Any) -> str | None:
+    """What in a parsed ``summary.json`` the report cannot read (not an object, a final return or a
+    demonstration source's numbers that are not numbers), or None."""
+    from uidil.runs import json_kind
+
+    if not isinstance(summary, dict):
+        return f"it holds {json_kind(summary)}, not an object"
+    if summary.get("final_return") is not None and not _is_number(summary["final_return"]):
+        return f"final_return is {summary['final_return']!r}, not a number"
+    sources = summary.get("demo_sources")
+    if sources is None:
+        return None
+    if not isinstance(sources, list) or not all(isinstance(d, dict) for d in sources):
+        return "demo_sources is not a list of objects"
+    for d in sources:
+        for k in ("transitions", "mean_return", "file_mean_return"):
+            if d.get(k) is not None and not _is_number(d[k]):
+                return f"demo_sources: {k} of {d.get('name')!r} is {d[k]!r}, not a number"
+    return None
+
+
+def _metrics_problem(run: Run) -> str | None:
+    """What in a run's metrics the report cannot read (:meth:`uidil.runs.RunDir.read_metrics`'s refusals, a
+    return or a discriminator verdict that is not a number), or None."""
     try:
-        config = json.loads((path / "config.json").read_text())
-        if not isinstance(config, dict):
-            raise ValueError("config.json is not an object")
-        if "method" not in config or "task" not in config:
-            raise ValueError("it has no method or task (not a 'uid train' run folder)")
-    except (OSError, ValueError) as exc:
-        return Run(path, {}, None, error=f"unreadable config.json: {exc}")
+        rows = run.metrics
+    except UidError as exc:
+        return str(exc)
+    for n, row in enumerate(rows, 1):
+        for k, v in row.items():
+            if (k == RETURN_KEY or k.startswith(P_DEMO)) and v is not None and not _is_number(v):
+                return f"metrics.jsonl row {n}'s {k} is {v!r}, not a number"
+    return None
+
+
+def load_run(path: Path) -> Run:
+    """Read a run folder's config.json, summary.json and metrics: one that is unreadable or corrupt makes a
+    failed run (:attr:`Run.corrupt`: a warning names the file and what is wrong), left out of the report."""
+    from uidil.runs import json_kind, read_json_file
+
+    path = Path(path)
+    config, problem = read_json_file(path / "config.json")
+    if problem is None and not isinstance(config, dict):
+        problem = f"it holds {json_kind(config)}, not an object"
+    if problem:
+        return Run(path, {}, None, error=f"{path / 'config.json'} is corrupt: {problem}", corrupt=True)
+    if "method" not in config or "task" not in config:
+        return Run(
+            path, {}, None, error="unreadable config.json: it has no method or task (not a 'uid train' run folder)"
+        )
     summary = None
     if (path / "summary.json").exists():
-        try:
-            summary = json.loads((path / "summary.json").read_text())
-        except (OSError, ValueError) as exc:
-            return Run(path, config, None, error=f"unreadable summary.json: {exc}")
+        summary, problem = read_json_file(path / "summary.json")
+        problem = problem or summary_problem(summary)
+        if problem:
+            return Run(path, config, None, error=f"{path / 'summary.json'} is corrupt: {problem}", corrupt=True)
     run = Run(path, config, summary)
+    problem = _metrics_problem(run)
+    if problem:
+        run.summary, run.error, run.corrupt = None, problem, True
+        return run
     if summary is not None and run.final_return is None:
         run.error = "finished without evaluations (no final return)"
     return run
@@ -432,6 +481,9 @@ def group_runs(runs: list[Run], strict: bool = False) -> Grouping:
     warnings: list[str] = []
     unfinished = [r for r in runs if not r.finished and not r.error]
     failed = [r for r in runs if r.error]
+    for r in failed:
+        if r.corrupt:
+            warnings.append(f"{r.path} is left out: {r.error}")
     unify_demo_paths([r for r in runs if r.finished])
     for run in sorted((r for r in runs if r.finished), key=lambda r: str(r.path)):
         ident = (run.key, json.dumps(run.seed))

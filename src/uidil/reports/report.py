@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import time
 from collections.abc import Sequence
@@ -62,13 +63,20 @@ def make_report(roots: list[Path], out: Path, title: str = "", versus: Sequence[
     roots = [Path(r) for r in ([roots] if isinstance(roots, (str, Path)) else roots)]
     if not roots:
         raise UidError("give at least one folder holding run folders")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UidError(f"--out {out} is a file, not a folder: give a folder for the report (e.g. --out report)")
     dirs = find_run_dirs(roots)
     if not dirs:
         raise UidError(f"no run folders (folders holding config.json) under {', '.join(map(str, roots))}")
     grouping = collect(roots)
     vs = tables.versus_tests(grouping, list(versus)) if versus else []  # a bad name fails before anything is written
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UidError(f"cannot make the report folder {out}: {exc.strerror or exc}; choose another --out") from None
+    if not os.access(out, os.W_OK):  # a read-only file system or folder: refused before any file is written
+        raise UidError(f"cannot write into the report folder {out}: it is read-only; choose another --out")
     files: list[Path] = []
     notes: list[str] = []
 
