@@ -6,7 +6,8 @@ The Python API (the README's "Python" section):
 - :class:`TrainConfig`, every setting of a run (the ``uid train`` options);
 - :func:`train`: one run into a run folder; returns its summary with ``run_dir``;
 - :func:`load_policy`: a :class:`Policy` from a run folder or a policy file, with
-  ``predict(obs, deterministic=True)`` and ``save(path)``.
+  ``predict(obs, deterministic=True)`` and ``save(path)``;
+- :func:`export_policy`: a policy (or a run folder) as an ONNX or TorchScript file that runs without uidil.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ __all__ = [
     "TrainConfig",
     "UidError",
     "__version__",
+    "export_policy",
     "load_demonstrations",
     "load_policy",
     "train",
@@ -31,6 +33,7 @@ _WHERE = {
     "TrainConfig": "uidil.config",
     "UidError": "uidil.errors",
     "Policy": "uidil.api",
+    "export_policy": "uidil.export",
     "load_demonstrations": "uidil.api",
     "load_policy": "uidil.api",
     "train": "uidil.api",

@@ -173,6 +173,49 @@ def evaluate(
     )
 
 
+@app.command("export")
+@friendly
+def export(
+    source: Annotated[
+        Path, typer.Argument(help="Run folder written by 'uid train', or a policy file written by Policy.save.")
+    ],
+    out: Annotated[Path, typer.Option(help="File to write, e.g. policy.onnx.", show_default=False)] = ...,
+    format: Annotated[
+        str, typer.Option(help="onnx (onnxruntime; pip install 'uidil\\[export]') or torchscript (torch.jit.load).")
+    ] = "onnx",
+    checkpoint: Annotated[
+        str, typer.Option(help="A run folder's latest (the end of training) or best (the best evaluation).")
+    ] = "latest",
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.", show_default=False)] = False,
+) -> None:
+    """Write a trained policy to a file that runs without uidil: ONNX or TorchScript.
+
+    The model takes obs float32 [B, obs_dim] and returns action float32 [B, act_dim], the deterministic action of
+    Policy.predict (observation normaliser, ensemble mean and clipping to the action bounds included). A policy
+    trained with --bc-history K also takes history [B, K, obs_dim] (the K previous observations, newest first;
+    at an episode's first observation, that observation K times) and returns next_history for the next step.
+    """
+    from uidil.export import FORMATS, export_policy
+
+    if format not in FORMATS:
+        from uidil.errors import unknown_name
+
+        raise unknown_name("format", format, FORMATS)
+    if out.exists() and not overwrite and not out.is_dir():
+        raise UidError(f"{out} exists: pass --overwrite to replace it")
+    from uidil.api import load_policy
+
+    policy = load_policy(source, checkpoint=checkpoint)
+    path = export_policy(policy, out, format, overwrite=overwrite)
+    past = f", history {policy.history} (inputs obs, history)" if policy.history else ""
+    members = f", ensemble of {len(policy.networks)}" if len(policy.networks) > 1 else ""
+    console.print(
+        f"{path}: {format} policy for {policy.task}, obs [B, {policy.obs_dim}] -> action [B, {policy.act_dim}]"
+        f"{members}{past}",
+        highlight=False,
+    )
+
+
 @app.command()
 def methods() -> None:
     """List the methods with a one-line description and their source paper."""

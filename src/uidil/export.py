@@ -1,0 +1,242 @@
+"""Export a trained policy to a file that runs without uidil: ONNX (onnxruntime, any language) or TorchScript.
+
+The exported model is :class:`PolicyModule`: the observation normaliser, the mean network of every ensemble
+member, their mean, the tanh squash where the policy has one and the clipping to the action bounds, so that its
+action is :meth:`uidil.api.Policy.predict`'s deterministic one (to float32 rounding).
+
+```python
+import numpy as np
+import onnxruntime as ort
+
+session = ort.InferenceSession("policy.onnx")
+(action,) = session.run(None, {"obs": obs[None].astype(np.float32)})  # [1, act_dim]
+```
+
+A policy with an observation history (``history`` = K > 0, ``--bc-history K``) has one more input and output:
+``history`` [B, K, obs_dim], the K previous observations newest first, and ``next_history``, the same for the next
+step. At an episode's first observation ``obs0`` the history is that observation K times,
+``np.repeat(obs0[:, None, :], K, axis=1)`` (what :class:`uidil.history.ObservationHistory` does: an episode's first
+row is ``[o_0, o_0, ..., o_0]``); after each step feed ``next_history`` back, and reset a row's history in the same
+way when its episode restarts.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import warnings
+import zipfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import torch
+from torch import nn
+
+from uidil.errors import UidError, unknown_name
+from uidil.fileio import atomic_path
+from uidil.nets import GaussianPolicy, RunningNorm
+from uidil.version import __version__
+
+if TYPE_CHECKING:
+    from uidil.api import Policy
+
+#: the formats of :func:`export_policy`
+FORMATS = ("onnx", "torchscript")
+#: the ONNX operator set of exported models (onnxruntime 1.12 and later run it)
+OPSET = 17
+#: the JSON of :func:`policy_metadata` inside a TorchScript file (``torch.jit.load(..., _extra_files=...)``)
+TORCHSCRIPT_METADATA = "uidil.json"
+
+
+class _Member(nn.Module):
+    """One ensemble member's mean action, unclipped: normaliser (explicit buffers), mean MLP, tanh if any."""
+
+    obs_mean: torch.Tensor
+    obs_std: torch.Tensor
+
+    def __init__(self, net: GaussianPolicy) -> None:
+        super().__init__()
+        norm = net.norm
+        self.normalise = isinstance(norm, RunningNorm)
+        d = int(net.obs_dim)
+        # the float32 statistics the policy itself applies (RunningNorm's cache, NumpyActor's copy)
+        mean = norm._mean32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.zeros(d)
+        std = norm._std32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.ones(d)
+        self.register_buffer("obs_mean", mean.float())
+        self.register_buffer("obs_std", std.float())
+        self.clip = float(norm.clip) if isinstance(norm, RunningNorm) else 0.0
+        self.mu = copy.deepcopy(net.mu).float().cpu()
+        self.tanh_mean = bool(net.tanh_mean)
+
+    def forward(self, rows: torch.Tensor) -> torch.Tensor:
+        x = rows
+        if self.normalise:
+            x = torch.clamp((x - self.obs_mean) / self.obs_std, -self.clip, self.clip)
+        x = self.mu(x)
+        return torch.tanh(x) if self.tanh_mean else x
+
+
+class PolicyModule(nn.Module):
+    """A :class:`uidil.api.Policy` as one torch module, with no uidil code at run time.
+
+    Without a history: ``forward(obs [B, obs_dim]) -> action [B, act_dim]``. With a history of K steps:
+    ``forward(obs [B, obs_dim], history [B, K, obs_dim]) -> (action, next_history [B, K, obs_dim])``, the
+    history newest first; start an episode with its first observation repeated K times (see the module's doc).
+    """
+
+    action_low: torch.Tensor
+    action_high: torch.Tensor
+
+    def __init__(self, policy: Policy) -> None:
+        super().__init__()
+        self.members = nn.ModuleList([_Member(net) for net in policy.networks]).eval()
+        self.history = int(policy.history)
+        self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
+        self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
+        self.requires_grad_(False)
+        self.eval()
+
+    def _act(self, rows: torch.Tensor) -> torch.Tensor:
+        act = torch.stack([m(rows) for m in self.members], 0).mean(0)
+        return torch.maximum(torch.minimum(act, self.action_high), self.action_low)
+
+    def forward(
+        self, obs: torch.Tensor, history: torch.Tensor | None = None
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        if self.history == 0:
+            return self._act(obs)
+        if history is None:
+            raise ValueError(f"this policy needs its history [B, {self.history}, obs_dim]")
+        stacked = torch.cat([obs.unsqueeze(1), history], 1)  # [B, K + 1, D], newest first
+        return self._act(stacked.flatten(1)), stacked[:, : self.history]
+
+
+def policy_metadata(policy: Policy) -> dict[str, str]:
+    """What an exported file records about its policy (ONNX ``metadata_props``; all values are strings)."""
+    meta = {
+        "producer": "uidil",
+        "uidil_version": __version__,
+        "task": str(policy.task),
+        "obs_dim": str(policy.obs_dim),
+        "act_dim": str(policy.act_dim),
+        "history": str(policy.history),
+        "ensemble": str(len(policy.networks)),
+        "action_low": json.dumps([float(x) for x in policy.action_low]),
+        "action_high": json.dumps([float(x) for x in policy.action_high]),
+        "inputs": "obs [B, obs_dim]" + (", history [B, history, obs_dim] (newest first)" if policy.history else ""),
+        "outputs": "action [B, act_dim]" + (", next_history [B, history, obs_dim]" if policy.history else ""),
+    }
+    if policy.history:
+        meta["episode_start"] = "history = the episode's first observation repeated `history` times"
+    if policy.env_kwargs:
+        meta["env_kwargs"] = json.dumps(policy.env_kwargs, sort_keys=True, default=str)
+    return meta
+
+
+def _example(policy: Policy, batch: int = 2) -> tuple[torch.Tensor, ...]:
+    obs = torch.zeros(batch, policy.obs_dim)
+    if policy.history:
+        return obs, torch.zeros(batch, policy.history, policy.obs_dim)
+    return (obs,)
+
+
+def _names(policy: Policy) -> tuple[list[str], list[str]]:
+    if policy.history:
+        return ["obs", "history"], ["action", "next_history"]
+    return ["obs"], ["action"]
+
+
+def _write_onnx(module: PolicyModule, policy: Policy, tmp: Path) -> None:
+    try:
+        import onnx
+    except ImportError:
+        raise UidError("exporting to ONNX needs the onnx package: pip install 'uidil[export]'") from None
+    inputs, outputs = _names(policy)
+    with warnings.catch_warnings():  # the classic (TorchScript-based) exporter warns that it is deprecated
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            module,
+            _example(policy),
+            str(tmp),
+            dynamo=False,  # the dynamo exporter needs onnxscript; this small graph needs nothing it adds
+            input_names=inputs,
+            output_names=outputs,
+            dynamic_axes={name: {0: "batch"} for name in inputs + outputs},
+            opset_version=OPSET,
+            do_constant_folding=True,
+        )
+    model = onnx.load(str(tmp))
+    model.doc_string = f"uidil policy for {policy.task}: action = clip(mean over the ensemble of its mean action)"
+    del model.metadata_props[:]
+    for key, value in policy_metadata(policy).items():
+        model.metadata_props.add(key=key, value=value)
+    onnx.checker.check_model(model)
+    onnx.save(model, str(tmp))
+
+
+def _write_torchscript(module: PolicyModule, policy: Policy, tmp: Path) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        traced = torch.jit.trace(module, _example(policy), check_trace=True)
+        torch.jit.save(traced, str(tmp), _extra_files={TORCHSCRIPT_METADATA: json.dumps(policy_metadata(policy))})
+
+
+def export_policy(
+    policy_or_path: Policy | str | Path,
+    path: str | Path,
+    format: str = "onnx",
+    *,
+    checkpoint: str = "latest",
+    overwrite: bool = True,
+) -> Path:
+    """Write ``policy_or_path`` (a :class:`uidil.api.Policy`, a run folder or a policy file; ``checkpoint`` picks a
+    run folder's ``latest`` or ``best``) to ``path`` as ``format`` (``onnx`` or ``torchscript``); returns ``path``.
+
+    The model's input ``obs`` is float32 [B, obs_dim] (any B) and its output ``action`` float32 [B, act_dim]: the
+    deterministic action of :meth:`Policy.predict`, clipped to the action bounds. A policy with a history of K steps
+    also takes ``history`` [B, K, obs_dim] (the K previous observations, newest first) and returns ``next_history``
+    (feed it at the next step); at an episode's first observation ``o0`` the history is ``o0`` repeated K times, as
+    :class:`uidil.history.ObservationHistory` fills it. An ONNX file records task, sizes, history and uidil's
+    version in its ``metadata_props``, a TorchScript file in its extra file ``uidil.json``. ``overwrite=False``
+    refuses an existing ``path``.
+    """
+    from uidil.api import Policy, load_policy
+
+    if format not in FORMATS:
+        raise unknown_name("format", str(format), FORMATS)
+    if isinstance(policy_or_path, Policy):
+        policy = policy_or_path
+    elif isinstance(policy_or_path, (str, Path)):
+        policy = load_policy(policy_or_path, checkpoint=checkpoint)
+    else:
+        raise UidError(
+            f"export_policy takes a uidil.Policy, a run folder or a policy file, got {type(policy_or_path).__name__}"
+        )
+    if not isinstance(path, (str, Path)) or not str(path):
+        raise UidError(f"export_policy needs a file path to write, got {path!r}")
+    out = Path(path).expanduser()
+    if out.is_dir():
+        raise UidError(f"{out} is a folder: give the file to write, e.g. {out / ('policy.' + _suffix(format))}")
+    if out.exists() and not overwrite:
+        raise UidError(f"{out} exists: pass --overwrite (overwrite=True) to replace it")
+    module = PolicyModule(policy)
+    with atomic_path(out) as tmp:
+        (_write_onnx if format == "onnx" else _write_torchscript)(module, policy, tmp)
+    return out
+
+
+def _suffix(format: str) -> str:
+    return "onnx" if format == "onnx" else "pt"
+
+
+def read_metadata(path: str | Path) -> dict[str, Any]:
+    """The metadata an exported file records (:func:`policy_metadata`), from an ONNX or a TorchScript file."""
+    p = Path(path)
+    if not zipfile.is_zipfile(p):  # a TorchScript file is a zip archive, an ONNX file a protobuf message
+        import onnx
+
+        model = onnx.load(str(p), load_external_data=False)
+        return {prop.key: prop.value for prop in model.metadata_props}
+    extra = {TORCHSCRIPT_METADATA: ""}
+    torch.jit.load(str(p), _extra_files=extra)
+    return json.loads(extra[TORCHSCRIPT_METADATA])
