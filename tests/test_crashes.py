@@ -231,3 +231,25 @@ def test_an_out_name_longer_than_the_file_system_allows_is_one_error_line(
     code, text = _cli("train", "--method", "bc", "--demos", toy_file, "--preset", "fast", "--out", tmp_path / out)
     _one_error_line(code, text, "bytes long, more than the 255 a file name may have", "choose a shorter --out")
     assert _files(tmp_path) == before and sorted(p.name for p in tmp_path.iterdir()) == ["toy.h5"]
+
+
+def test_keep_runs_skips_a_run_whose_metrics_are_not_utf8(tmp_path, monkeypatch):
+    from uidil.reports.cli import copy_run_files
+
+    monkeypatch.setenv("UIDIL_CACHE", str(tmp_path / "cache"))
+    for name, metrics in (("good", b'{"step": 1, "eval/return_mean": 1.0}\n'), ("bad", b"\xff\xfe\x00bad")):
+        d = tmp_path / "runs" / name / "seed0"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text('{"method": "bc", "task": "HalfCheetah-v5"}')
+        (d / "summary.json").write_text('{"final_return": 1.0}')
+        (d / "metrics.jsonl").write_bytes(metrics)
+    assert copy_run_files([tmp_path / "runs"], tmp_path / "out" / "runs") == (1, 1)
+
+
+def test_eval_of_a_name_too_long_is_one_error_line(tmp_path):
+    from typer.testing import CliRunner
+
+    from uidil.cli import app
+
+    res = CliRunner().invoke(app, ["eval", str(tmp_path / ("x" * 300))])
+    assert res.exit_code == 2 and "Traceback" not in res.output and "cannot read" in res.output, res.output

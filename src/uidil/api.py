@@ -302,7 +302,11 @@ def load_policy(path: str | Path, checkpoint: str = "latest", seed: int | None =
     if not isinstance(path, (str, Path)):
         raise UidError(f"load_policy takes a run folder or a policy file's path, got {type(path).__name__}")
     path = Path(path)
-    if path.is_dir():
+    try:
+        is_dir = path.is_dir()
+    except OSError as exc:  # a name longer than the file system allows, say
+        raise UidError(f"cannot read {path}: {exc.strerror or exc}") from None
+    if is_dir:
         return _from_run(path, checkpoint, seed)
     if not path.exists():
         raise UidError(f"{path} does not exist: not a run folder or a policy file")

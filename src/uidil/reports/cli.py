@@ -201,14 +201,18 @@ def _stage_run_files(roots: list[Path], older: Path | None, staging: Path) -> tu
             if not (run / "summary.json").is_file() or (run / "summary.json").is_symlink():
                 skipped += 1
                 continue
+            metrics = [run / "metrics.jsonl", run / METRICS_KEPT]
+            try:
+                text = "" if any(m.is_symlink() for m in metrics) else RunDir(run).metrics_text()
+            except (UidError, UnicodeDecodeError, OSError):  # corrupt metrics: the report left this run out too
+                skipped += 1
+                continue
             rel = run.relative_to(root) if len(roots) == 1 else names[root] / run.relative_to(root)
             (staging / rel).mkdir(parents=True, exist_ok=True)
             for name in RUN_FILES:
                 f = run / name
                 if name not in ("metrics.jsonl", METRICS_KEPT) and f.is_file() and not f.is_symlink():
                     (staging / rel / name).write_bytes(f.read_bytes())
-            metrics = [run / "metrics.jsonl", run / METRICS_KEPT]
-            text = "" if any(m.is_symlink() for m in metrics) else RunDir(run).metrics_text()
             (staging / rel / "metrics.jsonl").write_text(kept_metrics_text(text))
             count += 1
     return count, skipped
