@@ -60,3 +60,25 @@ def test_bc_select_trains_under_the_fast_preset_and_chooses_the_smallest_criteri
     # the ensemble of all nine clones is analysis only: a return, never a candidate, not in the method's steps
     assert np.isfinite(last["select/all-ensemble/return"]) and "select/all-ensemble/criterion" not in last
     assert summary["env_steps"] == last["select/env_steps"] > 0
+
+
+def test_nearest_distances_hold_a_bounded_block_and_give_the_same_distances(monkeypatch):
+    """The search takes as few query rows at a time as keep rows x reference states under a fixed block, so a
+    million-transition set needs no more memory than a small one; the distances do not depend on the block."""
+    import uidil.algorithms.selection as sel
+
+    rng = np.random.default_rng(0)
+    states, ref = rng.normal(size=(300, 5)), rng.normal(size=(77, 5))
+    scale = ref.std(0)
+    exact = np.sqrt((((states[:, None] - ref[None]) / scale) ** 2).sum(-1)).min(1)
+    widths = []
+    real_cdist = sel.torch.cdist
+
+    def spy(q, r):
+        widths.append(q.shape[0])
+        return real_cdist(q, r)
+
+    monkeypatch.setattr(sel.torch, "cdist", spy)
+    monkeypatch.setattr(sel, "_BLOCK", 77 * 7)
+    assert np.allclose(sel.nearest_distances(states, ref, scale), exact, rtol=1e-12, atol=1e-12)
+    assert max(widths) == 7 and sum(widths) == 300

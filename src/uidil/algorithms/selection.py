@@ -30,6 +30,10 @@ import torch
 from uidil.errors import UidError
 
 _CHUNK = 2048
+#: the largest distance block (query rows x reference rows) one step of :func:`nearest_distances` holds: 2^25
+#: float64 distances, 256 MiB, whatever the number of reference states (a million-transition set's quarter is
+#: 250,000 of them)
+_BLOCK = 1 << 25
 
 
 def state_scale(states: np.ndarray) -> np.ndarray:
@@ -52,9 +56,10 @@ def nearest_distances(states: np.ndarray, reference: np.ndarray, scale: np.ndarr
         )
     ref = torch.from_numpy(r / scale)
     out = np.empty(s.shape[0], np.float64)
-    for lo in range(0, s.shape[0], _CHUNK):
-        q = torch.from_numpy(s[lo : lo + _CHUNK] / scale)
-        out[lo : lo + _CHUNK] = torch.cdist(q, ref).min(1).values.numpy()
+    rows = max(1, min(_CHUNK, _BLOCK // r.shape[0]))  # memory bounded: rows x R distances at a time
+    for lo in range(0, s.shape[0], rows):
+        q = torch.from_numpy(s[lo : lo + rows] / scale)
+        out[lo : lo + rows] = torch.cdist(q, ref).min(1).values.numpy()
     return out
 
 
