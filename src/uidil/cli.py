@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -38,7 +38,7 @@ def _flags_without_type() -> None:
         return None if self.is_flag else show(self, ctx)
 
     display_type_rich._uidil = True  # type: ignore[attr-defined]
-    typer.core.TyperOption.display_type_rich = display_type_rich
+    typer.core.TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]  # a deliberate patch of typer's method
 
 
 _flags_without_type()
@@ -179,7 +179,8 @@ def export(
     source: Annotated[
         Path, typer.Argument(help="Run folder written by 'uid train', or a policy file written by Policy.save.")
     ],
-    out: Annotated[Path, typer.Option(help="File to write, e.g. policy.onnx.", show_default=False)] = ...,
+    # a default of ... makes typer require the option (mypy: not a Path)
+    out: Annotated[Path, typer.Option(help="File to write, e.g. policy.onnx.", show_default=False)] = ...,  # type: ignore[assignment]
     format: Annotated[
         str, typer.Option(help="onnx (onnxruntime; pip install 'uidil\\[export]') or torchscript (torch.jit.load).")
     ] = "onnx",
@@ -302,7 +303,8 @@ def expert_train(
     algo: Annotated[str, typer.Option(help="trpo (the paper's) or ppo.")] = "trpo",
     steps: Annotated[int, typer.Option(help="Environment steps.")] = 5_000_000,
     checkpoint_every: Annotated[int, typer.Option(help="Keep the policy every this many steps (for D1).")] = 250_000,
-    out: Annotated[str, typer.Option(help="Expert folder to create (or to continue, with --resume).")] = ...,
+    # a default of ... makes typer require the option (mypy: not a str)
+    out: Annotated[str, typer.Option(help="Expert folder to create (or to continue, with --resume).")] = ...,  # type: ignore[assignment]
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     batch_size: Annotated[int, typer.Option(help="Transitions per update.")] = 5000,
     eval_every: Annotated[int, typer.Option(help="Evaluate every this many steps.")] = 25_000,
@@ -325,7 +327,7 @@ def expert_train(
 
     rename = {"algo": "learner", "env_kwarg": "env_kwargs"}
     explicit = {rename.get(k, k) for k in explicit_options(ctx)}
-    given = dict(
+    given: dict[str, Any] = dict(
         task=task,
         steps=steps,
         seed=seed,

@@ -69,7 +69,7 @@ def _param(field: dataclasses.Field) -> inspect.Parameter:
     decls = [option_name(field.name)]
     extra: dict[str, Any] = {}
     if field.name == "hidden":
-        hint, default = str, ",".join(str(h) for h in field.default)
+        hint, default = str, ",".join(str(h) for h in default)  # field.default, a tuple
     elif field.name == "alpha":  # a number, or 'auto'
         hint, default = str, str(field.default)
         extra["metavar"] = "FLOAT|auto"

@@ -6,7 +6,7 @@ import functools
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, TypeVar, cast
 
 import numpy as np
 import typer
@@ -550,7 +550,7 @@ def score_(
             "spearman_with_returns": None if np.isnan(rho) else rho,
         },
     )
-    table = Table(
+    summary = Table(
         "source (hidden)",
         "transitions",
         "episodes",
@@ -561,11 +561,12 @@ def score_(
     ep_src = demos.episode_sources()
     file_returns = {r["name"]: r["mean_return"] for r in whole.source_table()}
     pairs = []
+    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
     for i, row in enumerate(demos.source_table()):
-        rows = demos.source == i
+        rows = source == i
         mean = float(scores.transition[rows].mean()) if rows.any() else float("nan")
         ret = file_returns.get(row["name"])
-        table.add_row(
+        summary.add_row(
             row["name"],
             str(row["transitions"]),
             str(row["episodes"]),
@@ -574,7 +575,7 @@ def score_(
         )
         if ret is not None and not np.isnan(mean):
             pairs.append((mean, ret))
-    _console().print(table)
+    _console().print(summary)
     if len(pairs) >= 3:
         from scipy.stats import spearmanr
 
@@ -948,12 +949,13 @@ def mix(
     if shares is not None:
         mixed = share_mix(demos, shares, total=total, seed=seed)
     else:
+        assert optimal is not None and ratio is not None  # no --share: both were checked above
         mixed = ratio_mix(
             demos,
             optimal,
             ratio,
             total=total,
-            per_optimal=per_optimal,  # type: ignore[arg-type]
+            per_optimal=per_optimal,
             non_optimal=non_optimal,
             seed=seed,
         )

@@ -112,7 +112,8 @@ def _numpy_safe_globals() -> list[Any]:
         from numpy.core import multiarray  # type: ignore[no-redef]
     out: list[Any] = [np.ndarray, np.dtype]
     for module in ("numpy.core.multiarray", "numpy._core.multiarray"):
-        out += [(multiarray._reconstruct, f"{module}._reconstruct"), (multiarray.scalar, f"{module}.scalar")]
+        # numpy's stubs leave out the pickle helpers _reconstruct and scalar, which multiarray has at run time
+        out += [(multiarray._reconstruct, f"{module}._reconstruct"), (multiarray.scalar, f"{module}.scalar")]  # type: ignore[attr-defined]
     dtypes = getattr(np, "dtypes", None)  # NumPy >= 1.25: a dtype pickles as its class, e.g. Float64DType
     if dtypes is not None:
         out += [getattr(dtypes, n) for n in dir(dtypes) if n.endswith("DType") and n != "StringDType"]

@@ -40,6 +40,10 @@ def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (100, 100), out_gai
 class RunningNorm(nn.Module):
     """Running mean/variance of observations (Welford, merged per batch); ``clip`` bounds the result."""
 
+    mean: torch.Tensor  # buffers (register_buffer)
+    var: torch.Tensor
+    count: torch.Tensor
+
     def __init__(self, dim: int, clip: float = 10.0, eps: float = 1e-8) -> None:
         super().__init__()
         self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
@@ -80,6 +84,9 @@ class RunningNorm(nn.Module):
 
 class FixedNorm(nn.Module):
     """Standardisation with statistics fixed once (the discriminator's, from the demonstrations)."""
+
+    mean: torch.Tensor  # buffers (register_buffer)
+    std: torch.Tensor
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, clip: float = 10.0) -> None:
         super().__init__()
@@ -220,6 +227,8 @@ class NumpyActor:
     """
 
     def __init__(self, policy: GaussianPolicy) -> None:
+        self.mean: np.ndarray | None
+        self.std: np.ndarray | None
         with torch.no_grad():
             norm = policy.norm
             if isinstance(norm, RunningNorm):
@@ -239,7 +248,7 @@ class NumpyActor:
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         x = np.asarray(obs, dtype=np.float32)
-        if self.mean is not None:
+        if self.mean is not None and self.std is not None:  # set together in __init__
             x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
         for k, (w, b) in enumerate(self.layers):
             x = x @ w + b

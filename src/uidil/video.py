@@ -235,7 +235,8 @@ def record_video(
             try:
                 for i in range(episodes):
                     ret, steps = _play(env, actor, seed + i, cfg.task, width, height, write)
-                    returns.append(ret), lengths.append(steps)
+                    returns.append(ret)
+                    lengths.append(steps)
             finally:
                 writer.close()
     except OSError as exc:

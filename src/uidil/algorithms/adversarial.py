@@ -18,7 +18,7 @@ or ``extra_inputs``; the others get None there).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -74,7 +74,7 @@ class SourceAnalysis:
     def __init__(self, labelled: Demonstrations, disc_input: DiscInput) -> None:
         self.names = list(labelled.source_names)
         self.x = disc_input(labelled.observations, labelled.actions)
-        self.source = labelled.source
+        self.source = cast(np.ndarray, labelled.source)  # Demonstrations.__post_init__ always sets source
 
     @torch.no_grad()
     def __call__(self, disc: Discriminator) -> dict[str, float]:

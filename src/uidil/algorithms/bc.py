@@ -159,8 +159,8 @@ def fit_bc(
     o_np, a_np = _as_arrays(obs, act)
     n = o_np.shape[0]
     w = None if weights is None else torch.as_tensor(_check_weights(weights, n), dtype=torch.float32)
-    if update_norm and isinstance(getattr(policy, "norm", None), RunningNorm):
-        policy.norm.update(o_np)
+    if update_norm and isinstance(norm := getattr(policy, "norm", None), RunningNorm):
+        norm.update(o_np)
     o, a = torch.from_numpy(o_np), torch.from_numpy(a_np)
     bs = min(batch_size, n)
     gen = torch.Generator().manual_seed(int(seed))
@@ -275,8 +275,8 @@ def fit_cobc(
     n = o_np.shape[0]
     f, g = policies
     for p in policies:
-        if isinstance(getattr(p, "norm", None), RunningNorm):
-            p.norm.update(o_np)
+        if isinstance(norm := getattr(p, "norm", None), RunningNorm):
+            norm.update(o_np)
     o, a = torch.from_numpy(o_np), torch.from_numpy(a_np)
     bs = min(batch_size, n)
     per_epoch = n / bs

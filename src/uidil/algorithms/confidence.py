@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import torch
@@ -81,14 +82,15 @@ def label_confidence(
     perm = np.random.default_rng(seed).permutation(n)
     labelled = np.sort(perm[:n_l]).astype(np.int64)
     unlabelled = np.sort(perm[n_l:]).astype(np.int64)
-    return labelled, per_source[demos_labelled.source[labelled]], unlabelled
+    source = cast(np.ndarray, demos_labelled.source)  # Demonstrations.__post_init__ always sets source
+    return labelled, per_source[source[labelled]], unlabelled
 
 
 def _source_confidence(demos: Demonstrations) -> np.ndarray:
     """Per source index: mean episode return, min-max normalised over used sources (NaN if unused)."""
     returns = demos.episode_returns()
     ep_src = demos.episode_sources()
-    used = np.unique(demos.source)
+    used = np.unique(cast(np.ndarray, demos.source))  # Demonstrations.__post_init__ always sets source
     mean = np.full(len(demos.source_names), np.nan)
     for s in used:
         r = returns[ep_src == s]

@@ -129,8 +129,8 @@ class OfflineJob:
     demos: Demonstrations
     obs: np.ndarray
     act: np.ndarray
-    low: np.ndarray
-    high: np.ndarray
+    low: tuple[float, ...]  # the task's action bounds (TaskSpec.action_low, action_high)
+    high: tuple[float, ...]
     make_policy: Callable[[], GaussianPolicy]
     evaluate: Callable[..., None]
     every: int

@@ -21,7 +21,7 @@ import os
 import signal
 import threading
 import time
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -36,7 +36,7 @@ from uidil.device import resolve_device
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import Collector
 from uidil.errors import RunInterrupted, TrainingDiverged
-from uidil.nets import GaussianPolicy, NumpyActor, ValueNet
+from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm, ValueNet
 from uidil.rl import PPO, TRPO, PPOConfig, Rollout, TRPOConfig
 from uidil.runs import MetricsLog, RunDir, atomic_torch_save, atomic_write_text
 
@@ -174,8 +174,8 @@ class OnlineTrainer:
         metrics = self.reward(buf)
         metrics.update(self.learner.update(buf))
         if self.cfg.obs_norm:
-            self.policy.norm.update(buf.flat("obs"))
-        metrics["reward/mean"] = float(buf.rewards.mean())
+            cast(RunningNorm, self.policy.norm).update(buf.flat("obs"))  # the policy was built with cfg.obs_norm
+        metrics["reward/mean"] = float(cast(np.ndarray, buf.rewards).mean())  # self.reward(buf) set it
         self.step += buf.num_steps
         self.iteration += 1
         return metrics

@@ -12,9 +12,12 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 from uidil.errors import UidError
+
+if TYPE_CHECKING:
+    from rich.progress import Progress, TaskID
 
 LOG_SECONDS_ENV = "UIDIL_LOG_SECONDS"
 DEFAULT_LOG_SECONDS = 30.0
@@ -63,8 +66,8 @@ class ProgressReporter:
             tty = bool(isatty and isatty())
         self.tty = tty
         self.every = log_seconds() if enabled and not tty else 0.0
-        self._bar = None
-        self._task = None
+        self._bar: Progress | None = None
+        self._task: TaskID | None = None
         self._last_line = 0.0
         self._started = time.monotonic()
 
@@ -96,6 +99,7 @@ class ProgressReporter:
         if not self.enabled:
             return
         if self._bar is not None:
+            assert self._task is not None  # start() sets both
             self._bar.update(
                 self._task,
                 completed=min(step, self.total),

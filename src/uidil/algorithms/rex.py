@@ -34,7 +34,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -73,6 +73,9 @@ class RewardNet(nn.Module):
     on the training snippets; :func:`train_reward` sets them and :func:`learned_reward_fn` uses them
     to normalise the reward handed to RL.
     """
+
+    reward_mean: torch.Tensor  # buffers (register_buffer)
+    reward_std: torch.Tensor
 
     def __init__(
         self,
@@ -241,7 +244,8 @@ def _pair_returns(net: RewardNet, xi: torch.Tensor, xj: torch.Tensor) -> tuple[t
 
 
 def _weight_l2(net: RewardNet) -> torch.Tensor:
-    return sum((m.weight**2).sum() for m in net.net if isinstance(m, nn.Linear))
+    # a Tensor, not sum()'s start 0: net.net is an mlp(), which always has a Linear layer
+    return cast(torch.Tensor, sum((m.weight**2).sum() for m in net.net if isinstance(m, nn.Linear)))
 
 
 @torch.no_grad()

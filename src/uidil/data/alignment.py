@@ -18,7 +18,7 @@ episodes (one transition per episode is lost).
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -170,9 +170,10 @@ def shift_actions(demos: Demonstrations, source: str, lag: int) -> Demonstration
         raise UidError(f"lag must be a non-zero whole number of rows, got {lag}")
     lag = int(lag)
     s = demos.source_names.index(source)
+    rows_source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
     keep, take = [], []
     for a, b in demos.episode_bounds():
-        if demos.source[b - 1] != s:
+        if rows_source[b - 1] != s:
             keep.append(np.arange(a, b))
             take.append(np.arange(a, b))
             continue

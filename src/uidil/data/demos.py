@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -224,7 +224,8 @@ class Demonstrations:
 
     def episode_sources(self) -> np.ndarray:
         """Source index of each episode (that of its last row); a hidden label."""
-        return self.source[np.flatnonzero(self.dones)]
+        source = cast(np.ndarray, self.source)  # __post_init__ sets it (zeros when None was given)
+        return source[np.flatnonzero(self.dones)]
 
     def episode_returns(self) -> np.ndarray:
         """Sum of rewards of each episode (float64); needs rewards."""
@@ -252,6 +253,7 @@ class Demonstrations:
         if rows.min() < -self.n or rows.max() >= self.n:
             raise UidError(f"row index out of range for {self.n} transitions")
         rows = rows % self.n
+        source = cast(np.ndarray, self.source)  # __post_init__ sets it (zeros when None was given)
         cut = np.append(rows[1:] != rows[:-1] + 1, True) & ~self.dones[rows]
         return replace(
             self,
@@ -262,7 +264,7 @@ class Demonstrations:
             terminated=self.terminated[rows],
             truncated=self.truncated[rows] | cut,
             rewards=None if self.rewards is None else self.rewards[rows],
-            source=self.source[rows],
+            source=source[rows],
         )
 
     @classmethod
@@ -320,18 +322,20 @@ class Demonstrations:
         or episodes). An episode counts for the source of its last row."""
         ep_src = self.episode_sources()
         returns = self.episode_returns() if self.rewards is not None else None
+        source = cast(np.ndarray, self.source)  # __post_init__ sets it (zeros when None was given)
         table = []
         for i, name in enumerate(self.source_names):
             r = None if returns is None else returns[ep_src == i]
-            has = r is not None and r.size > 0
+            if r is not None and r.size == 0:
+                r = None
             table.append(
                 {
                     "name": name,
-                    "transitions": int((self.source == i).sum()),
+                    "transitions": int((source == i).sum()),
                     "episodes": int((ep_src == i).sum()),
-                    "mean_return": float(r.mean()) if has else None,
-                    "min_return": float(r.min()) if has else None,
-                    "max_return": float(r.max()) if has else None,
+                    "mean_return": float(r.mean()) if r is not None else None,
+                    "min_return": float(r.min()) if r is not None else None,
+                    "max_return": float(r.max()) if r is not None else None,
                 }
             )
         return table

@@ -30,7 +30,7 @@ import uuid
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -269,7 +269,8 @@ def import_minari(dataset_id_or_path: str, *, task: str | None = None, source_ke
     env_spec = ds.env_spec
     task = _task(env_spec.id if env_spec is not None else extra.get("task"), task, where)
     meta: dict[str, Any] = dict(extra.get("metadata", {}))
-    env_kwargs = meta.get("env_kwargs") if isinstance(meta.get("env_kwargs"), dict) else {}
+    raw_kwargs = meta.get("env_kwargs")
+    env_kwargs: dict[str, Any] = raw_kwargs if isinstance(raw_kwargs, dict) else {}
     _check_task(task, env_kwargs, rows["obs"].shape[1], rows["act"].shape[1], where)
     meta["importer"] = {
         "format": "minari",
@@ -323,9 +324,10 @@ def _check_exportable(demos: Demonstrations) -> None:
             f"a Minari episode holds one observation sequence and cannot keep both: export to uidil's "
             f"HDF5 format or to .npz instead"
         )
+    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
     for a, b in demos.episode_bounds():
-        if (demos.source[a:b] != demos.source[a]).any():
-            found = sorted({demos.source_names[i] for i in demos.source[a:b]})
+        if (source[a:b] != source[a]).any():
+            found = sorted({demos.source_names[i] for i in source[a:b]})
             raise UidError(
                 f"the episode at rows {a}-{b - 1} mixes sources {found}; Minari keeps one source per "
                 f"episode: split the episode (mark a truncation where the source changes) first"
@@ -336,6 +338,7 @@ def _buffers(demos: Demonstrations) -> tuple[list[Any], list[dict[str, Any]]]:
     from minari.data_collector.episode_buffer import EpisodeBuffer
 
     rewards = demos.rewards if demos.rewards is not None else np.zeros(demos.n, np.float32)
+    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
     buffers, metas = [], []
     for i, (a, b) in enumerate(demos.episode_bounds()):
         obs = np.concatenate([demos.observations[a:b], demos.next_observations[b - 1 : b]])
@@ -350,7 +353,7 @@ def _buffers(demos: Demonstrations) -> tuple[list[Any], list[dict[str, Any]]]:
                 infos={},
             )
         )  # an empty group: minari's EpisodeData expects a dict
-        meta: dict[str, Any] = {SOURCE_KEY: demos.source_names[demos.source[a]]}
+        meta: dict[str, Any] = {SOURCE_KEY: demos.source_names[source[a]]}
         unknown = np.flatnonzero(~demos.next_known[a:b])
         if unknown.size:
             meta[NEXT_UNKNOWN_KEY] = unknown.astype(np.int64)

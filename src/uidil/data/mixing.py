@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 from fractions import Fraction
+from typing import cast
 
 import numpy as np
 
@@ -51,7 +52,8 @@ def episodes_mix(demos: Demonstrations, per_source: int | None = None) -> Demons
     episodes in order while the total stays within the target (``per_source``, or the smallest
     source's transition count), and at least one episode."""
     _check_per_source(per_source)
-    counts = np.bincount(demos.source, minlength=len(demos.source_names))
+    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
+    counts = np.bincount(source, minlength=len(demos.source_names))
     target = int(per_source) if per_source is not None else int(counts[counts > 0].min())
     bounds, ep_src = demos.episode_bounds(), demos.episode_sources()
     taken = np.zeros(len(demos.source_names), np.int64)
@@ -197,7 +199,8 @@ def ratio_mix(
             raise UidError(f"{optimal!r} is the optimal source; it cannot also be non-optimal")
         if len(set(others)) != len(others):
             raise UidError(f"a non-optimal source is listed twice: {non_optimal}")
-    counts = np.bincount(demos.source, minlength=len(demos.source_names))
+    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
+    counts = np.bincount(source, minlength=len(demos.source_names))
     others = [i for i in others if counts[i] > 0]
     if not others:
         raise UidError(f"there are no non-optimal transitions besides {optimal!r}")
@@ -259,7 +262,8 @@ def share_mix(
         raise UidError(f"shares must be non-negative numbers, got {bad}")
     if abs(sum(vals.values()) - 1.0) > 1e-6:
         raise UidError(f"shares must sum to 1, they sum to {sum(vals.values()):g} ({vals})")
-    counts = np.bincount(demos.source, minlength=len(demos.source_names))
+    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
+    counts = np.bincount(source, minlength=len(demos.source_names))
 
     def split(n: int) -> dict[int, int]:
         raw = {i: vals[s] * n for i, s in idx.items()}

@@ -27,7 +27,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict, cast
 
 import h5py
 import numpy as np
@@ -79,7 +79,17 @@ def _concat(group: h5py.Group, keys: Sequence[str], where: str) -> np.ndarray:
     return np.concatenate(parts, axis=1)
 
 
-def _demo(group: h5py.Group, keys: Sequence[str], where: str, max_steps: int) -> dict[str, np.ndarray]:
+class _DemoArrays(TypedDict):
+    obs: np.ndarray
+    next_obs: np.ndarray
+    next_known: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray | None  # None when the demo has no rewards
+    terminated: np.ndarray
+    truncated: np.ndarray
+
+
+def _demo(group: h5py.Group, keys: Sequence[str], where: str, max_steps: int) -> _DemoArrays:
     """One demo as arrays: obs, next_obs, next_known, actions, rewards, terminated, truncated."""
     for need in ("obs", "actions"):
         if need not in group:
@@ -193,7 +203,12 @@ def read_robomimic(
     names = tuple(dict.fromkeys(labels))
     full = {m: (f"{prefix}/{m}" if prefix else m) for m in names} if owner else {stem: stem}
     index = {m: i for i, m in enumerate(names)}
-    rewards = None if any(a["rewards"] is None for a in arrays) else np.concatenate([a["rewards"] for a in arrays])
+    demo_rewards = [a["rewards"] for a in arrays]
+    rewards = (
+        None
+        if any(r is None for r in demo_rewards)
+        else np.concatenate(cast(list[np.ndarray], demo_rewards))  # no None among them (checked)
+    )
     info: dict[str, Any] = {
         "file": str(path.resolve()),
         "obs_keys": keys,

@@ -3,6 +3,7 @@ line, spec files and the Python API accept ``halfcheetah-v5-d2`` wherever they t
 
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -19,7 +20,7 @@ def shipped_names() -> list[str]:
     return sorted(p.stem for p in folder.glob("*.h5"))
 
 
-def resolve(path: str | Path) -> Path:
+def resolve(path: str | os.PathLike[str]) -> Path:
     """``path`` itself when it exists or is not a bare name; else the shipped set of that name, when one
     is (``halfcheetah-v5-d2`` -> ``.../uidil/datasets/halfcheetah-v5-d2.h5``)."""
     p = Path(path)

@@ -131,6 +131,9 @@ def fixed_joint_velocity_class() -> type:
     from robosuite.controllers.parts.generic.joint_vel import JointVelocityController
 
     class FixedJointVelocityController(JointVelocityController):
+        last_err: np.ndarray  # set by upstream's __init__ (robosuite is untyped), updated here
+        saturated: bool
+
         def __setattr__(self, name: str, value: Any) -> None:
             # the one assignment upstream gets wrong: the flag, not the property
             super().__setattr__("use_torque_compensation" if name == "torque_compensation" else name, value)
@@ -168,7 +171,7 @@ def fixed_joint_velocity_class() -> type:
     return FixedJointVelocityController
 
 
-_FIXED: type | None = None
+_FIXED: type[Any] | None = None
 
 
 @contextlib.contextmanager

@@ -42,7 +42,8 @@ def expert_action(obs: np.ndarray, speed: float = 0.1) -> np.ndarray:
 
 def register() -> None:
     if TASK_ID not in gym.registry:
-        gym.register(id=TASK_ID, entry_point=PointGoalEnv, max_episode_steps=HORIZON)
+        # gymnasium types entry_point as a callable of **kwargs: Any, which an Env with named arguments is not
+        gym.register(id=TASK_ID, entry_point=PointGoalEnv, max_episode_steps=HORIZON)  # type: ignore[arg-type]
 
 
 def scripted_demos(episodes: int, noise: float = 0.0, seed: int = 0, name: str | None = None):

@@ -21,11 +21,11 @@ import multiprocessing as mp
 import signal
 from dataclasses import dataclass
 from multiprocessing import shared_memory
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from uidil.envs.fast import direct_stepper
+from uidil.envs.fast import DirectStepper, direct_stepper
 from uidil.envs.registry import make_env, task_spec
 from uidil.envs.snapshot import set_venv_state, venv_state
 from uidil.history import start_episodes
@@ -142,7 +142,7 @@ class SerialVecEnv:
 
     def _step_direct(self, actions: np.ndarray) -> StepResult:
         """``step`` through :class:`~uidil.envs.fast.DirectStepper`: the same bookkeeping, vectorised."""
-        o, r, te = self._direct.step(actions)
+        o, r, te = cast(DirectStepper, self._direct).step(actions)  # step() calls this only with one
         final = o.astype(np.float32)
         rew = r.astype(np.float32)
         self._ret += r
@@ -268,7 +268,7 @@ def _worker(
 
     die_with_parent()  # a kill -9 of the run takes its workers with it (they would wait forever)
     blocks = {k: shared_memory.SharedMemory(name=v) for k, v in shm_names.items()}
-    full = {k: np.ndarray(shapes[k][0], shapes[k][1], blocks[k].buf) for k in ROLLOUT_FIELDS}
+    full: dict[str, np.ndarray] = {k: np.ndarray(shapes[k][0], shapes[k][1], blocks[k].buf) for k in ROLLOUT_FIELDS}
     out = {k: v[:, lo:hi] for k, v in full.items()}
     venv = SerialVecEnv(task, hi - lo, env_kwargs, seed=seed, index_offset=lo, direct=direct)
     eval_venv = (
@@ -343,7 +343,7 @@ class Collector:
             for k, (s, dt) in shapes.items()
         }
         self.buffers = {k: np.ndarray(s, dt, self._blocks[k].buf) for k, (s, dt) in shapes.items()}
-        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context("spawn")
         b = np.linspace(0, num_envs, self.workers + 1).astype(int)
         eb = np.linspace(0, eval_episodes, self.workers + 1).astype(int)
         names = {k: blk.name for k, blk in self._blocks.items()}

@@ -89,6 +89,8 @@ def prepare_demos(
             if ds.source is not None:
                 base = load(make(ds.source, task))
                 optimal = (ds.optimal or "").format(task=task, family=family(task))
+                if ds.ratio is None:  # load_spec refuses a 'from' without 'ratio'; a DemoSet built by hand may lack it
+                    raise UidError(f"demonstration set {name!r} is made from {ds.source!r} but gives no ratio")
                 demos = ratio_mix(base, optimal, ds.ratio, **ds.options)
             else:
                 files = source_files(spec, name, task)
@@ -100,11 +102,12 @@ def prepare_demos(
                     from uidil.data.alignment import is_shifted, realign, verdict
 
                     demos, checked = realign(demos, task)
-                    for row in checked if say else []:
-                        say(
-                            f"[realign] {name} / {task} / {row['source']}: {verdict(row)}"
-                            + (f" (re-paired with a[t{row['best']:+d}])" if is_shifted(row) else "")
-                        )
+                    if say:
+                        for row in checked:
+                            say(
+                                f"[realign] {name} / {task} / {row['source']}: {verdict(row)}"
+                                + (f" (re-paired with a[t{row['best']:+d}])" if is_shifted(row) else "")
+                            )
             save(demos, out, overwrite=True)
         if not out.with_suffix(".json").exists():
             atomic_write_text(out.with_suffix(".json"), json.dumps(recipe, indent=1, sort_keys=True) + "\n")

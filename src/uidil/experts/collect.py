@@ -48,7 +48,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from torch import nn
@@ -562,7 +562,7 @@ def choose_checkpoints(
             f"{len(fr)} are needed for fractions {fr}"
         )
     if baseline == "lowest":
-        base = min(c.eval_return for c in cands)  # type: ignore[type-var]
+        base = min(cast(float, c.eval_return) for c in cands)  # cands all have an eval_return
     else:
         try:
             base = float(baseline)
@@ -577,7 +577,7 @@ def choose_checkpoints(
     for f in fr:
         target = base + f * (final - base)
         left = [c for c in cands if c not in [x[0] for x in chosen]]
-        best = min(left, key=lambda c: (abs(c.eval_return - target), c.step))  # type: ignore[operator]
+        best = min(left, key=lambda c: (abs(cast(float, c.eval_return) - target), c.step))  # as base
         chosen.append((best, f, target))
     return chosen
 
@@ -603,12 +603,13 @@ def collect_d1(
     _check_choice("action", action, ACTIONS)
     if checkpoints is not None and fractions is not None:
         raise UidError("give either checkpoints or fractions, not both")
+    picked: list[tuple[Checkpoint, float | None, float | None]]  # (checkpoint, fraction, target return)
     if checkpoints is not None:
         picked = [(expert.find(c), None, None) for c in checkpoints]
         if not picked and not include_optimal:
             raise UidError("nothing to collect: no checkpoints and include_optimal=False")
     else:
-        picked = choose_checkpoints(expert, PAPER_FRACTIONS if fractions is None else fractions, baseline)
+        picked = list(choose_checkpoints(expert, PAPER_FRACTIONS if fractions is None else fractions, baseline))
     if include_optimal and any(c == expert.final for c, _, _ in picked):
         raise UidError(f"{expert.final.name} is the final expert, already collected as 'optimal'")
     if len({c for c, _, _ in picked}) != len(picked):

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 import torch
@@ -308,8 +308,9 @@ def gradient_penalty(
     # one copy of the points per head, all heads' input gradients in one backward pass
     xs = [xhat] + [xhat.detach().clone().requires_grad_(True) for _ in range(heads - 1)]
     outs = disc.each_head(xs)  # type: ignore[operator]
-    grads = torch.autograd.grad(sum(o.sum() for o in outs), xs, create_graph=True)
-    return sum((g.norm(dim=1) - target).pow(2).mean() for g in grads)  # type: ignore[return-value]
+    # the sums are Tensors, not sum()'s start 0: xs holds xhat at least, so outs and grads are not empty
+    grads = torch.autograd.grad(cast(Tensor, sum(o.sum() for o in outs)), xs, create_graph=True)
+    return cast(Tensor, sum((g.norm(dim=1) - target).pow(2).mean() for g in grads))
 
 
 def with_gradient_penalty(objective: Objective, weight: float = 10.0, target: float = 1.0) -> Objective:

@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -223,8 +224,9 @@ class Run:
         training set."""
         from uidil.algorithms.run import same_training_set
 
-        ds = (self.summary or {}).get("demo_sources")
-        recorded = isinstance(ds, list) and bool(ds)
+        raw = (self.summary or {}).get("demo_sources")
+        ds: list[Any] = raw if isinstance(raw, list) else []
+        recorded = bool(ds)
         if recorded and all("file_mean_return" in d for d in ds):
             return ds
         demos = self.config.get("demos")  # the file is read only for what the summary lacks
@@ -247,7 +249,8 @@ class Run:
     def optimal_source(self) -> str | None:
         """The source with the highest mean return (over the whole file where known: :func:`source_return`)."""
         ds = [d for d in self.demo_sources or [] if source_return(d) is not None]
-        return max(ds, key=source_return)["name"] if ds else None
+        # ds holds only sources with a return
+        return max(ds, key=lambda d: cast(float, source_return(d)))["name"] if ds else None
 
     @property
     def best_demo_return(self) -> float | None:
@@ -385,7 +388,7 @@ class Grouping:
         return sorted({g.cell for g in self.groups})
 
 
-def find_run_dirs(roots: list[Path] | list[str] | Path | str) -> list[Path]:
+def find_run_dirs(roots: Sequence[Path | str] | Path | str) -> list[Path]:
     """Every folder holding ``config.json`` under the roots (a root may itself be a run folder),
     without repeats, sorted. Raises UidError for a root that does not exist."""
     if isinstance(roots, (str, Path)):

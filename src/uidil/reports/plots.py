@@ -340,7 +340,7 @@ def figure1_data(grouping: Grouping) -> dict[str, dict[str, list[dict[str, Any]]
     for g in grouping.groups:
         by_task[g.task].append(g)
     for task, groups in by_task.items():
-        points = []
+        points: list[tuple[dict[str, Any], dict[str, Any]]] = []
         for g in groups:
             shares = [r.optimal_share for r in g.runs if r.optimal_share is not None]
             if not shares:
@@ -449,8 +449,8 @@ def plot_source_verdicts(
     if not panels:
         return None
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 3.6), squeeze=False, sharey=True)
-    for ax, (g, sources) in zip(axes[0], panels):
-        for src in sorted(sources):
+    for ax, (g, names) in zip(axes[0], panels):
+        for src in sorted(names):
             grid, ys = align([r.series(prefix + src) for r in g.runs])
             if grid.size:
                 ax.plot(grid, ys.mean(0), label=src)

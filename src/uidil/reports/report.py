@@ -16,7 +16,7 @@ import re
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from uidil.errors import UidError
 from uidil.reports import plots, tables
@@ -185,7 +185,8 @@ def make_report(roots: list[Path], out: Path, title: str = "", versus: Sequence[
                 "std": s,
                 "measure": g.measure,
                 "final_return": mean_std([r.final_return for r in g.runs if r.final_return is not None]),
-                "return_last100": mean_std([r.return_last100 for r in g.runs]) if g.has_last100 else None,
+                # has_last100: every run has a return_last100
+                "return_last100": mean_std([cast(float, r.return_last100) for r in g.runs]) if g.has_last100 else None,
                 "runs": [str(r.path) for r in g.runs],
                 "settings": g.settings,
             }

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy import stats as _st
@@ -93,14 +94,14 @@ def ttest(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
     """(t, two-sided p) of Student's t-test of ``a`` against ``b`` with equal variances
     (``scipy.stats.ttest_ind(a, b, equal_var=True)``); NaN when either side has fewer than 2 values
     or both have zero variance."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    if a.size < 2 or b.size < 2:
+    xa, xb = np.asarray(a, float), np.asarray(b, float)
+    if xa.size < 2 or xb.size < 2:
         return math.nan, math.nan
-    if np.ptp(a) == 0 and np.ptp(b) == 0:
+    if np.ptp(xa) == 0 and np.ptp(xb) == 0:
         return math.nan, math.nan
     with warnings.catch_warnings():  # nearly equal values: scipy warns about precision, the p-value stands
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = _st.ttest_ind(a, b, equal_var=True)
+        res = _st.ttest_ind(xa, xb, equal_var=True)
     return float(res.statistic), float(res.pvalue)
 
 
@@ -117,7 +118,7 @@ def iqm(values: Sequence[float] | np.ndarray, axis: int | None = None) -> float 
 
 
 def stratified_bootstrap_ci(
-    strata: Mapping[str, Sequence[float]] | Sequence[Sequence[float]],
+    strata: Mapping[Any, Sequence[float]] | Sequence[Sequence[float]],
     statistic: Callable[..., np.ndarray] | None = None,
     reps: int = 2000,
     confidence: float = 0.95,
@@ -128,12 +129,16 @@ def stratified_bootstrap_ci(
     a cell) is resampled with replacement to its own size, the strata are pooled, the statistic is
     recomputed. Deterministic for a fixed ``seed``. ``statistic(x, axis=1)`` reduces each row of a
     (reps, n) array."""
-    groups = list(strata.values()) if isinstance(strata, Mapping) else list(strata)
-    groups = [np.asarray(g, dtype=float).ravel() for g in groups]
+    raw = list(strata.values()) if isinstance(strata, Mapping) else list(strata)
+    groups = [np.asarray(g, dtype=float).ravel() for g in raw]
     groups = [g for g in groups if g.size]
     if not groups:
         return math.nan, math.nan, math.nan
-    stat = statistic or (lambda x, axis=1: iqm(x, axis=axis))
+
+    def _iqm_rows(x: np.ndarray, axis: int = 1) -> float | np.ndarray:
+        return iqm(x, axis=axis)
+
+    stat: Callable[..., float | np.ndarray] = statistic or _iqm_rows
     pooled = np.concatenate(groups)
     point = float(np.asarray(stat(pooled[None, :], axis=1))[0])
     rng = np.random.default_rng(seed)

@@ -483,7 +483,7 @@ def iqm_table(grouping: Grouping, reps: int = 2000, seed: int = 0) -> tuple[list
             f"demonstration sources (summary.json demo_sources, or a readable demonstration file) "
             f"skipped: {shown}"
         )
-    rows = []
+    rows: list[dict[str, Any]] = []
     for label, by_cell in strata.items():
         point, lo, hi = stats.stratified_bootstrap_ci(by_cell, reps=reps, seed=seed)
         rows.append(
