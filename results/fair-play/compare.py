@@ -34,6 +34,28 @@ TABLE2 = {"D1", "D2-realigned"}
 VILD_CELL = re.compile(r"^(HalfCheetah|Walker2d) (normal|SDNTN)$")
 
 
+#: cells mixed from a shipped set: the optimal demonstrator's return is its source's in that set (five whole
+#: episodes), not the mixed file's (at 10% of 4,000 pairs it holds 400 optimal pairs, part of one episode, whose
+#: return is a fraction of the demonstrator's and below a worse source's)
+MIXED_FROM = {
+    "D1-10pct": "hopper-v5-d1",
+    "D1-50pct": "hopper-v5-d1",
+    "D2-10pct": "hopper-v5-d2",
+    "D2-50pct": "hopper-v5-d2",
+}
+
+
+def optimal_return(cell: tuple[str, str], row_value: float | None) -> float | None:
+    """The optimal demonstrator's return for ``cell``: the shipped set's optimal source for a mixed cell, else the
+    report's ``best_demo_return`` (the best source of the cell's file)."""
+    if cell[1] in MIXED_FROM:
+        from uidil.data import load
+
+        table = {r["name"]: r["mean_return"] for r in load(MIXED_FROM[cell[1]]).source_table()}
+        return float(table["optimal"])
+    return row_value
+
+
 def number(row: dict[str, str]) -> float:
     """The paper's number of a run: the mean of its last 100 evaluations, else its final return."""
     return float(row.get("return_last100") or row["final_return"])
@@ -108,8 +130,10 @@ def main(paths: list[str]) -> int:
                 groups[cell][r].append(number(row))
                 if row.get("env_steps"):
                     env_steps[cell][r].append(float(row["env_steps"]))
-                if row.get("best_demo_return"):
-                    optimal.setdefault(cell, float(row["best_demo_return"]))
+                if cell not in optimal:
+                    best = optimal_return(cell, float(row["best_demo_return"]) if row.get("best_demo_return") else None)
+                    if best is not None:
+                        optimal[cell] = best
     refs = vild_references()
     choice = read_choice(HERE / "choice.csv")
 
@@ -118,7 +142,8 @@ def main(paths: list[str]) -> int:
         f"`python results/fair-play/compare.py {' '.join(paths)}`. Frozen settings: [FROZEN.md](FROZEN.md). Mean +- "
         "sample std (ddof=1) over seeds of the paper's number (the mean of the last 100 evaluations; offline: the "
         "final policy on 100 episodes); % opt: of the optimal demonstrator's return (its whole file; a deterministic "
-        "clone can pass 100% of a stochastic demonstrator); env steps: environment steps outside evaluation (mean "
+        "clone can pass 100% of a stochastic demonstrator; Hopper's mixed cells: the optimal source of the shipped set, "
+        "five whole episodes); env steps: environment steps outside evaluation (mean "
         "per run; empty for runs made before summaries recorded them). p: Welch's test of bc-select against the "
         "row, one-sided (H1: bc-select is better) and two-sided; Holm: the one-sided p corrected over every test "
         "of this file. VILD's references: the VILD authors' logs (5M environment steps on gym -v2 tasks), read "
