@@ -284,3 +284,16 @@ def test_bc_ensemble_trains_distinct_clones_and_plays_their_mean(d2_demos, tmp_p
     obs = np.random.default_rng(0).normal(size=(5, policy.obs_dim)).astype(np.float32)
     means = np.mean([NumpyActor(p).mean_action(obs) for p in policy.networks], axis=0)
     np.testing.assert_allclose(policy.predict(obs)[0], means, rtol=1e-5, atol=1e-6)
+
+
+def test_the_progress_display_does_not_change_the_scores(d2_demos):
+    from uidil.algorithms.scoring import reporting, score
+    from uidil.data import load
+
+    demos = load(d2_demos)
+    plain = score(demos, "bc-likelihood", steps=250, seed=3)
+    heard: list[int] = []
+    with reporting(heard.append):
+        shown = score(demos, "bc-likelihood", steps=250, seed=3)
+    assert np.array_equal(plain.episode, shown.episode) and np.array_equal(plain.transition, shown.transition)
+    assert heard == [100 * k for k in range(1, len(heard) + 1)] and len(heard) == 5 * 2  # 5 clones x 2 reports

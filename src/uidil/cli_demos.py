@@ -514,7 +514,7 @@ def score_(
     hidden episode returns, beside the same for the "shorter is better" baseline (minus each episode's
     length), which a score has to beat; the scores are written as an analysis column that no learner reads,
     and a per-episode table (--table) for curation (`uid demos filter`)."""
-    from uidil.algorithms.scoring import episode_table, length_baseline, score, spearman
+    from uidil.algorithms.scoring import episode_table, length_baseline, spearman
     from uidil.data import build_training_set
     from uidil.data.formats import save_scores
 
@@ -533,7 +533,7 @@ def score_(
     if spec is not None:  # the task's action bounds are applied to the file's actions
         check_fits(spec, demos.obs_dim, demos.act_dim, what=f"demonstration file {path}")
     low, high = (spec.action_low, spec.action_high) if spec is not None else (-np.inf, np.inf)
-    scores = score(demos, by, low, high, run=run, steps=steps, seed=seed)
+    scores = _score_with_progress(demos, by, low, high, run, steps, seed)
     rho = spearman(scores, demos)
     save(demos, out, overwrite=overwrite)
     save_scores(
@@ -612,6 +612,30 @@ def score_(
     _write_table(rows, table_csv)
     typer.echo(f"wrote {out} (scores/{by}: transition [{demos.n}], episode [{scores.episode.size}])")
     typer.echo(f"wrote {table_csv} and {table_csv.with_suffix('.json')} (one row per episode)")
+
+
+def _score_with_progress(
+    demos: Demonstrations, by: str, low: Any, high: Any, run: Path | None, steps: int, seed: int
+) -> Any:
+    """:func:`uidil.algorithms.scoring.score` with a progress bar over its clones' gradient steps (on stderr)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    from uidil.algorithms.scoring import CLONES, reporting, score
+
+    total = CLONES.get(by, 0) * steps
+    with Progress(
+        TextColumn(f"scoring {demos.n:,} transitions ({by})"),
+        BarColumn(),
+        TextColumn("{task.completed:,.0f}/{task.total:,.0f} clone steps"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=_console(stderr=True),
+        transient=True,
+        disable=total == 0,
+    ) as bar:
+        task = bar.add_task("score", total=total or None)
+        with reporting(lambda n: bar.update(task, completed=min(n, total))):
+            return score(demos, by, low, high, run=run, steps=steps, seed=seed)
 
 
 def _write_table(rows: list[dict[str, Any]], path: Path) -> None:

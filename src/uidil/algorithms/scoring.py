@@ -26,7 +26,9 @@ Every function here is deterministic for a given ``seed``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import contextvars
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -79,13 +81,39 @@ def _arrays(demos: Demonstrations, low: Any, high: Any) -> tuple[np.ndarray, np.
     return obs, act
 
 
+#: while a scorer fits its clones within :func:`reporting`: called with the gradient steps done so far by every
+#: clone, every 100 steps (a progress display); None outside
+_ON_STEPS: contextvars.ContextVar[Callable[[int], None] | None] = contextvars.ContextVar(
+    "uidil_score_steps", default=None
+)
+_REPORT_EVERY = 100
+
+
+@contextlib.contextmanager
+def reporting(callback: Callable[[int], None]) -> Iterator[None]:
+    """Within the block, ``callback(n)`` hears the scorers' progress every 100 gradient steps of a clone (``n``:
+    the steps done so far by every clone of the block); the scores do not depend on it."""
+    done = [0]
+
+    def tick(*_: Any) -> None:
+        done[0] += _REPORT_EVERY
+        callback(done[0])
+
+    token = _ON_STEPS.set(tick)
+    try:
+        yield
+    finally:
+        _ON_STEPS.reset(token)
+
+
 def _fit(obs: np.ndarray, act: np.ndarray, hidden: tuple[int, ...], steps: int, seed: int) -> GaussianPolicy:
     from uidil.algorithms.bc import fit_bc
 
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         policy = GaussianPolicy(obs.shape[1], act.shape[1], hidden, 0.0, True, False)
-    fit_bc(policy, obs, act, steps=steps, seed=seed)
+    tick = _ON_STEPS.get()  # a progress display: the same training, a callback every 100 steps
+    fit_bc(policy, obs, act, steps=steps, seed=seed, callback=tick, eval_every=_REPORT_EVERY if tick else 0)
     return policy
 
 
@@ -231,6 +259,9 @@ def discriminator_logits(demos: Demonstrations, run_dir: str | Path) -> Scores:
 
 
 ScorerFn = Callable[..., Scores]
+#: how many clones each BC scorer fits at its defaults (for a progress bar: clones x steps)
+CLONES = {"bc-likelihood": 5, "bc-disagreement": 5, "loo-consistency": 5}
+
 _BC_SCORERS: dict[str, ScorerFn] = {
     "bc-likelihood": bc_likelihood,
     "bc-disagreement": bc_disagreement,
