@@ -83,7 +83,7 @@ def _arrays(demos: Demonstrations, low: Any, high: Any) -> tuple[np.ndarray, np.
 
 #: while a scorer fits its clones within :func:`reporting`: called with the gradient steps done so far by every
 #: clone, every 100 steps (a progress display); None outside
-_ON_STEPS: contextvars.ContextVar[Callable[[int], None] | None] = contextvars.ContextVar(
+_ON_STEPS: contextvars.ContextVar[Callable[[int, dict[str, float]], None] | None] = contextvars.ContextVar(
     "uidil_score_steps", default=None
 )
 _REPORT_EVERY = 100
