@@ -404,3 +404,18 @@ def test_kept_runs_archive_is_deterministic_merges_and_migrates_the_older_layout
     with pytest.raises(UidError, match="not a readable kept-runs archive"):
         unpack_runs(tmp_path / "bad.tar.xz")
     assert pack_runs(tmp_path / "a", tmp_path / "x.tar.xz") == 1
+
+
+def test_dry_run_projects_offline_runs_by_their_clones_and_scales_by_a_probe(tmp_path, d2_demos):
+    from uidil.config import TrainConfig
+    from uidil.experiments.cost import gradient_steps, probe_eval_speed, run_seconds
+
+    bc, sel = TrainConfig(method="bc"), TrainConfig(method="bc-select")
+    assert gradient_steps(sel) == 9 * sel.bc_steps + 5 * sel.score_steps and gradient_steps(bc) == bc.bc_steps
+    assert run_seconds(sel) > 5 * run_seconds(bc)  # bc-select's nine clones and its scorer
+    assert run_seconds(bc, speed=0.5) == pytest.approx(2 * run_seconds(bc))
+    assert probe_eval_speed("HalfCheetah-v5", seconds=0.2) > 100
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'tasks = ["HalfCheetah-v5"]\nmethods = ["bc"]\nseeds = [0]\n[demo_sets.D]\npath = "{d2_demos}"\n')
+    res = runner.invoke(app, ["sweep", str(spec), "--dry-run"], env={"COLUMNS": "250"})
+    assert res.exit_code == 0 and "probe steps" in res.output and "projections scaled by it" in res.output, res.output

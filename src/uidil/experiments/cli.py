@@ -222,17 +222,37 @@ def stop_on_signals() -> None:
 
 def show_plan(spec, out: Path | None) -> None:
     from uidil.algorithms.methods import get_method
-    from uidil.experiments.cost import measured_throughput, run_seconds, throughput
+    from uidil.experiments.cost import PROBE_SECONDS, measured_throughput, probe_eval_speed, run_seconds, throughput
     from uidil.experiments.sweep import run_state
 
     measured = measured_throughput(out) if out is not None and out.exists() else None
+    speed: dict[str, float] = {}
+    notes = []
+    for task in spec.tasks:  # a short probe of this machine now: the VM's speed varies up to 4x by day
+        if measured and task in measured:
+            continue  # finished runs of this folder measured it already
+        try:
+            now = probe_eval_speed(task)
+        except Exception:  # noqa: BLE001 - a task that cannot be stepped here: the reference as it is
+            continue
+        then = throughput(task)[1]
+        known = throughput(task)[2] != "a guess: no measurement for this task"
+        speed[task] = now / then if known else 1.0
+        notes.append(
+            f"{task}: a {PROBE_SECONDS:g}-second probe steps {now:,.0f} evaluation steps/s now"
+            + (
+                f", {speed[task]:.2f} x the reference's {then:,.0f}: projections scaled by it"
+                if known
+                else " (no reference for this task: not scaled)"
+            )
+        )
     table = Table(
         "run", "method", "task", "demos", "seed", "steps", "state", "hours", title=f"{spec.path}: {len(spec.runs)} runs"
     )
     total = 0.0
     for r in spec.runs:
         c = r.config
-        secs = run_seconds(c, measured)
+        secs = run_seconds(c, measured, speed.get(c.task, 1.0))
         state = run_state(out, r.name, c).state if out is not None and (out / "sweep.json").exists() else "-"
         if state != "done":
             total += secs
@@ -242,6 +262,8 @@ def show_plan(spec, out: Path | None) -> None:
     for task in spec.tasks:
         tr, ev, src = throughput(task, measured)
         console.print(f"{task}: {tr:,.0f} training steps/s, {ev:,.0f} evaluation steps/s ({src})")
+    for note in notes:
+        console.print(note)
     console.print(f"{len(spec.runs)} runs, projected {total / 3600:.1f} hours on this machine, one run at a time")
 
 

@@ -28,8 +28,50 @@ MEASURED_ELSEWHERE: dict[str, tuple[float, float, str]] = {
 }
 #: when a task is not in the table: HalfCheetah-v5's numbers scaled by this (a guess, said so in the output)
 UNKNOWN_TASK = (10_000.0, 25_000.0)
-#: offline methods (BC, BCND): gradient steps per second and evaluation episodes (rough; small next to RL runs)
-OFFLINE_STEPS_PER_SECOND = 500.0
+#: offline methods: gradient steps per second of one clone (batch 256, 2 x 100 units, one torch thread), from
+#: results/label-free on this machine (BC's 10,000 steps and 100 final evaluation episodes in 104 s on HalfCheetah,
+#: bc-select's 105,000 in 762 s), 2026-12-18..24
+OFFLINE_STEPS_PER_SECOND = 125.0
+#: the environment-stepping speed (evaluation steps/s with a policy) the REFERENCE numbers were measured at: a
+#: probe of this machine now (:func:`probe_eval_speed`) scales every projection by now / then
+PROBE_SECONDS = 1.5
+
+
+def gradient_steps(cfg: TrainConfig) -> int:
+    """The cloning gradient steps an offline run takes: its clones times ``bc_steps``, plus the scorer's clones
+    for the score-using methods (5 bootstrap clones of ``score_steps``)."""
+    scoring = 5 * int(cfg.score_steps)
+    clones = {
+        "bc": int(cfg.bc_ensemble),
+        "cobc": 2,
+        "bc-filter": 1,
+        "bc-weight": 1,
+        "bc-select": 3 * int(cfg.select_clones),
+    }
+    n = clones.get(cfg.method, 1) * int(cfg.bc_steps)
+    return n + (scoring if cfg.method in ("bc-filter", "bc-weight", "bc-select") else 0)
+
+
+def probe_eval_speed(task: str, env_kwargs: dict | None = None, seconds: float = PROBE_SECONDS) -> float:
+    """Evaluation steps/s on this machine now: 5 copies of ``task`` stepped by an untrained 2 x 100 policy's mean
+    action for ``seconds`` (the VM's speed varies up to 4x from day to day; projections are scaled by it)."""
+    import time
+
+    from uidil.envs.registry import task_spec
+    from uidil.envs.vector import SerialVecEnv
+    from uidil.nets import GaussianPolicy, NumpyActor
+
+    spec = task_spec(task, env_kwargs)
+    actor = NumpyActor(GaussianPolicy(spec.obs_dim, spec.act_dim, (100, 100), 0.0, True, False))
+    venv = SerialVecEnv(task, 5, env_kwargs)
+    try:
+        obs, steps, t0 = venv.reset(0), 0, time.perf_counter()
+        while (elapsed := time.perf_counter() - t0) < seconds:
+            obs = venv.step(actor.mean_action(obs)).obs
+            steps += venv.num_envs
+    finally:
+        venv.close()
+    return steps / elapsed
 
 
 def throughput(task: str, measured: dict[str, tuple[float, float]] | None = None) -> tuple[float, float, str]:
@@ -43,16 +85,19 @@ def throughput(task: str, measured: dict[str, tuple[float, float]] | None = None
     return (*UNKNOWN_TASK, "a guess: no measurement for this task")
 
 
-def run_seconds(cfg: TrainConfig, measured: dict[str, tuple[float, float]] | None = None) -> float:
-    """Projected wall seconds of one run: training plus evaluation episodes of full length."""
+def run_seconds(cfg: TrainConfig, measured: dict[str, tuple[float, float]] | None = None, speed: float = 1.0) -> float:
+    """Projected wall seconds of one run: training plus evaluation episodes of full length (an offline run: its
+    clones' gradient steps and its final evaluation), divided by ``speed`` (this machine now against the
+    reference's day: :func:`probe_eval_speed` / the reference's evaluation speed)."""
     from uidil.algorithms.methods import get_method
     from uidil.envs.registry import task_spec
 
-    if get_method(cfg.method).family == "offline":
-        return cfg.bc_steps / OFFLINE_STEPS_PER_SECOND
     train_sps, eval_sps, _ = throughput(cfg.task, measured)
     horizon = task_spec(cfg.task, cfg.env_kwargs).max_episode_steps
-    return cfg.steps / train_sps + evaluations(cfg) * cfg.eval_episodes * horizon / eval_sps
+    if get_method(cfg.method).family == "offline":
+        final = cfg.final_window * cfg.eval_episodes * horizon / eval_sps
+        return (gradient_steps(cfg) / OFFLINE_STEPS_PER_SECOND + final) / speed
+    return (cfg.steps / train_sps + evaluations(cfg) * cfg.eval_episodes * horizon / eval_sps) / speed
 
 
 def measured_throughput(root: str | Path) -> dict[str, tuple[float, float]]:
