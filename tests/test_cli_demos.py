@@ -175,3 +175,4 @@ def test_fetch_without_a_network_says_what_to_do_in_one_line(tmp_path):
     )
     assert res.exit_code == 2 and "cannot download" in res.output and "by hand" in res.output
     assert "Traceback" not in res.output
+    assert not (tmp_path / "x").exists()  # the folders it made for the files are gone again

@@ -634,3 +634,14 @@ def test_fair_play_reads_vilds_reference_numbers_from_its_readme():
     row = next(ln for ln in part if ln.startswith("| Walker2d SDNTN |"))
     assert [f"{v:g}" for v in refs[("Walker2d-v5", "VILD-SDNTN")].values()] == [c.strip() for c in row.split("|")[2:-1]]
     assert mod.vild_references(here / "README.md") == {}  # a file without the table gives nothing, not a guess
+
+
+def test_report_console_says_how_many_evaluations_its_final_return_averages(tmp_path: Path) -> None:
+    from uidil.cli import app
+
+    make_run(tmp_path / "runs", "a", seed=0, returns=[1.0, 2.0])  # two evaluations: final_return averages both
+    res = CliRunner().invoke(
+        app, ["report", str(tmp_path / "runs"), "--out", str(tmp_path / "out")], env={"COLUMNS": "250"}
+    )
+    assert res.exit_code == 0, res.output
+    assert "last 2 evaluations" in res.output and "last 10 evaluations" not in res.output

@@ -118,6 +118,27 @@ def fetch(
     root = Path(out)
     if root.exists() and not root.is_dir():
         raise UidError(f"--out {root} is a file, not a folder")
+    made: list[Path] = []  # folders this call created, removed again if they are still empty when it fails
+    try:
+        return _fetch_files(manifest, root, base, page, timeout, on_file, made)
+    except BaseException:
+        for d in reversed(made):
+            try:
+                d.rmdir()  # only an empty folder
+            except OSError:
+                pass
+        raise
+
+
+def _fetch_files(
+    manifest: dict[str, tuple[str, int]],
+    root: Path,
+    base: str,
+    page: str,
+    timeout: float,
+    on_file: Callable[[str, str], None] | None,
+    made: list[Path],
+) -> list[Path]:
     done: list[Path] = []
     for rel, (digest, size) in manifest.items():
         dest = root / rel
@@ -130,7 +151,9 @@ def fetch(
             if on_file:
                 on_file(rel, "present")
             continue
+        missing = [p for p in (dest.parent, *dest.parent.parents) if not p.exists()]
         dest.parent.mkdir(parents=True, exist_ok=True)
+        made.extend(reversed(missing))  # outermost first
         tmp = dest.with_name(f".{dest.name}.{os.getpid()}.part")
         try:
             try:

@@ -76,7 +76,11 @@ def report_command(
     table.add_column("group", overflow="fold", min_width=width)
     table.add_column("cell", overflow="fold")
     table.add_column("seeds", justify="right")
-    table.add_column("final return (last 10 evaluations)", justify="right")
+    windows = sorted({w for g in groups for w in g.get("final_window", [])})
+    online = [w for w in windows if w > 1] or [10]
+    last = f"last {online[0]}" if len(online) == 1 else f"last {online[0]}-{online[-1]}"
+    offline = "; offline: the final policy" if 1 in windows else ""
+    table.add_column(f"final return ({last} evaluations{offline})", justify="right")
     if last100:
         table.add_column("last 100 evaluations (paper)", justify="right")
     for g in groups:

@@ -196,7 +196,9 @@ def plot_curves(
         _band(ax, c, f"{label} ({_seeds(c['n'])})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel(ylabel)
-    ax.set_title(title + ("\n" if title else "") + f"mean over seeds, band: +- std ({stats.STD_NAME})", fontsize=9)
+    several = any(c["n"] > 1 for c in curves.values()) if isinstance(curves, dict) else True
+    what = f"mean over seeds, band: +- std ({stats.STD_NAME})" if several else "one seed per curve: no band"
+    ax.set_title(title + ("\n" if title else "") + what, fontsize=9)
     ax.grid(alpha=0.3)
     _legend(ax)
     return save_figure(fig, out)

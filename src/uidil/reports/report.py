@@ -185,6 +185,13 @@ def make_report(roots: list[Path], out: Path, title: str = "", versus: Sequence[
                 "std": s,
                 "measure": g.measure,
                 "final_return": mean_std([r.final_return for r in g.runs if r.final_return is not None]),
+                # how many evaluations each run's final_return averages (1: an offline run's final policy)
+                "final_window": sorted(
+                    {
+                        1 if r.offline else min(int((r.summary or {}).get("final_window") or 10), r.n_evals)
+                        for r in g.runs
+                    }
+                ),
                 # has_last100: every run has a return_last100
                 "return_last100": mean_std([cast(float, r.return_last100) for r in g.runs]) if g.has_last100 else None,
                 "runs": [str(r.path) for r in g.runs],
