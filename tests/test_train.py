@@ -468,8 +468,8 @@ def test_progress_lines_without_a_terminal(tmp_path, monkeypatch, capsys):
     label = f"gail {TASK_ID} seed 0: "
     assert all(line.startswith(label) for line in lines), lines
     assert lines[0] == label + "start at step 0/2,000"
-    assert "step 1,000/2,000, return -" in lines[2] and "steps/s" in lines[2]
-    assert lines[-1].startswith(label + "done, step 2,000/2,000, return ")
+    assert "step 1,000/2,000, last evaluation -" in lines[2] and "steps/s" in lines[2]
+    assert lines[-1].startswith(label + "done, step 2,000/2,000, last evaluation ")
     assert len(lines) == 2 + 4  # start, one per iteration of 500 steps, done
 
 
@@ -488,7 +488,7 @@ def test_progress_reporter_rate_limits_itself(monkeypatch):
     rep.stop(100, -1.5, 1000.0)
     lines = stream.getvalue().splitlines()
     assert lines[0] == "x: start at step 0/100"
-    assert lines[1].startswith("x: done, step 100/100, return -1.5, 1,000 steps/s") and len(lines) == 2
+    assert lines[1].startswith("x: done, step 100/100, last evaluation -1.5, 1,000 steps/s") and len(lines) == 2
     silent = io.StringIO()
     rep = ProgressReporter(False, "x", 100, stream=silent)
     rep.start()

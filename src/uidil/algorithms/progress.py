@@ -84,7 +84,7 @@ class ProgressReporter:
                 BarColumn(),
                 MofNCompleteColumn(),
                 TextColumn("{task.fields[sps]} " + self.unit + "s/s"),
-                TextColumn("return {task.fields[ret]}"),
+                TextColumn("last evaluation {task.fields[ret]}"),
                 TimeRemainingColumn(),
                 console=Console(file=self.stream),
                 transient=False,
@@ -128,7 +128,7 @@ class ProgressReporter:
     def _status(self, step: int, last_return: float | None, per_second: float | None) -> str:
         speed = "" if per_second is None else f", {per_second:,.0f} {self.unit}s/s"
         return (
-            f"{self.unit} {step:,}/{self.total:,}, return {_fmt_return(last_return)}{speed}, "
+            f"{self.unit} {step:,}/{self.total:,}, last evaluation {_fmt_return(last_return)}{speed}, "
             f"{time.monotonic() - self._started:,.0f} s"
         )
 
