@@ -196,4 +196,4 @@ def test_the_command_line_exports_and_imports_npz(tmp_path):
     assert np.array_equal(a.observations, b.observations) and np.array_equal(a.source, b.source)
     assert np.array_equal(a.terminated, b.terminated) and np.array_equal(a.truncated, b.truncated)
     res = runner.invoke(app, ["demos", "export", str(src), "--format", "parquet", "--out", str(tmp_path / "x")])
-    assert res.exit_code == 2 and "Valid: minari, npz" in res.output
+    assert res.exit_code == 2 and "Valid: lerobot, minari, npz" in res.output

@@ -49,16 +49,27 @@ def _import_minari(paths: Any, task: str | None = None, env_kwargs: dict[str, An
     return _each(import_minari)(paths, task, env_kwargs)
 
 
+def _import_lerobot(
+    paths: Any, task: str | None = None, env_kwargs: dict[str, Any] | None = None, source_key: str | None = None
+) -> Demonstrations:
+    from uidil.data.lerobot_io import import_lerobot
+
+    items = [paths] if isinstance(paths, (str, Path)) else list(paths)
+    parts = [import_lerobot(p, task=task, source_key=source_key, env_kwargs=env_kwargs or None) for p in items]
+    return parts[0] if len(parts) == 1 else Demonstrations.concatenate(parts)
+
+
 #: Importers by --format name.
 FORMATS: dict[str, Callable[..., Demonstrations]] = {
     "uid-h5": import_uid_h5,
     "robomimic": import_robomimic,
     "npz": _import_npz,
     "minari": _import_minari,
+    "lerobot": _import_lerobot,
 }
-EXPORTS = ("npz", "minari")
+EXPORTS = ("npz", "minari", "lerobot")
 #: options only some formats read
-FORMAT_OPTIONS = {"--obs-keys": ("robomimic",), "--masks": ("robomimic",)}
+FORMAT_OPTIONS = {"--obs-keys": ("robomimic",), "--masks": ("robomimic",), "--source-key": ("lerobot",)}
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -158,7 +169,10 @@ def _print_info(demos: Demonstrations, path: Path) -> None:
 def import_(
     paths: Annotated[
         list[Path],
-        typer.Argument(help="Demonstration files (uid-h5: each becomes one source; minari: dataset ids or folders)."),
+        typer.Argument(
+            help="Demonstration files (uid-h5: each becomes one source; minari: dataset ids or folders; "
+            "lerobot: dataset folders)."
+        ),
     ],
     task: Annotated[str, typer.Option("--task", help="Task the demonstrations are for, e.g. HalfCheetah-v5.")],
     out: Annotated[Path, typer.Option("--out", help="uidil demonstration file (.h5) to write.")],
@@ -167,8 +181,9 @@ def import_(
         typer.Option(
             "--format",
             help="Format of the input: uid-h5 (the UID authors' files), "
-            "robomimic (robomimic / robosuite datasets), npz or minari (local Minari "
-            "datasets); see docs/formats.md.",
+            "robomimic (robomimic / robosuite datasets), npz, minari (local Minari "
+            "datasets) or lerobot (a LeRobot dataset folder, codebase v2.0, v2.1 or v3.0: "
+            "observation.state and action; images and videos are not read); see docs/formats.md.",
         ),
     ] = "uid-h5",
     env_kwarg: Annotated[
@@ -188,6 +203,16 @@ def import_(
             "--masks",
             help="robomimic: masks (mask/<name>) that become the sources, comma-separated or repeated "
             "(default: worse, okay, better where the file has them, else one source per file).",
+        ),
+    ] = None,
+    source_key: Annotated[
+        str | None,
+        typer.Option(
+            "--source-key",
+            help="lerobot: the episodes-metadata field (meta/episodes.jsonl, or meta/episodes/ in v3.0) or "
+            "per-frame column (e.g. task_index, named by its task text) that names each episode's "
+            "demonstrator (default: uidil_source, which uid demos export writes, where the episodes carry "
+            "it; else one source named after the dataset folder).",
         ),
     ] = None,
     realign: Annotated[
@@ -215,7 +240,7 @@ def import_(
     task does not reproduce (a file of another task with the same sizes) is refused."""
     if format not in FORMATS:
         raise unknown_name("format", format, FORMATS)
-    extra = {"obs_keys": _split(obs_keys), "masks": _split(masks)}
+    extra: dict[str, Any] = {"obs_keys": _split(obs_keys), "masks": _split(masks), "source_key": source_key}
     for (option, formats), value in zip(FORMAT_OPTIONS.items(), extra.values()):
         if value and format not in formats:
             raise UidError(f"{option} is for --format {' or '.join(formats)}, not {format}")
@@ -235,6 +260,10 @@ def import_(
         f"wrote {out}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
         f"{len(demos.source_names)} sources, task {task}"
     )
+    importer = demos.metadata.get("importer")
+    notes = importer.get("notes") if isinstance(importer, dict) else None
+    for note in notes or []:  # what a LeRobot import did not read
+        typer.echo(f"note: {note}")
     _print_info(demos, out)
 
 
@@ -293,26 +322,55 @@ def _split(items: list[str] | None) -> list[str] | None:
 @friendly
 def export(
     path: Annotated[Path, typer.Argument(help="uidil demonstration file.")],
-    format: Annotated[str, typer.Option("--format", help="npz (a NumPy archive) or minari (a local Minari dataset).")],
+    format: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            help="npz (a NumPy archive), minari (a local Minari dataset) or lerobot (a LeRobot dataset "
+            "folder, written as codebase v2.1: one parquet file per episode, state observations and "
+            "actions, each episode's source as uidil_source in meta/episodes.jsonl).",
+        ),
+    ],
     out: Annotated[
         str,
         typer.Option(
             "--out",
             help="npz: the .npz file to write; minari: the dataset id, e.g. "
             "uidil/halfcheetah-d2-v0 (written under Minari's local root, "
-            "MINARI_DATASETS_PATH).",
+            "MINARI_DATASETS_PATH); lerobot: the dataset folder to write.",
         ),
     ],
-    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace --out if it exists.")] = False,
+    overwrite: Annotated[
+        bool,
+        typer.Option(
+            "--overwrite", help="Replace --out if it exists (lerobot: only a folder that is a LeRobot dataset)."
+        ),
+    ] = False,
+    fps: Annotated[
+        float | None,
+        typer.Option(
+            "--fps",
+            help="lerobot: frames per second to record (default: the one the file records, e.g. from a "
+            "LeRobot import, else 20).",
+        ),
+    ] = None,
 ) -> None:
-    """Export a uidil demonstration file with every transition and its source, as .npz or Minari."""
+    """Export a uidil demonstration file with every transition and its source, as .npz, Minari or LeRobot."""
     if format not in EXPORTS:
         raise unknown_name("export format", format, EXPORTS)
+    if fps is not None and format != "lerobot":
+        raise UidError(f"--fps is for --format lerobot, not {format}")
     demos = load(path)
+    note = None
     if format == "npz":
         from uidil.data.npz_io import export_npz
 
         where = export_npz(demos, out, overwrite=overwrite)
+    elif format == "lerobot":
+        from uidil.data.lerobot_io import export_lerobot, resolve_fps
+
+        note = resolve_fps(demos, fps)[1]
+        where = export_lerobot(demos, out, overwrite=overwrite, fps=fps)
     else:
         from uidil.data.minari_io import export_minari
 
@@ -321,6 +379,8 @@ def export(
         f"wrote {where}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "
         f"{len(demos.source_names)} sources ({format})"
     )
+    if note:
+        typer.echo(f"note: {note}")
 
 
 @app.command("fetch")
