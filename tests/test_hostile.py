@@ -467,3 +467,14 @@ def test_fetch_refuses_a_mirror_file_of_the_wrong_size_without_reading_it(tmp_pa
     )
     assert code == 2 and "not the published file" in text and "announced" in text, text
     assert not list((tmp_path / "got").rglob("*.part")) and not (tmp_path / "got" / first).exists()
+
+
+def test_every_policy_and_checkpoint_committed_under_results_loads_without_pickles():
+    """Files written by earlier versions (the 43 .pt files kept under results/, 2026-12-13 onwards) load under the
+    restricted loader: refusing pickled objects breaks none of them."""
+    from uidil.fileio import load_torch_data
+
+    files = sorted((Path(__file__).resolve().parents[1] / "results").rglob("*.pt"))
+    assert files, "results/ holds no .pt file"
+    for f in files:
+        assert isinstance(load_torch_data(f), dict), f
