@@ -29,7 +29,7 @@ from uidil.reports.stats import holm, mean_std, welch
 HERE = Path(__file__).resolve().parent
 VILD_README = HERE.parents[2] / "shared" / "data" / "vild" / "README.md"
 RECOMMENDED = "bc-select"
-TABLE2 = {"D1", "D2-realigned"}
+TABLE2 = {"D1", "D2-realigned", "D2"}  # Table 2's cells (D2: the files as stored)
 #: VILD's README names its sets "HalfCheetah normal"; our cells are (task, "VILD-normal")
 VILD_CELL = re.compile(r"^(HalfCheetah|Walker2d) (normal|SDNTN)$")
 
