@@ -18,7 +18,10 @@ cp "$main/experiments/fair-play.toml" "$frozen/experiments/fair-play.toml"   # t
 export PYTHONPATH="$frozen/src"
 python -c "import uidil, sys; p = uidil.__file__; sys.exit(0 if p.startswith('$frozen') else f'uidil comes from {p}, not $frozen')"
 new=(--only '*/VILD-*/*' --only 'Hopper-v5/*')   # every run of the 8 new cells
-sweep() { (cd "$frozen" && nice -n 10 uid sweep experiments/fair-play.toml --out "$main/sweeps/fair-play" --workers "${WORKERS:-2}" "$@"); }
+# the finished runs of earlier sessions come back from the report's archive (sweeps/ does not survive a session)
+reuse=()
+[ -f "$main/results/fair-play/runs.tar.xz" ] && reuse=(--reuse "$main/results/fair-play/runs")
+sweep() { (cd "$frozen" && nice -n 10 uid sweep experiments/fair-play.toml --out "$main/sweeps/fair-play" --workers "${WORKERS:-2}" "${reuse[@]}" "$@"); }
 for phase in ${PHASES:-1 2 3 4 5 6}; do
   echo "=== phase $phase ($(date -u +%H:%M))"
   case $phase in
