@@ -46,7 +46,7 @@ def choice_row(folder: str) -> dict[str, object] | None:
 
 
 def main(patterns: list[str]) -> int:
-    patterns = patterns or ["sweeps/fair-play/*/*/bc-select/seed*"]
+    patterns = patterns or ["sweeps/fair-play/*/*/bc-select/seed*", "sweeps/fair-play/*/*/bc-select-*/seed*"]
     out = [r for d in sorted({p for pat in patterns for p in glob.glob(pat)}) if (r := choice_row(d))]
     with open(HERE / "choice.csv", "w", newline="") as f:
         w = csv.DictWriter(f, FIELDS)
