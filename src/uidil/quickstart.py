@@ -178,15 +178,9 @@ def run_quickstart(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UidError(f"--out {out} is a file, not a folder")
-    from uidil.experiments.sweep import legacy_sweep
-    from uidil.runs import SWEEP_MARKER, refuse_foreign, write_marker
+    from uidil.experiments.sweep import make_sweep_folder
 
-    refuse_foreign(out, SWEEP_MARKER, legacy_sweep, "a quickstart")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        write_marker(out, SWEEP_MARKER)
-    except OSError as exc:
-        raise UidError(f"cannot make {out}: {exc.strerror or exc}; choose another --out") from None
+    make_sweep_folder(out, "a quickstart")
     demo_file, origin = resolve_demos(demos, out)
     spec = quickstart_spec(demo_file, out, tuple(methods), steps, seed, preset, torch_threads)
     if overwrite:

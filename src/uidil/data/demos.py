@@ -345,3 +345,26 @@ class Demonstrations:
             f"Demonstrations(n={self.n}, obs_dim={self.obs_dim}, act_dim={self.act_dim}, "
             f"episodes={len(self.episode_bounds())}, sources={len(self.source_names)}, task={self.task!r})"
         )
+
+
+def check_one_sequence_per_episode(demos: Demonstrations, target: str) -> None:
+    """Refuse (:class:`UidError`) what a format that stores each episode as one observation sequence with one
+    source (Minari, LeRobot: ``target``) cannot hold: a next observation that differs from the following row's
+    observation inside an episode, or an episode that mixes sources."""
+    inner = np.flatnonzero(~demos.dones & demos.next_known)
+    differ = np.flatnonzero((demos.next_observations[inner] != demos.observations[inner + 1]).any(axis=1))
+    if differ.size:
+        row = int(inner[differ[0]])
+        raise UidError(
+            f"row {row}'s next observation differs from row {row + 1}'s observation in the same episode; "
+            f"a {target} episode holds one observation sequence and cannot keep both: export to uidil's "
+            f"HDF5 format or to .npz instead"
+        )
+    source = cast(np.ndarray, demos.source)  # __post_init__ always sets source
+    for a, b in demos.episode_bounds():
+        if (source[a:b] != source[a]).any():
+            found = sorted({demos.source_names[i] for i in source[a:b]})
+            raise UidError(
+                f"the episode at rows {a}-{b - 1} mixes sources {found}; a {target} episode keeps one source: "
+                f"split the episode (mark a truncation where the source changes) first"
+            )

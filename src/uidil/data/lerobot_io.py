@@ -505,24 +505,10 @@ def resolve_fps(demos: Demonstrations, fps: float | None = None) -> tuple[float,
 
 
 def _check_exportable(demos: Demonstrations) -> None:
-    """A LeRobot episode is one state sequence with one source (ours): refuse what it cannot hold."""
-    inner = np.flatnonzero(~demos.dones & demos.next_known)
-    differ = np.flatnonzero((demos.next_observations[inner] != demos.observations[inner + 1]).any(axis=1))
-    if differ.size:
-        row = int(inner[differ[0]])
-        raise UidError(
-            f"row {row}'s next observation differs from row {row + 1}'s observation in the same episode; "
-            f"a LeRobot episode holds one state sequence and cannot keep both: export to uidil's HDF5 "
-            f"format or to .npz instead"
-        )
-    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
-    for a, b in demos.episode_bounds():
-        if (source[a:b] != source[a]).any():
-            found = sorted({demos.source_names[i] for i in source[a:b]})
-            raise UidError(
-                f"the episode at rows {a}-{b - 1} mixes sources {found}; a LeRobot episode keeps one source "
-                f"(uidil_source): split the episode (mark a truncation where the source changes) first"
-            )
+    """A LeRobot episode is one observation sequence with one source (ours): refuse what it cannot hold."""
+    from uidil.data.demos import check_one_sequence_per_episode
+
+    check_one_sequence_per_episode(demos, "LeRobot")
 
 
 def _target(path: Path, overwrite: bool) -> None:

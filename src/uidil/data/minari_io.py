@@ -315,23 +315,9 @@ def _jsonable(value: Any) -> Any:
 
 def _check_exportable(demos: Demonstrations) -> None:
     """A Minari episode is one observation sequence with one source (ours): refuse what it cannot hold."""
-    inner = np.flatnonzero(~demos.dones & demos.next_known)
-    differ = np.flatnonzero((demos.next_observations[inner] != demos.observations[inner + 1]).any(axis=1))
-    if differ.size:
-        row = int(inner[differ[0]])
-        raise UidError(
-            f"row {row}'s next observation differs from row {row + 1}'s observation in the same episode; "
-            f"a Minari episode holds one observation sequence and cannot keep both: export to uidil's "
-            f"HDF5 format or to .npz instead"
-        )
-    source = cast(np.ndarray, demos.source)  # Demonstrations.__post_init__ always sets source
-    for a, b in demos.episode_bounds():
-        if (source[a:b] != source[a]).any():
-            found = sorted({demos.source_names[i] for i in source[a:b]})
-            raise UidError(
-                f"the episode at rows {a}-{b - 1} mixes sources {found}; Minari keeps one source per "
-                f"episode: split the episode (mark a truncation where the source changes) first"
-            )
+    from uidil.data.demos import check_one_sequence_per_episode
+
+    check_one_sequence_per_episode(demos, "Minari")
 
 
 def _buffers(demos: Demonstrations) -> tuple[list[Any], list[dict[str, Any]]]:

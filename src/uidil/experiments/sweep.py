@@ -264,6 +264,17 @@ def write_plan(root: Path, spec: Spec, configs: dict[str, TrainConfig]) -> None:
         atomic_write_text(path, text)
 
 
+def make_sweep_folder(root: Path, what: str) -> None:
+    """Make (or take up again) the sweep folder ``root``: absent, empty or uidil's (refused otherwise, before
+    anything is written), marked as uidil's."""
+    refuse_foreign(root, SWEEP_MARKER, legacy_sweep, what)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        write_marker(root, SWEEP_MARKER)
+    except OSError as exc:
+        raise UidError(f"cannot make the sweep folder {root}: {exc.strerror or exc}; choose another --out") from None
+
+
 def legacy_sweep(folder: Path) -> bool:
     """A sweep folder of a version before :data:`SWEEP_MARKER`: its sweep.json is a uidil plan."""
     try:
@@ -598,12 +609,7 @@ def run_sweep(
     if root.exists() and not root.is_dir():
         raise UidError(f"--out {root} is a file, not a folder: give a folder for the sweep (e.g. --out sweeps/NAME)")
     check_plan(spec, spec.runs)  # nothing is written for a plan the runs would refuse
-    refuse_foreign(root, SWEEP_MARKER, legacy_sweep, "a sweep")
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        write_marker(root, SWEEP_MARKER)
-    except OSError as exc:
-        raise UidError(f"cannot make the sweep folder {root}: {exc.strerror or exc}; choose another --out") from None
+    make_sweep_folder(root, "a sweep")
     files = prepare_demos(spec, root, spec.runs, say=say)
     configs = {
         r.name: (r.config if r.config.method == "rl" else r.with_root(root, str(files[(r.demo_set, r.config.task)])))
