@@ -322,6 +322,9 @@ def test_cli_collect_info_mix(tmp_path, expert_dir):
     )
     assert res.exit_code == 0, res.output
     assert "600 transitions" in res.stdout.splitlines()[0]
+    # off a terminal, each source's progress as plain lines on stderr (a bar on a terminal)
+    assert "D2 xi0.25: start at transition 0/200" in res.stderr, res.stderr
+    assert "D2 xi0.60: done, transition 200/200" in res.stderr, res.stderr
     assert load(d2).source_names == ("optimal", "xi0.25", "xi0.60")
     res = runner.invoke(app, ["info", str(d2)])
     assert res.exit_code == 0, res.output

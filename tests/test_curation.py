@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -51,6 +52,18 @@ def test_score_writes_a_per_episode_table_and_the_length_baseline(toy_file, tmp_
     assert len(lengths) > 1  # the fixture's episodes differ in length
     assert 'the "shorter is better" baseline (minus each episode\'s length): ' in text
     assert "beat length alone" in text or "beats length alone" in text  # the verdict is printed
+
+
+def test_score_says_its_progress_in_a_log(toy_file, tmp_path, monkeypatch):
+    """Off a terminal (a log, a pipe) scoring prints a plain progress line every $UIDIL_LOG_SECONDS, no bar."""
+    monkeypatch.setenv("UIDIL_LOG_SECONDS", "0")
+    res = uid("demos", "score", toy_file, "--out", tmp_path / "s.h5", "--steps", "200")  # 5 clones x 200
+    assert res.exit_code == 0, res.output
+    n = load(toy_file).n
+    assert f"scoring {n:,} transitions (bc-likelihood): start at clone step 0/1,000" in res.output, res.output
+    assert re.search(r"bc-likelihood\): clone step [1-9]\d+/1,000, \d+ s", res.output), res.output
+    assert f"scoring {n:,} transitions (bc-likelihood): done, clone step 1,000/1,000" in res.output
+    assert "last evaluation" not in res.output
 
 
 def test_filter_keeps_the_best_scoring_episodes(toy_file, tmp_path):

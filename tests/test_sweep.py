@@ -3,6 +3,7 @@ the same results as an uninterrupted one. Runs use the toy task, so nothing here
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -413,9 +414,47 @@ def test_dry_run_projects_offline_runs_by_their_clones_and_scales_by_a_probe(tmp
     bc, sel = TrainConfig(method="bc"), TrainConfig(method="bc-select")
     assert gradient_steps(sel) == 9 * sel.bc_steps + 5 * sel.score_steps and gradient_steps(bc) == bc.bc_steps
     assert run_seconds(sel) > 5 * run_seconds(bc)  # bc-select's nine clones and its scorer
+    rnn = TrainConfig(method="bc-rnn", bc_ensemble=5)  # a recurrent step costs ~36 feed-forward ones
+    assert gradient_steps(rnn) == pytest.approx(5 * rnn.bc_steps * 970 / 27)
+    assert gradient_steps(TrainConfig(method="bc", bc_policy="chunk")) > bc.bc_steps
     assert run_seconds(bc, speed=0.5) == pytest.approx(2 * run_seconds(bc))
     assert probe_eval_speed("HalfCheetah-v5", seconds=0.2) > 100
     spec = tmp_path / "s.toml"
     spec.write_text(f'tasks = ["HalfCheetah-v5"]\nmethods = ["bc"]\nseeds = [0]\n[demo_sets.D]\npath = "{d2_demos}"\n')
     res = runner.invoke(app, ["sweep", str(spec), "--dry-run"], env={"COLUMNS": "250"})
     assert res.exit_code == 0 and "probe steps" in res.output and "projections scaled by it" in res.output, res.output
+
+
+def test_a_sweep_says_each_running_runs_steps_every_log_interval(tmp_path, toy_demos, monkeypatch):
+    """Between a run's [start] and [done] lines (ten minutes for Walker2d at 2M steps) the sweep prints a
+    [progress] line every $UIDIL_LOG_SECONDS with each running run's steps, from its heartbeat."""
+    from uidil.experiments.heartbeat import SweepHeartbeat
+
+    lines: list[str] = []
+    beat = SweepHeartbeat(tmp_path, {"a/seed0": 2_000_000, "b/seed0": 10, "c/seed0": 5}, lines.append, every=0.2)
+    (tmp_path / "a" / "seed0").mkdir(parents=True)
+    (tmp_path / "a" / "seed0" / "progress.json").write_text(json.dumps({"step": 250_000, "last_return": 1523.44}))
+
+    class State:
+        def __init__(self, name: str) -> None:
+            self.name = name
+
+    for kind, name in (("start", "a/seed0"), ("start", "b/seed0"), ("done", "b/seed0"), ("start", "c/seed0")):
+        beat.event(kind, State(name))
+    assert beat.line().startswith("[progress] 1 of 3 to train done, 0 failed, 2 running (0 min): ")
+    assert beat.line().endswith(
+        "a/seed0 250,000/2,000,000, last evaluation 1523.4; c/seed0 waiting for its first evaluation"
+    )
+    with beat:
+        time.sleep(0.7)
+    assert len(lines) >= 2 and lines[0] == beat.line()
+    beat.event("failed", State("a/seed0"))
+    beat.event("done", State("c/seed0"))
+    assert beat.line() == "[progress] 2 of 3 to train done, 1 failed, 0 running (0 min)"
+
+    monkeypatch.setenv("UIDIL_LOG_SECONDS", "0.3")
+    spec = write_spec(tmp_path, RESUMABLE)
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(tmp_path / "sweep"), "--preset", "fast"])
+    assert res.exit_code == 0, res.output
+    assert "[progress] 0 of 1 to train done, 0 failed, 1 running" in res.output, res.output
+    assert re.search(r"running \(0 min\): \S+/seed0 [\d,]+/2,000", res.output), res.output  # the fast budget

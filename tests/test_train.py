@@ -1,6 +1,7 @@
 """End to end: the command line, run folders, determinism, bad input, resume, a learning test."""
 
 import json
+import time
 
 import h5py
 import numpy as np
@@ -242,6 +243,38 @@ def test_quickstart_fast(d2_files, tmp_path):
     assert res.exit_code == 0 and (out / "HalfCheetah-v5/D2/gail/seed0/summary.json").stat().st_mtime_ns == stamp
     res = uid("quickstart", d2_files[0].parent, "--out", tmp_path / "typo", "--preset", "fast", "--methods", "bc,gial")
     assert res.exit_code == 2 and "gail" in res.output and not (tmp_path / "typo" / "HalfCheetah-v5").exists()
+
+
+def test_quickstart_progress_names_each_methods_steps(tmp_path, monkeypatch):
+    """Off a terminal (a log, nohup) the quickstart prints a plain line every $UIDIL_LOG_SECONDS naming each
+    method's steps and last evaluation, read from the runs' heartbeats."""
+    import io
+
+    from rich.console import Console
+
+    from uidil.quickstart import _Progress
+
+    monkeypatch.setenv("UIDIL_LOG_SECONDS", "0")
+    for name, beat in {"a/gail": {"step": 250_000, "last_return": 1523.44}, "a/bc": {"step": 10}}.items():
+        (tmp_path / name).mkdir(parents=True)
+        (tmp_path / name / "progress.json").write_text(json.dumps(beat))
+    buf = io.StringIO()
+    console = Console(file=buf, force_terminal=False, width=300)
+    names = ["a/bc", "a/gail", "a/uid-gail"]
+    bar = _Progress(
+        tmp_path,
+        names,
+        {"a/bc": 10, "a/gail": 1_000_000, "a/uid-gail": 1_000_000},
+        console,
+        {"a/bc": "bc", "a/gail": "gail", "a/uid-gail": "uid-gail"},
+    )
+    bar.done.add("a/bc")
+    assert bar.fraction() == pytest.approx((1 + 0.25 + 0) / 3)
+    with bar:
+        time.sleep(2.5)
+    text = buf.getvalue()
+    assert "quickstart 42% (" in text, text
+    assert "bc done; gail 250,000/1,000,000, last evaluation 1523.4; uid-gail waiting" in text, text
 
 
 def test_uid_gail_learns_point_goal(tmp_path):

@@ -4,10 +4,12 @@
 # resume from their checkpoints). From the main checkout's root:
 #   bash results/fair-play/run.sh            # every phase
 #   PHASES="1 2" bash results/fair-play/run.sh
-# Phase 1: the offline methods on the 8 new cells, seeds 0-2. Phase 2: GAIL without the penalty (its better setting
-# on 3 of Table 2's 4 cells, results/gail-no-penalty) and UID-GAIL on them, seeds 0-2. Phase 3: RIL-Co and uid-ref
-# there, seeds 0-2. Phase 4: Table 2's cells (BC, COBC, bc-select, careful BC; RIL-Co, uid-ref), seeds 0-4.
-# Phase 5: seeds 3-4 of phases 1-3. Phase 6: GAIL with the default penalty 10 on the new cells.
+# Phases, in the order the acceptance needs them (re-ordered on 2026-12-25; the runs and settings are the same):
+# 1: the offline methods on the 8 new cells, seeds 0-2. 2: Walker2d D2 re-paired's BC, bc-select and GAIL (penalty
+# 0), seeds 0-4: the runs results/label-free/runs.tar.xz lost (issue 37). 3: the offline methods on the new cells,
+# seeds 3-4. 4: GAIL without the penalty (its better setting on 3 of Table 2's 4 cells) on the new cells, seeds 0-4.
+# 5: UID-GAIL there, seeds 0-4. 6: the rest of Table 2's cells (offline rows, RIL-Co, uid-ref), seeds 0-4.
+# 7: RIL-Co and uid-ref on the new cells, then GAIL with the default penalty 10 there (every seed).
 set -euo pipefail
 main=$(cd "$(dirname "$0")/../.." && pwd)
 frozen=${FROZEN:-/work/frozen}
@@ -22,18 +24,17 @@ new=(--only '*/VILD-*/*' --only 'Hopper-v5/*')   # every run of the 8 new cells
 reuse=()
 [ -f "$main/results/fair-play/runs.tar.xz" ] && reuse=(--reuse "$main/results/fair-play/runs")
 sweep() { (cd "$frozen" && nice -n 10 uid sweep experiments/fair-play.toml --out "$main/sweeps/fair-play" --workers "${WORKERS:-2}" "${reuse[@]}" "$@"); }
-for phase in ${PHASES:-1 2 3 4 5 6}; do
+for phase in ${PHASES:-1 2 3 4 5 6 7}; do
   echo "=== phase $phase ($(date -u +%H:%M))"
   case $phase in
     1) sweep --seeds 0,1,2 --only '*/VILD-*/bc*' --only '*/VILD-*/cobc*' --only 'Hopper-v5/*/bc*' --only 'Hopper-v5/*/cobc*' ;;
-    2) sweep --seeds 0,1,2 --only '*/VILD-*/gail-*grad_penalty=0*' --only 'Hopper-v5/*/gail-*grad_penalty=0*' \
-             --only '*/VILD-*/uid-gail*' --only 'Hopper-v5/*/uid-gail*' ;;
-    3) sweep --seeds 0,1,2 --only '*/VILD-*/ril-co*' --only 'Hopper-v5/*/ril-co*' --only '*/VILD-*/uid-ref*' --only 'Hopper-v5/*/uid-ref*' ;;
-    4) sweep --only '*/D1/*' --only '*/D2-realigned/*' ;;
-    5) sweep --seeds 3,4 --only '*/VILD-*/bc*' --only '*/VILD-*/cobc*' --only 'Hopper-v5/*/bc*' --only 'Hopper-v5/*/cobc*' \
-             --only '*/VILD-*/gail-*grad_penalty=0*' --only 'Hopper-v5/*/gail-*grad_penalty=0*' \
-             --only '*/VILD-*/uid-gail*' --only 'Hopper-v5/*/uid-gail*' --only '*/VILD-*/ril-co*' \
-             --only 'Hopper-v5/*/ril-co*' --only '*/VILD-*/uid-ref*' --only 'Hopper-v5/*/uid-ref*' ;;
-    6) sweep "${new[@]}" ;;
+    2) sweep --only 'Walker2d-v5/D2-realigned/bc/*' --only 'Walker2d-v5/D2-realigned/bc-select/*' \
+             --only 'Walker2d-v5/D2-realigned/gail-*grad_penalty=0*' ;;
+    3) sweep --seeds 3,4 --only '*/VILD-*/bc*' --only '*/VILD-*/cobc*' --only 'Hopper-v5/*/bc*' --only 'Hopper-v5/*/cobc*' ;;
+    4) sweep --only '*/VILD-*/gail-*grad_penalty=0*' --only 'Hopper-v5/*/gail-*grad_penalty=0*' ;;
+    5) sweep --only '*/VILD-*/uid-gail*' --only 'Hopper-v5/*/uid-gail*' ;;
+    6) sweep --only '*/D1/*' --only '*/D2-realigned/*' ;;
+    7) sweep --only '*/VILD-*/ril-co*' --only 'Hopper-v5/*/ril-co*' --only '*/VILD-*/uid-ref*' --only 'Hopper-v5/*/uid-ref*'
+       sweep "${new[@]}" ;;
   esac
 done

@@ -22,14 +22,23 @@ from typing import Any
 import numpy as np
 import torch
 
-from uidil.config import TrainConfig
+from uidil.algorithms.methods import clone_policy
+from uidil.algorithms.sequence import (
+    ChunkGaussianPolicy,
+    ClonePolicy,
+    RecurrentGaussianPolicy,
+    actor_for,
+    make_clone,
+    policy_kind,
+)
+from uidil.config import BC_POLICIES, TrainConfig
 from uidil.data.demos import Demonstrations
 from uidil.data.formats import load as _load_file
 from uidil.data.formats import save as _save_file
 from uidil.errors import UidError
 from uidil.fileio import atomic_path
 from uidil.history import ObservationHistory
-from uidil.nets import GaussianPolicy, NumpyActor
+from uidil.nets import GaussianPolicy
 
 #: ``format`` key of a policy file written by :meth:`Policy.save`
 POLICY_FORMAT = "uidil-policy"
@@ -155,18 +164,21 @@ class Policy:
 
     ``predict(observation, deterministic=True)`` takes one observation ``[obs_dim]`` or a batch
     ``[B, obs_dim]`` and returns ``(action, None)`` like Stable-Baselines3's ``predict`` (the second
-    item is the recurrent state, which these policies do not have): the mean action, or a sample
-    with ``deterministic=False``, clipped to the action space as the simulator receives it. A BCND
+    item is the recurrent state, which these policies keep themselves, see below): the mean action, or a
+    sample with ``deterministic=False``, clipped to the action space as the simulator receives it. A BCND
     policy is its ensemble: the members' mean, or one member's sample per row.
 
     A policy trained with an observation history (``history`` = K > 0, ``--bc-history``) keeps each row's last
-    K observations itself (:class:`uidil.history.ObservationHistory`): pass ``episode_start`` (a bool, or [B] bools)
-    to ``predict`` at each episode's first observation, or call :meth:`start_episodes` after resetting.
+    K observations itself (:class:`uidil.history.ObservationHistory`), and a recurrent or chunking clone
+    (``kind`` ``rnn`` / ``chunk``: bc-rnn, bc-chunk, ``--bc-policy``) each row's LSTM state or pending chunks
+    (:mod:`uidil.algorithms.sequence`; in an ensemble every member its own): pass ``episode_start`` (a bool, or
+    [B] bools) to ``predict`` at each episode's first observation, or call :meth:`start_episodes` after resetting.
+    A call with a batch of another size than the last starts every row afresh.
     """
 
     def __init__(
         self,
-        networks: list[GaussianPolicy],
+        networks: list[ClonePolicy],
         *,
         task: str,
         env_kwargs: dict[str, Any] | None,
@@ -178,6 +190,9 @@ class Policy:
     ) -> None:
         if not networks:
             raise UidError("a policy needs at least one network")
+        kinds = {policy_kind(net) for net in networks}
+        if len(kinds) > 1:
+            raise UidError(f"an ensemble's members must share one architecture, got {', '.join(sorted(kinds))}")
         if history < 0 or int(networks[0].obs_dim) % (history + 1):
             raise UidError(f"a history of {history} steps does not fit networks of input size {networks[0].obs_dim}")
         self.networks = networks
@@ -186,7 +201,9 @@ class Policy:
         self.action_low = np.asarray(action_low, np.float32)
         self.action_high = np.asarray(action_high, np.float32)
         self.info = dict(info or {})
-        self._actors = [NumpyActor(net) for net in networks]
+        #: ``mlp``, ``rnn`` or ``chunk`` (:data:`uidil.config.BC_POLICIES`): what the networks are
+        self.kind = kinds.pop()
+        self._actors = [actor_for(net) for net in networks]
         self._rng = np.random.default_rng(seed)
         first = networks[0]
         self.history = int(history)
@@ -195,32 +212,48 @@ class Policy:
         self._stack = ObservationHistory(self.history) if self.history else None
 
     def start_episodes(self) -> None:
-        """Forget the observation history (a policy with ``history`` > 0): the next call starts new episodes."""
+        """Forget the observation history and the recurrent state or chunks: the next call starts new episodes."""
         if self._stack is not None:
             self._stack.start_episodes()
+        if self.kind != "mlp":
+            for actor in self._actors:
+                actor.start_episodes()
 
-    def _rows(self, obs: np.ndarray, starts: Any = None) -> np.ndarray:
-        """The networks' input rows for observations ``obs`` [B, obs_dim]: themselves, or with the history."""
+    def _flags(self, starts: Any, n: int) -> np.ndarray | None:
+        """``episode_start`` as [n] bools (None: no row starts an episode here), refused unless one or n of them."""
+        if starts is None:
+            return None
+        given = np.asarray(starts)
+        if given.ndim > 1 or (given.ndim == 1 and given.shape[0] not in (1, n)):
+            raise UidError(
+                f"episode_start must be one bool or {n} (one per observation of the batch), got shape {given.shape}"
+            )
+        return np.broadcast_to(given.astype(bool), (n,))
+
+    def _rows(self, obs: np.ndarray, flags: np.ndarray | None = None) -> np.ndarray:
+        """The networks' input rows for observations ``obs`` [B, obs_dim] (themselves, or with the history), the
+        rows flagged in ``flags`` [B] starting their episodes (their history, recurrent state or chunks forgotten)."""
+        if self.kind != "mlp":
+            for actor in self._actors:
+                actor.restart(flags)
         if self._stack is None:
             return obs
-        flags = None
-        if starts is not None:
-            given = np.asarray(starts)
-            if given.ndim > 1 or (given.ndim == 1 and given.shape[0] not in (1, obs.shape[0])):
-                raise UidError(
-                    f"episode_start must be one bool or {obs.shape[0]} (one per observation of the batch), "
-                    f"got shape {given.shape}"
-                )
-            flags = np.broadcast_to(given.astype(bool), (obs.shape[0],))
         return self._stack.push(obs, flags)
 
     def __repr__(self) -> str:
         members = f", ensemble of {len(self.networks)}" if len(self.networks) > 1 else ""
         past = f", history={self.history}" if self.history else ""
-        return f"Policy(task={self.task!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}{members}{past})"
+        first = self.networks[0]
+        kind = ""
+        if isinstance(first, RecurrentGaussianPolicy):
+            kind = f", policy=rnn (window {first.seq_len})"
+        elif isinstance(first, ChunkGaussianPolicy):
+            kind = f", policy=chunk ({first.chunk} actions, decay {first.decay:g})"
+        return f"Policy(task={self.task!r}, obs_dim={self.obs_dim}, act_dim={self.act_dim}{members}{past}{kind})"
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
-        """The mean action of a batch [B, obs_dim] (the members' mean for an ensemble), not clipped."""
+        """The mean action of a batch [B, obs_dim] (the members' mean for an ensemble), not clipped; a policy with
+        a history or a recurrent state or chunks takes it as the next step of its episodes."""
         return self._mean(self._rows(self._batch(obs, "mean_action")[1]))
 
     def _batch(self, observation: Any, what: str) -> tuple[bool, np.ndarray]:
@@ -253,9 +286,17 @@ class Policy:
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
     ) -> tuple[np.ndarray, None]:
         single, batch = self._batch(observation, "predict")
-        rows = self._rows(batch, episode_start)
+        rows = self._rows(batch, self._flags(episode_start, batch.shape[0]))
         if deterministic:
             act = self._mean(rows)
+        elif self.kind != "mlp":  # every member steps on every row (each keeps its state); one samples each row
+            means = [a.mean_action(rows) for a in self._actors]
+            pick = self._rng.integers(len(self._actors), size=batch.shape[0])
+            act = np.empty((batch.shape[0], self.act_dim), np.float32)
+            for k, (actor, mean) in enumerate(zip(self._actors, means, strict=True)):
+                mine = pick == k
+                if mine.any():
+                    act[mine] = mean[mine] + actor.std * self._rng.standard_normal(mean[mine].shape)
         else:
             pick = self._rng.integers(len(self._actors), size=batch.shape[0])
             act = np.empty((batch.shape[0], self.act_dim), np.float32)
@@ -271,7 +312,10 @@ class Policy:
         :func:`load_policy` reads it back without the run folder or the environment."""
         path = Path(path)
         first = self.networks[0]
-        hidden = tuple(int(m.out_features) for m in first.mu if isinstance(m, torch.nn.Linear))[:-1]
+        if isinstance(first, GaussianPolicy):
+            hidden = tuple(int(m.out_features) for m in first.mu if isinstance(m, torch.nn.Linear))[:-1]
+        else:
+            hidden = first.hidden
         blob = {
             "format": POLICY_FORMAT,
             "version": 1,
@@ -283,6 +327,7 @@ class Policy:
             "obs_norm": not isinstance(first.norm, torch.nn.Identity),
             "tanh_mean": first.tanh_mean,
             "history": self.history,
+            **_architecture(first),
             "action_low": self.action_low.tolist(),
             "action_high": self.action_high.tolist(),
             "networks": [net.state_dict() for net in self.networks],
@@ -315,8 +360,9 @@ def load_policy(path: str | Path, checkpoint: str = "latest", seed: int | None =
         raise UidError(f"{path} is not a policy file written by Policy.save (for a run folder, pass the folder)")
     history = int(blob.get("history", 0))
     inputs = blob["obs_dim"] * (history + 1)
+    arch = _read_architecture(blob, path)  # a file written before sequence clones: a feed-forward one
     nets = [
-        _network(inputs, blob["act_dim"], tuple(blob["hidden"]), blob["obs_norm"], blob["tanh_mean"], sd, path)
+        _network(inputs, blob["act_dim"], tuple(blob["hidden"]), blob["obs_norm"], blob["tanh_mean"], sd, path, arch)
         for sd in blob["networks"]
     ]
     return Policy(
@@ -355,9 +401,17 @@ def _from_run(run_dir: Path, checkpoint: str, seed: int | None) -> Policy:
     spec = task_spec(cfg.task, cfg.env_kwargs)
     sds = state["ensemble"] if "ensemble" in state else [state["policy"]]
     history = int(cfg.bc_history)
+    arch = {"policy": clone_policy(cfg), "seq_len": cfg.bc_seq_len, "chunk": cfg.bc_chunk, "decay": cfg.bc_chunk_decay}
     nets = [
         _network(
-            spec.obs_dim * (history + 1), spec.act_dim, cfg.hidden, cfg.obs_norm, cfg.policy_mean == "tanh", sd, file
+            spec.obs_dim * (history + 1),
+            spec.act_dim,
+            cfg.hidden,
+            cfg.obs_norm,
+            cfg.policy_mean == "tanh",
+            sd,
+            file,
+            arch,
         )
         for sd in sds
     ]
@@ -406,6 +460,35 @@ def _torch_load(path: Path) -> Any:
     return load_torch_data(path, "a policy or checkpoint")
 
 
+def _architecture(net: ClonePolicy) -> dict[str, Any]:
+    """What a policy file records of a clone's architecture beside its sizes: ``policy`` (``mlp``, ``rnn``,
+    ``chunk``) and the settings that play it (the recurrent window; the chunk and its ensembling decay)."""
+    out: dict[str, Any] = {"policy": policy_kind(net)}
+    if isinstance(net, RecurrentGaussianPolicy):
+        out["seq_len"] = net.seq_len
+    elif isinstance(net, ChunkGaussianPolicy):
+        out |= {"chunk": net.chunk, "decay": net.decay}
+    return out
+
+
+def _read_architecture(blob: dict[str, Any], where: Path) -> dict[str, Any]:
+    """A policy file's architecture (:func:`_architecture`), refused in one line unless it is one uidil writes."""
+    arch = {"policy": blob.get("policy", "mlp"), "seq_len": blob.get("seq_len", 1), "chunk": blob.get("chunk", 1)}
+    arch["decay"] = blob.get("decay", 0.0)
+    if arch["policy"] not in BC_POLICIES:
+        raise UidError(
+            f"{where}: unknown policy architecture {arch['policy']!r} (uidil writes {', '.join(BC_POLICIES)})"
+        )
+    for name in ("seq_len", "chunk"):
+        value = arch[name]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise UidError(f"{where}: the policy's {name} must be a whole number >= 1, got {value!r}")
+    decay = arch["decay"]
+    if isinstance(decay, bool) or not isinstance(decay, (int, float)) or not decay >= 0 or decay == float("inf"):
+        raise UidError(f"{where}: the policy's chunk decay must be a finite number >= 0, got {decay!r}")
+    return arch
+
+
 def _network(
     obs_dim: int,
     act_dim: int,
@@ -414,15 +497,31 @@ def _network(
     tanh_mean: bool,
     state_dict: dict[str, Any],
     where: Path,
-) -> GaussianPolicy:
-    net = GaussianPolicy(obs_dim, act_dim, hidden, 0.0, obs_norm, tanh_mean)
+    arch: dict[str, Any] | None = None,
+) -> ClonePolicy:
+    """A clone of architecture ``arch`` (:func:`_read_architecture`; None: feed-forward) with ``state_dict``'s
+    weights, refused in one line where they do not fit."""
+    a = arch or {"policy": "mlp"}
+    net = make_clone(
+        a["policy"],
+        obs_dim,
+        act_dim,
+        hidden,
+        0.0,
+        obs_norm,
+        tanh_mean,
+        seq_len=int(a.get("seq_len", 1)),
+        chunk=int(a.get("chunk", 1)),
+        decay=float(a.get("decay", 0.0)),
+    )
     if not isinstance(state_dict, dict):
         raise UidError(f"{where}: its policy entry is a {type(state_dict).__name__}, not a network's weights")
     try:
         net.load_state_dict(state_dict)
     except (RuntimeError, TypeError, AttributeError) as exc:
         raise UidError(
-            f"{where}: the weights do not fit a policy of sizes {obs_dim} -> {hidden} -> {act_dim}: "
+            f"{where}: the weights do not fit a policy of sizes {obs_dim} -> {hidden} -> {act_dim}"
+            f"{'' if a['policy'] == 'mlp' else ' (' + a['policy'] + ')'}: "
             f"{str(exc).splitlines()[0]}"
         ) from None
     return net.eval()

@@ -83,6 +83,8 @@ def _param(field: dataclasses.Field) -> inspect.Parameter:
         pass
     elif hint not in (str, int, float):  # pragma: no cover - a new field type needs a parser here
         raise TypeError(f"no command-line type for TrainConfig.{field.name}: {hint}")
+    if field.metadata.get("choices"):  # a name from a declared list (checked by config.check_ranges)
+        extra["metavar"] = "|".join(field.metadata["choices"])
     option = typer.Option(*decls, help=help_, rich_help_panel=panel_of(field.name), **extra)
     return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=Annotated[hint, option])
 

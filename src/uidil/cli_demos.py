@@ -677,25 +677,31 @@ def score_(
 def _score_with_progress(
     demos: Demonstrations, by: str, low: Any, high: Any, run: Path | None, steps: int, seed: int
 ) -> Any:
-    """:func:`uidil.algorithms.scoring.score` with a progress bar over its clones' gradient steps (on stderr)."""
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
+    """:func:`uidil.algorithms.scoring.score` with its progress over the clones' gradient steps on stderr: a bar on a
+    terminal, elsewhere (a log, a pipe) a line every $UIDIL_LOG_SECONDS (default 30)."""
+    from uidil.algorithms.progress import ProgressReporter
     from uidil.algorithms.scoring import CLONES, reporting, score
 
     total = CLONES.get(by, 0) * steps
-    with Progress(
-        TextColumn(f"scoring {demos.n:,} transitions ({by})"),
-        BarColumn(),
-        TextColumn("{task.completed:,.0f}/{task.total:,.0f} clone steps"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=_console(stderr=True),
-        transient=True,
-        disable=total == 0,
-    ) as bar:
-        task = bar.add_task("score", total=total or None)
-        with reporting(lambda n: bar.update(task, completed=min(n, total))):
-            return score(demos, by, low, high, run=run, steps=steps, seed=seed)
+    reporter = ProgressReporter(
+        total > 0, f"scoring {demos.n:,} transitions ({by})", total, unit="clone step", evaluations=False
+    )
+    reporter.start()
+    done = 0
+
+    def update(n: int) -> None:
+        nonlocal done
+        done = min(n, total)
+        reporter.update(done, None)
+
+    try:
+        with reporting(update):
+            result = score(demos, by, low, high, run=run, steps=steps, seed=seed)
+    except BaseException:
+        reporter.stop(done, None, finished=False)
+        raise
+    reporter.stop(total, None)
+    return result
 
 
 def _write_table(rows: list[dict[str, Any]], path: Path) -> None:
@@ -896,7 +902,7 @@ def collect(
     expert = load_expert(expert_dir)
     which = [int(c) if c.isdigit() else c for c in checkpoint or []]
 
-    err = Console(stderr=True)  # a bar on a terminal only: logs and pipes get the summary below
+    err = Console(stderr=True)  # a bar on a terminal; logs and pipes get a line every $UIDIL_LOG_SECONDS
     progress = Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -907,8 +913,22 @@ def collect(
         disable=quiet or not err.is_terminal,
     )
     bars: dict[str, Any] = {}
+    from uidil.algorithms.progress import ProgressReporter
+
+    lines: dict[str, ProgressReporter] = {}
 
     def on_step(name: str, done: int, target: int) -> None:
+        if not quiet and not err.is_terminal:
+            if name not in lines:
+                for other in lines.values():  # sources are collected one after another
+                    other.stop(other.total, None)
+                lines.clear()
+                lines[name] = ProgressReporter(
+                    True, f"{kind.upper()} {name}", target, unit="transition", tty=False, evaluations=False
+                )
+                lines[name].start()
+            lines[name].update(done, None)
+            return
         if name not in bars:
             bars[name] = progress.add_task(f"{kind.upper()} {name}", total=target)
         progress.update(bars[name], completed=done, total=max(done, target))
@@ -938,6 +958,8 @@ def collect(
                 seed=seed,
                 progress=on_step,
             )
+    for line in lines.values():
+        line.stop(line.total, None)
     save(demos, out, overwrite=overwrite)
     typer.echo(
         f"wrote {out}: {demos.n} transitions, {len(demos.episode_bounds())} episodes, "

@@ -28,6 +28,9 @@ from uidil.version import RECORD_KEYS, RECORD_SCHEMA, __version__, record_stamp
 READERS = ("run", "demos", "learner", "trpo", "ppo", "disc", "online", "method")
 
 EVAL_SCHEDULES = ("paper", "tail")
+#: ``--bc-policy``: the cloning family's architectures (uidil.algorithms.sequence): the feed-forward Gaussian
+#: policy, a recurrent one (robomimic's BC-RNN), an action-chunking one with temporal ensembling (ACT's)
+BC_POLICIES = ("mlp", "rnn", "chunk")
 
 
 def setting(
@@ -41,11 +44,14 @@ def setting(
     high: float | None = None,
     open_low: bool = False,
     open_high: bool = False,
+    choices: tuple[str, ...] | None = None,
 ) -> Any:
     """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader and,
-    for a number, its range [``low``, ``high``] (``open_low`` / ``open_high``: the bound excluded),
-    checked by :func:`check_ranges` for the command line, specs and the Python API alike."""
+    for a number, its range [``low``, ``high``] (``open_low`` / ``open_high``: the bound excluded), for a
+    name, the ``choices`` it may take; both checked by :func:`check_ranges` for the command line, specs and
+    the Python API alike."""
     assert reader in READERS, reader
+    assert choices is None or default in choices, (default, choices)
     meta = {
         "help": help,
         "reader": reader,
@@ -54,6 +60,7 @@ def setting(
         "high": high,
         "open_low": open_low,
         "open_high": open_high,
+        "choices": choices,
     }
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
@@ -169,12 +176,14 @@ class TrainConfig:
         low=0.0,
         high=1.0,
     )
-    bc_steps: int = setting(10_000, "bc, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1)
+    bc_steps: int = setting(
+        10_000, "bc, bc-rnn, bc-chunk, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1
+    )
     bc_holdout: float | None = setting(
         None,
-        "bc, bc-filter, bc-weight, bc-select, cobc: share of the pairs (blocks of 50 "
+        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select, cobc: share of the pairs (blocks of 50 "
         "consecutive rows) held out to stop cloning at the best held-out likelihood; "
-        "0 trains the whole budget (default: 0 for bc, 0.2 for the others: bc-filter, "
+        "0 trains the whole budget (default: 0 for bc, bc-rnn and bc-chunk, 0.2 for the others: bc-filter, "
         "bc-weight, bc-select, cobc).",
         "method",
         low=0.0,
@@ -183,14 +192,15 @@ class TrainConfig:
     )
     bc_ensemble: int = setting(
         1,
-        "bc, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
-        "minibatches), played as the mean of their mean actions; 1 is one policy.",
+        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
+        "minibatches), played as the mean of their mean actions (each with its own recurrent state or chunks); "
+        "1 is one policy.",
         "method",
         low=1,
     )
     bc_obs_noise: float = setting(
         0.0,
-        "bc, bc-filter, bc-weight, bc-select: Gaussian noise added to each minibatch's observations, in units of "
+        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select: Gaussian noise added to each minibatch's observations, in units of "
         "each column's std over the training pairs (an offline stand-in for DART's noise injection, which needs "
         "the demonstrator online to label the perturbed states); 0: none.",
         "method",
@@ -198,11 +208,45 @@ class TrainConfig:
     )
     bc_history: int = setting(
         0,
-        "bc, bc-filter, bc-weight: past observations the policy sees beside the current one (its input: o_t, o_t-1, "
+        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight: past observations the policy sees beside the current one (its input: o_t, o_t-1, "
         "..., o_t-K concatenated, an episode's first observation repeated before it); 0: the current one only.",
         "method",
         low=0,
         high=50,
+    )
+    bc_policy: str = setting(
+        "mlp",
+        "bc, bc-filter, bc-weight, bc-select: the clone's architecture: mlp (the current observation, with "
+        "--bc-history the K before it), rnn (an LSTM carried through the episode, trained on windows of "
+        "--bc-seq-len steps: robomimic's BC-RNN, as --method bc-rnn) or chunk (the next --bc-chunk actions from "
+        "each observation, averaged over the chunks that cover a step: ACT's, as --method bc-chunk).",
+        "method",
+        choices=BC_POLICIES,
+    )
+    bc_seq_len: int = setting(
+        10,
+        "rnn clones (bc-rnn, --bc-policy rnn): the length of the training windows, random stretches of an episode "
+        "started from a zero state; while playing, the state is carried and set to zero again every this many "
+        "steps of an episode, as robomimic's rollouts do (its rnn horizon, default 10).",
+        "method",
+        low=1,
+        high=1000,
+    )
+    bc_chunk: int = setting(
+        10,
+        "chunk clones (bc-chunk, --bc-policy chunk): the actions predicted from each observation, its own and "
+        "the next k - 1 (ACT's chunk size k).",
+        "method",
+        low=1,
+        high=1000,
+    )
+    bc_chunk_decay: float = setting(
+        0.01,
+        "chunk clones: ACT's temporal ensembling: each step plays the average of every chunk's prediction for "
+        "it, weighted exp(-m i) with i = 0 the oldest chunk; this is m (ACT's 0.01: nearly equal weights; "
+        "larger trusts older chunks more).",
+        "method",
+        low=0.0,
     )
     cobc_forget: float = setting(
         0.4,
@@ -483,11 +527,15 @@ ALPHA_ESTIMATES = ("fixed", "bbe")
 
 
 def check_ranges(cfg: TrainConfig) -> None:
-    """Refuse a number of the wrong type, not finite, or outside its field's declared range, with one
-    line naming the option (the same check for the command line, specs and ``uidil.train``)."""
+    """Refuse a number of the wrong type, not finite, or outside its field's declared range, and a name
+    outside its field's declared choices, with one line naming the option (the same check for the command
+    line, specs and ``uidil.train``)."""
     import math
 
     for name, f in FIELDS.items():
+        choices = f.metadata.get("choices")
+        if choices is not None and getattr(cfg, name) not in choices:
+            raise unknown_name(f"--{name.replace('_', '-')} value", str(getattr(cfg, name)), choices)
         low, high = f.metadata.get("low"), f.metadata.get("high")
         if low is None and high is None:
             continue

@@ -18,6 +18,10 @@ step. At an episode's first observation ``obs0`` the history is that observation
 ``np.repeat(obs0[:, None, :], K, axis=1)`` (what :class:`uidil.history.ObservationHistory` does: an episode's first
 row is ``[o_0, o_0, ..., o_0]``); after each step feed ``next_history`` back, and reset a row's history in the same
 way when its episode restarts.
+
+A recurrent or chunking clone (``--method bc-rnn``, ``bc-chunk``, ``--bc-policy rnn|chunk``) is refused with an
+error that says so: its action depends on a state carried between steps (the LSTM's; the earlier chunks'
+predictions), which the exported model would have to take and return as further inputs and outputs.
 """
 
 from __future__ import annotations
@@ -89,7 +93,7 @@ class PolicyModule(nn.Module):
 
     def __init__(self, policy: Policy) -> None:
         super().__init__()
-        self.members = nn.ModuleList([_Member(net) for net in policy.networks]).eval()
+        self.members = nn.ModuleList([_Member(net) for net in feed_forward_networks(policy)]).eval()
         self.history = int(policy.history)
         self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
         self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
@@ -109,6 +113,26 @@ class PolicyModule(nn.Module):
             raise ValueError(f"this policy needs its history [B, {self.history}, obs_dim]")
         stacked = torch.cat([obs.unsqueeze(1), history], 1)  # [B, K + 1, D], newest first
         return self._act(stacked.flatten(1)), stacked[:, : self.history]
+
+
+def feed_forward_networks(policy: Policy) -> list[GaussianPolicy]:
+    """The networks of a feed-forward policy; a recurrent or chunking clone (bc-rnn, bc-chunk, ``--bc-policy``)
+    is refused in one line: its action depends on a state carried from step to step (an LSTM's, re-initialised
+    every ``seq_len`` steps; the pending predictions of past chunks) that an exported file does not hold yet."""
+    nets = [net for net in policy.networks if isinstance(net, GaussianPolicy)]
+    if len(nets) != len(policy.networks):
+        what = {
+            "rnn": "a recurrent clone (bc-rnn): its action depends on the LSTM state carried from step to step "
+            "and re-initialised every seq_len steps",
+            "chunk": "an action-chunking clone (bc-chunk): its action is the weighted mean of the predictions "
+            "that the chunks of earlier steps made for this one",
+        }.get(policy.kind, f"a {policy.kind} policy")
+        raise UidError(
+            f"uid export writes feed-forward policies only, and this is {what}, a state the exported file would "
+            f"have to take and return at every step, which uidil does not export yet; play it with "
+            f"uidil.load_policy(...).predict(obs, episode_start=...)"
+        )
+    return nets
 
 
 def policy_metadata(policy: Policy) -> dict[str, str]:
@@ -198,7 +222,8 @@ def export_policy(
     (feed it at the next step); at an episode's first observation ``o0`` the history is ``o0`` repeated K times, as
     :class:`uidil.history.ObservationHistory` fills it. An ONNX file records task, sizes, history and uidil's
     version in its ``metadata_props``, a TorchScript file in its extra file ``uidil.json``. ``overwrite=False``
-    refuses an existing ``path``.
+    refuses an existing ``path``. A recurrent or chunking clone (bc-rnn, bc-chunk) is refused
+    (:func:`feed_forward_networks`): its state is not exported yet.
     """
     from uidil.api import Policy, load_policy
 
@@ -219,6 +244,7 @@ def export_policy(
         raise UidError(f"{out} is a folder: give the file to write, e.g. {out / ('policy.' + _suffix(format))}")
     if out.exists() and not overwrite:
         raise UidError(f"{out} exists: pass --overwrite (overwrite=True) to replace it")
+    feed_forward_networks(policy)  # a recurrent or chunking clone: refused before anything is written
     module = PolicyModule(policy)
     with atomic_path(out) as tmp:
         (_write_onnx if format == "onnx" else _write_torchscript)(module, policy, tmp)

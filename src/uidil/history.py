@@ -89,6 +89,7 @@ class HistoryActor:
 
     def start_episodes(self) -> None:
         self.history.start_episodes()
+        start_episodes(self.inner)  # an inner actor with a state of its own (a recurrent or chunking clone)
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         return self.inner.mean_action(self.history.push(obs))

@@ -109,24 +109,50 @@ def demonstrator_returns(summary: dict[str, Any]) -> list[tuple[str, float]]:
 
 
 class _Progress:
-    """One progress bar over the whole job: the mean over runs of (step / budget), from their heartbeats."""
+    """The job's progress from its runs' heartbeats (``progress.json``). On a terminal: one bar for the whole job
+    (the mean over runs of step / budget) and one per method (its steps and last evaluation). Anywhere else (a log
+    file, ``nohup``): one plain line every ``$UIDIL_LOG_SECONDS`` (default 30) with each method's steps."""
 
-    def __init__(self, root: Path, names: list[str], budgets: dict[str, int], console: Console) -> None:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    def __init__(
+        self,
+        root: Path,
+        names: list[str],
+        budgets: dict[str, int],
+        console: Console,
+        labels: dict[str, str] | None = None,
+    ) -> None:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self.root, self.names, self.budgets = root, names, budgets
+        from uidil.algorithms.progress import log_seconds
+
+        self.root, self.names, self.budgets, self.console = root, names, budgets, console
+        self.labels = labels or {n: n for n in names}
+        self.tty = console.is_terminal
+        self.every = log_seconds()
         self.bar = Progress(
-            TextColumn("quickstart"),
+            TextColumn("{task.description:<12}"),
             BarColumn(),
-            TextColumn("{task.percentage:>3.0f}%"),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[note]}"),
             TimeElapsedColumn(),
             console=console,
             transient=True,
         )
-        self.task = self.bar.add_task("runs", total=1.0)
+        self.task = self.bar.add_task("quickstart", total=1000, note="")
+        self.tasks = {n: self.bar.add_task(self.labels[n], total=max(1, budgets[n]), note="") for n in names}
         self.done: set[str] = set()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._started = time.monotonic()
+
+    def beat(self, name: str) -> tuple[int, float | None]:
+        """A run's step and last evaluation return, from its heartbeat (0 and None before its first)."""
+        try:
+            beat = json.loads((self.root / name / "progress.json").read_text())
+            ret = beat.get("last_return")
+            return int(beat["step"]), None if ret is None else float(ret)
+        except (OSError, ValueError, KeyError, TypeError):
+            return 0, None
 
     def fraction(self) -> float:
         parts = []
@@ -134,26 +160,54 @@ class _Progress:
             if n in self.done:
                 parts.append(1.0)
                 continue
-            try:
-                beat = json.loads((self.root / n / "progress.json").read_text())
-                parts.append(min(1.0, float(beat["step"]) / max(1, self.budgets[n])))
-            except (OSError, ValueError, KeyError):
-                parts.append(0.0)
+            step, _ = self.beat(n)
+            parts.append(min(1.0, step / max(1, self.budgets[n])))
         return sum(parts) / max(1, len(parts))
 
+    def line(self) -> str:
+        """The plain progress line: the job's share, then each method's steps."""
+        parts = []
+        for n in self.names:
+            step, ret = self.beat(n)
+            if n in self.done:
+                parts.append(f"{self.labels[n]} done")
+            elif step == 0:
+                parts.append(f"{self.labels[n]} waiting")
+            else:
+                last = "" if ret is None else f", last evaluation {ret:.1f}"
+                parts.append(f"{self.labels[n]} {step:,}/{self.budgets[n]:,}{last}")
+        minutes = (time.monotonic() - self._started) / 60
+        return f"quickstart {100 * self.fraction():.0f}% ({minutes:.1f} min): " + "; ".join(parts)
+
+    def refresh(self) -> None:
+        self.bar.update(self.task, completed=round(1000 * self.fraction()))
+        for n, task in self.tasks.items():
+            step, ret = self.beat(n)
+            if n in self.done:
+                step = self.budgets[n]
+            self.bar.update(task, completed=min(step, self.budgets[n]), note="" if ret is None else f"{ret:.1f}")
+
     def _loop(self) -> None:
+        last_line = time.monotonic()
         while not self._stop.wait(1.0):
-            self.bar.update(self.task, completed=self.fraction())
+            if self.tty:
+                self.refresh()
+            elif time.monotonic() - last_line >= self.every:
+                last_line = time.monotonic()
+                self.console.print(self.line(), highlight=False, soft_wrap=True)
 
     def __enter__(self) -> _Progress:
-        self.bar.start()
+        self._started = time.monotonic()
+        if self.tty:
+            self.bar.start()
         self._thread.start()
         return self
 
     def __exit__(self, *exc: Any) -> None:
         self._stop.set()
         self._thread.join(timeout=2)
-        self.bar.stop()
+        if self.tty:
+            self.bar.stop()
 
 
 def run_quickstart(
@@ -210,7 +264,7 @@ def run_quickstart(
     t0 = time.perf_counter()
     progress_bar: _Progress | None = None
     if progress:
-        progress_bar = _Progress(out, names, {r.name: budget(r.config) for r in spec.runs}, console)
+        progress_bar = _Progress(out, names, {r.name: budget(r.config) for r in spec.runs}, console, method_of)
         with progress_bar:
             states = run_sweep(spec, out, LocalBackend(workers), on_event=event)
     else:

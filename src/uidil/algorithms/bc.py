@@ -41,6 +41,7 @@ import torch
 from torch import Tensor
 
 from uidil.errors import UidError
+from uidil.history import start_episodes
 from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm, adam
 
 #: rows per forward pass when scoring a whole data set (bounds memory on large sets)
@@ -76,7 +77,8 @@ def bc_loss(
     return (w * nll).sum() / w.sum().clamp_min(torch.finfo(nll.dtype).tiny)
 
 
-def _as_arrays(obs: Any, act: Any) -> tuple[np.ndarray, np.ndarray]:
+def as_pairs(obs: Any, act: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(obs [N, O], act [N, A]) as contiguous float32, refused unless they are two tables of the same N >= 1."""
     o = np.ascontiguousarray(obs, dtype=np.float32)
     a = np.ascontiguousarray(act, dtype=np.float32)
     if o.ndim != 2 or a.ndim != 2 or o.shape[0] != a.shape[0]:
@@ -95,7 +97,8 @@ def effective_sample_fraction(w: np.ndarray) -> float:
     return float(w.sum() ** 2 / (w.size * np.square(w).sum()))
 
 
-def _check_weights(weights: Any, n: int) -> np.ndarray:
+def check_weights(weights: Any, n: int) -> np.ndarray:
+    """Per-pair weights [n], refused unless finite, non-negative and not all zero; rescaled to mean 1."""
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
     if w.shape != (n,):
         raise UidError(f"weights must have shape ({n},), got {np.shape(weights)}")
@@ -104,6 +107,16 @@ def _check_weights(weights: Any, n: int) -> np.ndarray:
     if w.sum() <= 0:
         raise UidError("weights are all zero: nothing to learn from")
     return w / w.mean()
+
+
+def check_budget(steps: int, batch_size: int, obs_noise: float = 0.0) -> None:
+    """Refuse a clone's budget that cannot train: fewer than one step or one pair per batch, negative noise."""
+    if steps < 1:
+        raise UidError(f"steps must be at least 1, got {steps}")
+    if not obs_noise >= 0:
+        raise UidError(f"obs_noise must be >= 0 (a multiple of each observation column's std), got {obs_noise}")
+    if batch_size < 1:
+        raise UidError(f"batch_size must be at least 1, got {batch_size}")
 
 
 def fit_bc(
@@ -150,22 +163,74 @@ def fit_bc(
     or the last min(steps, 100)), "bc/log_std": mean log std, "bc/steps": steps}``, with validation
     also ``"bc/val_mse"`` (the selected policy's) and ``"bc/selected_step"``.
     """
-    if steps < 1:
-        raise UidError(f"steps must be at least 1, got {steps}")
-    if not obs_noise >= 0:
-        raise UidError(f"obs_noise must be >= 0 (a multiple of each observation column's std), got {obs_noise}")
-    if batch_size < 1:
-        raise UidError(f"batch_size must be at least 1, got {batch_size}")
-    o_np, a_np = _as_arrays(obs, act)
+    check_budget(steps, batch_size, obs_noise)
+    o_np, a_np = as_pairs(obs, act)
     n = o_np.shape[0]
-    w = None if weights is None else torch.as_tensor(_check_weights(weights, n), dtype=torch.float32)
+    w = None if weights is None else torch.as_tensor(check_weights(weights, n), dtype=torch.float32)
     if update_norm and isinstance(norm := getattr(policy, "norm", None), RunningNorm):
         norm.update(o_np)
     o, a = torch.from_numpy(o_np), torch.from_numpy(a_np)
-    bs = min(batch_size, n)
-    gen = torch.Generator().manual_seed(int(seed))
     noise_gen = torch.Generator().manual_seed(int(seed) + 1) if obs_noise > 0 else None
     noise_scale = obs_noise * o.std(0, keepdim=True) if obs_noise > 0 else None
+
+    def batch_loss(idx: Tensor) -> Tensor:
+        ob = o[idx]
+        if noise_scale is not None:
+            ob = ob + noise_scale * torch.randn(ob.shape, generator=noise_gen)
+        return bc_loss(policy, ob, a[idx], None if w is None else w[idx], normalize=False)
+
+    val = None if validation is None else tuple(torch.from_numpy(x) for x in as_pairs(*validation))
+
+    def val_error() -> float:
+        assert val is not None
+        with torch.no_grad():  # the mean action's squared error: what the evaluation plays
+            return float(((policy(val[0])[0] - val[1]) ** 2).sum(-1).mean())
+
+    return minibatch_fit(
+        policy,
+        n,
+        batch_loss,
+        steps=steps,
+        batch_size=batch_size,
+        lr=lr,
+        seed=seed,
+        val_error=None if val is None else val_error,
+        callback=callback,
+        eval_every=eval_every,
+    )
+
+
+def minibatch_fit(
+    policy: torch.nn.Module,
+    n: int,
+    batch_loss: Callable[[Tensor], Tensor],
+    *,
+    steps: int,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    seed: int = 0,
+    val_error: Callable[[], float] | None = None,
+    callback: Callable[[int, dict[str, float]], None] | None = None,
+    eval_every: int = 0,
+) -> dict[str, float]:
+    """The loop of every clone (:func:`fit_bc`, :func:`uidil.algorithms.sequence.fit_sequence`): Adam on
+    ``batch_loss(idx)`` for ``steps`` steps, ``idx`` [min(batch_size, n)] indices of the ``n`` training units
+    (pairs, or the first rows of windows) from a fresh permutation each epoch, drawn by a generator seeded
+    by ``seed``.
+
+    - ``val_error()`` (optional): the held-out error of the policy as it stands, measured
+      :data:`VALIDATION_CHECKS` times over the budget; the policy ends as it was at the best measurement
+      (early stopping) and no step follows the last measurement.
+    - ``callback(step, {"bc/loss": mean loss since the last call, ...})`` every ``eval_every`` steps
+      (``eval_every > 0``); the last one sees the selected policy and ``"bc/val_mse"``, ``"bc/selected_step"``.
+
+    Returns ``{"bc/loss": mean minibatch loss over the last interval (the last eval_every steps, or the last
+    min(steps, 100)), "bc/log_std": mean log std, "bc/steps": steps}``, with validation also ``"bc/val_mse"``
+    (the selected policy's) and ``"bc/selected_step"``.
+    """
+    check_budget(steps, batch_size)
+    bs = min(batch_size, n)
+    gen = torch.Generator().manual_seed(int(seed))
     opt = adam(policy.parameters(), lr=lr)
     window = eval_every if eval_every > 0 else min(steps, 100)
     perm, pos = torch.randperm(n, generator=gen), 0
@@ -174,26 +239,21 @@ def fit_bc(
     check = max(1, steps // VALIDATION_CHECKS)
     last_check = steps - steps % check if steps >= check else steps
     best: tuple[float, int, dict[str, Tensor]] | None = None
-    val = None if validation is None else tuple(torch.from_numpy(x) for x in _as_arrays(*validation))
     selected: dict[str, float] = {}
     for step in range(1, steps + 1):
         if pos + bs > n:  # start a new epoch
             perm, pos = torch.randperm(n, generator=gen), 0
         idx = perm[pos : pos + bs]
         pos += bs
-        ob = o[idx]
-        if noise_scale is not None:
-            ob = ob + noise_scale * torch.randn(ob.shape, generator=noise_gen)
-        loss = bc_loss(policy, ob, a[idx], None if w is None else w[idx], normalize=False)
+        loss = batch_loss(idx)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
         if steps - step < window or eval_every > 0:
             loss_sum += loss.item()
             loss_count += 1
-        if val is not None and (step % check == 0 or step == last_check):
-            with torch.no_grad():  # the mean action's squared error: what the evaluation plays
-                v = float(((policy(val[0])[0] - val[1]) ** 2).sum(-1).mean())
+        if val_error is not None and (step % check == 0 or step == last_check):
+            v = val_error()
             if best is None or v < best[0]:  # the held-out loss so far: keep this policy
                 best = (v, step, {k: t.detach().clone() for k, t in policy.state_dict().items()})
             if step == last_check:  # end as the best: the last callback sees the selected policy
@@ -211,7 +271,9 @@ def fit_bc(
     if best is not None and not selected:
         policy.load_state_dict(best[2])
         selected = {"bc/val_mse": best[0], "bc/selected_step": float(best[1])}
-    return {"bc/loss": last, "bc/log_std": float(policy.log_std.detach().mean()), "bc/steps": float(steps), **selected}
+    log_std = policy.log_std
+    assert isinstance(log_std, Tensor)
+    return {"bc/loss": last, "bc/log_std": float(log_std.detach().mean()), "bc/steps": float(steps), **selected}
 
 
 # ----------------------------------------------------------------------------- COBC
@@ -271,7 +333,7 @@ def fit_cobc(
         raise UidError(f"steps must be at least 1, got {steps}")
     if not 0.0 <= forget_rate < 1.0:
         raise UidError(f"cobc forget rate must be in [0, 1), got {forget_rate}")
-    o_np, a_np = _as_arrays(obs, act)
+    o_np, a_np = as_pairs(obs, act)
     n = o_np.shape[0]
     f, g = policies
     for p in policies:
@@ -282,7 +344,7 @@ def fit_cobc(
     per_epoch = n / bs
     gen = torch.Generator().manual_seed(int(seed))
     opt_f, opt_g = adam(f.parameters(), lr=lr), adam(g.parameters(), lr=lr)
-    val = None if validation is None else tuple(torch.from_numpy(x) for x in _as_arrays(*validation))
+    val = None if validation is None else tuple(torch.from_numpy(x) for x in as_pairs(*validation))
     check = max(1, steps // VALIDATION_CHECKS)
     best: tuple[float, int, list[dict[str, Tensor]]] | None = None
     perm, pos = torch.randperm(n, generator=gen), 0
@@ -346,7 +408,7 @@ def bcnd_log_reward(policies: Sequence[GaussianPolicy], obs: np.ndarray, act: np
     """log R(s, a) = log((1/K) sum_k pi_k(a|s)) for every row, [N] float64 (logsumexp - log K)."""
     if not policies:
         raise UidError("BCND weights need at least one policy")
-    o, a = _as_arrays(obs, act)
+    o, a = as_pairs(obs, act)
     # logsumexp over the K members of log pi_k(a|s), minus log K: the log of the mean likelihood
     return _logsumexp(_log_probs(policies, o, a), axis=0) - math.log(len(policies))
 
@@ -363,22 +425,30 @@ def bcnd_weights(policies: Sequence[GaussianPolicy], obs: np.ndarray, act: np.nd
 
 
 class EnsemblePolicy:
-    """The BCND ensemble for evaluation and scoring.
+    """An ensemble of clones for evaluation and scoring (BCND's, ``--bc-ensemble``'s).
 
     ``mean_action(obs)`` (NumPy, [B, A]) is the average of the members' mean actions, so
     :func:`uidil.envs.vector.run_episodes` can use it like a :class:`~uidil.nets.NumpyActor`;
-    ``log_prob(obs, act)`` (torch, [B]) is the log density of the uniform mixture of the members.
-    Like ``NumpyActor`` the NumPy copies are frozen: rebuild after training the members further.
+    ``log_prob(obs, act)`` (torch, [B]) is the log density of the uniform mixture of the members
+    (feed-forward members only). ``actor(member)`` makes each member's actor (``NumpyActor``; a sequence
+    policy's from :func:`uidil.algorithms.sequence.actor_for`, which keeps that member's own recurrent state or
+    chunks); :meth:`start_episodes` passes an episode start on to every member's actor. Like ``NumpyActor``
+    the copies are frozen: rebuild after training the members further.
     """
 
-    def __init__(self, policies: Sequence[GaussianPolicy]) -> None:
+    def __init__(self, policies: Sequence[Any], actor: Callable[[Any], Any] = NumpyActor) -> None:
         if not policies:
             raise UidError("an ensemble needs at least one policy")
         self.members = list(policies)
-        self._actors = [NumpyActor(p) for p in self.members]
+        self._actors = [actor(p) for p in self.members]
 
     def __len__(self) -> int:
         return len(self.members)
+
+    def start_episodes(self) -> None:
+        """The copies were just reset: every member's actor starts afresh (a no-op for feed-forward members)."""
+        for actor in self._actors:
+            start_episodes(actor)
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         return np.mean([actor.mean_action(obs) for actor in self._actors], axis=0)
@@ -436,7 +506,7 @@ def fit_bcnd(
         raise UidError(f"iterations must be at least 1, got {iterations}")
     if subsets not in SUBSETS:
         raise UidError(f"subsets must be one of {SUBSETS}, got {subsets!r}")
-    o, a = _as_arrays(obs, act)
+    o, a = as_pairs(obs, act)
     n = o.shape[0]
     rows = _member_rows(n, ensemble, subsets, np.random.default_rng([seed, 0]))
     weights: np.ndarray | None = None

@@ -128,12 +128,17 @@ class Method:
     #: the method's own defaults of fields that default to None (``resolve_defaults`` writes them into
     #: the run's configuration)
     defaults: tuple[tuple[str, Any], ...] = ()
+    #: cloning rows that fix their clone's architecture (one of :data:`uidil.config.BC_POLICIES`: ``rnn`` for
+    #: bc-rnn, ``chunk`` for bc-chunk); None: ``bc_policy`` where the row reads it, else ``mlp``
+    #: (:func:`clone_policy`)
+    policy: str | None = None
 
     def __post_init__(self) -> None:
         assert self.family in FAMILIES, self.family
         assert (self.loss is not None) == (self.family == "adversarial"), self.name
         assert (self.fit is not None) == (self.family == "offline"), self.name
         assert self.heads == 1 or self.lift is not None, f"{self.name}: a multi-head discriminator needs its lift"
+        assert self.policy is None or (self.family == "offline" and "bc_policy" not in self.reads), self.name
         if self.reward is _js_reward and "gail_reward" not in self.reads:  # every GAIL-type method
             object.__setattr__(self, "reads", (*self.reads, "gail_reward"))
 
@@ -362,8 +367,26 @@ def icgail_inputs(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) ->
     )
 
 
-#: what every cloning method reads (bc, bc-filter, bc-weight; bc-select reads its own set)
-CLONE_READS = ("bc_steps", "bc_holdout", "bc_ensemble", "bc_obs_noise", "bc_history")
+#: what each clone architecture reads beside the cloning settings (``--bc-policy``, uidil.algorithms.sequence)
+POLICY_READS: dict[str, tuple[str, ...]] = {"mlp": (), "rnn": ("bc_seq_len",), "chunk": ("bc_chunk", "bc_chunk_decay")}
+#: what a clone of any architecture reads when the method lets ``--bc-policy`` choose it
+ANY_POLICY_READS = ("bc_policy", *POLICY_READS["rnn"], *POLICY_READS["chunk"])
+#: what every cloning method of a fixed architecture reads (bc-rnn, bc-chunk: plus their architecture's settings)
+CLONE_STEPS_READS = ("bc_steps", "bc_holdout", "bc_ensemble", "bc_obs_noise", "bc_history")
+#: what every cloning method that lets ``--bc-policy`` choose its architecture reads (bc, bc-filter, bc-weight;
+#: bc-select reads its own set)
+CLONE_READS = (*CLONE_STEPS_READS, *ANY_POLICY_READS)
+
+
+def clone_policy(cfg: TrainConfig) -> str:
+    """The architecture of ``cfg``'s clones (:data:`uidil.config.BC_POLICIES`): the method row's own (bc-rnn,
+    bc-chunk), else ``cfg.bc_policy`` where the method reads it, else ``mlp`` (bcnd, cobc, the scorers'
+    clones, and every online method's policy)."""
+    method = get_method(cfg.method)
+    if method.policy is not None:
+        return method.policy
+    return str(cfg.bc_policy) if "bc_policy" in method.reads else "mlp"
+
 
 METHODS: dict[str, Method] = {
     "gail": Method(
@@ -499,6 +522,32 @@ METHODS: dict[str, Method] = {
         fit=_offline_fit("bc"),
         defaults=(("bc_holdout", 0.0),),
     ),
+    "bc-rnn": Method(
+        "bc-rnn",
+        "Recurrent BC: an LSTM clone trained on windows of --bc-seq-len steps from a zero state, its state "
+        "carried through each episode and set to zero every --bc-seq-len steps (robomimic's BC-RNN)",
+        "Mandlekar et al., CoRL 2021 (robomimic)",
+        None,
+        None,
+        family="offline",
+        reads=(*CLONE_STEPS_READS, *POLICY_READS["rnn"]),
+        fit=_offline_fit("bc"),
+        defaults=(("bc_holdout", 0.0),),
+        policy="rnn",
+    ),
+    "bc-chunk": Method(
+        "bc-chunk",
+        "Action chunking: a clone of the next --bc-chunk actions from each observation, every step playing the "
+        "exponentially weighted mean of all chunks' predictions for it (ACT's temporal ensembling, no CVAE)",
+        "Zhao et al., RSS 2023 (ACT)",
+        None,
+        None,
+        family="offline",
+        reads=(*CLONE_STEPS_READS, *POLICY_READS["chunk"]),
+        fit=_offline_fit("bc"),
+        defaults=(("bc_holdout", 0.0),),
+        policy="chunk",
+    ),
     "bcnd": Method(
         "bcnd",
         "BC from noisy demonstrations: an ensemble reweighted by its own action likelihood, iterated",
@@ -555,6 +604,7 @@ METHODS: dict[str, Method] = {
             "bc_steps",
             "bc_holdout",
             "bc_obs_noise",
+            *ANY_POLICY_READS,
             "scorer",
             "score_steps",
             "keep_share",

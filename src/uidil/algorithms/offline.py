@@ -1,6 +1,10 @@
 """The offline trainer: methods that learn from the demonstrations alone, without interacting (BC, BCND,
 and the score-filtered / score-weighted BC of :mod:`uidil.algorithms.scoring`).
 
+The cloning methods (bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select) train clones of the run's
+architecture (:func:`uidil.algorithms.methods.clone_policy`: a feed-forward, recurrent or chunking one,
+:mod:`uidil.algorithms.sequence`); bcnd and cobc train feed-forward ones.
+
 The trainer owns the run folder, the evaluation and the checkpoint; what a method fits is its row's
 ``fit(job) -> state`` (:class:`uidil.algorithms.methods.Method`), one of the functions below, which
 calls ``job.evaluate`` about ten times over its budget of ``bc_steps`` gradient steps.
@@ -21,8 +25,16 @@ import numpy as np
 import torch
 
 from uidil.algorithms.bc import EnsemblePolicy, effective_sample_fraction, fit_bc, fit_bcnd, fit_cobc
-from uidil.algorithms.methods import SETUP_ENV_STEPS, get_method
+from uidil.algorithms.methods import SETUP_ENV_STEPS, clone_policy, get_method
 from uidil.algorithms.progress import ProgressReporter
+from uidil.algorithms.sequence import (
+    ClonePolicy,
+    actor_for,
+    check_windows,
+    fit_sequence,
+    make_clone,
+    segment_starts,
+)
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
@@ -36,14 +48,27 @@ BCND_ROUNDS = 5
 BCND_ENSEMBLE = 5
 
 
+def check_offline_inputs(cfg: TrainConfig, demos: Demonstrations) -> None:
+    """What an offline run refuses about its demonstrations, checked before its folder is written: a window or
+    chunk longer than every episode means nothing (:func:`uidil.algorithms.sequence.check_windows`)."""
+    kind = clone_policy(cfg)
+    longest = max(hi - lo for lo, hi in demos.episode_bounds())
+    check_windows(kind, cfg.bc_seq_len if kind == "rnn" else cfg.bc_chunk, longest)
+
+
 def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter: ProgressReporter) -> dict[str, Any]:
     """Fit BC or BCND on ``demos`` (already without labels) into ``run`` and evaluate; returns the
     summary fields of the training itself."""
     spec = task_spec(cfg.task, cfg.env_kwargs)
+    kind = clone_policy(cfg)
+    bounds = demos.episode_bounds()
+    check_offline_inputs(cfg, demos)
+    starts = np.zeros(demos.n, bool)
+    starts[[lo for lo, _ in bounds]] = True  # where each demonstration begins (sequence clones' windows stop there)
     torch.manual_seed(cfg.seed)
     history = int(cfg.bc_history)
     # with a history the policy's rows are [o_t, ..., o_t-K] within each demonstration (uidil.history)
-    obs = stack_history(demos.observations, demos.episode_bounds(), history)
+    obs = stack_history(demos.observations, bounds, history)
     # the simulator receives clipped actions; the likelihood is fitted to those
     act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
     venv = SerialVecEnv(cfg.task, cfg.eval_episodes, cfg.env_kwargs)
@@ -94,13 +119,40 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
             cfg.policy_mean == "tanh",
         )
 
+    def make_run_clone() -> ClonePolicy:  # the run's architecture; "mlp" builds make_policy's network exactly
+        return make_clone(
+            kind,
+            spec.obs_dim * (history + 1),
+            spec.act_dim,
+            cfg.hidden,
+            cfg.log_std_init,
+            cfg.obs_norm,
+            cfg.policy_mean == "tanh",
+            seq_len=cfg.bc_seq_len,
+            chunk=cfg.bc_chunk,
+            decay=cfg.bc_chunk_decay,
+        )
+
     every = max(1, cfg.bc_steps // 10)
     finished = False
     try:
         reporter.start(0)
         fit = get_method(cfg.method).fit
         assert fit is not None, f"{cfg.method} declares no offline fit"
-        state = fit(OfflineJob(cfg, demos, obs, act, spec.action_low, spec.action_high, make_policy, evaluate, every))
+        job = OfflineJob(
+            cfg=cfg,
+            demos=demos,
+            obs=obs,
+            act=act,
+            low=spec.action_low,
+            high=spec.action_high,
+            make_policy=make_policy,
+            evaluate=evaluate,
+            every=every,
+            starts=starts,
+            make_clone=make_run_clone,
+        )
+        state = fit(job)
         atomic_torch_save({**state, "config": cfg.__dict__}, run.checkpoint_path)
         finished = True
     finally:
@@ -122,8 +174,10 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
 class OfflineJob:
     """What an offline method's ``fit`` gets: the configuration, the unlabeled training set, its pairs
     (``obs`` [N, O], ``act`` [N, A] clipped to the action bounds ``low``/``high``), a factory of fresh
-    policies, ``evaluate(step, actor, metrics, state, final)`` (``final=True`` for the fit's last
-    evaluation, of the policy it returns: the run's reported number) and the evaluation spacing ``every``."""
+    feed-forward policies (``make_policy``), ``evaluate(step, actor, metrics, state, final)`` (``final=True``
+    for the fit's last evaluation, of the policy it returns: the run's reported number), the evaluation spacing
+    ``every``, ``starts`` [N] (True at each demonstration's first row) and ``make_clone``, a factory of fresh
+    clones of the run's architecture (:func:`uidil.algorithms.methods.clone_policy`)."""
 
     cfg: TrainConfig
     demos: Demonstrations
@@ -134,6 +188,8 @@ class OfflineJob:
     make_policy: Callable[[], GaussianPolicy]
     evaluate: Callable[..., None]
     every: int
+    starts: np.ndarray
+    make_clone: Callable[[], ClonePolicy]
 
 
 HOLDOUT_BLOCK = 50
@@ -165,11 +221,39 @@ def split_holdout(
     return obs[~held], act[~held], None if weights is None else weights[~held], (obs[held], act[held])
 
 
+@dataclass(frozen=True)
+class CloneData:
+    """A clone's training rows and held-out rows (:func:`_split`): ``obs`` [N, O], ``act`` [N, A], ``weights`` [N]
+    or None, ``starts`` [N] (True where a stretch of consecutive rows of one episode begins: what a sequence clone
+    needs; None where unknown), and the held-out ``validation`` (obs [M, O], act [M, A]) with its ``val_starts``
+    [M], or None."""
+
+    obs: np.ndarray
+    act: np.ndarray
+    weights: np.ndarray | None
+    starts: np.ndarray | None
+    validation: tuple[np.ndarray, np.ndarray] | None
+    val_starts: np.ndarray | None
+
+
 def _split(
-    job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, tuple[np.ndarray, np.ndarray] | None]:
-    """The training rows and the held-out ones (``bc_holdout``: blocks of 50 rows, by the run's seed)."""
-    return split_holdout(obs, act, float(job.cfg.bc_holdout or 0.0), job.cfg.seed, weights)
+    job: OfflineJob, obs: np.ndarray, act: np.ndarray, weights: np.ndarray | None, starts: np.ndarray | None
+) -> CloneData:
+    """The training rows and the held-out ones (``bc_holdout``: blocks of 50 rows, by the run's seed) of the rows
+    ``obs``, ``act`` (``weights``; ``starts``: where their episodes begin, None where unknown): the rows of
+    :func:`split_holdout`, with where each stretch of an episode begins once the held-out blocks are cut out."""
+    held = holdout_rows(len(obs), float(job.cfg.bc_holdout or 0.0), job.cfg.seed)
+    if not held.any():
+        return CloneData(obs, act, weights, starts, None, None)
+    keep, out = np.flatnonzero(~held), np.flatnonzero(held)
+    return CloneData(
+        obs[keep],
+        act[keep],
+        None if weights is None else weights[keep],
+        None if starts is None else segment_starts(keep, starts),
+        (obs[out], act[out]),
+        None if starts is None else segment_starts(out, starts),
+    )
 
 
 def _clone_seed(seed: int, k: int) -> int:
@@ -179,32 +263,61 @@ def _clone_seed(seed: int, k: int) -> int:
 
 def _clone(
     job: OfflineJob,
-    data: tuple,
+    data: CloneData,
     k: int,
-    on_eval: Callable[[GaussianPolicy, int, dict[str, float]], None] | None = None,
+    on_eval: Callable[[ClonePolicy, int, dict[str, float]], None] | None = None,
     reseed: bool = True,
-) -> GaussianPolicy:
-    """Clone k of ``data`` (:func:`_split`'s rows): a fresh policy (seed :func:`_clone_seed`) fitted by BC;
-    ``on_eval(policy, step, metrics)`` every ``job.every`` steps. Without ``reseed`` the initialisation
-    draws from torch's generator as it stands (a single clone: bit-identical with runs before ensembles)."""
-    obs, act, weights, validation = data
+) -> ClonePolicy:
+    """Clone k of ``data`` (:func:`_split`'s rows): a fresh clone of the run's architecture (seed
+    :func:`_clone_seed`) fitted by BC (:func:`~uidil.algorithms.bc.fit_bc`, or
+    :func:`~uidil.algorithms.sequence.fit_sequence` for a recurrent or chunking clone); ``on_eval(policy, step,
+    metrics)`` every ``job.every`` steps. Without ``reseed`` the initialisation draws from torch's generator as it
+    stands (a single clone: bit-identical with runs before ensembles)."""
     seed = _clone_seed(job.cfg.seed, k)
     if reseed:
         torch.manual_seed(seed)
-    policy = job.make_policy()
-    fit_bc(
+    policy = job.make_clone()
+    callback = None if on_eval is None else (lambda step, m: on_eval(policy, step, m))
+    every = job.every if on_eval else 0
+    if isinstance(policy, GaussianPolicy):
+        fit_bc(
+            policy,
+            data.obs,
+            data.act,
+            steps=job.cfg.bc_steps,
+            seed=seed,
+            eval_every=every,
+            weights=data.weights,
+            validation=data.validation,
+            callback=callback,
+            obs_noise=float(job.cfg.bc_obs_noise),
+        )
+        return policy
+    if data.starts is None or (data.validation is not None and data.val_starts is None):
+        raise UidError("a recurrent or chunking clone needs to know where each episode of its rows starts")
+    held = None
+    if data.validation is not None and data.val_starts is not None:
+        held = (data.validation[0], data.validation[1], data.val_starts)
+    fit_sequence(
         policy,
-        obs,
-        act,
+        data.obs,
+        data.act,
+        data.starts,
         steps=job.cfg.bc_steps,
         seed=seed,
-        eval_every=job.every if on_eval else 0,
-        weights=weights,
-        validation=validation,
-        callback=None if on_eval is None else (lambda step, m: on_eval(policy, step, m)),
+        eval_every=every,
+        weights=data.weights,
+        validation=held,
+        callback=callback,
         obs_noise=float(job.cfg.bc_obs_noise),
     )
     return policy
+
+
+def _actor(members: list[ClonePolicy]) -> Any:
+    """What the evaluation plays: one clone's actor (:func:`~uidil.algorithms.sequence.actor_for`), or the mean of
+    several clones' mean actions, each member keeping its own recurrent state or chunks (:class:`EnsemblePolicy`)."""
+    return actor_for(members[0]) if len(members) == 1 else EnsemblePolicy(members, actor=actor_for)
 
 
 def _fit_one(
@@ -213,28 +326,29 @@ def _fit_one(
     act: np.ndarray,
     weights: np.ndarray | None = None,
     extra: dict[str, float] | None = None,
+    starts: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """BC on (obs, act[, weights]) with the job's holdout; ``bc_ensemble`` = K > 1 trains K clones, clone k
+    """BC on (obs, act[, weights]) with the job's holdout (``starts``: where the rows' episodes begin, which a
+    sequence clone needs); ``bc_ensemble`` = K > 1 trains K clones, clone k
     with its own seed (:func:`_clone_seed`: its initialisation and minibatches; the same held-out rows),
     and plays the mean of their mean actions (:class:`EnsemblePolicy`). Only the last clone's fit is
     evaluated along the way, as the ensemble of the clones so far."""
     more = extra or {}
     steps, every = job.cfg.bc_steps, job.every
     k_total = int(job.cfg.bc_ensemble)
-    data = _split(job, obs, act, weights)
-    done: list[GaussianPolicy] = []
+    data = _split(job, obs, act, weights, starts)
+    done: list[ClonePolicy] = []
 
-    def on_eval(policy: GaussianPolicy, step: int, m: dict[str, float]) -> None:
+    def on_eval(policy: ClonePolicy, step: int, m: dict[str, float]) -> None:
         members = [*done, policy]
-        actor = NumpyActor(policy) if len(members) == 1 else EnsemblePolicy(members)
-        job.evaluate(step, actor, {**m, **more}, _state(members), final=step + every > steps)
+        job.evaluate(step, _actor(members), {**m, **more}, _state(members), final=step + every > steps)
 
     for k in range(k_total):
         done.append(_clone(job, data, k, on_eval if k == k_total - 1 else None, reseed=k_total > 1))
     return _state(done)
 
 
-def _state(members: list[GaussianPolicy]) -> dict[str, Any]:
+def _state(members: list[ClonePolicy]) -> dict[str, Any]:
     """A checkpoint's policy entries: ``policy`` (the first member) and, for more than one, ``ensemble``."""
     if len(members) == 1:
         return {"policy": members[0].state_dict()}
@@ -242,8 +356,9 @@ def _state(members: list[GaussianPolicy]) -> dict[str, Any]:
 
 
 def fit_bc_method(job: OfflineJob) -> dict[str, Any]:
-    """``bc``: one policy by maximum likelihood on every pair."""
-    return _fit_one(job, job.obs, job.act)
+    """``bc`` (and ``bc-rnn``, ``bc-chunk``: the same with their architecture): one clone by maximum likelihood
+    on every pair."""
+    return _fit_one(job, job.obs, job.act, starts=job.starts)
 
 
 def fit_bcnd_method(job: OfflineJob) -> dict[str, Any]:
@@ -273,7 +388,8 @@ def fit_cobc_method(job: OfflineJob) -> dict[str, Any]:
     (:func:`_clone_seed` 0 and 1) on every pair, each stepping on the pairs its peer finds easiest; the first is
     played. Early stopping as every clone here (``bc_holdout``; 0 is VILD's, which trains the whole budget)."""
     cfg = job.cfg
-    obs, act, _, validation = _split(job, job.obs, job.act, None)
+    data = _split(job, job.obs, job.act, None, None)
+    obs, act, validation = data.obs, data.act, data.validation
     clones = []
     for k in range(2):
         torch.manual_seed(_clone_seed(cfg.seed, k))
@@ -310,7 +426,10 @@ def fit_bc_filter_method(job: OfflineJob) -> dict[str, Any]:
     from uidil.algorithms.scoring import top_episodes
 
     rows = top_episodes(job.demos, _scores(job), job.cfg.keep_share)
-    return _fit_one(job, job.obs[rows], job.act[rows], extra={"score/kept_share": rows.size / job.demos.n})
+    starts = segment_starts(rows, job.starts)
+    return _fit_one(
+        job, job.obs[rows], job.act[rows], extra={"score/kept_share": rows.size / job.demos.n}, starts=starts
+    )
 
 
 def fit_bc_weight_method(job: OfflineJob) -> dict[str, Any]:
@@ -318,7 +437,9 @@ def fit_bc_weight_method(job: OfflineJob) -> dict[str, Any]:
     from uidil.algorithms.scoring import episode_weights
 
     w = episode_weights(job.demos, _scores(job), job.cfg.score_temperature)
-    return _fit_one(job, job.obs, job.act, weights=w, extra={"score/weight_ess": effective_sample_fraction(w)})
+    return _fit_one(
+        job, job.obs, job.act, weights=w, extra={"score/weight_ess": effective_sample_fraction(w)}, starts=job.starts
+    )
 
 
 #: the candidates' kinds of ``bc-select``: BC on every pair, on the score-weighted pairs, on the kept episodes
@@ -328,8 +449,8 @@ SELECT_SEED = 50_000
 
 
 def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
-    """``bc-select``: ``select_clones`` clones of each kind of :data:`SELECT_KINDS` and each kind's ensemble
-    of them, the one chosen whose ``select_episodes`` rollouts lie nearest the best-scoring episodes' states
+    """``bc-select``: ``select_clones`` clones (of the run's architecture, ``bc_policy``) of each kind of
+    :data:`SELECT_KINDS` and each kind's ensemble of them, the one chosen whose ``select_episodes`` rollouts lie nearest the best-scoring episodes' states
     (:mod:`uidil.algorithms.selection`). Each candidate's criterion and, for analysis only, its rollouts'
     mean return are in the final metrics row (``select/<kind>/<k>/criterion``, ``.../return``)."""
     from uidil.algorithms.scoring import episode_weights, top_episodes
@@ -341,9 +462,9 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     kept = top_episodes(job.demos, scores, cfg.keep_share)
     weights = episode_weights(job.demos, scores, cfg.score_temperature)
     rows = {
-        "bc": (job.obs, job.act, None),
-        "bc-weight": (job.obs, job.act, weights),
-        "bc-filter": (job.obs[kept], job.act[kept], None),
+        "bc": (job.obs, job.act, None, job.starts),
+        "bc-weight": (job.obs, job.act, weights, job.starts),
+        "bc-filter": (job.obs[kept], job.act[kept], None, segment_starts(kept, job.starts)),
     }
     k_total, n_kinds = int(cfg.select_clones), len(SELECT_KINDS)
     candidates: list[tuple[str, Any, dict[str, Any]]] = []
@@ -352,9 +473,9 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
         data = _split(job, *rows[kind])
         members = [_clone(job, data, k) for k in range(k_total)]
         every_member += members
-        candidates += [(f"{kind}/{k}", NumpyActor(p), _state([p])) for k, p in enumerate(members)]
+        candidates += [(f"{kind}/{k}", _actor([p]), _state([p])) for k, p in enumerate(members)]
         if k_total > 1:
-            candidates.append((f"{kind}/ensemble", EnsemblePolicy(members), _state(members)))
+            candidates.append((f"{kind}/ensemble", _actor(members), _state(members)))
         job.evaluate(
             round(cfg.bc_steps * (i + 1) / (n_kinds + 1)),
             candidates[-1][1],
@@ -375,7 +496,7 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
             env_steps += int(lengths.sum())
         # analysis only, never read by the choice and not counted in the method's environment steps: the mean
         # ensemble of every candidate clone on the same selection episodes (what choosing adds beyond averaging)
-        _, all_rets, _ = record_episodes(venv, EnsemblePolicy(every_member), cfg.seed + SELECT_SEED)
+        _, all_rets, _ = record_episodes(venv, _actor(every_member), cfg.seed + SELECT_SEED)
     finally:
         venv.close()
     d_max = max(float(d.max()) for v in visits for d in v)

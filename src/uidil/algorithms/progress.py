@@ -47,7 +47,8 @@ class ProgressReporter:
     ``label``: who is training (method, task, seed); ``total``: the step budget; ``unit``: what a
     step is ("step": environment steps; "gradient step" for offline methods). ``enabled=False`` prints
     nothing. ``stream`` (default stderr) and ``tty`` (default: whether the stream is a terminal)
-    choose between the bar and plain lines.
+    choose between the bar and plain lines. ``evaluations=False``: work without evaluations (scoring a
+    set), so no "last evaluation" column.
     """
 
     def __init__(
@@ -58,8 +59,10 @@ class ProgressReporter:
         unit: str = "step",
         stream: IO[str] | None = None,
         tty: bool | None = None,
+        evaluations: bool = True,
     ) -> None:
         self.enabled, self.label, self.total, self.unit = enabled, label, total, unit
+        self.evaluations = evaluations
         self.stream = stream if stream is not None else sys.stderr
         if tty is None:
             isatty = getattr(self.stream, "isatty", None)
@@ -84,7 +87,7 @@ class ProgressReporter:
                 BarColumn(),
                 MofNCompleteColumn(),
                 TextColumn("{task.fields[sps]} " + self.unit + "s/s"),
-                TextColumn("last evaluation {task.fields[ret]}"),
+                TextColumn("last evaluation {task.fields[ret]}" if self.evaluations else ""),
                 TimeRemainingColumn(),
                 console=Console(file=self.stream),
                 transient=False,
@@ -127,10 +130,8 @@ class ProgressReporter:
 
     def _status(self, step: int, last_return: float | None, per_second: float | None) -> str:
         speed = "" if per_second is None else f", {per_second:,.0f} {self.unit}s/s"
-        return (
-            f"{self.unit} {step:,}/{self.total:,}, last evaluation {_fmt_return(last_return)}{speed}, "
-            f"{time.monotonic() - self._started:,.0f} s"
-        )
+        last = f", last evaluation {_fmt_return(last_return)}" if self.evaluations else ""
+        return f"{self.unit} {step:,}/{self.total:,}{last}{speed}, {time.monotonic() - self._started:,.0f} s"
 
     def _line(self, text: str) -> None:
         print(f"{self.label}: {text}", file=self.stream, flush=True)

@@ -169,9 +169,10 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
     labelled, demos, whole = validate(cfg)
     torch.set_num_threads(1)
     if method.family == "offline":
-        from uidil.algorithms.offline import train_offline
+        from uidil.algorithms.offline import check_offline_inputs, train_offline
 
         assert demos is not None
+        check_offline_inputs(cfg, demos)  # before the folder is written (or an existing one replaced)
         run.create(cfg.to_json(), overwrite)
         run.write_inputs(cfg.demos)
         reporter = ProgressReporter(progress, _label(cfg), cfg.bc_steps, unit="gradient step")

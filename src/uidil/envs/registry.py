@@ -36,6 +36,7 @@ TASKS: dict[str, dict[str, Any]] = {
     # Not paper tasks: small enough for learning tests that run in seconds.
     "Pendulum-v1": {},
     "uidil/PointGoal-v0": {},
+    "uidil/CueRecall-v0": {},  # a cue shown at the first step decides the last step's action (sequence clones)
     # RoboSuite Nut Assembly laid out like the VILD/UID human demonstrations (needs the
     # robosuite extra; see uidil.envs.robosuite_nut and docs/tasks/nutassembly.md).
     "robosuite/NutAssemblyRound": {},

@@ -130,7 +130,16 @@ def sweep_command(
     be = LocalBackend(workers or 1) if backend == "local" else RayBackend(address, cpus_per_run, workers)
     console.print(f"{len(s.runs)} runs of {spec} -> {out} ({backend}, {be.workers} at a time)", soft_wrap=True)
 
+    from uidil.experiments.heartbeat import SweepHeartbeat
+    from uidil.experiments.sweep import budget, run_state
+
+    to_train = {r.name: budget(r.config) for r in s.runs if run_state(out, r.name, r.config).state != "done"}
+    heartbeat = SweepHeartbeat(
+        out, to_train, lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True)
+    )
+
     def event(kind: str, state) -> None:
+        heartbeat.event(kind, state)
         extra = f": {state.error}" if kind in ("retry", "failed", "interrupted", "not reused") and state.error else ""
         extra = f" ({state.error})" if kind == "reused" else extra
         ret = f", final return {state.final_return:.1f}" if kind == "done" and state.final_return is not None else ""
@@ -138,16 +147,17 @@ def sweep_command(
 
     stop_on_signals()
     try:
-        states = run_sweep(
-            s,
-            out,
-            be,
-            retries=retries,
-            on_event=event,
-            retry_failed=retry_failed,
-            reuse=reuse,
-            say=lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True),
-        )
+        with heartbeat:
+            states = run_sweep(
+                s,
+                out,
+                be,
+                retries=retries,
+                on_event=event,
+                retry_failed=retry_failed,
+                reuse=reuse,
+                say=lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True),
+            )
     except KeyboardInterrupt:
         console.print(
             f"interrupted; finished runs are kept and the others resume with: uid sweep {spec} --out {out}",

@@ -37,18 +37,29 @@ OFFLINE_STEPS_PER_SECOND = 125.0
 PROBE_SECONDS = 1.5
 
 
-def gradient_steps(cfg: TrainConfig) -> int:
-    """The cloning gradient steps an offline run takes: its clones times ``bc_steps``, plus the scorer's clones
-    for the score-using methods (5 bootstrap clones of ``score_steps``)."""
+#: the cost of one gradient step of a sequence clone against a feed-forward one (one torch thread, HalfCheetah,
+#: 2 x 100 units, batch 256): recurrent 27 steps/s, chunking 780, feed-forward 970 (docs/methods/bc-rnn.md,
+#: docs/methods/bc-chunk.md, 2026-12-25)
+POLICY_STEP_COST = {"mlp": 1.0, "rnn": 970.0 / 27.0, "chunk": 970.0 / 780.0}
+
+
+def gradient_steps(cfg: TrainConfig) -> float:
+    """The cloning gradient steps an offline run takes, in feed-forward steps: its clones times ``bc_steps``
+    (a sequence clone's steps weighted by :data:`POLICY_STEP_COST`), plus the scorer's clones for the score-using
+    methods (5 bootstrap clones of ``score_steps``)."""
+    from uidil.algorithms.methods import clone_policy
+
     scoring = 5 * int(cfg.score_steps)
     clones = {
         "bc": int(cfg.bc_ensemble),
+        "bc-rnn": int(cfg.bc_ensemble),
+        "bc-chunk": int(cfg.bc_ensemble),
         "cobc": 2,
         "bc-filter": 1,
         "bc-weight": 1,
         "bc-select": 3 * int(cfg.select_clones),
     }
-    n = clones.get(cfg.method, 1) * int(cfg.bc_steps)
+    n = clones.get(cfg.method, 1) * int(cfg.bc_steps) * POLICY_STEP_COST[clone_policy(cfg)]
     return n + (scoring if cfg.method in ("bc-filter", "bc-weight", "bc-select") else 0)
 
 
