@@ -182,7 +182,8 @@ def test_fast_control_loop_is_robosuites_step_bit_for_bit(env, monkeypatch):
                 a, ra, *_, ia = env.step(act)
                 b, rb, *_, ib = slow.step(act)
                 assert np.array_equal(env.physics_state, slow.physics_state), (seed, t)
-                assert np.array_equal(a, b) and ra == rb and ia == ib
+                assert np.array_equal(a, b) and ra == rb and ia.keys() == ib.keys()
+                assert all(np.array_equal(ia[k], ib[k], equal_nan=True) for k in ia)  # NaN: not reached yet
         assert env.rs.timestep == slow.rs.timestep
         # and it really bypasses robosuite's loop
         monkeypatch.setattr(env.rs, "step", lambda *_: pytest.fail("robosuite's env.step was called"))
@@ -391,3 +392,24 @@ def test_ten_files_import_as_ten_sources(files, tmp_path):
     by_id = {int(name.rsplit("ID", 1)[1]): ret for name, ret in zip(demos.source_names, demos.episode_returns())}
     assert by_id == RETURNS
     assert demos.truncated.sum() == 10 and not demos.terminated.any()  # 500-511 steps: the 500-step limit
+
+
+@needs_robosuite
+def test_each_step_reports_whether_and_when_the_episode_first_reached(env, monkeypatch):
+    """The task metrics (uidil.envs.vector.task_metrics) of Nut Assembly: whether the grip site has come within
+    reach of the handle so far (the files' 0/1 reward: 10 x reach >= 0.3) and at which step it first did."""
+    script = iter([0.0, 0.02, 0.05, 0.0, 0.05, 0.0, 0.0, 0.04])  # reach stage values: 10 x >= 0.3 at steps 3, 5
+    monkeypatch.setattr(env, "reach_reward", lambda: next(script))
+    got = []
+    for _ in range(5):
+        *_, info = env.step(np.zeros(7))
+        got.append((info["task/reached"], info["task/first_reach_step"]))
+    assert got[:2] == [(0.0, pytest.approx(np.nan, nan_ok=True))] * 2
+    assert got[2:] == [(1.0, 3.0)] * 3  # stays reached, the first time kept
+    env.reset(seed=1)  # a new episode starts afresh
+    *_, info = env.step(np.zeros(7))
+    assert info["task/reached"] == 0.0 and np.isnan(info["task/first_reach_step"])
+    *_, info = env.step(np.zeros(7))
+    assert (info["task/reached"], info["task/first_reach_step"]) == (0.0, pytest.approx(np.nan, nan_ok=True))
+    *_, info = env.step(np.zeros(7))
+    assert (info["task/reached"], info["task/first_reach_step"]) == (1.0, 3.0)

@@ -38,7 +38,7 @@ from uidil.algorithms.sequence import (
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
-from uidil.envs.vector import SerialVecEnv, run_episodes, run_episodes_in_rounds
+from uidil.envs.vector import SerialVecEnv, run_episodes, run_episodes_in_rounds, task_means
 from uidil.errors import UidError
 from uidil.history import HistoryActor, stack_history
 from uidil.nets import GaussianPolicy, NumpyActor
@@ -85,12 +85,13 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
         if history:  # the policy plays on plain observations, keeping each copy's last K itself
             actor = HistoryActor(actor, history)
         seed = cfg.seed + 10_000 + len(returns) * cfg.eval_episodes
+        task: dict[str, np.ndarray] = {}  # the task's own metrics, where it reports any (Nut Assembly's reach)
         if final:  # the final policy's return, the run's reported number: final_window evaluations' episodes
             venv.close()  # the periodic evaluation's copies are done: free them first (robosuite's are heavy)
             total = cfg.eval_episodes * cfg.final_window
-            rets, lengths = run_episodes_in_rounds(cfg.task, total, cfg.env_kwargs, actor, seed)
+            rets, lengths = run_episodes_in_rounds(cfg.task, total, cfg.env_kwargs, actor, seed, task)
         else:
-            rets, lengths = run_episodes(venv, actor, seed)
+            rets, lengths = run_episodes(venv, actor, seed, task)
         eval_seconds += time.perf_counter() - t0
         run.save_best(state, step, float(rets.mean()), returns)
         returns.append(float(rets.mean()))
@@ -100,6 +101,7 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
                 "eval/return_mean": float(rets.mean()),
                 "eval/return_std": float(rets.std()),
                 "eval/length_mean": float(lengths.mean()),
+                **{f"eval/task/{k}": v for k, v in task_means(task).items()},
                 "eval/episodes": int(rets.size),
                 "eval/final": float(final),
                 **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},

@@ -34,7 +34,7 @@ from uidil.config import TrainConfig, next_eval_step
 from uidil.data import Demonstrations
 from uidil.device import resolve_device
 from uidil.envs.registry import task_spec
-from uidil.envs.vector import Collector
+from uidil.envs.vector import Collector, task_means
 from uidil.errors import RunInterrupted, TrainingDiverged
 from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm, ValueNet
 from uidil.rl import PPO, TRPO, PPOConfig, Rollout, TRPOConfig
@@ -309,7 +309,8 @@ def train_online(
             check_finite(trainer, metrics, run)
             if trainer.step >= trainer.next_eval or trainer.step >= cfg.steps:
                 t1 = time.perf_counter()
-                returns, lengths = collector.evaluate(NumpyActor(trainer.policy))
+                task: dict[str, np.ndarray] = {}
+                returns, lengths = collector.evaluate(NumpyActor(trainer.policy), task)
                 run.save_best(
                     {"policy": trainer.policy.state_dict()}, trainer.step, float(returns.mean()), trainer.eval_returns
                 )
@@ -321,6 +322,7 @@ def train_online(
                         "eval/return_mean": float(returns.mean()),
                         "eval/return_std": float(returns.std()),
                         "eval/length_mean": float(lengths.mean()),
+                        **{f"eval/task/{k}": v for k, v in task_means(task).items()},
                         "train/episode_return": float(np.mean(trainer.train_episode_returns[-20:]))
                         if trainer.train_episode_returns
                         else None,

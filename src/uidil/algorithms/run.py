@@ -206,8 +206,26 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
         reporter = ProgressReporter(progress, _label(cfg), cfg.steps)
         body = train_online(trainer, run, reporter, resumed=resume)
     summary = make_summary(cfg, body, labelled, whole)
+    task = task_summary(run.read_metrics(), cfg.final_window, get_method(cfg.method).family != "offline")
+    if task:
+        summary["task_metrics"] = task
     run.write_summary(summary)
     return summary
+
+
+def task_summary(rows: list[dict[str, Any]], window: int, online: bool) -> dict[str, float] | None:
+    """The run's task metrics (``eval/task/NAME`` in its metrics: e.g. Nut Assembly's share of episodes that
+    reach the handle, ``reached``, and the step of the first reach, ``first_reach_step``) over the evaluations
+    its ``final_return`` averages: the last ``window`` (an offline run: its final policy's). None without any."""
+    evals = [r for r in rows if "eval/return_mean" in r]
+    evals = evals[-window:] if online else evals[-1:]
+    names = sorted({k for r in evals for k in r if k.startswith("eval/task/")})
+    out = {}
+    for k in names:
+        vals = np.array([np.nan if r.get(k) is None else float(r[k]) for r in evals])
+        if np.isfinite(vals).any():
+            out[k[len("eval/task/") :]] = float(np.nanmean(vals))
+    return out or None
 
 
 def make_summary(

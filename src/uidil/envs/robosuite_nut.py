@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import math
 import os
 import warnings
 from collections.abc import Iterator
@@ -369,6 +370,7 @@ class NutAssemblyRoundEnv(gym.Env):
         firsts, names = load_start_observations(start_file) if start_file is not None else (np.zeros((0, OBS_DIM)), ())
         suite = require_robosuite()
         self.start = start
+        self._t, self._first_reach = 0, float("nan")
         #: a tuple, not an array, so that snapshots (which copy array attributes) leave it alone
         self._start_obs = tuple(firsts)
         self._start_names = names
@@ -483,6 +485,7 @@ class NutAssemblyRoundEnv(gym.Env):
         self._place_nut()
         self._open_gripper()
         self._record_state()
+        self._t, self._first_reach = 0, float("nan")  # the task metrics of this episode (step's info)
         info: dict[str, Any] = {}
         if self.start == "demos":
             i = int(self.np_random.integers(len(self._start_obs)))
@@ -499,7 +502,17 @@ class NutAssemblyRoundEnv(gym.Env):
         self._record_state()
         reach = 10.0 * self.reach_reward()
         reward = reach if self.reward_kind == "reach" else float(reach >= FILE_REWARD_THRESHOLD)
-        return self.observation(), float(reward), False, False, {"reach": reach}
+        self._t += 1
+        if reach >= FILE_REWARD_THRESHOLD and math.isnan(self._first_reach):  # the first step within reach
+            self._first_reach = float(self._t)
+        info = {
+            "reach": reach,
+            # the episode so far, as task metrics (uidil.envs.vector.task_metrics): whether the grip site has come
+            # within reach of the handle (the files' 0/1 reward: 10 x reach >= 0.3), and at which step first
+            "task/reached": float(not math.isnan(self._first_reach)),
+            "task/first_reach_step": self._first_reach,
+        }
+        return self.observation(), float(reward), False, False, info
 
     def close(self) -> None:
         rs = getattr(self, "rs", None)

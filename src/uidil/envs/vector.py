@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import signal
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from multiprocessing import shared_memory
 from typing import Any, cast
 
@@ -53,6 +53,26 @@ class StepResult:
     final_obs: np.ndarray
     #: (env index, return, length) of every episode that ended at this step.
     episodes: list[tuple[int, float, int]]
+    #: each ended episode's task metrics (its last step's ``info["task/NAME"]`` values: :func:`task_metrics`),
+    #: in the order of ``episodes``; empty dicts for a task that reports none
+    episode_task: list[dict[str, float]] = field(default_factory=list)
+
+
+TASK_PREFIX = "task/"
+
+
+def task_means(task: dict[str, np.ndarray]) -> dict[str, float]:
+    """An evaluation's task metrics for its log: each metric's mean over the episodes that reported it (NaN
+    values, e.g. the first reach of an episode that never reached, left out); metrics no episode reported are
+    left out."""
+    return {k: float(np.nanmean(v)) for k, v in task.items() if np.isfinite(v).any()}
+
+
+def task_metrics(info: dict[str, Any]) -> dict[str, float]:
+    """The task metrics of a step's ``info``: its ``task/NAME`` entries as floats (an environment reports a
+    metric of the whole episode so far, e.g. whether the arm has reached the handle yet; the value at the
+    episode's last step is the episode's)."""
+    return {k[len(TASK_PREFIX) :]: float(v) for k, v in info.items() if k.startswith(TASK_PREFIX)}
 
 
 class SerialVecEnv:
@@ -124,8 +144,9 @@ class SerialVecEnv:
         term = np.zeros(n, bool)
         trunc = np.zeros(n, bool)
         episodes: list[tuple[int, float, int]] = []
+        episode_task: list[dict[str, float]] = []
         for i, env in enumerate(self._stepped):
-            o, r, te, tr, _ = env.step(actions[i])
+            o, r, te, tr, info = env.step(actions[i])
             rew[i] = r
             self._ret[i] += r
             self._len[i] += 1
@@ -134,11 +155,12 @@ class SerialVecEnv:
             if te or tr:
                 term[i], trunc[i] = te, (tr and not te)
                 episodes.append((self._offset + i, float(self._ret[i]), int(self._len[i])))
+                episode_task.append(task_metrics(info))
                 self._ret[i] = 0.0
                 self._len[i] = 0
                 o, _ = self.envs[i].reset()
             obs[i] = o
-        return StepResult(obs, rew, term, trunc, final, episodes)
+        return StepResult(obs, rew, term, trunc, final, episodes, episode_task)
 
     def _step_direct(self, actions: np.ndarray) -> StepResult:
         """``step`` through :class:`~uidil.envs.fast.DirectStepper`: the same bookkeeping, vectorised."""
@@ -158,7 +180,8 @@ class SerialVecEnv:
             self._ret[i] = 0.0
             self._len[i] = 0
             obs[i] = self.envs[i].reset()[0]
-        return StepResult(obs, rew, te, tr & ~te, final, episodes)
+        # the directly stepped tasks (HalfCheetah, Walker2d) report no task metrics
+        return StepResult(obs, rew, te, tr & ~te, final, episodes, [{} for _ in episodes])
 
     def close(self) -> None:
         """Close every copy and let them go (a second call does nothing)."""
@@ -201,30 +224,51 @@ def run_rollout(
     return obs, episodes
 
 
-def run_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """One episode per copy with the mean action; returns (returns, lengths) ``[n]``."""
-    _, returns, lengths = _episodes(venv, actor, seed, keep_states=False)
+def run_episodes(
+    venv: SerialVecEnv, actor, seed: int, task: dict[str, np.ndarray] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """One episode per copy with the mean action; returns (returns, lengths) ``[n]``. ``task``: a dict to fill
+    with each task metric the environment reports (:func:`task_metrics`), name -> ``[n]`` (NaN where an episode
+    did not report it)."""
+    _, returns, lengths = _episodes(venv, actor, seed, keep_states=False, task=task)
     return returns, lengths
 
 
 def run_episodes_in_rounds(
-    task: str, episodes: int, env_kwargs: dict | None, actor, seed: int
+    task: str,
+    episodes: int,
+    env_kwargs: dict | None,
+    actor,
+    seed: int,
+    task_out: dict[str, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``episodes`` episodes of the mean action (episode ``i`` reset with ``seed + i``), on as many copies at once
     as the task allows (:func:`uidil.envs.registry.copies_at_once`: one per episode, or rounds of a few where each
-    copy holds a heavy simulation such as robosuite's); returns (returns, lengths) ``[episodes]``."""
+    copy holds a heavy simulation such as robosuite's); returns (returns, lengths) ``[episodes]``. ``task_out``:
+    filled with the task metrics, as :func:`run_episodes`' ``task``."""
     from uidil.envs.registry import copies_at_once
 
     at_once = copies_at_once(task, episodes)
     parts = []
+    metrics: list[dict[str, np.ndarray]] = []
     for start in range(0, episodes, at_once):
         venv = SerialVecEnv(task, min(at_once, episodes - start), env_kwargs)
         try:
-            parts.append(run_episodes(venv, actor, seed + start))
+            metrics.append({})
+            parts.append(run_episodes(venv, actor, seed + start, metrics[-1]))
         finally:
             venv.close()
     returns, lengths = (np.concatenate(x) for x in zip(*parts, strict=True))
+    if task_out is not None:
+        task_out.update(join_task_metrics(metrics, [p[0].size for p in parts]))
     return returns, lengths
+
+
+def join_task_metrics(parts: list[dict[str, np.ndarray]], sizes: list[int]) -> dict[str, np.ndarray]:
+    """Task metrics of consecutive groups of episodes as one: name -> ``[sum(sizes)]``, NaN where a group did
+    not report the name."""
+    names = sorted({k for p in parts for k in p})
+    return {k: np.concatenate([p.get(k, np.full(n, np.nan)) for p, n in zip(parts, sizes, strict=True)]) for k in names}
 
 
 def record_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
@@ -234,7 +278,7 @@ def record_episodes(venv: SerialVecEnv, actor, seed: int) -> tuple[list[np.ndarr
 
 
 def _episodes(
-    venv: SerialVecEnv, actor, seed: int, keep_states: bool
+    venv: SerialVecEnv, actor, seed: int, keep_states: bool, task: dict[str, np.ndarray] | None = None
 ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     obs = venv.reset(seed)
     start_episodes(actor)  # an actor with an observation history (uidil.history) starts afresh
@@ -242,16 +286,21 @@ def _episodes(
     returns = np.full(n, np.nan)
     lengths = np.zeros(n, dtype=np.int64)
     seen: list[list[np.ndarray]] = [[] for _ in range(n)]
+    ended: list[dict[str, float]] = [{} for _ in range(n)]
     while np.isnan(returns).any():
         if keep_states:
             for i in np.flatnonzero(np.isnan(returns)):
                 seen[i].append(np.array(obs[i], np.float64))
         res = venv.step(actor.mean_action(obs))
-        for i, ret, length in res.episodes:
+        for k, (i, ret, length) in enumerate(res.episodes):
             i -= venv._offset
             if np.isnan(returns[i]):
                 returns[i], lengths[i] = ret, length
+                ended[i] = res.episode_task[k] if k < len(res.episode_task) else {}
         obs = res.obs
+    if task is not None:
+        for name in sorted({k for e in ended for k in e}):
+            task[name] = np.array([e.get(name, np.nan) for e in ended], np.float64)
     return [np.stack(x) for x in seen] if keep_states else [], returns, lengths
 
 
@@ -286,7 +335,11 @@ def _worker(
                 conn.send(episodes)
             elif cmd == _EVAL:
                 actor, eval_seed = payload
-                conn.send(run_episodes(eval_venv, actor, eval_seed) if eval_venv else (np.zeros(0), np.zeros(0, int)))
+                metrics: dict[str, np.ndarray] = {}
+                rets, lens = (
+                    run_episodes(eval_venv, actor, eval_seed, metrics) if eval_venv else (np.zeros(0), np.zeros(0, int))
+                )
+                conn.send((rets, lens, metrics))
             elif cmd == _GET_STATE:
                 conn.send(venv_state(venv, obs, rng))
             elif cmd == _SET_STATE:
@@ -383,16 +436,19 @@ class Collector:
             episodes = [e for c in self._conns for e in c.recv()]
         return {k: v.copy() for k, v in self.buffers.items()}, episodes
 
-    def evaluate(self, actor) -> tuple[np.ndarray, np.ndarray]:
-        """``eval_episodes`` episodes with the mean action: (returns, lengths)."""
+    def evaluate(self, actor, task: dict[str, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``eval_episodes`` episodes with the mean action: (returns, lengths); ``task`` filled with the
+        episodes' task metrics (:func:`run_episodes`)."""
         seed = self.eval_seed + self.eval_calls * self.eval_episodes
         self.eval_calls += 1
         if self.workers <= 0:
             assert self.eval_venv is not None, "Collector built with eval_episodes=0"
-            return run_episodes(self.eval_venv, actor, seed)
+            return run_episodes(self.eval_venv, actor, seed, task)
         for c in self._conns:
             c.send((_EVAL, (actor, seed)))
         parts = [c.recv() for c in self._conns]
+        if task is not None:
+            task.update(join_task_metrics([p[2] for p in parts], [p[0].size for p in parts]))
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
     def get_state(self) -> list[dict[str, Any]]:

@@ -201,6 +201,11 @@ def make_report(roots: list[Path], out: Path, title: str = "", versus: Sequence[
     readme = _readme(
         title, grouping, t2_md, tt_md, iqm_md, iqm_png is not None, curve_files, f1_md, f3_md, notes, vs_md
     )
+    task_md = tables.task_metrics_markdown(grouping)
+    if task_md:  # the task's own measures beside the return (Nut Assembly: episodes reaching the handle)
+        note = "Over the evaluations each run's final return averages (an offline run: its final policy's episodes)."
+        write("task.md", "# Task metrics\n\n" + task_md + "\n" + note + "\n")
+        readme += "\n## Task metrics\n\n" + task_md + "\n" + note + "\n"
     write("report.md", readme)
     return {
         "out": str(out),

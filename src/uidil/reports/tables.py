@@ -100,9 +100,42 @@ def run_rows(grouping: Grouping) -> list[dict[str, Any]]:
                     "train_seconds": s.get("train_seconds"),
                     "wall_seconds": s.get("wall_seconds"),
                     "run": str(r.path),
+                    # the task's own measures (Nut Assembly: share of episodes reaching the handle, first reach)
+                    **{f"task/{k}": v for k, v in (s.get("task_metrics") or {}).items()},
                 }
             )
     return rows
+
+
+#: how the report names a task metric (``eval/task/NAME``; others by their own name)
+TASK_METRIC_NAMES = {
+    "reached": "episodes reaching the handle",
+    "first_reach_step": "step of the first reach (episodes that reach)",
+}
+
+
+def task_metrics_markdown(grouping: Grouping) -> str:
+    """A table of the runs' task metrics (summary ``task_metrics``: over the evaluations ``final_return``
+    averages), mean +- sample std over seeds per group; "" when no run has any."""
+    names = sorted({k for g in grouping.groups for r in g.runs for k in ((r.summary or {}).get("task_metrics") or {})})
+    if not names:
+        return ""
+    head = ["cell", "method", "seeds", *(TASK_METRIC_NAMES.get(n, n) for n in names)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for g in grouping.groups:
+        cells = []
+        for n in names:
+            vals = [float(v) for r in g.runs if (v := ((r.summary or {}).get("task_metrics") or {}).get(n)) is not None]
+            vals = [v for v in vals if math.isfinite(v)]
+            if not vals:
+                cells.append("-")
+                continue
+            m, sd, k = stats.mean_std(vals)
+            share = n == "reached"  # a share of episodes: shown in percent
+            fmt = (lambda x: f"{100 * x:.0f}%") if share else (lambda x: f"{x:.0f}")
+            cells.append(fmt(m) + (f" {PM} {fmt(sd)}" if k > 1 else "") + (f" ({k})" if k != g.n_seeds else ""))
+        lines.append(f"| {g.task} {g.demos_name} | {g.label} | {g.n_seeds} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def normalised(value: float | None, task: str, best: float | None) -> float | None:
