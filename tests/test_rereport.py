@@ -31,15 +31,8 @@ def _same(a: str, b: str) -> bool:
     return math.isclose(x, y, rel_tol=1e-5, abs_tol=1e-6)
 
 
-#: reports whose archive lost runs (issue 37: an archive-path clash of `uid report --keep-runs`, fixed since): their
-#: runs must be made again (results/fair-play/run.sh phase 4 remakes BC and bc-select on the same cells)
-LOST = {"label-free": "Walker2d-v5 D2 re-paired's bc, bc-select and GAIL (penalty 0) runs, 15, are not in its archive"}
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name", [pytest.param(n, marks=pytest.mark.xfail(reason=LOST[n], strict=True)) if n in LOST else n for n in REPORTS]
-)
+@pytest.mark.parametrize("name", REPORTS)
 def test_a_committed_report_is_remade_from_its_kept_runs(name, tmp_path, monkeypatch):
     from uidil.reports.report import make_report
     from uidil.runs import open_runs
