@@ -115,7 +115,7 @@ def test_no_args_shows_help():
 def test_import_refuses_files_of_another_task_with_the_same_sizes(tmp_path, d2):
     """HalfCheetah and Walker2d both have 17-dim observations and 6-dim actions: only the replay tells them apart."""
     from uidil.data.alignment import fits, replay_check
-    from uidil.data.formats import import_uid_h5
+    from uidil.data.uid_h5 import import_uid_h5
 
     out = tmp_path / "w.h5"
     res = runner.invoke(app, ["import", d2[2], "--task", "Walker2d-v5", "--out", str(out)])

@@ -450,7 +450,8 @@ def test_a_method_added_at_run_time_trains_under_the_fast_preset(d2_demos, tmp_p
 
     from typer.testing import CliRunner
 
-    from uidil.algorithms.methods import METHODS, Method, _js_reward
+    from uidil.algorithms.method_types import gail_reward as _js_reward
+    from uidil.algorithms.methods import METHODS, Method
     from uidil.algorithms.offline import _fit_one
     from uidil.cli import app
     from uidil.objectives.losses import fgan_loss
@@ -488,6 +489,88 @@ def test_a_method_added_at_run_time_trains_under_the_fast_preset(d2_demos, tmp_p
         summary = json.loads((out / "summary.json").read_text())
         assert summary["method"] == method and summary["final_return"] is not None
     assert len(calls) == 1 and calls[0] > 0
+
+
+def test_a_new_method_is_one_registry_row_and_one_function(tmp_path, monkeypatch):
+    """Issue 39: an offline method and an adversarial method, each one ``Method`` row and one function written
+    here (no other file of the library touched): ``uidil.train`` and ``uid train`` train both end to end under the
+    fast preset, ``uid methods`` lists them, and the settings check knows what each reads (a field its row reads is
+    taken, a field it does not read is refused, naming the methods that do)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    import uidil
+    from uidil.algorithms.bc import fit_bc
+    from uidil.algorithms.method_types import Method
+    from uidil.algorithms.methods import METHODS
+    from uidil.cli import app
+    from uidil.cli_config import option_name
+    from uidil.envs.toy import TASK_ID
+    from uidil.errors import UidError
+    from uidil.nets import NumpyActor
+
+    fitted = []
+
+    def fit_first_half(job):
+        """The offline method's one function: BC on the first half of the pairs, evaluated once at the end."""
+        half = len(job.obs) // 2
+        policy = job.make_policy()
+        info = fit_bc(policy, job.obs[:half], job.act[:half], steps=job.cfg.bc_steps, seed=job.cfg.seed)
+        state = {"policy": policy.state_dict()}
+        job.evaluate(job.cfg.bc_steps, NumpyActor(policy), info, state, final=True)
+        fitted.append(half)
+        return state
+
+    def least_squares_loss(cfg):
+        """The adversarial method's one function: LSGAN's discriminator loss, targets +1 for demonstrations and
+        -1 for the agent (Mao et al. 2017), on the logits."""
+
+        def loss(logits_demo, logits_agent, w_demo=None):
+            # E_e[(D - 1)^2] + E_theta[(D + 1)^2]
+            total = ((logits_demo - 1) ** 2).mean() + ((logits_agent + 1) ** 2).mean()
+            return total, {"loss": float(total.detach())}
+
+        return loss
+
+    rows = {
+        "bc-first-half": Method(
+            "bc-first-half", "BC on the first half of the pairs", "this test", None, None, family="offline",
+            fit=fit_first_half, reads=("bc_steps",),
+        ),
+        "ls-gail": Method(
+            "ls-gail", "GAIL with a least-squares discriminator", "this test", least_squares_loss,
+            lambda cfg: lambda logits: logits,
+        ),
+    }  # fmt: skip
+    for name, row in rows.items():
+        monkeypatch.setitem(METHODS, name, row)
+    demos = Path(toy_run(tmp_path, "gail").demos)  # the toy task's demonstrations: an expert and a noisy source
+    listed = CliRunner().invoke(app, ["methods"], env={"COLUMNS": "250"})
+    assert listed.exit_code == 0 and "bc-first-half" in listed.output and "ls-gail" in listed.output
+    cases = {  # method: (a setting its row reads, a setting it does not read, a method that reads that one)
+        "bc-first-half": (("bc_steps", 50), ("divergence", "kl"), "uid-f"),
+        "ls-gail": (("disc_updates", 3), ("bc_steps", 50), "bc"),
+    }
+    for name, ((reads, value), (foreign, other), reader) in cases.items():
+        # the Python API
+        common = dict(method=name, task=TASK_ID, demos=str(demos), preset="fast")
+        summary = uidil.train(uidil.TrainConfig(out=str(tmp_path / f"api-{name}"), **{reads: value}, **common))
+        assert summary["method"] == name and summary["final_return"] is not None
+        assert summary["settings"][reads] == value and foreign not in summary["settings"]
+        with pytest.raises(UidError, match=f"does not read it; it is read by .*{reader}"):
+            uidil.train(uidil.TrainConfig(out=str(tmp_path / "no"), **{foreign: other}, **common))
+        # the command line
+        train = ["train", "--method", name, "--demos", str(demos), "--preset", "fast", "--quiet"]
+        res = CliRunner().invoke(app, [*train, "--out", str(tmp_path / f"cli-{name}"), option_name(reads), str(value)])
+        assert res.exit_code == 0, res.output
+        assert json.loads((tmp_path / f"cli-{name}" / "summary.json").read_text())["settings"][reads] == value
+        res = CliRunner().invoke(app, [*train, "--out", str(tmp_path / "no"), option_name(foreign), str(other)])
+        assert res.exit_code != 0 and "does not read it; it is read by" in res.output
+    assert not (tmp_path / "no").exists()
+    assert len(fitted) == 2 and all(h > 0 for h in fitted)  # the API's run and the command line's
+    metrics = [json.loads(x) for x in (tmp_path / "api-ls-gail" / "metrics.jsonl").read_text().splitlines()]
+    assert {"disc/loss", "disc/acc_demo", "disc/p_demo/expert", "disc/p_demo/noisy"} <= set(metrics[-1])
 
 
 def test_init_policy_bc_starts_the_policy_as_a_clone_on_a_mujoco_task(d2_demos, tmp_path):
@@ -539,7 +622,7 @@ def test_init_policy_bc_starts_the_policy_as_a_clone_on_a_mujoco_task(d2_demos, 
 def test_disc_obs_shows_the_discriminator_only_the_chosen_columns(d2_demos, tmp_path):
     import torch
 
-    from uidil.algorithms.adversarial import obs_columns
+    from uidil.algorithms.pairs import obs_columns
     from uidil.algorithms.run import train_run
     from uidil.algorithms.scoring import score
     from uidil.config import TrainConfig

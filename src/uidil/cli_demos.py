@@ -14,8 +14,9 @@ from rich.console import Console
 from rich.table import Table
 
 from uidil.data.demos import Demonstrations
-from uidil.data.formats import import_uid_h5, load, save
+from uidil.data.formats import load, save
 from uidil.data.robomimic import import_robomimic
+from uidil.data.uid_h5 import import_uid_h5
 from uidil.envs.registry import check_fits, parse_env_kwargs, task_spec
 from uidil.errors import RunInterrupted, UidError, unknown_name
 from uidil.fileio import disk_full, disk_full_message

@@ -5,7 +5,7 @@ agent's batch to :class:`AdversarialImitation`, which re-estimates the demonstra
 the method declares them, runs several discriminator updates (demonstration pairs against the agent
 batch, plus the method's extra inputs) and relabels the batch with the discriminator's reward.
 
-The method's pieces (loss, reward map, weights, extra inputs; :mod:`uidil.algorithms.methods`) are
+The method's pieces (loss, reward map, weights, extra inputs; its row, :class:`uidil.algorithms.method_types.Method`) are
 pure functions; this component holds every piece of state they act on: the discriminator and its
 optimiser, the weights tensor, the extra inputs. The random generator is the loop's.
 
@@ -17,16 +17,16 @@ or ``extra_inputs``; the others get None there).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any, cast
 
 import numpy as np
 import torch
 
-from uidil.algorithms.methods import Method, build_objective, build_reward
+from uidil.algorithms.method_types import Method
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
-from uidil.errors import UidError
 from uidil.nets import Discriminator, FixedNorm, GaussianPolicy, adam
 from uidil.objectives.losses import ExtraInputs
 
@@ -34,38 +34,9 @@ from uidil.objectives.losses import ExtraInputs
 ALPHA_SAMPLE = 5000
 #: weight of each new estimate in alpha (an exponential moving average over iterations)
 ALPHA_MOMENTUM = 0.2
-#: ``disc_input(obs [B, d], actions [B, a]) -> x [B, d + a]``: pairs as the discriminator sees them
+#: ``disc_input(obs [B, d], actions [B, a]) -> x [B, d + a]``: pairs as the discriminator sees them (the online
+#: loop's :meth:`uidil.algorithms.pairs.PairView.tensor`)
 DiscInput = Callable[[np.ndarray, np.ndarray], torch.Tensor]
-
-
-def obs_columns(text: str, obs_dim: int) -> np.ndarray | None:
-    """``--disc-obs``: the sorted, distinct observation columns that ``text`` names (Python indices and
-    slices, comma-separated: ``0:7,14,-3:``), or None for all of them (empty text)."""
-    if not str(text).strip():
-        return None
-    cols: list[int] = []
-    for part in str(text).replace(" ", "").split(","):
-        if not part:
-            continue
-        try:
-            bits = [int(b) if b else None for b in part.split(":")]
-        except ValueError:
-            bits = []
-        if not 1 <= len(bits) <= 3 or (len(bits) == 1 and bits[0] is None):
-            raise UidError(
-                f"--disc-obs expects indices and slices such as 0:7,14 (of {obs_dim} observation columns), got {text!r}"
-            )
-        if len(bits) > 1:
-            cols.extend(range(obs_dim)[slice(*bits)])
-            continue
-        i = int(bits[0])  # type: ignore[arg-type]
-        if not -obs_dim <= i < obs_dim:
-            raise UidError(f"--disc-obs {text}: column {i} is outside the {obs_dim} observation columns")
-        cols.append(i % obs_dim)
-    out = np.array(sorted(set(cols)), dtype=np.int64)
-    if out.size == 0:
-        raise UidError(f"--disc-obs {text!r} selects no observation column (of {obs_dim})")
-    return out
 
 
 class SourceAnalysis:
@@ -123,7 +94,7 @@ class AdversarialImitation:
         self.disc_opt = adam(self.disc.parameters(), lr=cfg.disc_lr)
         #: the class prior the loss uses: --alpha, re-estimated every iteration with --alpha-estimate bbe
         self.alpha = float(cfg.alpha)
-        objective, reward_map = build_objective(cfg), build_reward(cfg)
+        objective, reward_map = method.objective(cfg), method.reward_map(cfg)
         assert objective is not None and reward_map is not None, f"{method.name} has no discriminator loss"
         self.objective, self.reward_map = objective, reward_map
         self.analysis = SourceAnalysis(labelled, disc_input) if labelled is not None else None
@@ -191,10 +162,8 @@ class AdversarialImitation:
 
     def use_alpha(self, alpha: float) -> None:
         """The loss from now on with class prior ``alpha`` (the objective rebuilt from the configuration)."""
-        import dataclasses
-
         self.alpha = alpha
-        objective = build_objective(dataclasses.replace(self.cfg, alpha=alpha))
+        objective = self.method.objective(dataclasses.replace(self.cfg, alpha=alpha))
         assert objective is not None
         self.objective = objective
 

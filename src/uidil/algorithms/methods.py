@@ -5,7 +5,7 @@ arguments; the online loop (:mod:`uidil.algorithms.online`, its adversarial comp
 :class:`uidil.algorithms.adversarial.AdversarialImitation`) owns every piece of state and calls them:
 
 - ``loss(cfg)``: the discriminator's logit loss (:mod:`uidil.objectives`), lifted by ``on_logits``
-  and wrapped by a gradient penalty in one place (:func:`build_objective`);
+  and wrapped by a gradient penalty in one place (:meth:`Method.objective`);
 - ``reward(cfg)``: the map from discriminator logits to the policy's reward;
 - ``weights``: per-demonstration weights of the loss's demonstration term (:class:`WeightsSpec`:
   2IWIL's fixed importance weights, WGAIL's re-estimated ones);
@@ -13,24 +13,46 @@ arguments; the online loop (:mod:`uidil.algorithms.online`, its adversarial comp
   training set (IC-GAIL's confidence-labelled subset), sampled by the loop for every update.
 
 A new loss is therefore one function in :mod:`uidil.objectives.losses` plus one row of
-:data:`METHODS`.
+:data:`METHODS`; a new offline method, one ``fit(job)`` function plus one row.
+
+This module is the row table, above the modules that implement the methods: each row holds its functions
+themselves (an offline row's ``fit`` from :mod:`uidil.algorithms.offline`, a reward row's ``prepare`` from
+:mod:`uidil.algorithms.reward_learning`, the adversarial pieces below), and those modules import only the row's
+type, :mod:`uidil.algorithms.method_types`. Modules above look a method up here (:func:`get_method`) and ask its
+row what they need (``tests/test_imports.py`` checks both: no import circle, no method name compared outside
+the registry).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 
+from uidil.algorithms.bc import effective_sample_fraction
+from uidil.algorithms.confidence import confidence_weights, importance_weights, label_confidence
+from uidil.algorithms.method_types import SETUP_ENV_STEPS, Method, RewardMap, WeightsSpec, gail_reward
+from uidil.algorithms.offline import (
+    SELECT_KINDS,
+    fit_bc_filter_method,
+    fit_bc_method,
+    fit_bc_select_method,
+    fit_bc_weight_method,
+    fit_bcnd_method,
+    fit_cobc_method,
+)
+from uidil.algorithms.reward_learning import bc_policy, prepare_drex, prepare_trex
+from uidil.algorithms.rex import drex_rollouts
+from uidil.algorithms.scoring import episode_weights, scores_for, top_episodes
+from uidil.envs.registry import task_spec
 from uidil.errors import UidError, unknown_name
-from uidil.objectives import get_divergence, on_logits, uid_loss, with_gradient_penalty
+from uidil.nets import NumpyActor
+from uidil.objectives import get_divergence, uid_loss
 from uidil.objectives.fdiv import bounded_critic
-from uidil.objectives.icgail import icgail_logit_loss
+from uidil.objectives.icgail import icgail_logit_loss, icgail_prior
 from uidil.objectives.losses import (
     ExtraInputs,
     Objective,
@@ -44,138 +66,12 @@ if TYPE_CHECKING:
     from uidil.config import TrainConfig
     from uidil.data import Demonstrations
 
-RewardMap = Callable[[Tensor], Tensor]
-#: the metric a method's setup writes with the environment steps it took outside its training loop and outside
-#: evaluation (uid-ref's reference rollouts, D-REX's ranked rollouts, bc-select's selection rollouts); a run's
-#: summary adds them to its loop's steps as ``env_steps``
-SETUP_ENV_STEPS = "env_steps/setup"
-WAIL_FORMS = ("paper", "authors")
-FAMILIES = ("adversarial", "reward", "rl", "offline")
-
-
-def _never_frozen(cfg: TrainConfig, step: int) -> bool:
-    return False
-
-
-@dataclass(frozen=True)
-class WeightsSpec:
-    """Per-demonstration weights ``w [N]`` of the discriminator's demonstration term, declared by a
-    method; the loop holds the weights tensor and calls these pure functions.
-
-    - ``initial(cfg, labelled, demo_x [N, d]) -> (w [N], metrics)``: once before training, from the
-      labelled training set (2IWIL; ``labelled`` is None unless the method declares
-      ``reads_quality``). None: no weights until the first ``update``.
-    - ``update(logits_demo [N], logp_demo [N], cfg) -> (w [N], metrics)``: re-estimation before every
-      iteration's discriminator updates from the discriminator's logits and the policy's
-      log-likelihood of every demonstration (WGAIL). None: the weights never change.
-    - ``frozen(cfg, step)``: True once ``update`` stops (it always runs at least once).
-    """
-
-    initial: Callable[[Any, Any, Tensor], tuple[Tensor, dict[str, float]]] | None = None
-    #: ``from_demos(cfg, demos, demo_x [N, d]) -> (w [N], metrics)``: once before training, from the
-    #: *unlabeled* training set (score-weighted methods: scores need the episodes, never the labels)
-    from_demos: Callable[[Any, Any, Tensor], tuple[Tensor, dict[str, float]]] | None = None
-    #: draw the discriminator's minibatches from the pairs of positive weight only (gail-filter: its
-    #: discarded episodes would only shrink the batch); False keeps uniform draws over every pair
-    sample_kept: bool = False
-    update: Callable[[Tensor, Tensor, Any], tuple[Tensor, dict[str, float]]] | None = None
-    frozen: Callable[[Any, int], bool] = _never_frozen
-
-
-@dataclass(frozen=True)
-class Method:
-    name: str
-    description: str
-    paper: str
-    #: builds the discriminator's logit loss from the training configuration (None: no discriminator)
-    loss: Callable[[Any], Callable[..., Any]] | None
-    #: builds the map from discriminator logits of agent pairs to the policy's reward
-    reward: Callable[[Any], RewardMap] | None
-    #: gradient-penalty weight when ``--grad-penalty`` is not given (results/ablation-discriminator: 10
-    #: for every adversarial method, the UID authors' setting; critics need one anyway)
-    default_grad_penalty: float = 10.0
-    #: ``--correction`` when not given (methods that read it): ``none`` for UID (the ablation), ``nnpu``
-    #: for PU-GAIL (the non-negative risk is its method)
-    default_correction: str = "none"
-    #: per-demonstration weights of the demonstration term (2IWIL, WGAIL)
-    weights: WeightsSpec | None = None
-    #: further inputs of the loss, built once: ``extra_inputs(cfg, labelled, demo_x) -> ExtraInputs`` (IC-GAIL;
-    #: ``labelled`` is None unless ``reads_quality``)
-    extra_inputs: Callable[[Any, Any, Tensor], ExtraInputs] | None = None
-    #: further inputs of the loss built once from the *unlabeled* set:
-    #: ``extra_from_demos(cfg, demos, demo_x, disc_input) -> ExtraInputs`` (uid-ref's reference, RIL-Co's split)
-    extra_from_demos: Callable[[Any, Any, Tensor, Any], ExtraInputs] | None = None
-    #: independent networks of the discriminator (RIL-Co: 2; its ``lift`` scores every head)
-    heads: int = 1
-    #: lifts the logit loss to the objective on the discriminator (None: ``on_logits``; RIL-Co chooses its
-    #: pseudo-negatives before the forward pass that trains)
-    lift: Callable[[Any], Objective] | None = None
-    #: whether the method reads demonstration quality (hidden labels) to train
-    reads_quality: bool = False
-    #: "adversarial" (a discriminator trained in the loop), "reward" (a reward learned before RL),
-    #: "offline" (behavioural cloning, no interaction) or "rl" (the environment's reward)
-    family: str = "adversarial"
-
-    #: reward family: ``prepare(cfg, labelled, demos) -> (reward_fn(obs, act), metrics)`` (``labelled``: None
-    #: unless ``reads_quality``)
-    prepare: Callable[..., Any] | None = None
-    #: the method-specific :class:`~uidil.config.TrainConfig` fields it reads (reader ``"method"``);
-    #: the family's fields are added by :func:`uidil.algorithms.reads.fields_read`
-    reads: tuple[str, ...] = ()
-    #: offline family: ``fit(job) -> state`` (:class:`uidil.algorithms.offline.OfflineJob`): trains on the
-    #: job's pairs, evaluates through ``job.evaluate``, returns the checkpoint's state
-    fit: Callable[[Any], dict[str, Any]] | None = None
-    #: the method's own defaults of fields that default to None (``resolve_defaults`` writes them into
-    #: the run's configuration)
-    defaults: tuple[tuple[str, Any], ...] = ()
-    #: cloning rows that fix their clone's architecture (one of :data:`uidil.config.BC_POLICIES`: ``rnn`` for
-    #: bc-rnn, ``chunk`` for bc-chunk); None: ``bc_policy`` where the row reads it, else ``mlp``
-    #: (:func:`clone_policy`)
-    policy: str | None = None
-
-    def __post_init__(self) -> None:
-        assert self.family in FAMILIES, self.family
-        assert (self.loss is not None) == (self.family == "adversarial"), self.name
-        assert (self.fit is not None) == (self.family == "offline"), self.name
-        assert self.heads == 1 or self.lift is not None, f"{self.name}: a multi-head discriminator needs its lift"
-        assert self.policy is None or (self.family == "offline" and "bc_policy" not in self.reads), self.name
-        if self.reward is _js_reward and "gail_reward" not in self.reads:  # every GAIL-type method
-            object.__setattr__(self, "reads", (*self.reads, "gail_reward"))
-
-    @property
-    def budget(self) -> str:
-        """The :class:`~uidil.config.TrainConfig` field that counts a run's steps: ``bc_steps``
-        (gradient steps) for offline methods, ``steps`` (environment steps) for the others."""
-        return "bc_steps" if self.family == "offline" else "steps"
-
-    def budget_of(self, cfg: Any) -> int:
-        """The steps a finished run of ``cfg`` has (:attr:`budget`)."""
-        return int(getattr(cfg, self.budget))
-
-
-def _offline_fit(name: str):
-    """``fit`` of an offline row: :func:`uidil.algorithms.offline.fit_<name>_method`, imported when called
-    (the trainer's module imports environments)."""
-
-    def fit(job):
-        from uidil.algorithms import offline
-
-        return getattr(offline, f"fit_{name}_method")(job)
-
-    return fit
-
 
 def score_weights(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor) -> tuple[Tensor, dict[str, float]]:
     """``gail-filter`` / ``gail-weight``: per-demonstration weights of GAIL's demonstration term from
     the unlabeled set's scores (:mod:`uidil.algorithms.scoring`): 1 on the best-scoring episodes holding
     ``keep_share`` of the transitions and 0 elsewhere (filter), or the episode weights of
     ``score_temperature`` (weight); rescaled to mean 1."""
-    import numpy as np
-
-    from uidil.algorithms.bc import effective_sample_fraction
-    from uidil.algorithms.scoring import episode_weights, scores_for, top_episodes
-    from uidil.envs.registry import task_spec
-
     spec = task_spec(cfg.task, cfg.env_kwargs)
     scores = scores_for(cfg, demos, spec.action_low, spec.action_high)
     if cfg.method == "gail-filter":
@@ -200,12 +96,6 @@ def reference_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, di
     cloning on the unlabeled demonstrations (as D-REX), ``drex_episodes`` rollouts of it at each epsilon of
     :data:`REFERENCE_NOISE` (epsilon-greedy uniform actions), their (s, a) pairs as the discriminator sees
     them. The rollouts' returns are logged (``ref/return_eps*``) and never read."""
-    import numpy as np
-
-    from uidil.algorithms.reward_learning import bc_policy
-    from uidil.algorithms.rex import drex_rollouts
-    from uidil.nets import NumpyActor
-
     policy, _ = bc_policy(cfg, demos)
     r = drex_rollouts(
         NumpyActor(policy),
@@ -232,8 +122,6 @@ def ril_co_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, disc_
     """``ril-co``: a random split of the demonstration pairs into two halves (seeded by the run's seed),
     the half of each row passed with every demonstration batch (``half``), and the whole set as the
     pseudo-label candidates, :data:`RIL_CANDIDATES` per demonstration pair, with their halves (``half_extra``)."""
-    import numpy as np
-
     n = len(demo_x)
     if n < 2:
         raise UidError("ril-co splits the demonstrations into two halves: it needs at least 2 pairs")
@@ -250,62 +138,52 @@ def ril_co_inputs(cfg: TrainConfig, demos: Demonstrations, demo_x: Tensor, disc_
     )
 
 
-def _prepare(name: str):
-    def prepare(cfg, labelled, demos):
-        from uidil.algorithms import reward_learning
-
-        return getattr(reward_learning, f"prepare_{name}")(cfg, labelled, demos)
-
-    return prepare
-
-
-#: ``--gail-reward``: the policy's reward from the logit v = log D - log(1 - D) of a GAIL-type discriminator
-GAIL_REWARDS: dict[str, RewardMap] = {
-    "paper": get_divergence("js").reward,  # -log(1 - D) = softplus(v): Algorithm 1
-    "logit": lambda v: v,  # log D - log(1 - D) (AIRL's): does not saturate as D -> 0
-    "log-d": lambda v: -F.softplus(-v),  # log D: GAIL's other common form, always <= 0
-}
-
-
-def _js_reward(cfg) -> RewardMap:
-    if cfg.gail_reward not in GAIL_REWARDS:
-        raise unknown_name("GAIL reward", cfg.gail_reward, GAIL_REWARDS)
-    return GAIL_REWARDS[cfg.gail_reward]
-
-
-#: the critic's bound when ``critic_bound`` is not given: UID-WAIL's eq. 10 needs one (see bounded_critic);
-#: WAIL gets the same (the same regularisation for UID and its backbone, as the UID authors ran them)
-DEFAULT_CRITIC_BOUND = {"wail": 5.0, "uid-wail": 5.0}
-
-
-def critic_bound(cfg) -> float:
+def critic_bound(cfg: TrainConfig) -> float:
     """The WAIL-type critic's bound: ``cfg.critic_bound``, or the method's default (0: unbounded)."""
-    bound = DEFAULT_CRITIC_BOUND.get(cfg.method, 0.0) if cfg.critic_bound is None else float(cfg.critic_bound)
+    default = get_method(cfg.method).default_critic_bound
+    bound = default if cfg.critic_bound is None else float(cfg.critic_bound)
     if bound < 0 or bound != bound:
         raise UidError(f"--critic-bound must be >= 0 (0: an unbounded critic), got {cfg.critic_bound}")
     return bound
 
 
-def _critic(cfg):
+def _critic(cfg: TrainConfig):
     """The Wasserstein critic: T = bound * sigmoid(f), or T = f when unbounded; the reward is T."""
-    if cfg.method == "uid-wail" and cfg.wail_form == "authors":
-        return bounded_critic(critic_bound(cfg) or 5.0)
     bound = critic_bound(cfg)
     return bounded_critic(bound) if bound > 0 else get_divergence("wasserstein")
 
 
-def _critic_reward(cfg) -> RewardMap:
+def _uid_wail_critic(cfg: TrainConfig):
+    """UID-WAIL's critic: the authors' form's is always bounded (by 5 where the bound is 0), the paper's is WAIL's."""
+    if cfg.wail_form == "authors":
+        return bounded_critic(critic_bound(cfg) or 5.0)
+    return _critic(cfg)
+
+
+def _critic_reward(cfg: TrainConfig) -> RewardMap:
     return _critic(cfg).reward
 
 
-def _wail_loss(cfg):
+def _uid_wail_reward(cfg: TrainConfig) -> RewardMap:
+    return _uid_wail_critic(cfg).reward
+
+
+def _wail_loss(cfg: TrainConfig):
     return fgan_loss(_critic(cfg))
 
 
-def _uid_wail_loss(cfg):
+def _uid_wail_loss(cfg: TrainConfig):
     if cfg.wail_form == "authors":
         return uid_wail_authors_loss(cfg.alpha, critic_bound(cfg) or 5.0)
     return uid_loss(cfg.alpha, correction_of(cfg), _critic(cfg))
+
+
+def _is_js(cfg: TrainConfig) -> bool:
+    return cfg.divergence == "js"
+
+
+def _always(cfg: TrainConfig) -> bool:
+    return True
 
 
 # ---------------------------------------------------------------------------- WGAIL
@@ -341,8 +219,6 @@ def iwil_weights(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) -> 
     """2IWIL (Wu et al. 2019): confidence of every demonstration (``conf_fraction`` labelled from the
     hidden labels, the rest predicted by the semi-conf classifier), as importance weights r / mean r
     of GAIL's demonstration term. ``demo_x`` [N, d]: the demonstrations as the discriminator sees them."""
-    from uidil.algorithms.confidence import confidence_weights, importance_weights
-
     conf = confidence_weights(
         labelled, demo_x.cpu().numpy(), fraction=cfg.conf_fraction, seed=cfg.seed, steps=cfg.conf_steps
     )
@@ -354,9 +230,6 @@ def icgail_inputs(cfg: TrainConfig, labelled: Demonstrations, demo_x: Tensor) ->
     """IC-GAIL (Wu et al. 2019): the ``conf_fraction`` of demonstrations with known confidence, which
     estimate the non-optimal part of the mixture the discriminator separates the demonstrations
     from, and the prior alpha = mean confidence (:func:`uidil.objectives.icgail.icgail_loss`)."""
-    from uidil.algorithms.confidence import label_confidence
-    from uidil.objectives.icgail import icgail_prior
-
     idx, conf, _ = label_confidence(labelled, fraction=cfg.conf_fraction, seed=cfg.seed)
     prior = icgail_prior(conf)
     return ExtraInputs(
@@ -379,13 +252,12 @@ CLONE_READS = (*CLONE_STEPS_READS, *ANY_POLICY_READS)
 
 
 def clone_policy(cfg: TrainConfig) -> str:
-    """The architecture of ``cfg``'s clones (:data:`uidil.config.BC_POLICIES`): the method row's own (bc-rnn,
-    bc-chunk), else ``cfg.bc_policy`` where the method reads it, else ``mlp`` (bcnd, cobc, the scorers'
-    clones, and every online method's policy)."""
-    method = get_method(cfg.method)
-    if method.policy is not None:
-        return method.policy
-    return str(cfg.bc_policy) if "bc_policy" in method.reads else "mlp"
+    """The architecture of ``cfg``'s clones (:meth:`Method.clone_policy`)."""
+    return get_method(cfg.method).clone_policy(cfg)
+
+
+def _ensemble_clones(cfg: TrainConfig) -> int:
+    return int(cfg.bc_ensemble)
 
 
 METHODS: dict[str, Method] = {
@@ -394,15 +266,16 @@ METHODS: dict[str, Method] = {
         "Generative adversarial imitation: demonstrations vs agent, reward -log(1-D)",
         "Ho & Ermon, NeurIPS 2016",
         lambda cfg: fgan_loss("js"),
-        _js_reward,
+        gail_reward,
     ),
     "uid-gail": Method(
         "uid-gail",
         "UID, Jensen-Shannon: PU discriminator with agent prior alpha (eq. 8), reward -log(1-D)",
         "Wang, Du & Xu, AAAI 2023",
         lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js"),
-        _js_reward,
+        gail_reward,
         reads=("alpha", "alpha_estimate", "correction"),
+        diverges_uncorrected=_always,
     ),
     "uid-ref": Method(
         "uid-ref",
@@ -411,7 +284,7 @@ METHODS: dict[str, Method] = {
         "whole mixture to its residual",
         "uidil, 2026 (docs/methods/uid-ref.md)",
         lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), "js", cfg.ref_share),
-        _js_reward,
+        gail_reward,
         extra_from_demos=reference_inputs,
         reads=("alpha", "alpha_estimate", "correction", "ref_share", "drex_episodes", "bc_steps"),
     ),
@@ -434,6 +307,7 @@ METHODS: dict[str, Method] = {
         lambda cfg: uid_loss(cfg.alpha, correction_of(cfg), cfg.divergence),
         lambda cfg: get_divergence(cfg.divergence).reward,
         reads=("alpha", "alpha_estimate", "correction", "divergence"),
+        diverges_uncorrected=_is_js,
     ),
     "wail": Method(
         "wail",
@@ -442,6 +316,7 @@ METHODS: dict[str, Method] = {
         _wail_loss,
         _critic_reward,
         default_grad_penalty=10.0,
+        default_critic_bound=5.0,
         reads=("critic_bound",),
     ),
     "uid-wail": Method(
@@ -449,8 +324,9 @@ METHODS: dict[str, Method] = {
         "UID, Wasserstein / total variation (eq. 10): PU critic with gradient penalty, reward r(s,a)",
         "Wang, Du & Xu, AAAI 2023",
         _uid_wail_loss,
-        _critic_reward,
+        _uid_wail_reward,
         default_grad_penalty=10.0,
+        default_critic_bound=5.0,
         reads=("alpha", "alpha_estimate", "correction", "wail_form", "critic_bound"),
     ),
     "pu-gail": Method(
@@ -458,7 +334,7 @@ METHODS: dict[str, Method] = {
         "Positive-unlabeled GAIL: demonstrations positive (prior eta), agent unlabeled, non-negative risk",
         "Xu & Denil, arXiv 2019 / CoRL 2020",
         lambda cfg: pu_gail_loss(cfg.pu_prior, correction_of(cfg)),
-        _js_reward,
+        gail_reward,
         default_correction="nnpu",
         reads=("pu_prior", "correction"),
     ),
@@ -467,7 +343,7 @@ METHODS: dict[str, Method] = {
         "Weighted GAIL: demonstrations weighted by [(1/D-1) pi(a|s)]^(1/(beta+1)), frozen after 10% of training",
         "Wang, Xu, Du & Lee, ICML 2021",
         lambda cfg: fgan_loss("js"),
-        _js_reward,
+        gail_reward,
         weights=WeightsSpec(update=wgail_weights, frozen=wgail_frozen),
         reads=("wgail_beta", "wgail_freeze"),
     ),
@@ -477,7 +353,7 @@ METHODS: dict[str, Method] = {
         "semi-supervised classifier for the rest",
         "Wu et al., ICML 2019",
         lambda cfg: fgan_loss("js"),
-        _js_reward,
+        gail_reward,
         reads_quality=True,
         weights=WeightsSpec(initial=iwil_weights),
         reads=("conf_fraction", "conf_steps"),
@@ -487,7 +363,7 @@ METHODS: dict[str, Method] = {
         "Imitation with confidence: discriminator against a mixture of the agent and the non-optimal demonstrations",
         "Wu et al., ICML 2019",
         lambda cfg: icgail_logit_loss(),
-        _js_reward,
+        gail_reward,
         reads_quality=True,
         extra_inputs=icgail_inputs,
         reads=("conf_fraction",),
@@ -500,7 +376,7 @@ METHODS: dict[str, Method] = {
         None,
         reads_quality=True,
         family="reward",
-        prepare=_prepare("trex"),
+        prepare=prepare_trex,
         reads=("rex_pairs", "rex_snippet", "rex_iterations"),
     ),
     "rl": Method(
@@ -519,8 +395,9 @@ METHODS: dict[str, Method] = {
         None,
         family="offline",
         reads=CLONE_READS,
-        fit=_offline_fit("bc"),
+        fit=fit_bc_method,
         defaults=(("bc_holdout", 0.0),),
+        clones=_ensemble_clones,
     ),
     "bc-rnn": Method(
         "bc-rnn",
@@ -531,8 +408,9 @@ METHODS: dict[str, Method] = {
         None,
         family="offline",
         reads=(*CLONE_STEPS_READS, *POLICY_READS["rnn"]),
-        fit=_offline_fit("bc"),
+        fit=fit_bc_method,
         defaults=(("bc_holdout", 0.0),),
+        clones=_ensemble_clones,
         policy="rnn",
     ),
     "bc-chunk": Method(
@@ -544,8 +422,9 @@ METHODS: dict[str, Method] = {
         None,
         family="offline",
         reads=(*CLONE_STEPS_READS, *POLICY_READS["chunk"]),
-        fit=_offline_fit("bc"),
+        fit=fit_bc_method,
         defaults=(("bc_holdout", 0.0),),
+        clones=_ensemble_clones,
         policy="chunk",
     ),
     "bcnd": Method(
@@ -556,7 +435,7 @@ METHODS: dict[str, Method] = {
         None,
         family="offline",
         reads=("bc_steps",),
-        fit=_offline_fit("bcnd"),
+        fit=fit_bcnd_method,
     ),
     "bc-filter": Method(
         "bc-filter",
@@ -565,7 +444,7 @@ METHODS: dict[str, Method] = {
         None,
         None,
         family="offline",
-        fit=_offline_fit("bc_filter"),
+        fit=fit_bc_filter_method,
         reads=(
             *CLONE_READS,
             "scorer",
@@ -581,7 +460,7 @@ METHODS: dict[str, Method] = {
         None,
         None,
         family="offline",
-        fit=_offline_fit("bc_weight"),
+        fit=fit_bc_weight_method,
         reads=(
             *CLONE_READS,
             "scorer",
@@ -599,7 +478,7 @@ METHODS: dict[str, Method] = {
         None,
         None,
         family="offline",
-        fit=_offline_fit("bc_select"),
+        fit=fit_bc_select_method,
         reads=(
             "bc_steps",
             "bc_holdout",
@@ -613,6 +492,7 @@ METHODS: dict[str, Method] = {
             "select_episodes",
         ),
         defaults=(("bc_holdout", 0.2),),
+        clones=lambda cfg: len(SELECT_KINDS) * int(cfg.select_clones),
     ),
     "cobc": Method(
         "cobc",
@@ -622,16 +502,17 @@ METHODS: dict[str, Method] = {
         None,
         None,
         family="offline",
-        fit=_offline_fit("cobc"),
+        fit=fit_cobc_method,
         reads=("bc_steps", "bc_holdout", "cobc_forget"),
         defaults=(("bc_holdout", 0.2),),
+        clones=lambda cfg: 2,  # the pair of co-teaching clones
     ),
     "gail-filter": Method(
         "gail-filter",
         "GAIL whose demonstrations are the best-scoring episodes (scores without labels, --scorer, --keep-share)",
         "uidil, 2026 (docs/methods/gail-filter.md)",
         lambda cfg: fgan_loss("js"),
-        _js_reward,
+        gail_reward,
         weights=WeightsSpec(from_demos=score_weights, sample_kept=True),
         reads=("scorer", "score_steps", "keep_share"),
     ),
@@ -641,7 +522,7 @@ METHODS: dict[str, Method] = {
         "without labels, --scorer, --score-temperature), 2IWIL's weighted loss",
         "uidil, 2026 (docs/methods/gail-filter.md)",
         lambda cfg: fgan_loss("js"),
-        _js_reward,
+        gail_reward,
         weights=WeightsSpec(from_demos=score_weights),
         reads=("scorer", "score_steps", "score_temperature"),
     ),
@@ -652,7 +533,7 @@ METHODS: dict[str, Method] = {
         None,
         None,
         family="reward",
-        prepare=_prepare("drex"),
+        prepare=prepare_drex,
         reads=("rex_pairs", "rex_snippet", "rex_iterations", "drex_episodes", "bc_steps"),
     ),
 }
@@ -673,9 +554,8 @@ def resolve_defaults(cfg: TrainConfig) -> TrainConfig:
     """``cfg`` with every method-dependent default (``None``) of a field its method reads written as
     the value the run uses, so that a run folder and a sweep plan record it: a later change of the
     defaults cannot change a stored run, resumed or reported."""
-    from uidil.algorithms.reads import fields_read  # reads imports this module
-
-    read = fields_read(cfg.method, cfg.learner)
+    method = get_method(cfg.method)
+    read = method.fields_read(cfg.learner)
     values: dict[str, Any] = {}
     if "grad_penalty" in read and cfg.grad_penalty is None:
         values["grad_penalty"] = grad_penalty_weight(cfg)
@@ -683,7 +563,7 @@ def resolve_defaults(cfg: TrainConfig) -> TrainConfig:
         values["correction"] = correction_of(cfg)
     if "critic_bound" in read and cfg.critic_bound is None:
         values["critic_bound"] = critic_bound(cfg)
-    for name, value in METHODS[cfg.method].defaults:
+    for name, value in method.defaults:
         if name in read and getattr(cfg, name) is None:
             values[name] = value
     return dataclasses.replace(cfg, **values) if values else cfg
@@ -691,31 +571,15 @@ def resolve_defaults(cfg: TrainConfig) -> TrainConfig:
 
 def grad_penalty_weight(cfg: TrainConfig) -> float:
     """The gradient-penalty weight of ``cfg``'s run: ``--grad-penalty``, else the method's default."""
-    method = get_method(cfg.method)
-    weight = method.default_grad_penalty if cfg.grad_penalty is None else cfg.grad_penalty
-    if weight < 0:
-        raise UidError(f"--grad-penalty must be >= 0, got {weight}")
-    return float(weight)
+    return get_method(cfg.method).grad_penalty(cfg)
 
 
 def build_objective(cfg: TrainConfig) -> Objective | None:
-    """The method's objective: its logit loss lifted to the discriminator, wrapped with a gradient
-    penalty when the weight is positive (the one place the penalty is added). None for methods
-    without a discriminator. Unknown names and bad weights fail here."""
-    method = get_method(cfg.method)
-    if cfg.wail_form not in WAIL_FORMS:
-        raise unknown_name("UID-WAIL form", cfg.wail_form, WAIL_FORMS)
-    weight = grad_penalty_weight(cfg)
-    if method.loss is None:
-        return None
-    loss = method.loss(cfg)
-    obj = (method.lift or on_logits)(loss)
-    if weight > 0:
-        obj = with_gradient_penalty(obj, weight, cfg.gp_target)
-    return obj
+    """The objective of ``cfg``'s method (:meth:`Method.objective`; None for methods without a discriminator).
+    Unknown names and bad weights fail here."""
+    return get_method(cfg.method).objective(cfg)
 
 
 def build_reward(cfg: TrainConfig) -> RewardMap | None:
-    """The method's map from discriminator logits to the policy's reward (None without a discriminator)."""
-    method = get_method(cfg.method)
-    return None if method.reward is None else method.reward(cfg)
+    """The map from discriminator logits to the policy's reward of ``cfg``'s method (None without a discriminator)."""
+    return get_method(cfg.method).reward_map(cfg)

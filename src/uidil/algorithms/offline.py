@@ -2,11 +2,11 @@
 and the score-filtered / score-weighted BC of :mod:`uidil.algorithms.scoring`).
 
 The cloning methods (bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select) train clones of the run's
-architecture (:func:`uidil.algorithms.methods.clone_policy`: a feed-forward, recurrent or chunking one,
+architecture (:meth:`uidil.algorithms.method_types.Method.clone_policy`: a feed-forward, recurrent or chunking one,
 :mod:`uidil.algorithms.sequence`); bcnd and cobc train feed-forward ones.
 
 The trainer owns the run folder, the evaluation and the checkpoint; what a method fits is its row's
-``fit(job) -> state`` (:class:`uidil.algorithms.methods.Method`), one of the functions below, which
+``fit(job) -> state`` (:class:`uidil.algorithms.method_types.Method`), one of the functions below, which
 calls ``job.evaluate`` about ten times over its budget of ``bc_steps`` gradient steps.
 
 They write the same run folder as the online loop (:mod:`uidil.algorithms.online`): ``step`` in
@@ -25,8 +25,11 @@ import numpy as np
 import torch
 
 from uidil.algorithms.bc import EnsemblePolicy, effective_sample_fraction, fit_bc, fit_bcnd, fit_cobc
-from uidil.algorithms.methods import SETUP_ENV_STEPS, clone_policy, get_method
+from uidil.algorithms.method_types import SETUP_ENV_STEPS, Method
+from uidil.algorithms.pairs import clip_actions
 from uidil.algorithms.progress import ProgressReporter
+from uidil.algorithms.scoring import Scores, episode_weights, scores_for, top_episodes
+from uidil.algorithms.selection import choose, nearest_distances, occupancy_distance, state_scale
 from uidil.algorithms.sequence import (
     ClonePolicy,
     actor_for,
@@ -38,7 +41,7 @@ from uidil.algorithms.sequence import (
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
-from uidil.envs.vector import SerialVecEnv, run_episodes, run_episodes_in_rounds, task_means
+from uidil.envs.vector import SerialVecEnv, record_episodes, run_episodes, run_episodes_in_rounds, task_means
 from uidil.errors import UidError
 from uidil.history import HistoryActor, stack_history
 from uidil.nets import GaussianPolicy, NumpyActor
@@ -48,21 +51,23 @@ BCND_ROUNDS = 5
 BCND_ENSEMBLE = 5
 
 
-def check_offline_inputs(cfg: TrainConfig, demos: Demonstrations) -> None:
-    """What an offline run refuses about its demonstrations, checked before its folder is written: a window or
-    chunk longer than every episode means nothing (:func:`uidil.algorithms.sequence.check_windows`)."""
-    kind = clone_policy(cfg)
+def check_offline_inputs(cfg: TrainConfig, method: Method, demos: Demonstrations) -> None:
+    """What an offline run of ``method`` refuses about its demonstrations, checked before its folder is written: a
+    window or chunk longer than every episode means nothing (:func:`uidil.algorithms.sequence.check_windows`)."""
+    kind = method.clone_policy(cfg)
     longest = max(hi - lo for lo, hi in demos.episode_bounds())
     check_windows(kind, cfg.bc_seq_len if kind == "rnn" else cfg.bc_chunk, longest)
 
 
-def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter: ProgressReporter) -> dict[str, Any]:
-    """Fit BC or BCND on ``demos`` (already without labels) into ``run`` and evaluate; returns the
-    summary fields of the training itself."""
+def train_offline(
+    cfg: TrainConfig, method: Method, demos: Demonstrations, run: RunDir, reporter: ProgressReporter
+) -> dict[str, Any]:
+    """Fit ``method`` (its row's ``fit``: BC, BCND, ...) on ``demos`` (already without labels) into ``run`` and
+    evaluate; returns the summary fields of the training itself."""
     spec = task_spec(cfg.task, cfg.env_kwargs)
-    kind = clone_policy(cfg)
+    kind = method.clone_policy(cfg)
     bounds = demos.episode_bounds()
-    check_offline_inputs(cfg, demos)
+    check_offline_inputs(cfg, method, demos)
     starts = np.zeros(demos.n, bool)
     starts[[lo for lo, _ in bounds]] = True  # where each demonstration begins (sequence clones' windows stop there)
     torch.manual_seed(cfg.seed)
@@ -70,7 +75,7 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     # with a history the policy's rows are [o_t, ..., o_t-K] within each demonstration (uidil.history)
     obs = stack_history(demos.observations, bounds, history)
     # the simulator receives clipped actions; the likelihood is fitted to those
-    act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
+    act = clip_actions(demos.actions, spec.action_low, spec.action_high)
     venv = SerialVecEnv(cfg.task, cfg.eval_episodes, cfg.env_kwargs)
     log = MetricsLog(run)
     returns: list[float] = []
@@ -139,8 +144,8 @@ def train_offline(cfg: TrainConfig, demos: Demonstrations, run: RunDir, reporter
     finished = False
     try:
         reporter.start(0)
-        fit = get_method(cfg.method).fit
-        assert fit is not None, f"{cfg.method} declares no offline fit"
+        fit = method.fit
+        assert fit is not None, f"{method.name} declares no offline fit"
         job = OfflineJob(
             cfg=cfg,
             demos=demos,
@@ -179,7 +184,7 @@ class OfflineJob:
     feed-forward policies (``make_policy``), ``evaluate(step, actor, metrics, state, final)`` (``final=True``
     for the fit's last evaluation, of the policy it returns: the run's reported number), the evaluation spacing
     ``every``, ``starts`` [N] (True at each demonstration's first row) and ``make_clone``, a factory of fresh
-    clones of the run's architecture (:func:`uidil.algorithms.methods.clone_policy`)."""
+    clones of the run's architecture (:meth:`uidil.algorithms.method_types.Method.clone_policy`)."""
 
     cfg: TrainConfig
     demos: Demonstrations
@@ -417,16 +422,12 @@ def fit_cobc_method(job: OfflineJob) -> dict[str, Any]:
     return state
 
 
-def _scores(job: OfflineJob):
-    from uidil.algorithms.scoring import scores_for
-
+def _scores(job: OfflineJob) -> Scores:
     return scores_for(job.cfg, job.demos, job.low, job.high)
 
 
 def fit_bc_filter_method(job: OfflineJob) -> dict[str, Any]:
     """``bc-filter``: BC on the best-scoring whole episodes holding ``keep_share`` of the transitions."""
-    from uidil.algorithms.scoring import top_episodes
-
     rows = top_episodes(job.demos, _scores(job), job.cfg.keep_share)
     starts = segment_starts(rows, job.starts)
     return _fit_one(
@@ -436,8 +437,6 @@ def fit_bc_filter_method(job: OfflineJob) -> dict[str, Any]:
 
 def fit_bc_weight_method(job: OfflineJob) -> dict[str, Any]:
     """``bc-weight``: BC on every pair, each weighted by its episode's score (:func:`episode_weights`)."""
-    from uidil.algorithms.scoring import episode_weights
-
     w = episode_weights(job.demos, _scores(job), job.cfg.score_temperature)
     return _fit_one(
         job, job.obs, job.act, weights=w, extra={"score/weight_ess": effective_sample_fraction(w)}, starts=job.starts
@@ -455,10 +454,6 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     :data:`SELECT_KINDS` and each kind's ensemble of them, the one chosen whose ``select_episodes`` rollouts lie nearest the best-scoring episodes' states
     (:mod:`uidil.algorithms.selection`). Each candidate's criterion and, for analysis only, its rollouts'
     mean return are in the final metrics row (``select/<kind>/<k>/criterion``, ``.../return``)."""
-    from uidil.algorithms.scoring import episode_weights, top_episodes
-    from uidil.algorithms.selection import choose, nearest_distances, occupancy_distance, state_scale
-    from uidil.envs.vector import record_episodes
-
     cfg = job.cfg
     scores = _scores(job)
     kept = top_episodes(job.demos, scores, cfg.keep_share)

@@ -26,8 +26,10 @@ from typing import Any, cast
 import numpy as np
 import torch
 
-from uidil.algorithms.adversarial import AdversarialImitation, obs_columns
-from uidil.algorithms.methods import SETUP_ENV_STEPS, get_method
+from uidil.algorithms.adversarial import AdversarialImitation
+from uidil.algorithms.method_types import SETUP_ENV_STEPS
+from uidil.algorithms.methods import get_method
+from uidil.algorithms.pairs import PairView, clip_actions
 from uidil.algorithms.progress import ProgressReporter
 from uidil.algorithms.rex import LearnedReward
 from uidil.config import TrainConfig, next_eval_step
@@ -75,12 +77,11 @@ class OnlineTrainer:
         if cfg.init_policy == "bc" and checkpoint is None:  # resuming: the checkpoint's policy instead
             assert demos is not None
             self.init_metrics = init_policy_by_bc(self.policy, demos, cfg, self.spec.action_low, self.spec.action_high)
-        self.disc_cols = obs_columns(cfg.disc_obs, d)
-        self.low = np.asarray(self.spec.action_low, np.float32)
-        self.high = np.asarray(self.spec.action_high, np.float32)
+        #: the pairs as the discriminator sees them (--disc-obs, --disc-actions)
+        self.pairs = PairView.of(cfg, d, self.spec.action_low, self.spec.action_high)
         #: adversarial methods: the discriminator and the method's pieces
         self.imitation: AdversarialImitation | None = None
-        if self.method.family == "adversarial":
+        if self.method.adversarial:
             assert demos is not None
             self.imitation = AdversarialImitation(cfg, self.method, labelled, demos, self.disc_input, self.rng)
         if cfg.learner == "trpo":
@@ -140,12 +141,8 @@ class OnlineTrainer:
 
     # ------------------------------------------------------------------ pieces of one iteration
     def disc_input(self, obs: np.ndarray, actions: np.ndarray) -> torch.Tensor:
-        """(s, a) pairs ``[B, obs_dim + act_dim]`` as the discriminator sees them."""
-        if self.cfg.disc_actions == "clip":
-            actions = np.clip(actions, self.low, self.high)
-        if self.disc_cols is not None:  # --disc-obs: the columns it sees
-            obs = obs[:, self.disc_cols]
-        return torch.as_tensor(np.concatenate([obs, actions], 1), dtype=torch.float32, device=self.device)
+        """(s, a) pairs ``[B, k + act_dim]`` as the discriminator sees them (:attr:`pairs`), on the networks' device."""
+        return self.pairs.tensor(obs, actions, self.device)
 
     def collect(self, collector: Collector) -> Rollout:
         arrays, episodes = collector.collect(NumpyActor(self.policy))
@@ -252,8 +249,9 @@ def init_policy_by_bc(
     from uidil.algorithms.bc import fit_bc
     from uidil.algorithms.offline import split_holdout
 
-    act = np.clip(demos.actions, low, high).astype(np.float32)
-    obs, act, _, validation = split_holdout(demos.observations, act, INIT_HOLDOUT, cfg.seed)
+    obs, act, _, validation = split_holdout(
+        demos.observations, clip_actions(demos.actions, low, high), INIT_HOLDOUT, cfg.seed
+    )
     start_std = policy.log_std.detach().clone()
     device = policy.log_std.device
     policy.to("cpu")
@@ -340,7 +338,7 @@ def train_online(
                     trainer.next_ckpt += cfg.checkpoint_every
                 trainer.wall_time = wall_before + time.perf_counter() - started
                 atomic_torch_save({**trainer.state_dict(), "collector": collector.get_state()}, run.checkpoint_path)
-                if trainer.method.family == "rl":
+                if not trainer.method.takes_demos:  # RL on the environment's reward: an expert
                     _expert_snapshot(run, trainer)
             reporter.update(trainer.step, last_return(), trainer.steps_per_second)
         finished = True

@@ -1,8 +1,8 @@
 """Which :class:`~uidil.config.TrainConfig` fields a method reads: its family's readers (each field
-declares one, :data:`uidil.config.READERS`) plus the method's own ``reads`` on its registry row
-(:mod:`uidil.algorithms.methods`). Setting a field the method does not read is an error naming the
-methods that do (:func:`check_reads`), and ``summary.json`` records exactly what was read
-(:func:`settings_read`). Kept out of :mod:`uidil.config`, which stays a leaf."""
+declares one, :data:`uidil.config.READERS`; :data:`uidil.algorithms.method_types.FAMILY_READERS`) plus the
+method's own ``reads`` on its registry row (:mod:`uidil.algorithms.methods`). Setting a field the method
+does not read is an error naming the methods that do (:func:`check_reads`), and ``summary.json`` records
+exactly what was read (:func:`settings_read`). Kept out of :mod:`uidil.config`, which stays a leaf."""
 
 from __future__ import annotations
 
@@ -13,29 +13,11 @@ from uidil.algorithms.methods import METHODS, get_method
 from uidil.config import FIELDS, TrainConfig
 from uidil.errors import UidError
 
-#: Which readers each method family has.
-FAMILY_READERS: dict[str, frozenset[str]] = {
-    "adversarial": frozenset({"run", "demos", "online", "disc", "method"}),
-    "reward": frozenset({"run", "demos", "online", "method"}),
-    "rl": frozenset({"run", "online"}),
-    "offline": frozenset({"run", "demos", "method"}),
-}
-
-#: ``run`` fields that offline methods (no environment steps) do not read.
-OFFLINE_IGNORES = frozenset({"eval_every", "eval_window"})
-
 
 def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
-    """The :class:`TrainConfig` fields a run of ``method`` (with generator ``learner``) reads."""
-    m = get_method(method)
-    readers = set(FAMILY_READERS[m.family])
-    if "online" in readers:
-        readers.add(learner)
-    out = {name for name, f in FIELDS.items() if f.metadata["reader"] in readers and f.metadata["reader"] != "method"}
-    out |= set(m.reads)
-    if m.family == "offline":
-        out -= OFFLINE_IGNORES
-    return frozenset(out)
+    """The :class:`TrainConfig` fields a run of ``method`` (with generator ``learner``) reads
+    (:meth:`uidil.algorithms.method_types.Method.fields_read`)."""
+    return get_method(method).fields_read(learner)
 
 
 def readers_of(name: str) -> list[str]:

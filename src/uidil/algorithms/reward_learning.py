@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from uidil.algorithms.methods import SETUP_ENV_STEPS
+from uidil.algorithms.method_types import SETUP_ENV_STEPS
+from uidil.algorithms.pairs import clip_actions
 from uidil.algorithms.rex import (
     RewardNet,
     drex_rollouts,
@@ -68,5 +69,5 @@ def bc_policy(cfg, demos: Demonstrations):
     policy = GaussianPolicy(
         spec.obs_dim, spec.act_dim, cfg.hidden, cfg.log_std_init, cfg.obs_norm, cfg.policy_mean == "tanh"
     )
-    act = np.clip(demos.actions, spec.action_low, spec.action_high).astype(np.float32)
+    act = clip_actions(demos.actions, spec.action_low, spec.action_high)
     return policy, fit_bc(policy, demos.observations, act, steps=cfg.bc_steps, seed=cfg.seed)

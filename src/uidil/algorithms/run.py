@@ -21,7 +21,18 @@ from typing import Any
 import numpy as np
 import torch
 
-from uidil.algorithms.methods import build_objective, build_reward, get_method, resolve_defaults
+from uidil.algorithms.method_types import Method
+from uidil.algorithms.methods import (
+    build_objective,
+    build_reward,
+    correction_of,
+    get_method,
+    grad_penalty_weight,
+    resolve_defaults,
+)
+from uidil.algorithms.offline import check_offline_inputs, train_offline
+from uidil.algorithms.online import OnlineTrainer, train_online
+from uidil.algorithms.pairs import obs_columns
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.algorithms.reads import fields_read, settings_read
 from uidil.config import ALPHA_ESTIMATES, EVAL_SCHEDULES, INIT_POLICIES, TrainConfig, check_ranges
@@ -68,10 +79,10 @@ def validate(
         raise unknown_name("TRPO KL std option", cfg.trpo_kl_std, TRPO_KL_STDS)
     if cfg.init_policy not in INIT_POLICIES:
         raise unknown_name("policy initialisation", cfg.init_policy, INIT_POLICIES)
-    if cfg.init_policy == "bc" and method.family in ("rl", "offline"):
+    if cfg.init_policy == "bc" and (method.offline or not method.takes_demos):
         raise UidError(
             f"--init-policy bc clones the demonstrations into an online imitation learner's policy; "
-            f"{cfg.method} has " + ("no demonstrations" if method.family == "rl" else "no online policy")
+            f"{cfg.method} has " + ("no demonstrations" if not method.takes_demos else "no online policy")
         )
     if cfg.alpha_estimate not in ALPHA_ESTIMATES:
         raise unknown_name("alpha estimate", cfg.alpha_estimate, ALPHA_ESTIMATES)
@@ -84,7 +95,7 @@ def validate(
             f"eval-sparse-every ({cfg.eval_sparse_every}) must be >= eval-every ({cfg.eval_every}): "
             "the tail schedule evaluates sparsely before its final window"
         )
-    if method.family == "adversarial" and cfg.disc_updates == 0:
+    if method.adversarial and cfg.disc_updates == 0:
         raise UidError(
             f"disc-updates 0 would leave {cfg.method}'s discriminator untrained; give at least 1 (the paper: 5)"
         )
@@ -95,10 +106,8 @@ def validate(
     spec = task_spec(cfg.task, cfg.env_kwargs)
     check_steps(cfg.task, cfg.env_kwargs)
     if cfg.disc_obs:
-        from uidil.algorithms.adversarial import obs_columns
-
         obs_columns(cfg.disc_obs, spec.obs_dim)  # names columns the task's observations have
-    if method.family == "rl" or not demos:
+    if not method.takes_demos or not demos:
         return None, None, None  # the environment's reward: no demonstrations
     if not cfg.demos:
         raise UidError("--demos is required: a demonstration file made by 'uid demos import' or 'uid demos collect'")
@@ -117,12 +126,10 @@ def warn_unbounded(cfg: TrainConfig) -> bool:
     """Warn (on stderr) about UID's uncorrected risk without a gradient penalty, which diverges (it is
     linear in the agent's logits: results/ablation-discriminator, HalfCheetah-v5 D2 595 +- 247 against
     3626 +- 517 with a penalty of 10). Returns whether it warned."""
-    from uidil.algorithms.methods import correction_of, grad_penalty_weight
-
     read = fields_read(cfg.method, cfg.learner)
     if "correction" not in read or correction_of(cfg) != "none" or grad_penalty_weight(cfg) > 0:
         return False
-    if not (cfg.method == "uid-gail" or (cfg.method == "uid-f" and cfg.divergence == "js")):
+    if not get_method(cfg.method).diverges_uncorrected(cfg):
         return False  # measured for the Jensen-Shannon form only
     print(
         f"warning: {cfg.method} with --correction none and no gradient penalty is unbounded in the agent's "
@@ -146,7 +153,7 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
     method = get_method(cfg.method)
     cfg = resolve_defaults(cfg)  # the folder records the values used, not "the default"
     if resume:
-        if method.family == "offline":
+        if method.offline:
             raise UidError(f"{cfg.method} trains offline in one go and cannot be resumed; rerun it with --overwrite")
         if not run.checkpoint_path.exists():
             raise UidError(f"nothing to resume in {run.path}: no checkpoints/latest.pt")
@@ -165,21 +172,19 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
         run.release()
 
 
-def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: bool, progress: bool) -> dict[str, Any]:
+def _train(
+    cfg: TrainConfig, run: RunDir, method: Method, overwrite: bool, resume: bool, progress: bool
+) -> dict[str, Any]:
     labelled, demos, whole = validate(cfg)
     torch.set_num_threads(1)
-    if method.family == "offline":
-        from uidil.algorithms.offline import check_offline_inputs, train_offline
-
+    if method.offline:
         assert demos is not None
-        check_offline_inputs(cfg, demos)  # before the folder is written (or an existing one replaced)
+        check_offline_inputs(cfg, method, demos)  # before the folder is written (or an existing one replaced)
         run.create(cfg.to_json(), overwrite)
         run.write_inputs(cfg.demos)
         reporter = ProgressReporter(progress, _label(cfg), cfg.bc_steps, unit="gradient step")
-        body = train_offline(cfg, demos, run, reporter)
+        body = train_offline(cfg, method, demos, run, reporter)
     else:
-        from uidil.algorithms.online import OnlineTrainer, train_online
-
         # built before the folder is written: a method's setup (2IWIL's classifier, T-REX's reward)
         # can still refuse the demonstrations
         # loaded on the CPU, then copied onto the run's device: a checkpoint resumes on any device
@@ -206,7 +211,7 @@ def _train(cfg: TrainConfig, run: RunDir, method: Any, overwrite: bool, resume: 
         reporter = ProgressReporter(progress, _label(cfg), cfg.steps)
         body = train_online(trainer, run, reporter, resumed=resume)
     summary = make_summary(cfg, body, labelled, whole)
-    task = task_summary(run.read_metrics(), cfg.final_window, get_method(cfg.method).family != "offline")
+    task = task_summary(run.read_metrics(), cfg.final_window, not method.offline)
     if task:
         summary["task_metrics"] = task
     run.write_summary(summary)
@@ -244,7 +249,7 @@ def make_summary(
     """
     body = dict(body)
     returns = body.pop("eval_returns")
-    online = get_method(cfg.method).family != "offline"
+    online = not get_method(cfg.method).offline
     # offline methods: the final policy's return (its last evaluation, of final_window x eval_episodes
     # episodes) is the number; the evaluations before it are of policies still training
     final = returns[-cfg.final_window :] if online else returns[-1:]

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from uidil.algorithms.pairs import PairView, clip_actions, obs_columns
 from uidil.data import Demonstrations
 from uidil.errors import UidError, unknown_name
 from uidil.nets import GaussianPolicy
@@ -77,8 +78,7 @@ def episode_means(values: np.ndarray, demos: Demonstrations) -> np.ndarray:
 
 def _arrays(demos: Demonstrations, low: Any, high: Any) -> tuple[np.ndarray, np.ndarray]:
     obs = np.ascontiguousarray(demos.observations, dtype=np.float32)
-    act = np.ascontiguousarray(np.clip(demos.actions, low, high), dtype=np.float32)  # what the simulator ran
-    return obs, act
+    return obs, clip_actions(demos.actions, low, high)  # what the simulator ran
 
 
 #: while a scorer fits its clones within :func:`reporting`: called with the gradient steps done so far by every
@@ -236,25 +236,21 @@ def discriminator_logits(demos: Demonstrations, run_dir: str | Path) -> Scores:
             f"the run in {run.path} has no discriminator (method {run.read_config().get('method')!r}); "
             f"score with an adversarial run (uid-gail, gail, ...)"
         )
-    from uidil.algorithms.adversarial import obs_columns
-
     cfg = TrainConfig.from_dict(run.read_config())
-    cols = obs_columns(cfg.disc_obs, demos.obs_dim)  # the columns that run's discriminator saw
-    obs = demos.observations if cols is None else demos.observations[:, cols]
+    view = PairView(obs_columns(cfg.disc_obs, demos.obs_dim))  # the columns that run's discriminator saw
+    width = view.width(demos.obs_dim)
     x_dim = int(state["disc"]["norm.mean"].shape[0])
-    if x_dim != obs.shape[1] + demos.act_dim:
+    if x_dim != width + demos.act_dim:
         raise UidError(
             f"the discriminator in {run.path} reads {x_dim} numbers per pair, this set has "
-            f"{obs.shape[1]} + {demos.act_dim}: score a set of the run's task"
+            f"{width} + {demos.act_dim}: score a set of the run's task"
         )
-    disc = Discriminator(obs.shape[1], demos.act_dim, cfg.hidden, norm=FixedNorm(np.zeros(x_dim), np.ones(x_dim)))
+    disc = Discriminator(width, demos.act_dim, cfg.hidden, norm=FixedNorm(np.zeros(x_dim), np.ones(x_dim)))
     disc.load_state_dict(state["disc"])
-    act = demos.actions
-    if cfg.disc_actions == "clip":  # the pairs as that run's discriminator saw them
+    if cfg.disc_actions == "clip":  # the pairs as that run's discriminator saw them: its task's bounds
         spec = task_spec(cfg.task, cfg.env_kwargs)
-        act = np.clip(act, spec.action_low, spec.action_high)
-    x = torch.as_tensor(np.concatenate([obs, act], 1), dtype=torch.float32)
-    t = disc(x).double().numpy()
+        view = PairView.of(cfg, demos.obs_dim, spec.action_low, spec.action_high)
+    t = disc(view.tensor(demos.observations, demos.actions)).double().numpy()
     return Scores(t, episode_means(t, demos), "discriminator")
 
 

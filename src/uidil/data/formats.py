@@ -1,5 +1,9 @@
 """Reading and writing demonstrations: uidil's own HDF5 format and the UID authors' files.
 
+Nothing here knows a task (:mod:`uidil.data.uid_h5` imports the UID authors' files for one), so that the
+task adapters below :mod:`uidil.envs.registry` can read demonstration files (``robosuite/NutAssemblyRound``'s
+start states) without an import circle.
+
 Own format: one HDF5 file with root attributes ``schema = "uidil.demonstrations"``,
 ``schema_version = 1``, ``metadata`` (JSON text) and ``task`` (absent when unknown), and one dataset
 per array of :class:`~uidil.data.demos.Demonstrations` plus ``source_names``. ``uid demos score`` adds
@@ -12,7 +16,6 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +23,6 @@ import h5py
 import numpy as np
 
 from uidil.data.demos import Demonstrations
-from uidil.envs.registry import check_fits, task_spec
 from uidil.errors import UidError
 from uidil.fileio import atomic_path
 
@@ -176,14 +178,9 @@ def _uid_file(path: Path, max_steps: int) -> Demonstrations:
         raise UidError(f"{path}: {exc}") from exc
 
 
-def import_uid_h5(
-    paths: PathLike | Sequence[PathLike], task: str | None = None, env_kwargs: dict[str, Any] | None = None
-) -> Demonstrations:
-    """Import the UID authors' HDF5 files, one source per file (named after the file stem).
-
-    An episode ending (mask 0) at the task's ``max_episode_steps`` (1000 without a task) is marked
-    truncated, a shorter one terminated; a file whose last row has mask 1 is cut there (truncated).
-    """
+def uid_h5_paths(paths: PathLike | Sequence[PathLike]) -> list[Path]:
+    """The UID authors' files ``paths`` (one path or several) as a list, refused when empty or when two share a
+    file stem (each file is one source, named after its stem)."""
     paths = [Path(paths)] if isinstance(paths, str | os.PathLike) else [Path(p) for p in paths]
     if not paths:
         raise UidError("no demonstration files given")
@@ -192,20 +189,14 @@ def import_uid_h5(
         if p.stem in stems:
             raise UidError(f"two files give the same source name {p.stem!r}: {stems[p.stem]} and {p}")
         stems[p.stem] = p
-    if env_kwargs and task is None:
-        raise UidError("environment keyword arguments need a task (--task)")
-    spec = task_spec(task, env_kwargs) if task is not None else None
-    max_steps = spec.max_episode_steps if spec is not None else DEFAULT_MAX_EPISODE_STEPS
-    demos = Demonstrations.concatenate([_uid_file(p, max_steps) for p in paths])
-    if spec is not None:
-        check_fits(spec, demos.obs_dim, demos.act_dim, what=f"demonstrations in {', '.join(map(str, paths))}")
-    meta = {
-        "importer": {"format": "uid-h5", "files": [str(p.resolve()) for p in paths], "max_episode_steps": max_steps},
-        "task": task,
-        "env_kwargs": dict(env_kwargs or {}),
-        "sources": demos.metadata["sources"],
-    }
-    return replace(demos, task=task, metadata=meta)
+    return paths
+
+
+def read_uid_h5(paths: PathLike | Sequence[PathLike], max_steps: int = DEFAULT_MAX_EPISODE_STEPS) -> Demonstrations:
+    """The UID authors' HDF5 files, one source per file (named after the file stem), without a task: an
+    episode ending (mask 0) at ``max_steps`` is marked truncated, a shorter one terminated; a file whose last
+    row has mask 1 is cut there (truncated). :func:`uidil.data.uid_h5.import_uid_h5` reads them for a task."""
+    return Demonstrations.concatenate([_uid_file(p, max_steps) for p in uid_h5_paths(paths)])
 
 
 def save_scores(

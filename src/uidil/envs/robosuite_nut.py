@@ -42,9 +42,11 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import h5py
 import numpy as np
 from gymnasium import spaces
 
+from uidil.data.formats import load, read_uid_h5
 from uidil.errors import UidError
 
 TASK_ID = "robosuite/NutAssemblyRound"
@@ -253,23 +255,19 @@ def load_start_observations(path: str | os.PathLike[str]) -> tuple[np.ndarray, t
     ``uid demos import --format uid-h5`` reads them, so a folder and the file imported from it give
     the same starts (the imported file's observations are float32, the raw files' float64).
     """
-    import h5py
-
-    from uidil.data import import_uid_h5, load
-
     where = Path(path).expanduser()
     if where.is_dir():
         files = sorted(where.glob("*.h5"))
         if not files:
             raise UidError(f"start_file {where} is a folder without .h5 files; give {START_FILE_HINT}")
-        demos = import_uid_h5(files)
+        demos = read_uid_h5(files)
     elif where.is_file():
         try:
             with h5py.File(where, "r") as f:
                 authors = "expert_states" in f
         except OSError as exc:
             raise UidError(f"start_file {where} is not an HDF5 file ({exc}); give {START_FILE_HINT}") from None
-        demos = import_uid_h5([where]) if authors else load(where)
+        demos = read_uid_h5([where]) if authors else load(where)
     else:
         raise UidError(f"start_file {where} does not exist; give {START_FILE_HINT}")
     if demos.task is not None and demos.task != TASK_ID:

@@ -18,6 +18,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from uidil.data.demos import Demonstrations
+
 TASK_ID = "uidil/PointGoal-v0"
 HORIZON = 50
 
@@ -87,12 +89,12 @@ def register() -> None:
         gym.register(id=CUE_TASK_ID, entry_point=CueRecallEnv)  # type: ignore[arg-type]
 
 
-def cue_demos(episodes: int, noise: float = 0.0, seed: int = 0, delay: int = CUE_DELAY, name: str | None = None):
+def cue_demos(
+    episodes: int, noise: float = 0.0, seed: int = 0, delay: int = CUE_DELAY, name: str | None = None
+) -> Demonstrations:
     """Demonstrations of ``uidil/CueRecall-v0``: the demonstrator holds a = c (the cue) from the first step to the
     answer, with Gaussian action noise ``noise`` (a labelled single source); episode ``i`` is reset with seed
     ``seed * 1000 + i``."""
-    from uidil.data import Demonstrations
-
     register()
     env = gym.make(CUE_TASK_ID, delay=delay)
     rng = np.random.default_rng(seed)
@@ -125,10 +127,8 @@ def cue_demos(episodes: int, noise: float = 0.0, seed: int = 0, delay: int = CUE
     )
 
 
-def scripted_demos(episodes: int, noise: float = 0.0, seed: int = 0, name: str | None = None):
+def scripted_demos(episodes: int, noise: float = 0.0, seed: int = 0, name: str | None = None) -> Demonstrations:
     """Demonstrations of the expert with Gaussian action noise ``noise`` (a labelled single source)."""
-    from uidil.data import Demonstrations
-
     register()
     env = gym.make(TASK_ID)
     rng = np.random.default_rng(seed)

@@ -47,20 +47,12 @@ def gradient_steps(cfg: TrainConfig) -> float:
     """The cloning gradient steps an offline run takes, in feed-forward steps: its clones times ``bc_steps``
     (a sequence clone's steps weighted by :data:`POLICY_STEP_COST`), plus the scorer's clones for the score-using
     methods (5 bootstrap clones of ``score_steps``)."""
-    from uidil.algorithms.methods import clone_policy
+    from uidil.algorithms.methods import get_method
 
+    method = get_method(cfg.method)
     scoring = 5 * int(cfg.score_steps)
-    clones = {
-        "bc": int(cfg.bc_ensemble),
-        "bc-rnn": int(cfg.bc_ensemble),
-        "bc-chunk": int(cfg.bc_ensemble),
-        "cobc": 2,
-        "bc-filter": 1,
-        "bc-weight": 1,
-        "bc-select": 3 * int(cfg.select_clones),
-    }
-    n = clones.get(cfg.method, 1) * int(cfg.bc_steps) * POLICY_STEP_COST[clone_policy(cfg)]
-    return n + (scoring if cfg.method in ("bc-filter", "bc-weight", "bc-select") else 0)
+    n = method.clone_count(cfg) * int(cfg.bc_steps) * POLICY_STEP_COST[method.clone_policy(cfg)]
+    return n + (scoring if method.uses_scores else 0)
 
 
 def probe_eval_speed(task: str, env_kwargs: dict | None = None, seconds: float = PROBE_SECONDS) -> float:
@@ -105,7 +97,7 @@ def run_seconds(cfg: TrainConfig, measured: dict[str, tuple[float, float]] | Non
 
     train_sps, eval_sps, _ = throughput(cfg.task, measured)
     horizon = task_spec(cfg.task, cfg.env_kwargs).max_episode_steps
-    if get_method(cfg.method).family == "offline":
+    if get_method(cfg.method).offline:
         final = cfg.final_window * cfg.eval_episodes * horizon / eval_sps
         return (gradient_steps(cfg) / OFFLINE_STEPS_PER_SECOND + final) / speed
     return (cfg.steps / train_sps + evaluations(cfg) * cfg.eval_episodes * horizon / eval_sps) / speed

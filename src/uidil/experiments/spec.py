@@ -313,7 +313,7 @@ def _expand(
         get_method(m)
     for t in tasks:
         check_task_name(t)
-    only_rl = all(get_method(m).family == "rl" for m in methods)
+    only_rl = not any(get_method(m).takes_demos for m in methods)
     if only_rl and not demo_sets:
         demos = [""]  # RL on the environment's reward (experts) takes no demonstrations
     else:
@@ -358,7 +358,7 @@ def _expand(
         if steps is not None and "steps" in read:
             values["steps"] = steps
         m = get_method(method)
-        cfg = TrainConfig(method=method, task=task, seed=seed, demos_name=dset if m.family != "rl" else "", **values)
+        cfg = TrainConfig(method=method, task=task, seed=seed, demos_name=dset if m.takes_demos else "", **values)
         if preset:  # the preset wins over the spec (``--preset fast`` runs any spec in seconds)
             cfg = apply_preset(cfg, preset, explicit=set())
         cfg = resolve_defaults(cfg)  # the plan records the values used, not "the default"

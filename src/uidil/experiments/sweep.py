@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from uidil.algorithms.methods import get_method
 from uidil.algorithms.reads import fields_read
 from uidil.config import NOT_RESULT_FIELDS, RESUMABLE_CHANGES, TrainConfig
 from uidil.errors import UidError
@@ -115,7 +116,7 @@ def prepare_demos(
         return out
 
     for run in runs:
-        if run.config.method != "rl":
+        if get_method(run.config.method).takes_demos:
             make(run.demo_set, run.config.task)
     return made
 
@@ -204,7 +205,7 @@ def check_plan(spec: Spec, runs: list[Run], root: Path | None = None) -> None:
             check_fits(spec_, *dims, what=f"[demo_sets.{name}] file {f}")
 
     for r in runs:
-        if r.config.method != "rl":
+        if get_method(r.config.method).takes_demos:
             check(r.demo_set, r.config.task)
 
 
@@ -339,8 +340,6 @@ def _alive(lock: dict[str, Any]) -> bool:
 
 def budget(cfg: TrainConfig) -> int:
     """The steps a finished run of ``cfg`` has (its method's budget: gradient steps for offline methods)."""
-    from uidil.algorithms.methods import get_method
-
     return get_method(cfg.method).budget_of(cfg)
 
 
@@ -612,7 +611,11 @@ def run_sweep(
     make_sweep_folder(root, "a sweep")
     files = prepare_demos(spec, root, spec.runs, say=say)
     configs = {
-        r.name: (r.config if r.config.method == "rl" else r.with_root(root, str(files[(r.demo_set, r.config.task)])))
+        r.name: (
+            r.with_root(root, str(files[(r.demo_set, r.config.task)]))
+            if get_method(r.config.method).takes_demos
+            else r.config
+        )
         for r in spec.runs
     }
     configs = {n: dataclasses.replace(c, out=str(root / n)) for n, c in configs.items()}

@@ -191,7 +191,7 @@ class Run:
         from uidil.algorithms.methods import METHODS
 
         m = METHODS.get(self.method)
-        return m is not None and m.family == "offline"
+        return m is not None and m.offline
 
     @property
     def final_return(self) -> float | None:

@@ -82,7 +82,7 @@ def _offline(method: str) -> bool:
     from uidil.errors import UidError
 
     try:
-        return get_method(method).family == "offline"
+        return get_method(method).offline
     except UidError:
         return False
 

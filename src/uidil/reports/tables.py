@@ -183,14 +183,23 @@ def method_means(rows: list[dict[str, Any]], key: str = "final_return") -> dict[
 # ----------------------------------------------------------------------------- Table 2 and pairs
 
 
+def _by_method(groups: list[Group]) -> dict[str, list[Group]]:
+    """The groups of each method, in their order."""
+    out: dict[str, list[Group]] = {}
+    for g in groups:
+        out.setdefault(g.method, []).append(g)
+    return out
+
+
 def pairs(groups: list[Group]) -> list[tuple[Group, Group]]:
     """(UID group, backbone group) pairs of one cell. A UID group is paired with the group of its
     backbone (:data:`stats.BACKBONES`) whose settings agree with it on most shared fields."""
     out = []
+    by_method = _by_method(groups)
     for g in groups:
         back = stats.BACKBONES.get(g.method)
-        cands = [h for h in groups if h.method == back and h.cell == g.cell]
-        if not back or not cands:
+        cands = [h for h in by_method.get(back, []) if h.cell == g.cell] if back else []
+        if not cands:
             continue
 
         def agreement(h: Group) -> int:
@@ -395,7 +404,8 @@ def versus_tests(grouping: Grouping, against: Sequence[str]) -> list[dict[str, A
     out = []
     for cell in grouping.cells():
         groups = [g for g in grouping.groups if g.cell == cell]
-        for ref in (g for name in against for g in groups if g.method == name):
+        by_method = _by_method(groups)
+        for ref in (g for name in against for g in by_method.get(name, [])):
             out += [compare(cell, g, ref, ("group", "versus")) for g in groups if g is not ref]
     return _holm(out)
 
