@@ -506,6 +506,15 @@ def test_progress_lines_without_a_terminal(tmp_path, monkeypatch, capsys):
     assert len(lines) == 2 + 4  # start, one per iteration of 500 steps, done
 
 
+def test_bc_selects_progress_says_its_selection_rollouts(tmp_path, monkeypatch, capsys):
+    """Between its last clone and its final evaluation bc-select rolls every candidate out: its progress line
+    says which (a minute on a slow task, with no step to count)."""
+    monkeypatch.setenv("UIDIL_LOG_SECONDS", "0")
+    train_run(toy_config(tmp_path, method="bc-select"), progress=True)
+    err = capsys.readouterr().err
+    assert "selection rollouts 0/" in err and "selection rollouts 11/12" in err, err
+
+
 def test_progress_reporter_rate_limits_itself(monkeypatch):
     import io
 
@@ -522,6 +531,13 @@ def test_progress_reporter_rate_limits_itself(monkeypatch):
     lines = stream.getvalue().splitlines()
     assert lines[0] == "x: start at step 0/100"
     assert lines[1].startswith("x: done, step 100/100, last evaluation -1.5, 1,000 steps/s") and len(lines) == 2
+    # a note (what the run does between steps, e.g. bc-select's selection rollouts) rides on the line
+    monkeypatch.setenv("UIDIL_LOG_SECONDS", "0")
+    noted = io.StringIO()
+    rep = ProgressReporter(True, "x", 100, stream=noted)
+    rep.start()
+    rep.update(75, 12.0, note="selection rollouts 4/13")
+    assert noted.getvalue().splitlines()[1].startswith("x: step 75/100, last evaluation 12.0, selection rollouts 4/13")
     silent = io.StringIO()
     rep = ProgressReporter(False, "x", 100, stream=silent)
     rep.start()

@@ -115,6 +115,12 @@ def train_offline(
         )
         run.write_progress(step, cfg.bc_steps, returns[-1])
         reporter.update(step, returns[-1])
+        last_step[0] = step
+
+    last_step = [0]
+
+    def note(text: str) -> None:
+        reporter.update(last_step[0], returns[-1] if returns else None, note=text)
 
     def make_policy() -> GaussianPolicy:
         return GaussianPolicy(
@@ -158,6 +164,7 @@ def train_offline(
             every=every,
             starts=starts,
             make_clone=make_run_clone,
+            note=note,
         )
         state = fit(job)
         atomic_torch_save({**state, "config": cfg.__dict__}, run.checkpoint_path)
@@ -197,6 +204,8 @@ class OfflineJob:
     every: int
     starts: np.ndarray
     make_clone: Callable[[], ClonePolicy]
+    #: ``note(text)``: say what the fit is doing between evaluations (the progress line's note)
+    note: Callable[[str], None] = lambda text: None
 
 
 HOLDOUT_BLOCK = 50
@@ -486,7 +495,8 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     visits, returns = [], []
     env_steps = 0
     try:
-        for _, actor, _ in candidates:
+        for done, (_, actor, _) in enumerate(candidates):
+            job.note(f"selection rollouts {done}/{len(candidates)}")
             states, rets, lengths = record_episodes(venv, actor, cfg.seed + SELECT_SEED)
             visits.append([nearest_distances(s, reference, scale) for s in states])
             returns.append(float(rets.mean()))

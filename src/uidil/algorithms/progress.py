@@ -63,6 +63,7 @@ class ProgressReporter:
     ) -> None:
         self.enabled, self.label, self.total, self.unit = enabled, label, total, unit
         self.evaluations = evaluations
+        self.note: str | None = None
         self.stream = stream if stream is not None else sys.stderr
         if tty is None:
             isatty = getattr(self.stream, "isatty", None)
@@ -98,15 +99,20 @@ class ProgressReporter:
         self._line(f"start at {self.unit} {step:,}/{self.total:,}")
         self._last_line = time.monotonic()
 
-    def update(self, step: int, last_return: float | None, per_second: float | None = None) -> None:
+    def update(
+        self, step: int, last_return: float | None, per_second: float | None = None, note: str | None = None
+    ) -> None:
+        """``note``: what the run is doing besides its steps (e.g. bc-select's "selection rollouts 4/13"), shown
+        until the next update without one."""
         if not self.enabled:
             return
+        self.note = note
         if self._bar is not None:
             assert self._task is not None  # start() sets both
             self._bar.update(
                 self._task,
                 completed=min(step, self.total),
-                ret=_fmt_return(last_return),
+                ret=_fmt_return(last_return) + ("" if note is None else f", {note}"),
                 sps="-" if per_second is None else f"{per_second:,.0f}",
             )
             return
@@ -131,7 +137,8 @@ class ProgressReporter:
     def _status(self, step: int, last_return: float | None, per_second: float | None) -> str:
         speed = "" if per_second is None else f", {per_second:,.0f} {self.unit}s/s"
         last = f", last evaluation {_fmt_return(last_return)}" if self.evaluations else ""
-        return f"{self.unit} {step:,}/{self.total:,}{last}{speed}, {time.monotonic() - self._started:,.0f} s"
+        note = "" if self.note is None else f", {self.note}"
+        return f"{self.unit} {step:,}/{self.total:,}{last}{speed}{note}, {time.monotonic() - self._started:,.0f} s"
 
     def _line(self, text: str) -> None:
         print(f"{self.label}: {text}", file=self.stream, flush=True)
