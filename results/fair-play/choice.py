@@ -13,7 +13,7 @@ import glob
 import sys
 from pathlib import Path
 
-from uidil.runs import RunDir
+from uidil.analysis import read_metrics
 
 HERE = Path(__file__).resolve().parent
 FIELDS = ["task", "demos", "seed", "chosen", "random", "oracle", "all_ensemble", "candidates", "run"]
@@ -21,7 +21,7 @@ FIELDS = ["task", "demos", "seed", "chosen", "random", "oracle", "all_ensemble",
 
 def choice_row(folder: str) -> dict[str, object] | None:
     """The row of one bc-select run folder (``.../TASK/DEMOS/bc-select/seedN``), None when it has not finished."""
-    rows = RunDir(folder).read_metrics()
+    rows = read_metrics(folder)
     if not rows or "select/chosen" not in rows[-1]:
         return None
     last = rows[-1]

@@ -24,7 +24,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from uidil.reports.stats import holm, mean_std, welch
+from uidil.analysis import holm, mean_std, welch
 
 HERE = Path(__file__).resolve().parent
 VILD_README = HERE.parents[2] / "shared" / "data" / "vild" / "README.md"
@@ -49,7 +49,7 @@ def optimal_return(cell: tuple[str, str], row_value: float | None) -> float | No
     """The optimal demonstrator's return for ``cell``: the shipped set's optimal source for a mixed cell, else the
     report's ``best_demo_return`` (the best source of the cell's file)."""
     if cell[1] in MIXED_FROM:
-        from uidil.data import load
+        from uidil.api import load_demonstrations as load
 
         table = {r["name"]: r["mean_return"] for r in load(MIXED_FROM[cell[1]]).source_table()}
         return float(table["optimal"])

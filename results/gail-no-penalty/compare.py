@@ -14,7 +14,7 @@ import math
 import sys
 from pathlib import Path
 
-from uidil.reports.stats import mean_std, ttest
+from uidil.analysis import mean_std, ttest
 
 HERE = Path(__file__).resolve().parent
 TABLE2 = HERE.parent / "table2-5seeds" / "summary.csv"

@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from uidil.reports.cli import copy_run_files  # what `uid report --keep-runs` does with a report's runs
+from uidil.analysis import keep_runs
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = ROOT / "results" / "label-free"
@@ -52,7 +52,7 @@ def main() -> None:
                 for name in ("config.json", "summary.json", "metrics.jsonl"):
                     shutil.copyfile(src / name, dest / name)
                 print(f"{CELL / folder / f'seed{seed}'}: final return {summary['final_return']:.1f} as committed")
-        kept, skipped = copy_run_files([stage], HERE / "runs")
+        kept, skipped = keep_runs([stage], HERE / "runs")
     print(f"added {kept} runs to {HERE / 'runs.tar.xz'} ({skipped} skipped)")
 
 

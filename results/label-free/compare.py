@@ -18,7 +18,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from uidil.reports.stats import holm, mean_std, welch
+from uidil.analysis import holm, mean_std, welch
 
 LABEL_FREE = ("bc-filter", "bc-weight", "bc-select", "gail-filter", "gail-weight", "uid-ref", "ril-co")
 REFERENCE = {"bc": "BC on everything", "gail": "GAIL"}

@@ -12,7 +12,7 @@ import sys
 
 from scipy.stats import spearmanr
 
-from uidil.runs import RunDir
+from uidil.analysis import read_metrics
 
 
 def main(patterns: list[str]) -> int:
@@ -21,7 +21,7 @@ def main(patterns: list[str]) -> int:
     print("| run | chosen | its return | best by return | Spearman (criterion, return) |")
     print("|---|---|---|---|---|")
     for d in sorted({p for pat in patterns for p in glob.glob(pat)}):
-        rows = RunDir(d).read_metrics()
+        rows = read_metrics(d)
         if not rows or "select/chosen" not in rows[-1]:
             continue
         key = tuple(d.split("/")[-4:])

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from uidil.analysis import evaluate_policy
 from uidil.api import load_policy
-from uidil.evaluate import evaluate_policy
 
 SEED = 12345
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from scipy import stats
 
-from uidil.runs import open_runs
+from uidil.analysis import open_runs
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "table2"))
 from stability import rows as run_rows  # noqa: E402

@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from uidil.runs import RunDir, open_runs
+from uidil.analysis import open_runs, read_metrics
 
 WINDOWS = [(0, 500_000), (500_000, 1_000_000), (1_000_000, 1_500_000), (1_500_000, 2_000_000)]
 PAIRS = [("uid-gail", "gail"), ("uid-wail", "wail")]
 
 
 def load(run: Path) -> list[dict]:
-    return RunDir(run).read_metrics()  # metrics.jsonl or a kept run's metrics.jsonl.xz
+    return read_metrics(run)  # metrics.jsonl or a kept run's metrics.jsonl.xz
 
 
 def window_mean(rows: list[dict], key: str, lo: float, hi: float) -> float:

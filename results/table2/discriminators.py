@@ -16,7 +16,8 @@ import argparse
 import statistics
 from pathlib import Path
 
-from uidil.reports.groups import P_DEMO, collect, source_return
+from uidil.analysis import P_DEMO, source_return
+from uidil.analysis import collect_runs as collect
 
 
 def main() -> None:

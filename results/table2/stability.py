@@ -16,14 +16,14 @@ import statistics
 import sys
 from pathlib import Path
 
-from uidil.runs import RunDir, open_runs
+from uidil.analysis import open_runs, read_metrics
 
 
 def rows(runs: Path) -> list[dict]:
     out = []
     runs = open_runs(runs)  # a kept runs/ folder, or runs.tar.xz beside where it was
     for f in sorted(runs.rglob("config.json")):
-        lines = RunDir(f.parent).read_metrics()
+        lines = read_metrics(f.parent)
         ev = [x for x in lines if "eval/return_mean" in x][-100:]
         if not ev or "Walker2d" not in str(f):
             continue
