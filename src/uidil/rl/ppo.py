@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -34,7 +35,9 @@ class PPO:
         self.opt = adam(self.params, lr=config.lr, eps=1e-5)
         self.gen = torch.Generator().manual_seed(seed)
 
-    def update(self, batch: Rollout) -> dict[str, float]:
+    def update(self, batch: Rollout, aux: Callable[[], torch.Tensor] | None = None) -> dict[str, float]:
+        """``epochs`` passes of clipped-surrogate minibatch steps; ``aux``: a term of the policy's parameters to
+        maximise beside the surrogate at every minibatch step, e.g. :class:`uidil.rl.bc_term.BCTerm`'s."""
         cfg = self.cfg
         obs, act, adv_all, ret = update_inputs(self.value, batch, cfg)
         logp_old = torch.as_tensor(batch.flat("log_probs"), device=obs.device)
@@ -55,6 +58,8 @@ class PPO:
                 if cfg.entropy_coef:
                     mean, log_std = self.policy(obs[idx])
                     loss = loss - cfg.entropy_coef * gaussian_entropy(mean, log_std).mean()
+                if aux is not None:
+                    loss = loss - aux()
                 self.opt.zero_grad()
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm)

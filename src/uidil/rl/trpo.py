@@ -7,6 +7,7 @@ layers for policy and value, value function fitted with Adam 3e-4 for 3 epochs.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -82,7 +83,9 @@ class TRPO:
         self.value_opt = adam(value.v.parameters(), lr=config.value_lr)
         self.gen = torch.Generator().manual_seed(seed)
 
-    def update(self, batch: Rollout) -> dict[str, float]:
+    def update(self, batch: Rollout, aux: Callable[[], torch.Tensor] | None = None) -> dict[str, float]:
+        """One TRPO update; ``aux``: a term of the policy's parameters to maximise beside the surrogate, e.g.
+        :class:`uidil.rl.bc_term.BCTerm`'s (None: TRPO as it is)."""
         cfg = self.cfg
         obs, act, adv, ret = update_inputs(self.value, batch, cfg)
         threads = torch.get_num_threads()
@@ -91,7 +94,7 @@ class TRPO:
             return fit_value(self.value, self.value_opt, obs, ret, cfg.value_epochs, cfg.value_minibatch, self.gen)
 
         if not (cfg.overlap_value_fit and threads > 1 and obs.device.type == "cpu"):
-            metrics = self.policy_step(obs, act, adv)
+            metrics = self.policy_step(obs, act, adv, aux)
             return {**metrics, "value/loss": fit_v()}
         # The policy step and the value fit read the same batch and write disjoint parameters (the fit has its
         # own generator): with more than one core for the updates, fit the value in a second thread beside
@@ -110,7 +113,7 @@ class TRPO:
         worker = threading.Thread(target=fit, name="trpo-value-fit")
         worker.start()
         try:
-            metrics = self.policy_step(obs, act, adv)
+            metrics = self.policy_step(obs, act, adv, aux)
         finally:
             worker.join()
             torch.set_num_threads(threads)
@@ -118,8 +121,12 @@ class TRPO:
             raise out["error"]
         return {**metrics, "value/loss": out["v_loss"]}
 
-    def policy_step(self, obs: torch.Tensor, act: torch.Tensor, adv: torch.Tensor) -> dict[str, float]:
-        """The natural-gradient step on the surrogate within the KL trust region (conjugate gradient, line search)."""
+    def policy_step(
+        self, obs: torch.Tensor, act: torch.Tensor, adv: torch.Tensor, aux: Callable[[], torch.Tensor] | None = None
+    ) -> dict[str, float]:
+        """The natural-gradient step on the surrogate (plus ``aux()`` where given: its gradient joins the
+        surrogate's and the line search asks the sum to improve) within the KL trust region (conjugate gradient,
+        line search)."""
         cfg = self.cfg
         adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         params = [p for p in self.policy.parameters()]
@@ -144,6 +151,8 @@ class TRPO:
             return gaussian_kl(mean_old[sub], log_std_old, mean, log_std).mean()
 
         loss = surrogate(mean, log_std)
+        if aux is not None:
+            loss = loss + aux()
         g = torch.cat([x.reshape(-1) for x in torch.autograd.grad(loss, params)])
         kl_grads = torch.autograd.grad(mean_kl(slice(None, None, cfg.fvp_subsample)), params, create_graph=True)
         flat_kl_grad = torch.cat([x.reshape(-1) for x in kl_grads])
@@ -163,7 +172,7 @@ class TRPO:
             for _ in range(cfg.line_search_steps):
                 set_flat_params(self.policy, old + frac * step)
                 mean, log_std = self.policy(obs)  # one forward pass for the surrogate and the KL
-                new_loss = float(surrogate(mean, log_std))
+                new_loss = float(surrogate(mean, log_std) + (aux() if aux is not None else 0.0))
                 kl_val = float(gaussian_kl(mean_old, log_std_old, mean, log_std).mean())
                 if kl_val <= 1.5 * cfg.max_kl and new_loss - old_loss > 0:
                     accepted = True
