@@ -91,3 +91,66 @@ def test_without_the_term_trpo_is_bit_for_bit_as_before():
         algo.update(batch, term)
         out.append(torch.cat([p.detach().reshape(-1) for p in pol.parameters()]))
     assert torch.equal(out[0], out[1])
+
+
+def _toy_file(tmp_path):
+    from uidil.data import Demonstrations, save
+    from uidil.envs.toy import scripted_demos
+
+    return save(
+        Demonstrations.concatenate(
+            [scripted_demos(6, 0.0, seed=1, name="expert"), scripted_demos(6, 1.0, seed=2, name="noisy")]
+        ),
+        tmp_path / "toy.h5",
+    )
+
+
+def _train(tmp_path, name: str, *extra: str):
+    from typer.testing import CliRunner
+
+    from uidil.cli import app
+    from uidil.envs.toy import TASK_ID
+
+    demos = tmp_path / "toy.h5"
+    if not demos.exists():
+        _toy_file(tmp_path)
+    args = ["train", "--method", "gail", "--task", TASK_ID, "--demos", str(demos), "--preset", "fast",
+            "--grad-penalty", "0", "--out", str(tmp_path / name), *extra]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    return tmp_path / name
+
+
+def _rows(run):
+    import json
+
+    return [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_gail_with_the_term_logs_its_weight_and_resumes_exactly(tmp_path):
+    whole = _train(tmp_path, "whole", "--bc-term", "1.0", "--bc-term-decay", "0.9", "--steps", "4000")
+    weights = [r["bc_term/weight"] for r in _rows(whole) if "bc_term/weight" in r]
+    ks = [np.log(w) / np.log(0.9) for w in weights]  # lambda_0 0.9^k at the row's iteration k
+    assert weights and all(k == pytest.approx(round(k), abs=1e-6) for k in ks), ks
+    assert all(b < a for a, b in zip(weights, weights[1:], strict=False))  # decaying
+    half = _train(tmp_path, "half", "--bc-term", "1.0", "--bc-term-decay", "0.9", "--steps", "2000")
+    _train(tmp_path, "half", "--resume", "--steps", "4000")
+    drop = ("time", "train/steps_per_second")
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in drop} for r in rows]  # noqa: E731
+    assert strip(_rows(half)) == strip(_rows(whole))  # the term's minibatch draws resume with the run
+    plain = _train(tmp_path, "plain", "--steps", "4000")
+    assert strip(_rows(plain)) != strip(_rows(whole)) and not any("bc_term/weight" in r for r in _rows(plain))
+
+
+def test_the_term_on_a_method_without_demonstrations_is_refused(tmp_path):
+    from typer.testing import CliRunner
+
+    from uidil.cli import app
+    from uidil.envs.toy import TASK_ID
+
+    out = tmp_path / "rl"
+    res = CliRunner().invoke(
+        app, ["train", "--method", "rl", "--task", TASK_ID, "--preset", "fast", "--bc-term", "0.5", "--out", str(out)]
+    )
+    assert res.exit_code == 2 and "--bc-term 0.5 keeps a cloning term" in " ".join(res.output.split()), res.output
+    assert not out.exists()

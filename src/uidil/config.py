@@ -332,6 +332,22 @@ class TrainConfig:
         "the best held-out error on 20% of blocks of 50 rows; its std as without).",
         "online",
     )
+    bc_term: float = setting(
+        0.0,
+        "Online imitation: weight lambda_0 of a behavioural-cloning term kept in the policy objective, "
+        "lambda_k E_D[log pi(a|s)] beside the learner's surrogate, lambda_k = lambda_0 --bc-term-decay^k at "
+        "iteration k (DAPG's; 0: none). With --init-policy bc it keeps the agent near the clone it starts from.",
+        "online",
+        low=0.0,
+    )
+    bc_term_decay: float = setting(
+        0.95,
+        "The BC term's decay per learner iteration (lambda_1 of DAPG: 0.95 halves it in 14 iterations).",
+        "online",
+        low=0.0,
+        high=1.0,
+        open_low=True,
+    )
     batch_size: int = setting(
         5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).", "online", low=1
     )

@@ -37,9 +37,10 @@ from uidil.data import Demonstrations
 from uidil.device import resolve_device
 from uidil.envs.registry import task_spec
 from uidil.envs.vector import Collector, task_means
-from uidil.errors import RunInterrupted, TrainingDiverged
+from uidil.errors import RunInterrupted, TrainingDiverged, UidError
 from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm, ValueNet
 from uidil.rl import PPO, TRPO, PPOConfig, Rollout, TRPOConfig
+from uidil.rl.bc_term import BCTerm, bc_weight
 from uidil.runs import MetricsLog, RunDir, atomic_torch_save, atomic_write_text
 
 
@@ -110,6 +111,22 @@ class OnlineTrainer:
                 ),
                 seed=cfg.seed,
             )
+        #: --bc-term: a BC term of the demonstrations kept in the policy objective (uidil.rl.bc_term)
+        self.bc_term: BCTerm | None = None
+        if cfg.bc_term > 0:
+            if demos is None:
+                raise UidError(
+                    f"--bc-term {cfg.bc_term} keeps a cloning term of the demonstrations in the policy objective; "
+                    f"{cfg.method} has none: give an imitation method (gail, uid-gail, ...) with --demos"
+                )
+            self.bc_term = BCTerm(
+                self.policy,
+                demos.observations,
+                clip_actions(demos.actions, self.spec.action_low, self.spec.action_high),
+                cfg.bc_term,
+                cfg.bc_term_decay,
+                seed=cfg.seed,
+            )
         #: reward-learning methods: the learned reward (obs, act) -> r, from ``prepare``
         self.fixed_reward = None
         self.prepare_metrics: dict[str, float] = {}
@@ -169,7 +186,10 @@ class OnlineTrainer:
         # The environment workers are idle during the updates: let torch use every core.
         torch.set_num_threads(self.update_threads)
         metrics = self.reward(buf)
-        metrics.update(self.learner.update(buf))
+        aux = self.bc_term(self.iteration) if self.bc_term is not None else None
+        metrics.update(self.learner.update(buf, aux))
+        if self.bc_term is not None:
+            metrics["bc_term/weight"] = bc_weight(self.iteration, self.cfg.bc_term, self.cfg.bc_term_decay)
         if self.cfg.obs_norm:
             cast(RunningNorm, self.policy.norm).update(buf.flat("obs"))  # the policy was built with cfg.obs_norm
         metrics["reward/mean"] = float(cast(np.ndarray, buf.rewards).mean())  # self.reward(buf) set it
@@ -213,6 +233,8 @@ class OnlineTrainer:
             s["prepare_metrics"] = dict(self.prepare_metrics)
         if self.init_metrics:
             s["init_metrics"] = dict(self.init_metrics)
+        if self.bc_term is not None:
+            s["bc_term"] = self.bc_term.state_dict()
         return s
 
     def load_state_dict(self, s: dict[str, Any]) -> None:
@@ -229,6 +251,8 @@ class OnlineTrainer:
             setattr(self, k, s[k])
         self.train_episode_returns = list(s.get("train_episode_returns", []))
         self.init_metrics = dict(s.get("init_metrics", {}))
+        if self.bc_term is not None:
+            self.bc_term.load_state_dict(s["bc_term"])
         #: the environments' snapshot (``Collector.get_state``), restored by the loop
         self.collector_state = s.get("collector")
         # the schedule may depend on the budget, which a resumed run may extend

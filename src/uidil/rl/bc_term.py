@@ -63,7 +63,8 @@ class BCTerm:
             return None
         n = len(self.obs)
         idx = torch.randint(n, (min(self.batch, n),), generator=self.gen) if n > self.batch else torch.arange(n)
-        obs, act = self.obs[idx], self.act[idx]
+        device = self.policy.log_std.device  # --device: the networks may live on a GPU
+        obs, act = self.obs[idx].to(device), self.act[idx].to(device)
 
         def term() -> Tensor:
             mean, log_std = self.policy(obs)
