@@ -124,12 +124,8 @@ def _with_preset(config: TrainConfig) -> TrainConfig:
     """``config`` with its ``preset`` applied to every field still at its default (what
     :meth:`TrainConfig.from_preset` and ``uid train --preset`` do), so that ``TrainConfig(preset="fast", ...)`` runs
     the fast preset it records; an unknown preset is refused."""
-    from uidil.config import PRESETS, apply_preset
+    from uidil.config import apply_preset  # which refuses an unknown preset
 
-    if not isinstance(config.preset, str) or config.preset not in PRESETS:
-        from uidil.errors import unknown_name
-
-        raise unknown_name("preset", str(config.preset), PRESETS)
     default = TrainConfig()
     explicit = {f.name for f in dataclasses.fields(config) if getattr(config, f.name) != getattr(default, f.name)}
     return apply_preset(config, config.preset, explicit - {"preset"})

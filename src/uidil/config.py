@@ -27,10 +27,46 @@ from uidil.version import RECORD_KEYS, RECORD_SCHEMA, __version__, record_stamp
 #: whose ``reads`` names the field.
 READERS = ("run", "demos", "learner", "trpo", "ppo", "disc", "online", "method")
 
+# ---------------------------------------------------------------- the names a setting may take
+# Each is the ``choices`` of one field, checked by :func:`check_ranges` for the command line, specs and the Python
+# API alike. A table that maps the names to code lives higher up (the learners, the losses, the mixings); this
+# module stays a leaf, so its names are written here and ``tests/test_config.py`` checks them against the table.
+
+#: ``--learner``: the generator learners (the keys of :data:`uidil.rl.LEARNERS`)
+LEARNER_NAMES = ("trpo", "ppo")
+#: ``--init-policy``: a random policy, or a behavioural clone of the demonstrations
+INIT_POLICIES = ("none", "bc")
+#: ``--policy-mean``: the Gaussian policy's mean as the MLP's output, or squashed by tanh
+POLICY_MEANS = ("linear", "tanh")
+#: ``--trpo-kl-std``: the std's part in TRPO's trust region
+TRPO_KL_STDS = ("tied", "full")
+#: ``--alpha-estimate``: the class prior as given, or re-estimated by Best Bin Estimation (--alpha auto)
+ALPHA_ESTIMATES = ("fixed", "bbe")
+#: ``--correction``: the non-negativity of UID's and PU-GAIL's bracket (:data:`uidil.objectives.CORRECTIONS`)
+CORRECTION_NAMES = ("none", "clip", "nnpu")
+#: ``--divergence``: the f-divergences (the keys of :data:`uidil.objectives.fdiv.DIVERGENCES`)
+DIVERGENCE_NAMES = ("js", "kl", "reverse-kl", "pearson", "squared-hellinger", "wasserstein", "tv")
+#: ``--wail-form``: UID-WAIL as eq. 10 writes it, or as the UID authors' code computes it
+WAIL_FORMS = ("paper", "authors")
+#: ``--gail-reward``: the reward of a GAIL-type discriminator (the keys of
+#: :data:`uidil.algorithms.method_types.GAIL_REWARDS`)
+GAIL_REWARD_NAMES = ("paper", "logit", "log-d")
+#: ``--ril-loss``: RIL-Co's symmetric losses (the keys of :data:`uidil.objectives.rilco.SYMMETRIC_LOSSES`)
+RIL_LOSS_NAMES = ("apl", "sigmoid", "unhinged")
+#: ``--scorer``: the scorers a score-using method trains (:data:`uidil.algorithms.scoring.SCORERS` but the
+#: discriminator's, which reads another run)
+TRAIN_SCORERS = ("bc-likelihood", "bc-disagreement", "loo-consistency")
+#: ``--disc-actions``: the actions the discriminator sees, clipped to the action space or as sampled
+DISC_ACTIONS = ("clip", "raw")
+#: ``--mixing``: how the training set is drawn from the file's sources (the keys of :data:`uidil.data.MIXINGS`)
+MIXING_NAMES = ("authors", "episodes", "all")
+#: ``--eval-schedule``: evaluate evenly throughout, or densely in the final window only
 EVAL_SCHEDULES = ("paper", "tail")
 #: ``--bc-policy``: the cloning family's architectures (uidil.algorithms.sequence): the feed-forward Gaussian
 #: policy, a recurrent one (robomimic's BC-RNN), an action-chunking one with temporal ensembling (ACT's)
 BC_POLICIES = ("mlp", "rnn", "chunk")
+#: ``--preset``: the keys of :data:`PRESETS`
+PRESET_NAMES = ("paper", "fast")
 
 
 def setting(
@@ -45,13 +81,17 @@ def setting(
     open_low: bool = False,
     open_high: bool = False,
     choices: tuple[str, ...] | None = None,
+    choice_notes: dict[str, str] | None = None,
 ) -> Any:
     """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader and,
     for a number, its range [``low``, ``high``] (``open_low`` / ``open_high``: the bound excluded), for a
-    name, the ``choices`` it may take; both checked by :func:`check_ranges` for the command line, specs and
-    the Python API alike."""
+    name, the ``choices`` it may take (``None`` too where it is the default: the method's); both checked by
+    :func:`check_ranges` for the command line, specs and the Python API alike. ``choice_notes``: why a name
+    that is no choice is refused, where a plain list of the valid ones would not say (a scorer of another
+    command)."""
     assert reader in READERS, reader
-    assert choices is None or default in choices, (default, choices)
+    assert choices is None or default is None or default in choices, (default, choices)
+    assert not choice_notes or (choices is not None and not set(choice_notes) & set(choices)), choice_notes
     meta = {
         "help": help,
         "reader": reader,
@@ -61,6 +101,7 @@ def setting(
         "open_low": open_low,
         "open_high": open_high,
         "choices": choices,
+        "choice_notes": choice_notes or {},
     }
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
@@ -97,6 +138,7 @@ class TrainConfig:
         "demonstrations the discriminator finds like this iteration's agent batch; "
         "docs/methods/uid-gail.md).",
         "method",
+        choices=ALPHA_ESTIMATES,
     )
     correction: str | None = setting(
         None,
@@ -105,6 +147,7 @@ class TrainConfig:
         "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
         "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).",
         "method",
+        choices=CORRECTION_NAMES,
     )
     grad_penalty: float | None = setting(
         None,
@@ -114,9 +157,17 @@ class TrainConfig:
         low=0.0,
     )
     gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc", low=0.0, open_low=True)
-    divergence: str = setting("js", "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.", "method")
+    divergence: str = setting(
+        "js",
+        "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.",
+        "method",
+        choices=DIVERGENCE_NAMES,
+    )
     wail_form: str = setting(
-        "paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).", "method"
+        "paper",
+        "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
+        "method",
+        choices=WAIL_FORMS,
     )
     critic_bound: float | None = setting(
         None,
@@ -132,6 +183,7 @@ class TrainConfig:
         "1), logit (log D - log(1 - D): does not saturate when D calls every agent pair "
         "'agent') or log-d (log D).",
         "method",
+        choices=GAIL_REWARD_NAMES,
     )
     pu_prior: float = setting(
         0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).", "method", low=0.0, high=1.0
@@ -168,6 +220,7 @@ class TrainConfig:
         "ril-co: the symmetric loss of both classifiers: apl (active-passive: normalised "
         "logistic + sigmoid, the authors'), sigmoid or unhinged.",
         "method",
+        choices=RIL_LOSS_NAMES,
     )
     ril_prior: float = setting(
         0.5,
@@ -276,6 +329,11 @@ class TrainConfig:
         "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
         "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).",
         "method",
+        choices=TRAIN_SCORERS,
+        choice_notes={
+            "discriminator": "the score-using methods train a BC scorer; the discriminator scorer reads a run "
+            "('uid demos score --by discriminator --run RUN')"
+        },
     )
     score_steps: int = setting(
         3000, "Score-using methods: gradient steps of each BC clone that scores the set.", "method", low=1
@@ -307,6 +365,7 @@ class TrainConfig:
         "clip",
         "Actions the discriminator sees: clip (to the action space) or raw (as sampled: the authors' code).",
         "disc",
+        choices=DISC_ACTIONS,
     )
     # ---------------------------------------------------------------- demonstrations
     mixing: str = setting(
@@ -314,6 +373,7 @@ class TrainConfig:
         "Training set from the file's sources: authors (first 1,000 transitions of "
         "each), episodes (whole episodes, equal per source) or all.",
         "demos",
+        choices=MIXING_NAMES,
     )
     per_source: int | None = setting(
         None, "Transitions per source under the chosen mixing (default: the mixing's).", "demos", low=1
@@ -324,13 +384,14 @@ class TrainConfig:
     disc_lr: float = setting(3e-4, "Discriminator learning rate (Adam).", "disc", low=0.0, open_low=True)
     hidden: tuple[int, ...] = setting((100, 100), "Hidden layer sizes of every network, comma-separated.")
     # ---------------------------------------------------------------- generator
-    learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online")
+    learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online", choices=LEARNER_NAMES)
     init_policy: str = setting(
         "none",
         "Online imitation: none (the policy starts at random) or bc (its mean starts "
         "as a behavioural clone of the demonstrations: --bc-steps gradient steps, stopped at "
         "the best held-out error on 20% of blocks of 50 rows; its std as without).",
         "online",
+        choices=INIT_POLICIES,
     )
     batch_size: int = setting(
         5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).", "online", low=1
@@ -361,6 +422,7 @@ class TrainConfig:
         "the mean's step only and the std moves by the damped gradient: every result of this project so far) or "
         "full (the old std frozen, the KL of both, as in Schulman et al. 2015).",
         "trpo",
+        choices=TRPO_KL_STDS,
     )
     log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0)
     entropy_coef: float = setting(
@@ -371,7 +433,9 @@ class TrainConfig:
     )
     obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
     policy_mean: str = setting(
-        "linear", "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the UID authors' code)."
+        "linear",
+        "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the UID authors' code).",
+        choices=POLICY_MEANS,
     )
     bootstrap_truncation: bool = setting(
         True, "Bootstrap the value at time limits (--no-...: the authors' behaviour).", "online"
@@ -385,6 +449,7 @@ class TrainConfig:
         "only in the last --eval-window evaluations' span, every --eval-sparse-every "
         "steps before it (same reported number, less evaluation).",
         "online",
+        choices=EVAL_SCHEDULES,
     )
     eval_window: int = setting(100, "Evaluations whose mean is the paper's reported number (the last 100).", low=1)
     eval_sparse_every: int = setting(
@@ -393,7 +458,7 @@ class TrainConfig:
     final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).", low=1)
     checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online", low=1)
     env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict)
-    preset: str = setting("paper", "paper (defaults) or fast (tiny budget: runs in seconds).")
+    preset: str = setting("paper", "paper (defaults) or fast (tiny budget: runs in seconds).", choices=PRESET_NAMES)
 
     def to_json(self) -> str:
         """``config.json``: every field, with uidil's version and the record schema (:mod:`uidil.version`)."""
@@ -520,12 +585,6 @@ def _hints() -> dict[str, Any]:
     return typing.get_type_hints(TrainConfig)
 
 
-#: --init-policy: a random policy, or a behavioural clone of the demonstrations
-INIT_POLICIES = ("none", "bc")
-#: --alpha-estimate: the class prior as given, or re-estimated by Best Bin Estimation (--alpha auto)
-ALPHA_ESTIMATES = ("fixed", "bbe")
-
-
 def check_ranges(cfg: TrainConfig) -> None:
     """Refuse a number of the wrong type, not finite, or outside its field's declared range, and a name
     outside its field's declared choices, with one line naming the option (the same check for the command
@@ -533,9 +592,7 @@ def check_ranges(cfg: TrainConfig) -> None:
     import math
 
     for name, f in FIELDS.items():
-        choices = f.metadata.get("choices")
-        if choices is not None and getattr(cfg, name) not in choices:
-            raise unknown_name(f"--{name.replace('_', '-')} value", str(getattr(cfg, name)), choices)
+        check_choice(cfg, name)
         low, high = f.metadata.get("low"), f.metadata.get("high")
         if low is None and high is None:
             continue
@@ -563,6 +620,21 @@ def check_ranges(cfg: TrainConfig) -> None:
                 else f"{'<' if f.metadata['open_high'] else '<='} {num(high)}"
             )
             raise UidError(f"{flag} must be {where}, got {value!r}")
+
+
+def check_choice(cfg: Any, name: str) -> None:
+    """Refuse a value of field ``name`` outside its declared ``choices`` (``None`` passes where it is the field's
+    default: the method's), naming the option, the closest choices and all of them (:func:`check_ranges` runs
+    it for every field; a function handed a configuration that may not have been checked runs it for its own)."""
+    f = FIELDS[name]
+    choices, value = f.metadata.get("choices"), getattr(cfg, name)
+    if choices is None or value in choices or (value is None and f.default is None):
+        return
+    flag = "--" + name.replace("_", "-")
+    note = f.metadata["choice_notes"].get(value) if isinstance(value, str) else None
+    if note:
+        raise UidError(f"{flag} {value}: {note}. Valid: {', '.join(sorted(choices))}.")
+    raise unknown_name(f"{flag} value", str(value), choices)
 
 
 _GAIL_TYPE = ("gail", "uid-gail", "uid-f", "pu-gail", "wgail", "2iwil", "ic-gail")
@@ -654,8 +726,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 def apply_preset(cfg: TrainConfig, preset: str, explicit: set[str]) -> TrainConfig:
     """Apply a preset's values to every field the user did not set explicitly."""
-    if preset not in PRESETS:
-        raise unknown_name("preset", preset, PRESETS)
+    if not isinstance(preset, str) or preset not in PRESETS:
+        raise unknown_name("preset", str(preset), PRESETS)
     values = {k: v for k, v in PRESETS[preset].items() if k not in explicit}
     if "env_kwargs" in values:
         values["env_kwargs"] = {**values["env_kwargs"], **cfg.env_kwargs}

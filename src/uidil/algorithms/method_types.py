@@ -18,8 +18,8 @@ from typing import Any
 import torch.nn.functional as F
 from torch import Tensor
 
-from uidil.config import FIELDS
-from uidil.errors import UidError, unknown_name
+from uidil.config import FIELDS, check_choice
+from uidil.errors import UidError
 from uidil.objectives import get_divergence, on_logits, with_gradient_penalty
 from uidil.objectives.losses import ExtraInputs, Objective
 
@@ -28,7 +28,6 @@ RewardMap = Callable[[Tensor], Tensor]
 #: evaluation (uid-ref's reference rollouts, D-REX's ranked rollouts, bc-select's selection rollouts); a run's
 #: summary adds them to its loop's steps as ``env_steps``
 SETUP_ENV_STEPS = "env_steps/setup"
-WAIL_FORMS = ("paper", "authors")
 FAMILIES = ("adversarial", "reward", "rl", "offline")
 
 #: Which readers (:data:`uidil.config.READERS`) each method family has.
@@ -53,8 +52,7 @@ GAIL_REWARDS: dict[str, RewardMap] = {
 def gail_reward(cfg: Any) -> RewardMap:
     """The reward of every GAIL-type method (``--gail-reward``, :data:`GAIL_REWARDS`); a row with this reward
     reads ``gail_reward``."""
-    if cfg.gail_reward not in GAIL_REWARDS:
-        raise unknown_name("GAIL reward", cfg.gail_reward, GAIL_REWARDS)
+    check_choice(cfg, "gail_reward")  # a configuration built without check_ranges
     return GAIL_REWARDS[cfg.gail_reward]
 
 
@@ -237,9 +235,7 @@ class Method:
     def objective(self, cfg: Any) -> Objective | None:
         """The method's objective: its logit loss lifted to the discriminator, wrapped with a gradient
         penalty when the weight is positive (the one place the penalty is added). None for methods
-        without a discriminator. Unknown names and bad weights fail here."""
-        if cfg.wail_form not in WAIL_FORMS:
-            raise unknown_name("UID-WAIL form", cfg.wail_form, WAIL_FORMS)
+        without a discriminator. Bad weights fail here (names: :func:`uidil.config.check_ranges`)."""
         weight = self.grad_penalty(cfg)
         if self.loss is None:
             return None

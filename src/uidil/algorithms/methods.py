@@ -576,7 +576,7 @@ def grad_penalty_weight(cfg: TrainConfig) -> float:
 
 def build_objective(cfg: TrainConfig) -> Objective | None:
     """The objective of ``cfg``'s method (:meth:`Method.objective`; None for methods without a discriminator).
-    Unknown names and bad weights fail here."""
+    Bad weights fail here (names: :func:`uidil.config.check_ranges`)."""
     return get_method(cfg.method).objective(cfg)
 
 

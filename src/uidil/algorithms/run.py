@@ -35,20 +35,15 @@ from uidil.algorithms.online import OnlineTrainer, train_online
 from uidil.algorithms.pairs import obs_columns
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.algorithms.reads import fields_read, settings_read
-from uidil.config import ALPHA_ESTIMATES, EVAL_SCHEDULES, INIT_POLICIES, TrainConfig, check_ranges
+from uidil.config import TrainConfig, check_ranges
 from uidil.data import Demonstrations, build_training_set, load
 from uidil.device import resolve_device
 from uidil.envs.registry import check_fits, check_steps, not_finite, task_spec
-from uidil.errors import UidError, unknown_name
+from uidil.errors import UidError
 from uidil.fileio import load_torch_data
-from uidil.objectives.losses import CORRECTIONS, check_alpha
-from uidil.rl import LEARNERS
+from uidil.objectives.losses import check_alpha
 from uidil.runs import LOCK_FILE, RunDir, atomic_write_text
 from uidil.version import record_stamp
-
-DISC_ACTIONS = ("clip", "raw")
-POLICY_MEANS = ("linear", "tanh")
-TRPO_KL_STDS = ("tied", "full")
 
 
 def validate(
@@ -62,32 +57,16 @@ def validate(
     checked, the demonstration file not read: a sweep's plan before its files are made).
     """
     method = get_method(cfg.method)
-    check_ranges(cfg)  # every number against its field's declared range (config.setting)
+    check_ranges(cfg)  # every number against its field's declared range, every name against its choices
     check_alpha(cfg.alpha)
     if not isinstance(cfg.env_kwargs, dict) or not_finite(cfg.env_kwargs):
         raise UidError(f"env_kwargs must be a dict of keyword arguments with finite numbers, got {cfg.env_kwargs!r}")
     resolve_device(cfg.device)  # an unknown device, or cuda on a machine without one
-    if cfg.correction is not None and cfg.correction not in CORRECTIONS:
-        raise unknown_name("correction", cfg.correction, CORRECTIONS)
-    if cfg.disc_actions not in DISC_ACTIONS:
-        raise unknown_name("disc-actions option", cfg.disc_actions, DISC_ACTIONS)
-    if cfg.learner not in LEARNERS:
-        raise unknown_name("learner", cfg.learner, LEARNERS)
-    if cfg.policy_mean not in POLICY_MEANS:
-        raise unknown_name("policy mean", cfg.policy_mean, POLICY_MEANS)
-    if cfg.trpo_kl_std not in TRPO_KL_STDS:
-        raise unknown_name("TRPO KL std option", cfg.trpo_kl_std, TRPO_KL_STDS)
-    if cfg.init_policy not in INIT_POLICIES:
-        raise unknown_name("policy initialisation", cfg.init_policy, INIT_POLICIES)
     if cfg.init_policy == "bc" and (method.offline or not method.takes_demos):
         raise UidError(
             f"--init-policy bc clones the demonstrations into an online imitation learner's policy; "
             f"{cfg.method} has " + ("no demonstrations" if not method.takes_demos else "no online policy")
         )
-    if cfg.alpha_estimate not in ALPHA_ESTIMATES:
-        raise unknown_name("alpha estimate", cfg.alpha_estimate, ALPHA_ESTIMATES)
-    if cfg.eval_schedule not in EVAL_SCHEDULES:
-        raise unknown_name("evaluation schedule", cfg.eval_schedule, EVAL_SCHEDULES)
     # only the tail schedule spaces evaluations by eval_sparse_every (a run that evaluates once at the
     # end, eval_every > steps, stays valid under the paper schedule)
     if cfg.eval_schedule == "tail" and cfg.eval_sparse_every < cfg.eval_every:
@@ -99,8 +78,8 @@ def validate(
         raise UidError(
             f"disc-updates 0 would leave {cfg.method}'s discriminator untrained; give at least 1 (the paper: 5)"
         )
-    build_objective(cfg)  # unknown divergence, UID-WAIL form or a negative penalty fail here
-    build_reward(cfg)  # an unknown --gail-reward fails here
+    build_objective(cfg)  # the method's loss and its penalty, built once to fail here
+    build_reward(cfg)
     warn_unbounded(cfg)
     log_seconds()  # a bad UIDIL_LOG_SECONDS fails here, not after the run folder exists
     spec = task_spec(cfg.task, cfg.env_kwargs)
