@@ -142,3 +142,49 @@ def test_the_task_comes_from_the_demonstration_file(tmp_path):
     )
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "r" / "config.json").read_text())["task"] == "Walker2d-v5"
+
+
+def help_panels(args: list[str]) -> dict[str, str]:
+    """Each option of a command's ``--help`` -> the title of the panel it is shown in."""
+    import re
+
+    res = runner.invoke(app, [*args, "--help"], env={"COLUMNS": "250"})
+    panels, title = {}, None
+    for line in res.output.splitlines():
+        if line.startswith("╭─ "):
+            title = line[3:].split(" ─")[0].strip()
+        elif (m := re.match(r"│ (?:\*\s+)?(--[a-z0-9-]+)", line)) and title:
+            panels.setdefault(m.group(1), title)
+    return panels
+
+
+def test_settings_are_shown_by_the_group_they_declare_under_their_flat_names():
+    """Issue 39 item 2: a setting declares its group where it is declared (``group=``); ``uid train --help`` shows
+    the groups as panels, in GROUPS' order; the option, a spec's key and config.json's key stay the field's name."""
+    from uidil.config import GROUPS
+    from uidil.version import RECORD_KEYS
+
+    panels = help_panels(["train"])
+    for name, f in FIELDS.items():
+        assert f.metadata["group"] in GROUPS, name
+        assert panels[option_name(name)] == GROUPS[f.metadata["group"]], name
+    assert panels["--bc-ensemble"] == "Cloning" and panels["--scorer"] == "Scoring and selection"
+    assert panels["--grad-penalty"] == "Discriminator" and panels["--rex-pairs"] == GROUPS["ranking"]
+    shown = [t for t in dict.fromkeys(panels.values()) if t in GROUPS.values()]
+    assert shown == list(GROUPS.values())  # the panels in the groups' order
+    assert set(json.loads(TrainConfig().to_json())) == set(FIELDS) | set(RECORD_KEYS)
+
+
+def test_a_methods_settings_by_group():
+    from uidil.algorithms.reads import settings_by_group
+
+    rnn = settings_by_group("bc-rnn")
+    assert "bc_seq_len" in rnn["cloning"] and "bc_policy" not in rnn["cloning"] and "discriminator" not in rnn
+    uid_ = settings_by_group("uid-gail")
+    assert uid_["objective"] == ["alpha", "alpha_estimate", "correction", "gail_reward"]
+    assert "disc_lr" in uid_["discriminator"] and "cloning" not in uid_
+    assert sorted(n for names in uid_.values() for n in names) == sorted(fields_read("uid-gail"))
+    res = runner.invoke(app, ["methods", "bc-rnn"], env={"COLUMNS": "250"})
+    assert res.exit_code == 0 and "Cloning: --bc-steps, --bc-holdout" in res.output and "--disc-lr" not in res.output
+    res = runner.invoke(app, ["methods", "bcc"])
+    assert res.exit_code == 2 and "Did you mean 'bc'" in res.output

@@ -218,14 +218,30 @@ def export(
 
 
 @app.command()
-def methods() -> None:
-    """List the methods with a one-line description and their source paper."""
-    from uidil.algorithms.methods import METHODS
+@friendly
+def methods(
+    name: Annotated[
+        str | None, typer.Argument(help="A method: list the settings it reads, by group, instead.", show_default=False)
+    ] = None,
+) -> None:
+    """List the methods with a one-line description and their source paper; with a method's name, the
+    'uid train' options it reads, by group."""
+    from uidil.algorithms.methods import METHODS, get_method
 
-    table = Table("method", "description", "paper")
-    for m in METHODS.values():
-        table.add_row(m.name, m.description, m.paper)
-    console.print(table)
+    if name is None:
+        table = Table("method", "description", "paper")
+        for m in METHODS.values():
+            table.add_row(m.name, m.description, m.paper)
+        console.print(table)
+        return
+    from uidil.algorithms.reads import settings_by_group
+    from uidil.cli_config import option_name
+    from uidil.config import GROUPS
+
+    method = get_method(name)
+    console.print(f"{method.name}: {method.description} ({method.paper})", highlight=False)
+    for group, fields in settings_by_group(name).items():
+        console.print(f"{GROUPS[group]}: {', '.join(option_name(f) for f in fields)}", highlight=False, soft_wrap=True)
 
 
 @app.command()

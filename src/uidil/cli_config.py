@@ -17,7 +17,7 @@ from typing import Annotated, Any, Optional
 import typer
 
 from uidil.algorithms.reads import check_reads
-from uidil.config import FIELDS, TrainConfig, apply_preset, check_ranges, resume_changes
+from uidil.config import FIELDS, GROUPS, TrainConfig, apply_preset, check_ranges, resume_changes
 from uidil.errors import UidError
 
 #: the option name of a field whose name would read badly as a flag
@@ -29,36 +29,13 @@ def option_name(field: str) -> str:
     return "--" + OPTION_NAMES.get(field, field).replace("_", "-")
 
 
-#: ``uid train --help`` groups its options by topic
-PANELS: dict[str, tuple[str, ...]] = {
-    "What is trained": ("method", "task", "demos", "demos_name", "steps", "seed", "out"),
-    "Demonstrations": ("mixing", "per_source"),
-    "Generator (RL)": (
-        "learner",
-        "batch_size",
-        "num_envs",
-        "gamma",
-        "gae_lambda",
-        "max_kl",
-        "trpo_kl_std",
-        "hidden",
-        "log_std_init",
-        "entropy_coef",
-        "obs_norm",
-        "policy_mean",
-        "bootstrap_truncation",
-    ),
-    "Evaluation": ("eval_every", "eval_episodes", "eval_schedule", "eval_window", "eval_sparse_every", "final_window"),
-    "Run": ("num_workers", "device", "torch_threads", "checkpoint_every", "env_kwargs", "preset"),
-}
-_PANEL_OF = {f: panel for panel, fields in PANELS.items() for f in fields}
-_PANEL_OF_READER = {"method": "Objective (method-specific)", "disc": "Discriminator"}
 #: shown as required in the help; checked by the command (--demos is not needed to --resume or for RL)
 REQUIRED_NOTE = {"demos": " Required (but with --resume: the run's own).", "out": " Required."}
 
 
 def panel_of(field: str) -> str:
-    return _PANEL_OF.get(field) or _PANEL_OF_READER.get(FIELDS[field].metadata.get("reader", ""), "Run")
+    """The ``--help`` panel of ``field``: the title of the group it declares (:data:`uidil.config.GROUPS`)."""
+    return GROUPS[FIELDS[field].metadata["group"]]
 
 
 def _param(field: dataclasses.Field) -> inspect.Parameter:
@@ -209,7 +186,9 @@ def with_config_options(
 
     def wrap(fn: Callable[..., Any]) -> Callable[..., Any]:
         params = [inspect.Parameter("ctx", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=typer.Context)]
-        params += [_param(f) for f in FIELDS.values() if f.metadata.get("cli", True) and f.name not in skip]
+        fields = [f for f in FIELDS.values() if f.metadata.get("cli", True) and f.name not in skip]
+        order = list(GROUPS)  # the panels in the groups' order, each field where its group lists it
+        params += [_param(f) for f in sorted(fields, key=lambda f: order.index(f.metadata["group"]))]
         params += extra
         fn.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
         fn.__annotations__ = {p.name: p.annotation for p in params}

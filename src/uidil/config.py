@@ -27,6 +27,22 @@ from uidil.version import RECORD_KEYS, RECORD_SCHEMA, __version__, record_stamp
 #: whose ``reads`` names the field.
 READERS = ("run", "demos", "learner", "trpo", "ppo", "disc", "online", "method")
 
+#: What a field is about, in ``uid train --help``'s order and under these titles (its panels): each field
+#: declares one (``group=``); a method's settings by group: :func:`uidil.algorithms.reads.settings_by_group`.
+#: Grouping changes no name: options, spec keys and ``config.json`` keys stay the flat field names.
+GROUPS: dict[str, str] = {
+    "what": "What is trained",
+    "demos": "Demonstrations",
+    "objective": "Objective (method-specific)",
+    "discriminator": "Discriminator",
+    "ranking": "Ranked rollouts and reward learning",
+    "cloning": "Cloning",
+    "scoring": "Scoring and selection",
+    "generator": "Policy and generator (RL)",
+    "evaluation": "Evaluation",
+    "run": "Run",
+}
+
 # ---------------------------------------------------------------- the names a setting may take
 # Each is the ``choices`` of one field, checked by :func:`check_ranges` for the command line, specs and the Python
 # API alike. A table that maps the names to code lives higher up (the learners, the losses, the mixings); this
@@ -74,6 +90,7 @@ def setting(
     help: str,
     reader: str = "run",
     *,
+    group: str,
     factory: Any = None,
     cli: bool = True,
     low: float | None = None,
@@ -83,18 +100,21 @@ def setting(
     choices: tuple[str, ...] | None = None,
     choice_notes: dict[str, str] | None = None,
 ) -> Any:
-    """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader and,
+    """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader, its
+    ``group`` (a key of :data:`GROUPS`) and,
     for a number, its range [``low``, ``high``] (``open_low`` / ``open_high``: the bound excluded), for a
     name, the ``choices`` it may take (``None`` too where it is the default: the method's); both checked by
     :func:`check_ranges` for the command line, specs and the Python API alike. ``choice_notes``: why a name
     that is no choice is refused, where a plain list of the valid ones would not say (a scorer of another
     command)."""
     assert reader in READERS, reader
+    assert group in GROUPS, group
     assert choices is None or default is None or default in choices, (default, choices)
     assert not choice_notes or (choices is not None and not set(choice_notes) & set(choices)), choice_notes
     meta = {
         "help": help,
         "reader": reader,
+        "group": group,
         "cli": cli,
         "low": low,
         "high": high,
@@ -113,16 +133,22 @@ class TrainConfig:
     """Everything a run needs; saved as ``config.json`` in the run folder."""
 
     # ---------------------------------------------------------------- what is trained
-    method: str = setting("uid-gail", "Method, e.g. uid-gail, gail, uid-wail ('uid methods' lists them).")
-    task: str = setting("HalfCheetah-v5", "Gymnasium task, e.g. HalfCheetah-v5.")
-    demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos")
+    method: str = setting("uid-gail", "Method, e.g. uid-gail, gail, uid-wail ('uid methods' lists them).", group="what")
+    task: str = setting("HalfCheetah-v5", "Gymnasium task, e.g. HalfCheetah-v5.", group="what")
+    demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos", group="what")
     demos_name: str = setting(
-        "", "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set it from the spec.", "demos"
+        "",
+        "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set it from the spec.",
+        "demos",
+        group="what",
     )
-    steps: int = setting(1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online", low=1)
-    seed: int = setting(0, "Random seed.", low=0, high=2**63 - 1)
-    out: str = setting("", "Run folder to create.")
-    # ---------------------------------------------------------------- objective (method-specific)
+    steps: int = setting(
+        1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online", low=1, group="what"
+    )
+    seed: int = setting(0, "Random seed.", low=0, high=2**63 - 1, group="what")
+    out: str = setting("", "Run folder to create.", group="what")
+    # ---------------------------------------------------------------- method-specific (each declares its group:
+    # objective, discriminator, ranking, cloning, scoring; the field order is config.json's history, not the groups')
     alpha: float = setting(
         0.7,
         "UID class prior alpha in [0, 1] (paper: 0.7 best); 'auto' estimates it as training "
@@ -130,6 +156,7 @@ class TrainConfig:
         "method",
         low=0.0,
         high=1.0,
+        group="objective",
     )
     alpha_estimate: str = setting(
         "fixed",
@@ -139,6 +166,7 @@ class TrainConfig:
         "docs/methods/uid-gail.md).",
         "method",
         choices=ALPHA_ESTIMATES,
+        group="objective",
     )
     correction: str | None = setting(
         None,
@@ -148,6 +176,7 @@ class TrainConfig:
         "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).",
         "method",
         choices=CORRECTION_NAMES,
+        group="objective",
     )
     grad_penalty: float | None = setting(
         None,
@@ -155,19 +184,24 @@ class TrainConfig:
         "adversarial method, as the UID authors ran them all; 0 turns it off).",
         "disc",
         low=0.0,
+        group="discriminator",
     )
-    gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc", low=0.0, open_low=True)
+    gp_target: float = setting(
+        1.0, "Target gradient norm of the gradient penalty.", "disc", low=0.0, open_low=True, group="discriminator"
+    )
     divergence: str = setting(
         "js",
         "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.",
         "method",
         choices=DIVERGENCE_NAMES,
+        group="objective",
     )
     wail_form: str = setting(
         "paper",
         "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
         "method",
         choices=WAIL_FORMS,
+        group="objective",
     )
     critic_bound: float | None = setting(
         None,
@@ -176,6 +210,7 @@ class TrainConfig:
         "drifts without a bound for alpha != 0.5).",
         "method",
         low=0.0,
+        group="objective",
     )
     gail_reward: str = setting(
         "paper",
@@ -184,13 +219,26 @@ class TrainConfig:
         "'agent') or log-d (log D).",
         "method",
         choices=GAIL_REWARD_NAMES,
+        group="objective",
     )
     pu_prior: float = setting(
-        0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).", "method", low=0.0, high=1.0
+        0.5,
+        "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
+        "method",
+        low=0.0,
+        high=1.0,
+        group="objective",
     )
-    wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0)
+    wgail_beta: float = setting(
+        1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0, group="objective"
+    )
     wgail_freeze: float = setting(
-        0.1, "wgail: share of the budget after which the weights are frozen.", "method", low=0.0, high=1.0
+        0.1,
+        "wgail: share of the budget after which the weights are frozen.",
+        "method",
+        low=0.0,
+        high=1.0,
+        group="objective",
     )
     conf_fraction: float = setting(
         0.2,
@@ -199,14 +247,19 @@ class TrainConfig:
         low=0.0,
         high=1.0,
         open_low=True,
+        group="objective",
     )
     conf_steps: int = setting(
-        5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method", low=1
+        5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method", low=1, group="objective"
     )
-    rex_pairs: int = setting(5000, "t-rex, d-rex: snippet pairs for the reward model.", "method", low=1)
-    rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method", low=1)
-    rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method", low=1)
-    drex_episodes: int = setting(5, "d-rex, uid-ref: BC rollouts per noise level.", "method", low=1)
+    rex_pairs: int = setting(
+        5000, "t-rex, d-rex: snippet pairs for the reward model.", "method", low=1, group="ranking"
+    )
+    rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method", low=1, group="ranking")
+    rex_iterations: int = setting(
+        5000, "t-rex, d-rex: reward-model training iterations.", "method", low=1, group="ranking"
+    )
+    drex_episodes: int = setting(5, "d-rex, uid-ref: BC rollouts per noise level.", "method", low=1, group="ranking")
     ref_share: float = setting(
         0.5,
         "uid-ref: share of the reference (rollouts of a BC policy with D-REX's noise "
@@ -214,6 +267,7 @@ class TrainConfig:
         "method",
         low=0.0,
         high=1.0,
+        group="objective",
     )
     ril_loss: str = setting(
         "apl",
@@ -221,6 +275,7 @@ class TrainConfig:
         "logistic + sigmoid, the authors'), sigmoid or unhinged.",
         "method",
         choices=RIL_LOSS_NAMES,
+        group="objective",
     )
     ril_prior: float = setting(
         0.5,
@@ -228,9 +283,14 @@ class TrainConfig:
         "method",
         low=0.0,
         high=1.0,
+        group="objective",
     )
     bc_steps: int = setting(
-        10_000, "bc, bc-rnn, bc-chunk, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1
+        10_000,
+        "bc, bc-rnn, bc-chunk, bcnd, d-rex: behavioural-cloning gradient steps.",
+        "method",
+        low=1,
+        group="cloning",
     )
     bc_holdout: float | None = setting(
         None,
@@ -242,6 +302,7 @@ class TrainConfig:
         low=0.0,
         high=1.0,
         open_high=True,
+        group="cloning",
     )
     bc_ensemble: int = setting(
         1,
@@ -250,6 +311,7 @@ class TrainConfig:
         "1 is one policy.",
         "method",
         low=1,
+        group="cloning",
     )
     bc_obs_noise: float = setting(
         0.0,
@@ -258,6 +320,7 @@ class TrainConfig:
         "the demonstrator online to label the perturbed states); 0: none.",
         "method",
         low=0.0,
+        group="cloning",
     )
     bc_history: int = setting(
         0,
@@ -266,6 +329,7 @@ class TrainConfig:
         "method",
         low=0,
         high=50,
+        group="cloning",
     )
     bc_policy: str = setting(
         "mlp",
@@ -275,6 +339,7 @@ class TrainConfig:
         "each observation, averaged over the chunks that cover a step: ACT's, as --method bc-chunk).",
         "method",
         choices=BC_POLICIES,
+        group="cloning",
     )
     bc_seq_len: int = setting(
         10,
@@ -284,6 +349,7 @@ class TrainConfig:
         "method",
         low=1,
         high=1000,
+        group="cloning",
     )
     bc_chunk: int = setting(
         10,
@@ -292,6 +358,7 @@ class TrainConfig:
         "method",
         low=1,
         high=1000,
+        group="cloning",
     )
     bc_chunk_decay: float = setting(
         0.01,
@@ -300,6 +367,7 @@ class TrainConfig:
         "larger trusts older chunks more).",
         "method",
         low=0.0,
+        group="cloning",
     )
     cobc_forget: float = setting(
         0.4,
@@ -309,6 +377,7 @@ class TrainConfig:
         low=0.0,
         high=1.0,
         open_high=True,
+        group="cloning",
     )
     select_clones: int = setting(
         3,
@@ -316,12 +385,14 @@ class TrainConfig:
         "chooses, with each kind's ensemble of them.",
         "method",
         low=1,
+        group="scoring",
     )
     select_episodes: int = setting(
         5,
         "bc-select: rollouts of each candidate for its occupancy distance to the best-scoring demonstrations' states.",
         "method",
         low=1,
+        group="scoring",
     )
     scorer: str = setting(
         "bc-likelihood",
@@ -334,9 +405,14 @@ class TrainConfig:
             "discriminator": "the score-using methods train a BC scorer; the discriminator scorer reads a run "
             "('uid demos score --by discriminator --run RUN')"
         },
+        group="scoring",
     )
     score_steps: int = setting(
-        3000, "Score-using methods: gradient steps of each BC clone that scores the set.", "method", low=1
+        3000,
+        "Score-using methods: gradient steps of each BC clone that scores the set.",
+        "method",
+        low=1,
+        group="scoring",
     )
     keep_share: float = setting(
         0.25,
@@ -345,6 +421,7 @@ class TrainConfig:
         low=0.0,
         high=1.0,
         open_low=True,
+        group="scoring",
     )
     score_temperature: float = setting(
         1.0,
@@ -353,6 +430,7 @@ class TrainConfig:
         "method",
         low=0.0,
         open_low=True,
+        group="scoring",
     )
     disc_obs: str = setting(
         "",
@@ -360,12 +438,14 @@ class TrainConfig:
         "indices and slices, comma-separated (e.g. 0:7,14:21; empty: all): features that can "
         "match between the demonstrators' simulator and the agent's.",
         "disc",
+        group="discriminator",
     )
     disc_actions: str = setting(
         "clip",
         "Actions the discriminator sees: clip (to the action space) or raw (as sampled: the authors' code).",
         "disc",
         choices=DISC_ACTIONS,
+        group="discriminator",
     )
     # ---------------------------------------------------------------- demonstrations
     mixing: str = setting(
@@ -374,17 +454,26 @@ class TrainConfig:
         "each), episodes (whole episodes, equal per source) or all.",
         "demos",
         choices=MIXING_NAMES,
+        group="demos",
     )
     per_source: int | None = setting(
-        None, "Transitions per source under the chosen mixing (default: the mixing's).", "demos", low=1
+        None, "Transitions per source under the chosen mixing (default: the mixing's).", "demos", low=1, group="demos"
     )
     # ---------------------------------------------------------------- discriminator (appendix: Adam 3e-4, 5 updates)
-    disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc", low=0)
-    disc_batch: int = setting(256, "Demonstration pairs per discriminator update.", "disc", low=1)
-    disc_lr: float = setting(3e-4, "Discriminator learning rate (Adam).", "disc", low=0.0, open_low=True)
-    hidden: tuple[int, ...] = setting((100, 100), "Hidden layer sizes of every network, comma-separated.")
+    disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc", low=0, group="discriminator")
+    disc_batch: int = setting(
+        256, "Demonstration pairs per discriminator update.", "disc", low=1, group="discriminator"
+    )
+    disc_lr: float = setting(
+        3e-4, "Discriminator learning rate (Adam).", "disc", low=0.0, open_low=True, group="discriminator"
+    )
+    hidden: tuple[int, ...] = setting(
+        (100, 100), "Hidden layer sizes of every network, comma-separated.", group="generator"
+    )
     # ---------------------------------------------------------------- generator
-    learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online", choices=LEARNER_NAMES)
+    learner: str = setting(
+        "trpo", "Generator learner: trpo (paper) or ppo.", "online", choices=LEARNER_NAMES, group="generator"
+    )
     init_policy: str = setting(
         "none",
         "Online imitation: none (the policy starts at random) or bc (its mean starts "
@@ -392,19 +481,25 @@ class TrainConfig:
         "the best held-out error on 20% of blocks of 50 rows; its std as without).",
         "online",
         choices=INIT_POLICIES,
+        group="generator",
     )
     batch_size: int = setting(
-        5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).", "online", low=1
+        5000,
+        "Transitions per generator update (paper: 5,000; the authors' code: 1,000).",
+        "online",
+        low=1,
+        group="generator",
     )
-    num_envs: int = setting(20, "Environments stepped together.", "online", low=1)
+    num_envs: int = setting(20, "Environments stepped together.", "online", low=1, group="generator")
     num_workers: int = setting(
-        2, "Worker processes for the environments (0: this process).", "online", low=0, high=1024
+        2, "Worker processes for the environments (0: this process).", "online", low=0, high=1024, group="run"
     )
     device: str = setting(
         "cpu",
         "Where the policy, value and discriminator update: cpu, cuda (cuda:N) or auto "
         "(a GPU where there is one); environments and rollouts stay on the CPU.",
         "online",
+        group="run",
     )
     torch_threads: int = setting(
         0,
@@ -412,10 +507,11 @@ class TrainConfig:
         "machine shared with other jobs).",
         low=0,
         high=1024,
+        group="run",
     )
-    gamma: float = setting(0.995, "Discount factor.", "online", low=0.0, high=1.0)
-    gae_lambda: float = setting(0.97, "GAE lambda.", "online", low=0.0, high=1.0)
-    max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo", low=0.0, open_low=True)
+    gamma: float = setting(0.995, "Discount factor.", "online", low=0.0, high=1.0, group="generator")
+    gae_lambda: float = setting(0.97, "GAE lambda.", "online", low=0.0, high=1.0, group="generator")
+    max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo", low=0.0, open_low=True, group="generator")
     trpo_kl_std: str = setting(
         "tied",
         "The policy's std in TRPO's trust region: tied (the KL's old std is the live parameter, so the KL bounds "
@@ -423,26 +519,31 @@ class TrainConfig:
         "full (the old std frozen, the KL of both, as in Schulman et al. 2015).",
         "trpo",
         choices=TRPO_KL_STDS,
+        group="generator",
     )
-    log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0)
+    log_std_init: float = setting(
+        0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0, group="generator"
+    )
     entropy_coef: float = setting(
         0.0,
         "Weight of the policy's entropy in its objective (paper: none; the UID authors' code: 1e-4).",
         "online",
         low=0.0,
+        group="generator",
     )
-    obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
+    obs_norm: bool = setting(True, "Running observation normalisation for policy and value.", group="generator")
     policy_mean: str = setting(
         "linear",
         "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the UID authors' code).",
         choices=POLICY_MEANS,
+        group="generator",
     )
     bootstrap_truncation: bool = setting(
-        True, "Bootstrap the value at time limits (--no-...: the authors' behaviour).", "online"
+        True, "Bootstrap the value at time limits (--no-...: the authors' behaviour).", "online", group="generator"
     )
     # ---------------------------------------------------------------- evaluation (paper: 10 episodes every 5,000 steps)
-    eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).", low=1)
-    eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).", low=1)
+    eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).", low=1, group="evaluation")
+    eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).", low=1, group="evaluation")
     eval_schedule: str = setting(
         "paper",
         "paper: evaluate every --eval-every steps throughout; tail: that densely "
@@ -450,15 +551,20 @@ class TrainConfig:
         "steps before it (same reported number, less evaluation).",
         "online",
         choices=EVAL_SCHEDULES,
+        group="evaluation",
     )
-    eval_window: int = setting(100, "Evaluations whose mean is the paper's reported number (the last 100).", low=1)
+    eval_window: int = setting(
+        100, "Evaluations whose mean is the paper's reported number (the last 100).", low=1, group="evaluation"
+    )
     eval_sparse_every: int = setting(
-        50_000, "tail schedule: evaluation spacing before the final window.", "online", low=1
+        50_000, "tail schedule: evaluation spacing before the final window.", "online", low=1, group="evaluation"
     )
-    final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).", low=1)
-    checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online", low=1)
-    env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict)
-    preset: str = setting("paper", "paper (defaults) or fast (tiny budget: runs in seconds).", choices=PRESET_NAMES)
+    final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).", low=1, group="evaluation")
+    checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online", low=1, group="run")
+    env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict, group="run")
+    preset: str = setting(
+        "paper", "paper (defaults) or fast (tiny budget: runs in seconds).", choices=PRESET_NAMES, group="run"
+    )
 
     def to_json(self) -> str:
         """``config.json``: every field, with uidil's version and the record schema (:mod:`uidil.version`)."""

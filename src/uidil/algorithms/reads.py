@@ -10,7 +10,7 @@ import dataclasses
 from typing import Any
 
 from uidil.algorithms.methods import METHODS, get_method
-from uidil.config import FIELDS, TrainConfig
+from uidil.config import FIELDS, GROUPS, TrainConfig
 from uidil.errors import UidError
 
 
@@ -23,6 +23,18 @@ def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
 def readers_of(name: str) -> list[str]:
     """The methods that read field ``name`` (with any learner)."""
     return sorted(m for m in METHODS if name in fields_read(m, "trpo") | fields_read(m, "ppo"))
+
+
+def settings_by_group(method: str, learner: str = "trpo") -> dict[str, list[str]]:
+    """The fields a run of ``method`` reads, by the group each declares (:data:`uidil.config.GROUPS`, in its
+    order, each group's fields in declaration order; groups it reads nothing of left out): a method's settings
+    as its page and ``uid methods NAME`` list them."""
+    read = fields_read(method, learner)
+    return {
+        group: names
+        for group in GROUPS
+        if (names := [n for n, f in FIELDS.items() if n in read and f.metadata["group"] == group])
+    }
 
 
 def settings_read(cfg: TrainConfig) -> dict[str, Any]:
