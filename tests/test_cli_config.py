@@ -188,3 +188,36 @@ def test_a_methods_settings_by_group():
     assert res.exit_code == 0 and "Cloning: --bc-steps, --bc-holdout" in res.output and "--disc-lr" not in res.output
     res = runner.invoke(app, ["methods", "bcc"])
     assert res.exit_code == 2 and "Did you mean 'bc'" in res.output
+
+
+def method_names_in(text: str, allowed: tuple[str, ...] = ()) -> list[str]:
+    """The methods' names written in ``text`` as names (not inside an option such as ``--bc-steps`` or a docs path),
+    other than ``allowed`` (a setting's own choices: ``--init-policy bc``)."""
+    import re
+
+    from uidil.algorithms.methods import METHODS
+
+    text = re.sub(r"docs/\S+", "", text)
+    return [m for m in METHODS if m not in allowed and re.search(rf"(?<![\w-]){re.escape(m)}(?![\w-])", text)]
+
+
+def test_no_setting_names_a_method_in_its_declared_help_the_registry_does():
+    """Issue 39 item 2: which methods read a setting, and their defaults of it, come from the rows when the help is
+    built (cli_config.generated_help), so they cannot drift (the typed list of --bc-steps had left out four)."""
+    from uidil.algorithms.reads import readers_of
+    from uidil.cli_config import generated_help, setting_help
+
+    for name, f in FIELDS.items():
+        assert method_names_in(f.metadata["help"], f.metadata["choices"] or ()) == [], name
+        if f.metadata["reader"] == "method":
+            assert f" Read by: {', '.join(readers_of(name))}." in setting_help(name), name
+    assert method_names_in("uid-f: js; --bc-steps, docs/methods/uid-gail.md, --init-policy bc", ("bc",)) == ["uid-f"]
+    assert generated_help("divergence") == " Read by: uid-f."
+    assert "bcnd" in generated_help("bc_steps") and "uid-ref" in generated_help("bc_steps")
+    assert generated_help("grad_penalty") == " Default: 10."  # every adversarial row's
+    assert "Default: nnpu for pu-gail; none for uid-f, uid-gail" in generated_help("correction")
+    assert "Default: 0 for bc, bc-chunk, bc-rnn; 0.2 for bc-filter" in generated_help("bc_holdout")
+    assert "Fixed by the method: bc-rnn (rnn), bc-chunk (chunk)." in generated_help("bc_policy")
+    assert generated_help("method").startswith(" One of: gail, uid-gail,")
+    res = runner.invoke(app, ["train", "--help"], env={"COLUMNS": "250"})
+    assert "Read by: wgail." in res.output and "Default: 5." in res.output

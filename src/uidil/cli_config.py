@@ -16,7 +16,8 @@ from typing import Annotated, Any, Optional
 
 import typer
 
-from uidil.algorithms.reads import check_reads
+from uidil.algorithms.methods import METHODS, resolve_defaults
+from uidil.algorithms.reads import check_reads, readers_by_field
 from uidil.config import FIELDS, GROUPS, TrainConfig, apply_preset, check_ranges, resume_changes
 from uidil.errors import UidError
 
@@ -33,14 +34,46 @@ def option_name(field: str) -> str:
 REQUIRED_NOTE = {"demos": " Required (but with --resume: the run's own).", "out": " Required."}
 
 
+def generated_help(field: str, readers_of: dict[str, list[str]] | None = None) -> str:
+    """The part of ``field``'s ``--help`` made from the method registry, so that no declared help names a method
+    (it would drift from the rows): the methods there are for ``--method``; for a method's own setting (reader
+    ``method``), the methods that read it (:func:`uidil.algorithms.reads.readers_of`); where a setting's default is
+    the method's (``None``), each reader's (:func:`uidil.algorithms.methods.resolve_defaults`); for ``--bc-policy``,
+    the methods whose row fixes the architecture (``Method.policy``). ``readers_of``: :func:`readers_by_field`,
+    when the caller has it for every field."""
+    if field == "method":
+        return f" One of: {', '.join(METHODS)}."
+    readers = (readers_of or readers_by_field())[field]
+    text = f" Read by: {', '.join(readers)}." if FIELDS[field].metadata["reader"] == "method" else ""
+    if FIELDS[field].default is None:  # the method's default
+        by_value: dict[str, list[str]] = {}
+        for m in readers:
+            value = getattr(resolve_defaults(TrainConfig(method=m)), field)
+            if value is not None:
+                by_value.setdefault(f"{value:g}" if isinstance(value, float) else str(value), []).append(m)
+        if len(by_value) == 1 and sum(map(len, by_value.values())) == len(readers):
+            text += f" Default: {next(iter(by_value))}."
+        elif by_value:
+            text += " Default: " + "; ".join(f"{v} for {', '.join(ms)}" for v, ms in by_value.items()) + "."
+    if field == "bc_policy":
+        fixed = [f"{m.name} ({m.policy})" for m in METHODS.values() if m.policy is not None]
+        text += f" Fixed by the method: {', '.join(fixed)}."
+    return text
+
+
+def setting_help(field: str, readers_of: dict[str, list[str]] | None = None) -> str:
+    """``field``'s ``--help``: its declared help, then what the registry says of it (:func:`generated_help`)."""
+    return FIELDS[field].metadata["help"] + generated_help(field, readers_of) + REQUIRED_NOTE.get(field, "")
+
+
 def panel_of(field: str) -> str:
     """The ``--help`` panel of ``field``: the title of the group it declares (:data:`uidil.config.GROUPS`)."""
     return GROUPS[FIELDS[field].metadata["group"]]
 
 
-def _param(field: dataclasses.Field) -> inspect.Parameter:
+def _param(field: dataclasses.Field, readers_of: dict[str, list[str]]) -> inspect.Parameter:
     hint = _HINTS[field.name]
-    help_ = field.metadata.get("help", "") + REQUIRED_NOTE.get(field.name, "")
+    help_ = setting_help(field.name, readers_of)
     default: Any = field.default
     name = OPTION_NAMES.get(field.name, field.name)
     decls = [option_name(field.name)]
@@ -188,7 +221,8 @@ def with_config_options(
         params = [inspect.Parameter("ctx", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=typer.Context)]
         fields = [f for f in FIELDS.values() if f.metadata.get("cli", True) and f.name not in skip]
         order = list(GROUPS)  # the panels in the groups' order, each field where its group lists it
-        params += [_param(f) for f in sorted(fields, key=lambda f: order.index(f.metadata["group"]))]
+        readers = readers_by_field()
+        params += [_param(f, readers) for f in sorted(fields, key=lambda f: order.index(f.metadata["group"]))]
         params += extra
         fn.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
         fn.__annotations__ = {p.name: p.annotation for p in params}

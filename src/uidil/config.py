@@ -38,7 +38,7 @@ GROUPS: dict[str, str] = {
     "ranking": "Ranked rollouts and reward learning",
     "cloning": "Cloning",
     "scoring": "Scoring and selection",
-    "generator": "Policy and generator (RL)",
+    "generator": "Generator (RL) and networks",
     "evaluation": "Evaluation",
     "run": "Run",
 }
@@ -133,7 +133,11 @@ class TrainConfig:
     """Everything a run needs; saved as ``config.json`` in the run folder."""
 
     # ---------------------------------------------------------------- what is trained
-    method: str = setting("uid-gail", "Method, e.g. uid-gail, gail, uid-wail ('uid methods' lists them).", group="what")
+    method: str = setting(
+        "uid-gail",
+        "Method ('uid methods' describes them, 'uid methods NAME' lists the settings one reads).",
+        group="what",
+    )
     task: str = setting("HalfCheetah-v5", "Gymnasium task, e.g. HalfCheetah-v5.", group="what")
     demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos", group="what")
     demos_name: str = setting(
@@ -160,28 +164,25 @@ class TrainConfig:
     )
     alpha_estimate: str = setting(
         "fixed",
-        "uid-gail, uid-ref, uid-f, uid-wail: fixed (alpha is --alpha) or bbe (alpha "
-        "re-estimated every iteration by Best Bin Estimation: the share of the "
-        "demonstrations the discriminator finds like this iteration's agent batch; "
-        "docs/methods/uid-gail.md).",
+        "fixed (alpha is --alpha) or bbe (alpha re-estimated every iteration by Best Bin Estimation: the share of the "
+        "demonstrations the discriminator finds like this iteration's agent batch; docs/methods/uid-gail.md).",
         "method",
         choices=ALPHA_ESTIMATES,
         group="objective",
     )
     correction: str | None = setting(
         None,
-        "The bracket's non-negativity: none (the risk as written, the UID "
-        "authors' code; the default of the UID methods, chosen by measurement: "
-        "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
-        "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).",
+        "The bracket's non-negativity: none (the risk as written, the UID authors' code; UID's default chosen by "
+        "measurement: docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper cites), clip (eq. 8's "
+        "min{0,.} taken literally).",
         "method",
         choices=CORRECTION_NAMES,
         group="objective",
     )
     grad_penalty: float | None = setting(
         None,
-        "Gradient-penalty weight on the discriminator (default: 10 for every "
-        "adversarial method, as the UID authors ran them all; 0 turns it off).",
+        "Gradient-penalty weight on the discriminator (0 turns it off; the UID authors ran every adversarial method "
+        "with 10).",
         "disc",
         low=0.0,
         group="discriminator",
@@ -191,23 +192,22 @@ class TrainConfig:
     )
     divergence: str = setting(
         "js",
-        "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.",
+        "The f-divergence of UID's risk (Theorem 1; docs/methods/uid-f.md).",
         "method",
         choices=DIVERGENCE_NAMES,
         group="objective",
     )
     wail_form: str = setting(
         "paper",
-        "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
+        "UID's Wasserstein critic loss: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
         "method",
         choices=WAIL_FORMS,
         group="objective",
     )
     critic_bound: float | None = setting(
         None,
-        "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
-        "when 0 (default: 5 for both, as the UID authors; uid-wail's eq. 10 "
-        "drifts without a bound for alpha != 0.5).",
+        "The critic is bound*sigmoid(f) when > 0, unbounded when 0 (as the UID authors; UID's eq. 10 drifts without a "
+        "bound for alpha != 0.5).",
         "method",
         low=0.0,
         group="objective",
@@ -223,18 +223,18 @@ class TrainConfig:
     )
     pu_prior: float = setting(
         0.5,
-        "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).",
+        "Class prior eta of the demonstrations (the UID authors fix 0.5).",
         "method",
         low=0.0,
         high=1.0,
         group="objective",
     )
     wgail_beta: float = setting(
-        1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0, group="objective"
+        1.0, "The demonstrations' weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0, group="objective"
     )
     wgail_freeze: float = setting(
         0.1,
-        "wgail: share of the budget after which the weights are frozen.",
+        "Share of the budget after which the demonstrations' weights are frozen.",
         "method",
         low=0.0,
         high=1.0,
@@ -242,7 +242,7 @@ class TrainConfig:
     )
     conf_fraction: float = setting(
         0.2,
-        "2iwil, ic-gail: share of demonstrations labelled with confidence (UID appendix: 20%).",
+        "Share of demonstrations labelled with confidence (UID appendix: 20%).",
         "method",
         low=0.0,
         high=1.0,
@@ -250,20 +250,16 @@ class TrainConfig:
         group="objective",
     )
     conf_steps: int = setting(
-        5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method", low=1, group="objective"
+        5000, "Training steps of the semi-supervised confidence classifier.", "method", low=1, group="objective"
     )
-    rex_pairs: int = setting(
-        5000, "t-rex, d-rex: snippet pairs for the reward model.", "method", low=1, group="ranking"
-    )
-    rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method", low=1, group="ranking")
-    rex_iterations: int = setting(
-        5000, "t-rex, d-rex: reward-model training iterations.", "method", low=1, group="ranking"
-    )
-    drex_episodes: int = setting(5, "d-rex, uid-ref: BC rollouts per noise level.", "method", low=1, group="ranking")
+    rex_pairs: int = setting(5000, "Snippet pairs for the reward model.", "method", low=1, group="ranking")
+    rex_snippet: int = setting(50, "Snippet length.", "method", low=1, group="ranking")
+    rex_iterations: int = setting(5000, "Reward-model training iterations.", "method", low=1, group="ranking")
+    drex_episodes: int = setting(5, "BC rollouts per noise level.", "method", low=1, group="ranking")
     ref_share: float = setting(
         0.5,
-        "uid-ref: share of the reference (rollouts of a BC policy with D-REX's noise "
-        "levels 0.25 to 1) in UID's negative class; the agent is the rest.",
+        "Share of the reference (rollouts of a BC policy with D-REX's noise levels 0.25 to 1) in UID's negative "
+        "class; the agent is the rest.",
         "method",
         low=0.0,
         high=1.0,
@@ -271,15 +267,15 @@ class TrainConfig:
     )
     ril_loss: str = setting(
         "apl",
-        "ril-co: the symmetric loss of both classifiers: apl (active-passive: normalised "
-        "logistic + sigmoid, the authors'), sigmoid or unhinged.",
+        "The symmetric loss of both classifiers: apl (active-passive: normalised logistic + sigmoid, the authors'), "
+        "sigmoid or unhinged.",
         "method",
         choices=RIL_LOSS_NAMES,
         group="objective",
     )
     ril_prior: float = setting(
         0.5,
-        "ril-co: lambda, the pseudo-negatives' share of each classifier's negative term (the authors' 0.5).",
+        "lambda, the pseudo-negatives' share of each classifier's negative term (the authors' 0.5).",
         "method",
         low=0.0,
         high=1.0,
@@ -287,17 +283,15 @@ class TrainConfig:
     )
     bc_steps: int = setting(
         10_000,
-        "bc, bc-rnn, bc-chunk, bcnd, d-rex: behavioural-cloning gradient steps.",
+        "Behavioural-cloning gradient steps.",
         "method",
         low=1,
         group="cloning",
     )
     bc_holdout: float | None = setting(
         None,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select, cobc: share of the pairs (blocks of 50 "
-        "consecutive rows) held out to stop cloning at the best held-out likelihood; "
-        "0 trains the whole budget (default: 0 for bc, bc-rnn and bc-chunk, 0.2 for the others: bc-filter, "
-        "bc-weight, bc-select, cobc).",
+        "Share of the pairs (blocks of 50 consecutive rows) held out to stop cloning at the best held-out likelihood; "
+        "0 trains the whole budget.",
         "method",
         low=0.0,
         high=1.0,
@@ -306,26 +300,25 @@ class TrainConfig:
     )
     bc_ensemble: int = setting(
         1,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
-        "minibatches), played as the mean of their mean actions (each with its own recurrent state or chunks); "
-        "1 is one policy.",
+        "Clones trained with their own seeds (initialisation, minibatches), played as the mean of their mean actions "
+        "(each with its own recurrent state or chunks); 1 is one policy.",
         "method",
         low=1,
         group="cloning",
     )
     bc_obs_noise: float = setting(
         0.0,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select: Gaussian noise added to each minibatch's observations, in units of "
-        "each column's std over the training pairs (an offline stand-in for DART's noise injection, which needs "
-        "the demonstrator online to label the perturbed states); 0: none.",
+        "Gaussian noise added to each minibatch's observations, in units of each column's std over the training pairs "
+        "(an offline stand-in for DART's noise injection, which needs the demonstrator online to label the perturbed "
+        "states); 0: none.",
         "method",
         low=0.0,
         group="cloning",
     )
     bc_history: int = setting(
         0,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight: past observations the policy sees beside the current one (its input: o_t, o_t-1, "
-        "..., o_t-K concatenated, an episode's first observation repeated before it); 0: the current one only.",
+        "Past observations the policy sees beside the current one (its input: o_t, o_t-1, ..., o_t-K concatenated, an "
+        "episode's first observation repeated before it); 0: the current one only.",
         "method",
         low=0,
         high=50,
@@ -333,19 +326,18 @@ class TrainConfig:
     )
     bc_policy: str = setting(
         "mlp",
-        "bc, bc-filter, bc-weight, bc-select: the clone's architecture: mlp (the current observation, with "
-        "--bc-history the K before it), rnn (an LSTM carried through the episode, trained on windows of "
-        "--bc-seq-len steps: robomimic's BC-RNN, as --method bc-rnn) or chunk (the next --bc-chunk actions from "
-        "each observation, averaged over the chunks that cover a step: ACT's, as --method bc-chunk).",
+        "The clone's architecture: mlp (the current observation, with --bc-history the K before it), rnn (an LSTM "
+        "carried through the episode, trained on windows of --bc-seq-len steps: robomimic's BC-RNN) or chunk (the "
+        "next --bc-chunk actions from each observation, averaged over the chunks that cover a step: ACT's).",
         "method",
         choices=BC_POLICIES,
         group="cloning",
     )
     bc_seq_len: int = setting(
         10,
-        "rnn clones (bc-rnn, --bc-policy rnn): the length of the training windows, random stretches of an episode "
-        "started from a zero state; while playing, the state is carried and set to zero again every this many "
-        "steps of an episode, as robomimic's rollouts do (its rnn horizon, default 10).",
+        "Recurrent clones (rnn): the length of the training windows, random stretches of an episode started from a "
+        "zero state; while playing, the state is carried and set to zero again every this many steps of an episode, "
+        "as robomimic's rollouts do (its rnn horizon, default 10).",
         "method",
         low=1,
         high=1000,
@@ -353,8 +345,8 @@ class TrainConfig:
     )
     bc_chunk: int = setting(
         10,
-        "chunk clones (bc-chunk, --bc-policy chunk): the actions predicted from each observation, its own and "
-        "the next k - 1 (ACT's chunk size k).",
+        "Chunking clones (chunk): the actions predicted from each observation, its own and the next k - 1 (ACT's "
+        "chunk size k).",
         "method",
         low=1,
         high=1000,
@@ -371,8 +363,8 @@ class TrainConfig:
     )
     cobc_forget: float = setting(
         0.4,
-        "cobc: the share of each minibatch a clone leaves to its peer once the schedule has ramped up (10 epochs); "
-        "VILD's 0.4.",
+        "The share of each minibatch a clone leaves to its peer once the schedule has ramped up (10 epochs); VILD's "
+        "0.4.",
         "method",
         low=0.0,
         high=1.0,
@@ -381,23 +373,22 @@ class TrainConfig:
     )
     select_clones: int = setting(
         3,
-        "bc-select: clones of each kind (bc, bc-weight, bc-filter) among which it "
-        "chooses, with each kind's ensemble of them.",
+        "Clones of each kind (all pairs, score-weighted, best-scoring episodes) among which the selection chooses, "
+        "with each kind's ensemble of them.",
         "method",
         low=1,
         group="scoring",
     )
     select_episodes: int = setting(
         5,
-        "bc-select: rollouts of each candidate for its occupancy distance to the best-scoring demonstrations' states.",
+        "Rollouts of each candidate for its occupancy distance to the best-scoring demonstrations' states.",
         "method",
         low=1,
         group="scoring",
     )
     scorer: str = setting(
         "bc-likelihood",
-        "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
-        "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
+        "How episodes are scored without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
         "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).",
         "method",
         choices=TRAIN_SCORERS,
@@ -416,7 +407,7 @@ class TrainConfig:
     )
     keep_share: float = setting(
         0.25,
-        "bc-filter, gail-filter: share of the transitions kept, best-scoring episodes first.",
+        "Share of the transitions kept, best-scoring episodes first.",
         "method",
         low=0.0,
         high=1.0,
@@ -425,8 +416,7 @@ class TrainConfig:
     )
     score_temperature: float = setting(
         1.0,
-        "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
-        "episode's score s; small T keeps the best episodes only.",
+        "Weights exp((s - max s) / (T std s)) of each episode's score s; small T keeps the best episodes only.",
         "method",
         low=0.0,
         open_low=True,

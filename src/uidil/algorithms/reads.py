@@ -22,7 +22,13 @@ def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
 
 def readers_of(name: str) -> list[str]:
     """The methods that read field ``name`` (with any learner)."""
-    return sorted(m for m in METHODS if name in fields_read(m, "trpo") | fields_read(m, "ppo"))
+    return readers_by_field()[name]
+
+
+def readers_by_field() -> dict[str, list[str]]:
+    """Each field -> the methods that read it (with any learner), sorted (:func:`readers_of` of every field)."""
+    read = {m: fields_read(m, "trpo") | fields_read(m, "ppo") for m in METHODS}
+    return {name: sorted(m for m in METHODS if name in read[m]) for name in FIELDS}
 
 
 def settings_by_group(method: str, learner: str = "trpo") -> dict[str, list[str]]:
