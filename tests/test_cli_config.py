@@ -142,3 +142,82 @@ def test_the_task_comes_from_the_demonstration_file(tmp_path):
     )
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "r" / "config.json").read_text())["task"] == "Walker2d-v5"
+
+
+def help_panels(args: list[str]) -> dict[str, str]:
+    """Each option of a command's ``--help`` -> the title of the panel it is shown in."""
+    import re
+
+    res = runner.invoke(app, [*args, "--help"], env={"COLUMNS": "250"})
+    panels, title = {}, None
+    for line in res.output.splitlines():
+        if line.startswith("╭─ "):
+            title = line[3:].split(" ─")[0].strip()
+        elif (m := re.match(r"│ (?:\*\s+)?(--[a-z0-9-]+)", line)) and title:
+            panels.setdefault(m.group(1), title)
+    return panels
+
+
+def test_settings_are_shown_by_the_group_they_declare_under_their_flat_names():
+    """Issue 39 item 2: a setting declares its group where it is declared (``group=``); ``uid train --help`` shows
+    the groups as panels, in GROUPS' order; the option, a spec's key and config.json's key stay the field's name."""
+    from uidil.config import GROUPS
+    from uidil.version import RECORD_KEYS
+
+    panels = help_panels(["train"])
+    for name, f in FIELDS.items():
+        assert f.metadata["group"] in GROUPS, name
+        assert panels[option_name(name)] == GROUPS[f.metadata["group"]], name
+    assert panels["--bc-ensemble"] == "Cloning" and panels["--scorer"] == "Scoring and selection"
+    assert panels["--grad-penalty"] == "Discriminator" and panels["--rex-pairs"] == GROUPS["ranking"]
+    shown = [t for t in dict.fromkeys(panels.values()) if t in GROUPS.values()]
+    assert shown == list(GROUPS.values())  # the panels in the groups' order
+    assert set(json.loads(TrainConfig().to_json())) == set(FIELDS) | set(RECORD_KEYS)
+
+
+def test_a_methods_settings_by_group():
+    from uidil.algorithms.reads import settings_by_group
+
+    rnn = settings_by_group("bc-rnn")
+    assert "bc_seq_len" in rnn["cloning"] and "bc_policy" not in rnn["cloning"] and "discriminator" not in rnn
+    uid_ = settings_by_group("uid-gail")
+    assert uid_["objective"] == ["alpha", "alpha_estimate", "correction", "gail_reward"]
+    assert "disc_lr" in uid_["discriminator"] and "cloning" not in uid_
+    assert sorted(n for names in uid_.values() for n in names) == sorted(fields_read("uid-gail"))
+    res = runner.invoke(app, ["methods", "bc-rnn"], env={"COLUMNS": "250"})
+    assert res.exit_code == 0 and "Cloning: --bc-steps, --bc-holdout" in res.output and "--disc-lr" not in res.output
+    res = runner.invoke(app, ["methods", "bcc"])
+    assert res.exit_code == 2 and "Did you mean 'bc'" in res.output
+
+
+def method_names_in(text: str, allowed: tuple[str, ...] = ()) -> list[str]:
+    """The methods' names written in ``text`` as names (not inside an option such as ``--bc-steps`` or a docs path),
+    other than ``allowed`` (a setting's own choices: ``--init-policy bc``)."""
+    import re
+
+    from uidil.algorithms.methods import METHODS
+
+    text = re.sub(r"docs/\S+", "", text)
+    return [m for m in METHODS if m not in allowed and re.search(rf"(?<![\w-]){re.escape(m)}(?![\w-])", text)]
+
+
+def test_no_setting_names_a_method_in_its_declared_help_the_registry_does():
+    """Issue 39 item 2: which methods read a setting, and their defaults of it, come from the rows when the help is
+    built (cli_config.generated_help), so they cannot drift (the typed list of --bc-steps had left out four)."""
+    from uidil.algorithms.reads import readers_of
+    from uidil.cli_config import generated_help, setting_help
+
+    for name, f in FIELDS.items():
+        assert method_names_in(f.metadata["help"], f.metadata["choices"] or ()) == [], name
+        if f.metadata["reader"] == "method":
+            assert f" Read by: {', '.join(readers_of(name))}." in setting_help(name), name
+    assert method_names_in("uid-f: js; --bc-steps, docs/methods/uid-gail.md, --init-policy bc", ("bc",)) == ["uid-f"]
+    assert generated_help("divergence") == " Read by: uid-f."
+    assert "bcnd" in generated_help("bc_steps") and "uid-ref" in generated_help("bc_steps")
+    assert generated_help("grad_penalty") == " Default: 10."  # every adversarial row's
+    assert "Default: nnpu for pu-gail; none for uid-f, uid-gail" in generated_help("correction")
+    assert "Default: 0 for bc, bc-chunk, bc-rnn; 0.2 for bc-filter" in generated_help("bc_holdout")
+    assert "Fixed by the method: bc-rnn (rnn), bc-chunk (chunk)." in generated_help("bc_policy")
+    assert generated_help("method").startswith(" One of: gail, uid-gail,")
+    res = runner.invoke(app, ["train", "--help"], env={"COLUMNS": "250"})
+    assert "Read by: wgail." in res.output and "Default: 5." in res.output

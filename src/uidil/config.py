@@ -27,10 +27,62 @@ from uidil.version import RECORD_KEYS, RECORD_SCHEMA, __version__, record_stamp
 #: whose ``reads`` names the field.
 READERS = ("run", "demos", "learner", "trpo", "ppo", "disc", "online", "method")
 
+#: What a field is about, in ``uid train --help``'s order and under these titles (its panels): each field
+#: declares one (``group=``); a method's settings by group: :func:`uidil.algorithms.reads.settings_by_group`.
+#: Grouping changes no name: options, spec keys and ``config.json`` keys stay the flat field names.
+GROUPS: dict[str, str] = {
+    "what": "What is trained",
+    "demos": "Demonstrations",
+    "objective": "Objective (method-specific)",
+    "discriminator": "Discriminator",
+    "ranking": "Ranked rollouts and reward learning",
+    "cloning": "Cloning",
+    "scoring": "Scoring and selection",
+    "generator": "Generator (RL) and networks",
+    "evaluation": "Evaluation",
+    "run": "Run",
+}
+
+# ---------------------------------------------------------------- the names a setting may take
+# Each is the ``choices`` of one field, checked by :func:`check_ranges` for the command line, specs and the Python
+# API alike. A table that maps the names to code lives higher up (the learners, the losses, the mixings); this
+# module stays a leaf, so its names are written here and ``tests/test_config.py`` checks them against the table.
+
+#: ``--learner``: the generator learners (the keys of :data:`uidil.rl.LEARNERS`)
+LEARNER_NAMES = ("trpo", "ppo")
+#: ``--init-policy``: a random policy, or a behavioural clone of the demonstrations
+INIT_POLICIES = ("none", "bc")
+#: ``--policy-mean``: the Gaussian policy's mean as the MLP's output, or squashed by tanh
+POLICY_MEANS = ("linear", "tanh")
+#: ``--trpo-kl-std``: the std's part in TRPO's trust region
+TRPO_KL_STDS = ("tied", "full")
+#: ``--alpha-estimate``: the class prior as given, or re-estimated by Best Bin Estimation (--alpha auto)
+ALPHA_ESTIMATES = ("fixed", "bbe")
+#: ``--correction``: the non-negativity of UID's and PU-GAIL's bracket (:data:`uidil.objectives.CORRECTIONS`)
+CORRECTION_NAMES = ("none", "clip", "nnpu")
+#: ``--divergence``: the f-divergences (the keys of :data:`uidil.objectives.fdiv.DIVERGENCES`)
+DIVERGENCE_NAMES = ("js", "kl", "reverse-kl", "pearson", "squared-hellinger", "wasserstein", "tv")
+#: ``--wail-form``: UID-WAIL as eq. 10 writes it, or as the UID authors' code computes it
+WAIL_FORMS = ("paper", "authors")
+#: ``--gail-reward``: the reward of a GAIL-type discriminator (the keys of
+#: :data:`uidil.algorithms.method_types.GAIL_REWARDS`)
+GAIL_REWARD_NAMES = ("paper", "logit", "log-d")
+#: ``--ril-loss``: RIL-Co's symmetric losses (the keys of :data:`uidil.objectives.rilco.SYMMETRIC_LOSSES`)
+RIL_LOSS_NAMES = ("apl", "sigmoid", "unhinged")
+#: ``--scorer``: the scorers a score-using method trains (:data:`uidil.algorithms.scoring.SCORERS` but the
+#: discriminator's, which reads another run)
+TRAIN_SCORERS = ("bc-likelihood", "bc-disagreement", "loo-consistency")
+#: ``--disc-actions``: the actions the discriminator sees, clipped to the action space or as sampled
+DISC_ACTIONS = ("clip", "raw")
+#: ``--mixing``: how the training set is drawn from the file's sources (the keys of :data:`uidil.data.MIXINGS`)
+MIXING_NAMES = ("authors", "episodes", "all")
+#: ``--eval-schedule``: evaluate evenly throughout, or densely in the final window only
 EVAL_SCHEDULES = ("paper", "tail")
 #: ``--bc-policy``: the cloning family's architectures (uidil.algorithms.sequence): the feed-forward Gaussian
 #: policy, a recurrent one (robomimic's BC-RNN), an action-chunking one with temporal ensembling (ACT's)
 BC_POLICIES = ("mlp", "rnn", "chunk")
+#: ``--preset``: the keys of :data:`PRESETS`
+PRESET_NAMES = ("paper", "fast")
 
 
 def setting(
@@ -38,6 +90,7 @@ def setting(
     help: str,
     reader: str = "run",
     *,
+    group: str,
     factory: Any = None,
     cli: bool = True,
     low: float | None = None,
@@ -45,22 +98,30 @@ def setting(
     open_low: bool = False,
     open_high: bool = False,
     choices: tuple[str, ...] | None = None,
+    choice_notes: dict[str, str] | None = None,
 ) -> Any:
-    """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader and,
+    """A :class:`TrainConfig` field: its default, a one-line help (the ``--help`` text), its reader, its
+    ``group`` (a key of :data:`GROUPS`) and,
     for a number, its range [``low``, ``high``] (``open_low`` / ``open_high``: the bound excluded), for a
-    name, the ``choices`` it may take; both checked by :func:`check_ranges` for the command line, specs and
-    the Python API alike."""
+    name, the ``choices`` it may take (``None`` too where it is the default: the method's); both checked by
+    :func:`check_ranges` for the command line, specs and the Python API alike. ``choice_notes``: why a name
+    that is no choice is refused, where a plain list of the valid ones would not say (a scorer of another
+    command)."""
     assert reader in READERS, reader
-    assert choices is None or default in choices, (default, choices)
+    assert group in GROUPS, group
+    assert choices is None or default is None or default in choices, (default, choices)
+    assert not choice_notes or (choices is not None and not set(choice_notes) & set(choices)), choice_notes
     meta = {
         "help": help,
         "reader": reader,
+        "group": group,
         "cli": cli,
         "low": low,
         "high": high,
         "open_low": open_low,
         "open_high": open_high,
         "choices": choices,
+        "choice_notes": choice_notes or {},
     }
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
@@ -72,16 +133,26 @@ class TrainConfig:
     """Everything a run needs; saved as ``config.json`` in the run folder."""
 
     # ---------------------------------------------------------------- what is trained
-    method: str = setting("uid-gail", "Method, e.g. uid-gail, gail, uid-wail ('uid methods' lists them).")
-    task: str = setting("HalfCheetah-v5", "Gymnasium task, e.g. HalfCheetah-v5.")
-    demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos")
-    demos_name: str = setting(
-        "", "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set it from the spec.", "demos"
+    method: str = setting(
+        "uid-gail",
+        "Method ('uid methods' describes them, 'uid methods NAME' lists the settings one reads).",
+        group="what",
     )
-    steps: int = setting(1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online", low=1)
-    seed: int = setting(0, "Random seed.", low=0, high=2**63 - 1)
-    out: str = setting("", "Run folder to create.")
-    # ---------------------------------------------------------------- objective (method-specific)
+    task: str = setting("HalfCheetah-v5", "Gymnasium task, e.g. HalfCheetah-v5.", group="what")
+    demos: str = setting("", "Demonstration file ('uid demos import' makes one).", "demos", group="what")
+    demos_name: str = setting(
+        "",
+        "Short name of the demonstration set for reports (e.g. D1, D2, 1:3); sweeps set it from the spec.",
+        "demos",
+        group="what",
+    )
+    steps: int = setting(
+        1_000_000, "Environment steps of the learner (rounded up to whole batches).", "online", low=1, group="what"
+    )
+    seed: int = setting(0, "Random seed.", low=0, high=2**63 - 1, group="what")
+    out: str = setting("", "Run folder to create.", group="what")
+    # ---------------------------------------------------------------- method-specific (each declares its group:
+    # objective, discriminator, ranking, cloning, scoring; the field order is config.json's history, not the groups')
     alpha: float = setting(
         0.7,
         "UID class prior alpha in [0, 1] (paper: 0.7 best); 'auto' estimates it as training "
@@ -89,42 +160,57 @@ class TrainConfig:
         "method",
         low=0.0,
         high=1.0,
+        group="objective",
     )
     alpha_estimate: str = setting(
         "fixed",
-        "uid-gail, uid-ref, uid-f, uid-wail: fixed (alpha is --alpha) or bbe (alpha "
-        "re-estimated every iteration by Best Bin Estimation: the share of the "
-        "demonstrations the discriminator finds like this iteration's agent batch; "
-        "docs/methods/uid-gail.md).",
+        "fixed (alpha is --alpha) or bbe (alpha re-estimated every iteration by Best Bin Estimation: the share of the "
+        "demonstrations the discriminator finds like this iteration's agent batch; docs/methods/uid-gail.md).",
         "method",
+        choices=ALPHA_ESTIMATES,
+        group="objective",
     )
     correction: str | None = setting(
         None,
-        "The bracket's non-negativity: none (the risk as written, the UID "
-        "authors' code; the default of the UID methods, chosen by measurement: "
-        "docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper "
-        "cites; pu-gail's default), clip (eq. 8's min{0,.} taken literally).",
+        "The bracket's non-negativity: none (the risk as written, the UID authors' code; UID's default chosen by "
+        "measurement: docs/methods/uid-gail.md), nnpu (Kiryo et al., the constraint the paper cites), clip (eq. 8's "
+        "min{0,.} taken literally).",
         "method",
+        choices=CORRECTION_NAMES,
+        group="objective",
     )
     grad_penalty: float | None = setting(
         None,
-        "Gradient-penalty weight on the discriminator (default: 10 for every "
-        "adversarial method, as the UID authors ran them all; 0 turns it off).",
+        "Gradient-penalty weight on the discriminator (0 turns it off; the UID authors ran every adversarial method "
+        "with 10).",
         "disc",
         low=0.0,
+        group="discriminator",
     )
-    gp_target: float = setting(1.0, "Target gradient norm of the gradient penalty.", "disc", low=0.0, open_low=True)
-    divergence: str = setting("js", "uid-f: js, kl, reverse-kl, pearson, squared-hellinger, tv, wasserstein.", "method")
+    gp_target: float = setting(
+        1.0, "Target gradient norm of the gradient penalty.", "disc", low=0.0, open_low=True, group="discriminator"
+    )
+    divergence: str = setting(
+        "js",
+        "The f-divergence of UID's risk (Theorem 1; docs/methods/uid-f.md).",
+        "method",
+        choices=DIVERGENCE_NAMES,
+        group="objective",
+    )
     wail_form: str = setting(
-        "paper", "uid-wail: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).", "method"
+        "paper",
+        "UID's Wasserstein critic loss: paper (eq. 10) or authors (critic 5*sigmoid, reversed branches).",
+        "method",
+        choices=WAIL_FORMS,
+        group="objective",
     )
     critic_bound: float | None = setting(
         None,
-        "wail, uid-wail: the critic is bound*sigmoid(f) when > 0, unbounded "
-        "when 0 (default: 5 for both, as the UID authors; uid-wail's eq. 10 "
-        "drifts without a bound for alpha != 0.5).",
+        "The critic is bound*sigmoid(f) when > 0, unbounded when 0 (as the UID authors; UID's eq. 10 drifts without a "
+        "bound for alpha != 0.5).",
         "method",
         low=0.0,
+        group="objective",
     )
     gail_reward: str = setting(
         "paper",
@@ -132,113 +218,139 @@ class TrainConfig:
         "1), logit (log D - log(1 - D): does not saturate when D calls every agent pair "
         "'agent') or log-d (log D).",
         "method",
+        choices=GAIL_REWARD_NAMES,
+        group="objective",
     )
     pu_prior: float = setting(
-        0.5, "pu-gail: class prior eta of the demonstrations (the UID authors fix 0.5).", "method", low=0.0, high=1.0
+        0.5,
+        "Class prior eta of the demonstrations (the UID authors fix 0.5).",
+        "method",
+        low=0.0,
+        high=1.0,
+        group="objective",
     )
-    wgail_beta: float = setting(1.0, "wgail: weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0)
+    wgail_beta: float = setting(
+        1.0, "The demonstrations' weights are [(1/D - 1) pi(a|s)]^(1/(beta+1)).", "method", low=0.0, group="objective"
+    )
     wgail_freeze: float = setting(
-        0.1, "wgail: share of the budget after which the weights are frozen.", "method", low=0.0, high=1.0
+        0.1,
+        "Share of the budget after which the demonstrations' weights are frozen.",
+        "method",
+        low=0.0,
+        high=1.0,
+        group="objective",
     )
     conf_fraction: float = setting(
         0.2,
-        "2iwil, ic-gail: share of demonstrations labelled with confidence (UID appendix: 20%).",
+        "Share of demonstrations labelled with confidence (UID appendix: 20%).",
         "method",
         low=0.0,
         high=1.0,
         open_low=True,
+        group="objective",
     )
     conf_steps: int = setting(
-        5000, "2iwil: training steps of the semi-supervised confidence classifier.", "method", low=1
+        5000, "Training steps of the semi-supervised confidence classifier.", "method", low=1, group="objective"
     )
-    rex_pairs: int = setting(5000, "t-rex, d-rex: snippet pairs for the reward model.", "method", low=1)
-    rex_snippet: int = setting(50, "t-rex, d-rex: snippet length.", "method", low=1)
-    rex_iterations: int = setting(5000, "t-rex, d-rex: reward-model training iterations.", "method", low=1)
-    drex_episodes: int = setting(5, "d-rex, uid-ref: BC rollouts per noise level.", "method", low=1)
+    rex_pairs: int = setting(5000, "Snippet pairs for the reward model.", "method", low=1, group="ranking")
+    rex_snippet: int = setting(50, "Snippet length.", "method", low=1, group="ranking")
+    rex_iterations: int = setting(5000, "Reward-model training iterations.", "method", low=1, group="ranking")
+    drex_episodes: int = setting(5, "BC rollouts per noise level.", "method", low=1, group="ranking")
     ref_share: float = setting(
         0.5,
-        "uid-ref: share of the reference (rollouts of a BC policy with D-REX's noise "
-        "levels 0.25 to 1) in UID's negative class; the agent is the rest.",
+        "Share of the reference (rollouts of a BC policy with D-REX's noise levels 0.25 to 1) in UID's negative "
+        "class; the agent is the rest.",
         "method",
         low=0.0,
         high=1.0,
+        group="objective",
     )
     ril_loss: str = setting(
         "apl",
-        "ril-co: the symmetric loss of both classifiers: apl (active-passive: normalised "
-        "logistic + sigmoid, the authors'), sigmoid or unhinged.",
+        "The symmetric loss of both classifiers: apl (active-passive: normalised logistic + sigmoid, the authors'), "
+        "sigmoid or unhinged.",
         "method",
+        choices=RIL_LOSS_NAMES,
+        group="objective",
     )
     ril_prior: float = setting(
         0.5,
-        "ril-co: lambda, the pseudo-negatives' share of each classifier's negative term (the authors' 0.5).",
+        "lambda, the pseudo-negatives' share of each classifier's negative term (the authors' 0.5).",
         "method",
         low=0.0,
         high=1.0,
+        group="objective",
     )
     bc_steps: int = setting(
-        10_000, "bc, bc-rnn, bc-chunk, bcnd, d-rex: behavioural-cloning gradient steps.", "method", low=1
+        10_000,
+        "Behavioural-cloning gradient steps.",
+        "method",
+        low=1,
+        group="cloning",
     )
     bc_holdout: float | None = setting(
         None,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select, cobc: share of the pairs (blocks of 50 "
-        "consecutive rows) held out to stop cloning at the best held-out likelihood; "
-        "0 trains the whole budget (default: 0 for bc, bc-rnn and bc-chunk, 0.2 for the others: bc-filter, "
-        "bc-weight, bc-select, cobc).",
+        "Share of the pairs (blocks of 50 consecutive rows) held out to stop cloning at the best held-out likelihood; "
+        "0 trains the whole budget.",
         "method",
         low=0.0,
         high=1.0,
         open_high=True,
+        group="cloning",
     )
     bc_ensemble: int = setting(
         1,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight: clones trained with their own seeds (initialisation, "
-        "minibatches), played as the mean of their mean actions (each with its own recurrent state or chunks); "
-        "1 is one policy.",
+        "Clones trained with their own seeds (initialisation, minibatches), played as the mean of their mean actions "
+        "(each with its own recurrent state or chunks); 1 is one policy.",
         "method",
         low=1,
+        group="cloning",
     )
     bc_obs_noise: float = setting(
         0.0,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight, bc-select: Gaussian noise added to each minibatch's observations, in units of "
-        "each column's std over the training pairs (an offline stand-in for DART's noise injection, which needs "
-        "the demonstrator online to label the perturbed states); 0: none.",
+        "Gaussian noise added to each minibatch's observations, in units of each column's std over the training pairs "
+        "(an offline stand-in for DART's noise injection, which needs the demonstrator online to label the perturbed "
+        "states); 0: none.",
         "method",
         low=0.0,
+        group="cloning",
     )
     bc_history: int = setting(
         0,
-        "bc, bc-rnn, bc-chunk, bc-filter, bc-weight: past observations the policy sees beside the current one (its input: o_t, o_t-1, "
-        "..., o_t-K concatenated, an episode's first observation repeated before it); 0: the current one only.",
+        "Past observations the policy sees beside the current one (its input: o_t, o_t-1, ..., o_t-K concatenated, an "
+        "episode's first observation repeated before it); 0: the current one only.",
         "method",
         low=0,
         high=50,
+        group="cloning",
     )
     bc_policy: str = setting(
         "mlp",
-        "bc, bc-filter, bc-weight, bc-select: the clone's architecture: mlp (the current observation, with "
-        "--bc-history the K before it), rnn (an LSTM carried through the episode, trained on windows of "
-        "--bc-seq-len steps: robomimic's BC-RNN, as --method bc-rnn) or chunk (the next --bc-chunk actions from "
-        "each observation, averaged over the chunks that cover a step: ACT's, as --method bc-chunk).",
+        "The clone's architecture: mlp (the current observation, with --bc-history the K before it), rnn (an LSTM "
+        "carried through the episode, trained on windows of --bc-seq-len steps: robomimic's BC-RNN) or chunk (the "
+        "next --bc-chunk actions from each observation, averaged over the chunks that cover a step: ACT's).",
         "method",
         choices=BC_POLICIES,
+        group="cloning",
     )
     bc_seq_len: int = setting(
         10,
-        "rnn clones (bc-rnn, --bc-policy rnn): the length of the training windows, random stretches of an episode "
-        "started from a zero state; while playing, the state is carried and set to zero again every this many "
-        "steps of an episode, as robomimic's rollouts do (its rnn horizon, default 10).",
+        "Recurrent clones (rnn): the length of the training windows, random stretches of an episode started from a "
+        "zero state; while playing, the state is carried and set to zero again every this many steps of an episode, "
+        "as robomimic's rollouts do (its rnn horizon, default 10).",
         "method",
         low=1,
         high=1000,
+        group="cloning",
     )
     bc_chunk: int = setting(
         10,
-        "chunk clones (bc-chunk, --bc-policy chunk): the actions predicted from each observation, its own and "
-        "the next k - 1 (ACT's chunk size k).",
+        "Chunking clones (chunk): the actions predicted from each observation, its own and the next k - 1 (ACT's "
+        "chunk size k).",
         "method",
         low=1,
         high=1000,
+        group="cloning",
     )
     bc_chunk_decay: float = setting(
         0.01,
@@ -247,54 +359,68 @@ class TrainConfig:
         "larger trusts older chunks more).",
         "method",
         low=0.0,
+        group="cloning",
     )
     cobc_forget: float = setting(
         0.4,
-        "cobc: the share of each minibatch a clone leaves to its peer once the schedule has ramped up (10 epochs); "
-        "VILD's 0.4.",
+        "The share of each minibatch a clone leaves to its peer once the schedule has ramped up (10 epochs); VILD's "
+        "0.4.",
         "method",
         low=0.0,
         high=1.0,
         open_high=True,
+        group="cloning",
     )
     select_clones: int = setting(
         3,
-        "bc-select: clones of each kind (bc, bc-weight, bc-filter) among which it "
-        "chooses, with each kind's ensemble of them.",
+        "Clones of each kind (all pairs, score-weighted, best-scoring episodes) among which the selection chooses, "
+        "with each kind's ensemble of them.",
         "method",
         low=1,
+        group="scoring",
     )
     select_episodes: int = setting(
         5,
-        "bc-select: rollouts of each candidate for its occupancy distance to the best-scoring demonstrations' states.",
+        "Rollouts of each candidate for its occupancy distance to the best-scoring demonstrations' states.",
         "method",
         low=1,
+        group="scoring",
     )
     scorer: str = setting(
         "bc-likelihood",
-        "bc-filter, bc-weight, gail-filter, gail-weight: how episodes are scored "
-        "without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
+        "How episodes are scored without labels: bc-likelihood (a BC ensemble's likelihood of the actions), "
         "bc-disagreement, loo-consistency (docs/methods/bc-filter.md).",
         "method",
+        choices=TRAIN_SCORERS,
+        choice_notes={
+            "discriminator": "the score-using methods train a BC scorer; the discriminator scorer reads a run "
+            "('uid demos score --by discriminator --run RUN')"
+        },
+        group="scoring",
     )
     score_steps: int = setting(
-        3000, "Score-using methods: gradient steps of each BC clone that scores the set.", "method", low=1
+        3000,
+        "Score-using methods: gradient steps of each BC clone that scores the set.",
+        "method",
+        low=1,
+        group="scoring",
     )
     keep_share: float = setting(
         0.25,
-        "bc-filter, gail-filter: share of the transitions kept, best-scoring episodes first.",
+        "Share of the transitions kept, best-scoring episodes first.",
         "method",
         low=0.0,
         high=1.0,
         open_low=True,
+        group="scoring",
     )
     score_temperature: float = setting(
         1.0,
-        "bc-weight, gail-weight: weights exp((s - max s) / (T std s)) of each "
-        "episode's score s; small T keeps the best episodes only.",
+        "Weights exp((s - max s) / (T std s)) of each episode's score s; small T keeps the best episodes only.",
         "method",
         low=0.0,
         open_low=True,
+        group="scoring",
     )
     disc_obs: str = setting(
         "",
@@ -302,11 +428,14 @@ class TrainConfig:
         "indices and slices, comma-separated (e.g. 0:7,14:21; empty: all): features that can "
         "match between the demonstrators' simulator and the agent's.",
         "disc",
+        group="discriminator",
     )
     disc_actions: str = setting(
         "clip",
         "Actions the discriminator sees: clip (to the action space) or raw (as sampled: the authors' code).",
         "disc",
+        choices=DISC_ACTIONS,
+        group="discriminator",
     )
     # ---------------------------------------------------------------- demonstrations
     mixing: str = setting(
@@ -314,23 +443,35 @@ class TrainConfig:
         "Training set from the file's sources: authors (first 1,000 transitions of "
         "each), episodes (whole episodes, equal per source) or all.",
         "demos",
+        choices=MIXING_NAMES,
+        group="demos",
     )
     per_source: int | None = setting(
-        None, "Transitions per source under the chosen mixing (default: the mixing's).", "demos", low=1
+        None, "Transitions per source under the chosen mixing (default: the mixing's).", "demos", low=1, group="demos"
     )
     # ---------------------------------------------------------------- discriminator (appendix: Adam 3e-4, 5 updates)
-    disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc", low=0)
-    disc_batch: int = setting(256, "Demonstration pairs per discriminator update.", "disc", low=1)
-    disc_lr: float = setting(3e-4, "Discriminator learning rate (Adam).", "disc", low=0.0, open_low=True)
-    hidden: tuple[int, ...] = setting((100, 100), "Hidden layer sizes of every network, comma-separated.")
+    disc_updates: int = setting(5, "Discriminator updates per generator update.", "disc", low=0, group="discriminator")
+    disc_batch: int = setting(
+        256, "Demonstration pairs per discriminator update.", "disc", low=1, group="discriminator"
+    )
+    disc_lr: float = setting(
+        3e-4, "Discriminator learning rate (Adam).", "disc", low=0.0, open_low=True, group="discriminator"
+    )
+    hidden: tuple[int, ...] = setting(
+        (100, 100), "Hidden layer sizes of every network, comma-separated.", group="generator"
+    )
     # ---------------------------------------------------------------- generator
-    learner: str = setting("trpo", "Generator learner: trpo (paper) or ppo.", "online")
+    learner: str = setting(
+        "trpo", "Generator learner: trpo (paper) or ppo.", "online", choices=LEARNER_NAMES, group="generator"
+    )
     init_policy: str = setting(
         "none",
         "Online imitation: none (the policy starts at random) or bc (its mean starts "
         "as a behavioural clone of the demonstrations: --bc-steps gradient steps, stopped at "
         "the best held-out error on 20% of blocks of 50 rows; its std as without).",
         "online",
+        choices=INIT_POLICIES,
+        group="generator",
     )
     bc_term: float = setting(
         0.0,
@@ -349,17 +490,22 @@ class TrainConfig:
         open_low=True,
     )
     batch_size: int = setting(
-        5000, "Transitions per generator update (paper: 5,000; the authors' code: 1,000).", "online", low=1
+        5000,
+        "Transitions per generator update (paper: 5,000; the authors' code: 1,000).",
+        "online",
+        low=1,
+        group="generator",
     )
-    num_envs: int = setting(20, "Environments stepped together.", "online", low=1)
+    num_envs: int = setting(20, "Environments stepped together.", "online", low=1, group="generator")
     num_workers: int = setting(
-        2, "Worker processes for the environments (0: this process).", "online", low=0, high=1024
+        2, "Worker processes for the environments (0: this process).", "online", low=0, high=1024, group="run"
     )
     device: str = setting(
         "cpu",
         "Where the policy, value and discriminator update: cpu, cuda (cuda:N) or auto "
         "(a GPU where there is one); environments and rollouts stay on the CPU.",
         "online",
+        group="run",
     )
     torch_threads: int = setting(
         0,
@@ -367,49 +513,64 @@ class TrainConfig:
         "machine shared with other jobs).",
         low=0,
         high=1024,
+        group="run",
     )
-    gamma: float = setting(0.995, "Discount factor.", "online", low=0.0, high=1.0)
-    gae_lambda: float = setting(0.97, "GAE lambda.", "online", low=0.0, high=1.0)
-    max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo", low=0.0, open_low=True)
+    gamma: float = setting(0.995, "Discount factor.", "online", low=0.0, high=1.0, group="generator")
+    gae_lambda: float = setting(0.97, "GAE lambda.", "online", low=0.0, high=1.0, group="generator")
+    max_kl: float = setting(0.01, "TRPO's KL step size.", "trpo", low=0.0, open_low=True, group="generator")
     trpo_kl_std: str = setting(
         "tied",
         "The policy's std in TRPO's trust region: tied (the KL's old std is the live parameter, so the KL bounds "
         "the mean's step only and the std moves by the damped gradient: every result of this project so far) or "
         "full (the old std frozen, the KL of both, as in Schulman et al. 2015).",
         "trpo",
+        choices=TRPO_KL_STDS,
+        group="generator",
     )
-    log_std_init: float = setting(0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0)
+    log_std_init: float = setting(
+        0.0, "Initial log standard deviation of the Gaussian policy.", low=-20.0, high=5.0, group="generator"
+    )
     entropy_coef: float = setting(
         0.0,
         "Weight of the policy's entropy in its objective (paper: none; the UID authors' code: 1e-4).",
         "online",
         low=0.0,
+        group="generator",
     )
-    obs_norm: bool = setting(True, "Running observation normalisation for policy and value.")
+    obs_norm: bool = setting(True, "Running observation normalisation for policy and value.", group="generator")
     policy_mean: str = setting(
-        "linear", "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the UID authors' code)."
+        "linear",
+        "Policy mean: linear (the MLP's output) or tanh (squashed into [-1, 1]: the UID authors' code).",
+        choices=POLICY_MEANS,
+        group="generator",
     )
     bootstrap_truncation: bool = setting(
-        True, "Bootstrap the value at time limits (--no-...: the authors' behaviour).", "online"
+        True, "Bootstrap the value at time limits (--no-...: the authors' behaviour).", "online", group="generator"
     )
     # ---------------------------------------------------------------- evaluation (paper: 10 episodes every 5,000 steps)
-    eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).", low=1)
-    eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).", low=1)
+    eval_every: int = setting(5000, "Evaluate every this many steps (paper: 5,000).", low=1, group="evaluation")
+    eval_episodes: int = setting(10, "Episodes per evaluation, mean action (paper: 10).", low=1, group="evaluation")
     eval_schedule: str = setting(
         "paper",
         "paper: evaluate every --eval-every steps throughout; tail: that densely "
         "only in the last --eval-window evaluations' span, every --eval-sparse-every "
         "steps before it (same reported number, less evaluation).",
         "online",
+        choices=EVAL_SCHEDULES,
+        group="evaluation",
     )
-    eval_window: int = setting(100, "Evaluations whose mean is the paper's reported number (the last 100).", low=1)
+    eval_window: int = setting(
+        100, "Evaluations whose mean is the paper's reported number (the last 100).", low=1, group="evaluation"
+    )
     eval_sparse_every: int = setting(
-        50_000, "tail schedule: evaluation spacing before the final window.", "online", low=1
+        50_000, "tail schedule: evaluation spacing before the final window.", "online", low=1, group="evaluation"
     )
-    final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).", low=1)
-    checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online", low=1)
-    env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict)
-    preset: str = setting("paper", "paper (defaults) or fast (tiny budget: runs in seconds).")
+    final_window: int = setting(10, "Evaluations averaged into final_return (the last 10).", low=1, group="evaluation")
+    checkpoint_every: int = setting(250_000, "Checkpoint every this many steps.", "online", low=1, group="run")
+    env_kwargs: dict[str, Any] = setting(None, "Gymnasium keyword KEY=VALUE (repeatable).", factory=dict, group="run")
+    preset: str = setting(
+        "paper", "paper (defaults) or fast (tiny budget: runs in seconds).", choices=PRESET_NAMES, group="run"
+    )
 
     def to_json(self) -> str:
         """``config.json``: every field, with uidil's version and the record schema (:mod:`uidil.version`)."""
@@ -536,12 +697,6 @@ def _hints() -> dict[str, Any]:
     return typing.get_type_hints(TrainConfig)
 
 
-#: --init-policy: a random policy, or a behavioural clone of the demonstrations
-INIT_POLICIES = ("none", "bc")
-#: --alpha-estimate: the class prior as given, or re-estimated by Best Bin Estimation (--alpha auto)
-ALPHA_ESTIMATES = ("fixed", "bbe")
-
-
 def check_ranges(cfg: TrainConfig) -> None:
     """Refuse a number of the wrong type, not finite, or outside its field's declared range, and a name
     outside its field's declared choices, with one line naming the option (the same check for the command
@@ -549,9 +704,7 @@ def check_ranges(cfg: TrainConfig) -> None:
     import math
 
     for name, f in FIELDS.items():
-        choices = f.metadata.get("choices")
-        if choices is not None and getattr(cfg, name) not in choices:
-            raise unknown_name(f"--{name.replace('_', '-')} value", str(getattr(cfg, name)), choices)
+        check_choice(cfg, name)
         low, high = f.metadata.get("low"), f.metadata.get("high")
         if low is None and high is None:
             continue
@@ -579,6 +732,21 @@ def check_ranges(cfg: TrainConfig) -> None:
                 else f"{'<' if f.metadata['open_high'] else '<='} {num(high)}"
             )
             raise UidError(f"{flag} must be {where}, got {value!r}")
+
+
+def check_choice(cfg: Any, name: str) -> None:
+    """Refuse a value of field ``name`` outside its declared ``choices`` (``None`` passes where it is the field's
+    default: the method's), naming the option, the closest choices and all of them (:func:`check_ranges` runs
+    it for every field; a function handed a configuration that may not have been checked runs it for its own)."""
+    f = FIELDS[name]
+    choices, value = f.metadata.get("choices"), getattr(cfg, name)
+    if choices is None or value in choices or (value is None and f.default is None):
+        return
+    flag = "--" + name.replace("_", "-")
+    note = f.metadata["choice_notes"].get(value) if isinstance(value, str) else None
+    if note:
+        raise UidError(f"{flag} {value}: {note}. Valid: {', '.join(sorted(choices))}.")
+    raise unknown_name(f"{flag} value", str(value), choices)
 
 
 _GAIL_TYPE = ("gail", "uid-gail", "uid-f", "pu-gail", "wgail", "2iwil", "ic-gail")
@@ -670,8 +838,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 def apply_preset(cfg: TrainConfig, preset: str, explicit: set[str]) -> TrainConfig:
     """Apply a preset's values to every field the user did not set explicitly."""
-    if preset not in PRESETS:
-        raise unknown_name("preset", preset, PRESETS)
+    if not isinstance(preset, str) or preset not in PRESETS:
+        raise unknown_name("preset", str(preset), PRESETS)
     values = {k: v for k, v in PRESETS[preset].items() if k not in explicit}
     if "env_kwargs" in values:
         values["env_kwargs"] = {**values["env_kwargs"], **cfg.env_kwargs}

@@ -10,7 +10,7 @@ import dataclasses
 from typing import Any
 
 from uidil.algorithms.methods import METHODS, get_method
-from uidil.config import FIELDS, TrainConfig
+from uidil.config import FIELDS, GROUPS, TrainConfig
 from uidil.errors import UidError
 
 
@@ -22,7 +22,25 @@ def fields_read(method: str, learner: str = "trpo") -> frozenset[str]:
 
 def readers_of(name: str) -> list[str]:
     """The methods that read field ``name`` (with any learner)."""
-    return sorted(m for m in METHODS if name in fields_read(m, "trpo") | fields_read(m, "ppo"))
+    return readers_by_field()[name]
+
+
+def readers_by_field() -> dict[str, list[str]]:
+    """Each field -> the methods that read it (with any learner), sorted (:func:`readers_of` of every field)."""
+    read = {m: fields_read(m, "trpo") | fields_read(m, "ppo") for m in METHODS}
+    return {name: sorted(m for m in METHODS if name in read[m]) for name in FIELDS}
+
+
+def settings_by_group(method: str, learner: str = "trpo") -> dict[str, list[str]]:
+    """The fields a run of ``method`` reads, by the group each declares (:data:`uidil.config.GROUPS`, in its
+    order, each group's fields in declaration order; groups it reads nothing of left out): a method's settings
+    as its page and ``uid methods NAME`` list them."""
+    read = fields_read(method, learner)
+    return {
+        group: names
+        for group in GROUPS
+        if (names := [n for n, f in FIELDS.items() if n in read and f.metadata["group"] == group])
+    }
 
 
 def settings_read(cfg: TrainConfig) -> dict[str, Any]:
