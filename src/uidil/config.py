@@ -477,9 +477,10 @@ class TrainConfig:
         0.0,
         "Online imitation: weight lambda_0 of a behavioural-cloning term kept in the policy objective, "
         "lambda_k E_D[log pi(a|s)] beside the learner's surrogate, lambda_k = lambda_0 --bc-term-decay^k at "
-        "iteration k (DAPG's; 0: none). With --init-policy bc it keeps the agent near the clone it starts from.",
+        "iteration k (DAPG's; 0: none). After a cloned start (--init-policy) it keeps the agent near that clone.",
         "online",
         low=0.0,
+        group="generator",
     )
     bc_term_decay: float = setting(
         0.95,
@@ -488,6 +489,7 @@ class TrainConfig:
         low=0.0,
         high=1.0,
         open_low=True,
+        group="generator",
     )
     batch_size: int = setting(
         5000,
