@@ -8,7 +8,7 @@
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 shared=$(cd "$here/../../../shared/data" && pwd)
-work=${WORK:-$here/work}   # imported and scored files (not committed); the per-episode tables are kept
+work=${WORK:-$here/../../sweeps/curation}   # imported and scored files (not committed); the tables are kept
 mkdir -p "$work" "$here/tables"
 imp() {  # name task files... (one source per file)
   local name=$1 task=$2; shift 2
