@@ -63,11 +63,11 @@ def train_offline(
     cfg: TrainConfig, method: Method, demos: Demonstrations, run: RunDir, reporter: ProgressReporter
 ) -> dict[str, Any]:
     """Fit ``method`` (its row's ``fit``: BC, BCND, ...) on ``demos`` (already without labels) into ``run`` and
-    evaluate; returns the summary fields of the training itself."""
+    evaluate; returns the summary fields of the training itself. The caller has run :func:`check_offline_inputs`
+    (``uidil.algorithms.run.train_run``: before the run folder is written)."""
     spec = task_spec(cfg.task, cfg.env_kwargs)
     kind = method.clone_policy(cfg)
     bounds = demos.episode_bounds()
-    check_offline_inputs(cfg, method, demos)
     starts = np.zeros(demos.n, bool)
     starts[[lo for lo, _ in bounds]] = True  # where each demonstration begins (sequence clones' windows stop there)
     torch.manual_seed(cfg.seed)
@@ -122,25 +122,23 @@ def train_offline(
     def note(text: str) -> None:
         reporter.update(last_step[0], returns[-1] if returns else None, note=text)
 
+    # a clone's sizes: its input (the observation and its K before), actions, layers, initial log std, normaliser, mean
+    shape = (
+        spec.obs_dim * (history + 1),
+        spec.act_dim,
+        cfg.hidden,
+        cfg.log_std_init,
+        cfg.obs_norm,
+        cfg.policy_mean == "tanh",
+    )
+
     def make_policy() -> GaussianPolicy:
-        return GaussianPolicy(
-            spec.obs_dim * (history + 1),
-            spec.act_dim,
-            cfg.hidden,
-            cfg.log_std_init,
-            cfg.obs_norm,
-            cfg.policy_mean == "tanh",
-        )
+        return GaussianPolicy(*shape)
 
     def make_run_clone() -> ClonePolicy:  # the run's architecture; "mlp" builds make_policy's network exactly
         return make_clone(
             kind,
-            spec.obs_dim * (history + 1),
-            spec.act_dim,
-            cfg.hidden,
-            cfg.log_std_init,
-            cfg.obs_norm,
-            cfg.policy_mean == "tanh",
+            *shape,
             seq_len=cfg.bc_seq_len,
             chunk=cfg.bc_chunk,
             decay=cfg.bc_chunk_decay,

@@ -113,18 +113,7 @@ def cue_demos(
             obs, done = nxt, term or trunc
     env.close()
     n = len(obs_l)
-    return Demonstrations(
-        observations=np.array(obs_l, np.float32),
-        actions=np.array(act_l, np.float32),
-        next_observations=np.array(nxt_l, np.float32),
-        next_known=np.ones(n, bool),
-        terminated=np.array(term_l, bool),
-        truncated=np.zeros(n, bool),
-        rewards=np.array(rew_l, np.float32),
-        source=np.zeros(n, np.int64),
-        source_names=(name or f"cue-noise{noise}",),
-        task=CUE_TASK_ID,
-    )
+    return _one_source(obs_l, act_l, nxt_l, rew_l, term_l, [False] * n, name or f"cue-noise{noise}", CUE_TASK_ID)
 
 
 def scripted_demos(episodes: int, noise: float = 0.0, seed: int = 0, name: str | None = None) -> Demonstrations:
@@ -145,15 +134,21 @@ def scripted_demos(episodes: int, noise: float = 0.0, seed: int = 0, name: str |
             trunc_l.append(trunc)
             obs = nxt
     n = len(obs_l)
+    return _one_source(obs_l, act_l, nxt_l, rew_l, [False] * n, trunc_l, name or f"expert-noise{noise}", TASK_ID)
+
+
+def _one_source(obs, act, nxt, rew, term, trunc, name: str, task: str) -> Demonstrations:
+    """Recorded steps (lists, one entry a step, episodes in order) as a labelled single-source set."""
+    n = len(obs)
     return Demonstrations(
-        observations=np.array(obs_l, np.float32),
-        actions=np.array(act_l, np.float32),
-        next_observations=np.array(nxt_l, np.float32),
+        observations=np.array(obs, np.float32),
+        actions=np.array(act, np.float32),
+        next_observations=np.array(nxt, np.float32),
         next_known=np.ones(n, bool),
-        terminated=np.zeros(n, bool),
-        truncated=np.array(trunc_l, bool),
-        rewards=np.array(rew_l, np.float32),
+        terminated=np.array(term, bool),
+        truncated=np.array(trunc, bool),
+        rewards=np.array(rew, np.float32),
         source=np.zeros(n, np.int64),
-        source_names=(name or f"expert-noise{noise}",),
-        task=TASK_ID,
+        source_names=(name,),
+        task=task,
     )
