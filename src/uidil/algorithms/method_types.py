@@ -29,6 +29,9 @@ RewardMap = Callable[[Tensor], Tensor]
 #: summary adds them to its loop's steps as ``env_steps``
 SETUP_ENV_STEPS = "env_steps/setup"
 FAMILIES = ("adversarial", "reward", "rl", "offline")
+#: the learners of a run (:data:`uidil.algorithms.trainers.TRAINERS`), and which one trains each family
+TRAINER_NAMES = ("online", "offline")
+FAMILY_TRAINERS: dict[str, str] = {"adversarial": "online", "reward": "online", "rl": "online", "offline": "offline"}
 
 #: Which readers (:data:`uidil.config.READERS`) each method family has.
 FAMILY_READERS: dict[str, frozenset[str]] = {
@@ -170,6 +173,11 @@ class Method:
         """Whether the method learns from the demonstrations alone, in gradient steps, without interacting
         (:mod:`uidil.algorithms.offline`; the others train in the online loop)."""
         return self.family == "offline"
+
+    @property
+    def trainer(self) -> str:
+        """The learner that trains the method's runs (:data:`uidil.algorithms.trainers.TRAINERS`)."""
+        return FAMILY_TRAINERS[self.family]
 
     @property
     def adversarial(self) -> bool:

@@ -28,6 +28,7 @@ from uidil.algorithms.bc import EnsemblePolicy, effective_sample_fraction, fit_b
 from uidil.algorithms.method_types import SETUP_ENV_STEPS, Method
 from uidil.algorithms.pairs import clip_actions
 from uidil.algorithms.progress import ProgressReporter
+from uidil.algorithms.protocol import Learner, RunRecorder
 from uidil.algorithms.scoring import Scores, episode_weights, scores_for, top_episodes
 from uidil.algorithms.selection import choose, nearest_distances, occupancy_distance, state_scale
 from uidil.algorithms.sequence import (
@@ -41,11 +42,11 @@ from uidil.algorithms.sequence import (
 from uidil.config import TrainConfig
 from uidil.data import Demonstrations
 from uidil.envs.registry import task_spec
-from uidil.envs.vector import SerialVecEnv, record_episodes, run_episodes, run_episodes_in_rounds, task_means
+from uidil.envs.vector import SerialVecEnv, record_episodes, run_episodes, run_episodes_in_rounds
 from uidil.errors import UidError
 from uidil.history import HistoryActor, stack_history
 from uidil.nets import GaussianPolicy, NumpyActor
-from uidil.runs import MetricsLog, RunDir, atomic_torch_save
+from uidil.runs import RunDir
 
 BCND_ROUNDS = 5
 BCND_ENSEMBLE = 5
@@ -59,12 +60,45 @@ def check_offline_inputs(cfg: TrainConfig, method: Method, demos: Demonstrations
     check_windows(kind, cfg.bc_seq_len if kind == "rnn" else cfg.bc_chunk, longest)
 
 
+class OfflineLearner(Learner):
+    """The offline methods' learner: fits ``method`` (its row's ``fit``: BC, BCND, ...) on the unlabeled
+    demonstrations and evaluates; ``step`` counts gradient steps, and the reported number is the final policy's
+    evaluation (of ``final_window`` x ``eval_episodes`` episodes). Built before the run folder is written:
+    :func:`check_offline_inputs` refuses demonstrations the method cannot use."""
+
+    unit = "gradient step"
+    final_measure = "the final policy's evaluation"
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        method: Method,
+        labelled: Demonstrations | None,
+        demos: Demonstrations | None,
+        checkpoint: dict[str, Any] | None = None,
+    ) -> None:
+        assert demos is not None, "an offline method learns from demonstrations"
+        check_offline_inputs(cfg, method, demos)
+        self.cfg, self.method, self.demos = cfg, method, demos
+
+    @property
+    def budget(self) -> int:
+        return self.cfg.bc_steps
+
+    @classmethod
+    def final_evaluations(cls, cfg: TrainConfig) -> tuple[int, int]:
+        return 1, 1  # the final policy's evaluation; those before it are of policies still training
+
+    def train(self, run: RunDir, reporter: ProgressReporter, resumed: bool = False) -> dict[str, Any]:
+        return train_offline(self.cfg, self.method, self.demos, run, reporter)
+
+
 def train_offline(
     cfg: TrainConfig, method: Method, demos: Demonstrations, run: RunDir, reporter: ProgressReporter
 ) -> dict[str, Any]:
     """Fit ``method`` (its row's ``fit``: BC, BCND, ...) on ``demos`` (already without labels) into ``run`` and
     evaluate; returns the summary fields of the training itself. The caller has run :func:`check_offline_inputs`
-    (``uidil.algorithms.run.train_run``: before the run folder is written)."""
+    (:class:`OfflineLearner`: before the run folder is written)."""
     spec = task_spec(cfg.task, cfg.env_kwargs)
     kind = method.clone_policy(cfg)
     bounds = demos.episode_bounds()
@@ -77,9 +111,9 @@ def train_offline(
     # the simulator receives clipped actions; the likelihood is fitted to those
     act = clip_actions(demos.actions, spec.action_low, spec.action_high)
     venv = SerialVecEnv(cfg.task, cfg.eval_episodes, cfg.env_kwargs)
-    log = MetricsLog(run)
-    returns: list[float] = []
-    started = time.perf_counter()
+    record = RunRecorder(run, cfg, cfg.bc_steps)
+    returns = record.returns
+    started = record.started
     eval_seconds = 0.0
     setup_env_steps = 0
 
@@ -89,7 +123,7 @@ def train_offline(
         t0 = time.perf_counter()
         if history:  # the policy plays on plain observations, keeping each copy's last K itself
             actor = HistoryActor(actor, history)
-        seed = cfg.seed + 10_000 + len(returns) * cfg.eval_episodes
+        seed = record.next_seed
         task: dict[str, np.ndarray] = {}  # the task's own metrics, where it reports any (Nut Assembly's reach)
         if final:  # the final policy's return, the run's reported number: final_window evaluations' episodes
             venv.close()  # the periodic evaluation's copies are done: free them first (robosuite's are heavy)
@@ -98,29 +132,19 @@ def train_offline(
         else:
             rets, lengths = run_episodes(venv, actor, seed, task)
         eval_seconds += time.perf_counter() - t0
-        run.save_best(state, step, float(rets.mean()), returns)
-        returns.append(float(rets.mean()))
-        log.append(
-            {
-                "step": step,
-                "eval/return_mean": float(rets.mean()),
-                "eval/return_std": float(rets.std()),
-                "eval/length_mean": float(lengths.mean()),
-                **{f"eval/task/{k}": v for k, v in task_means(task).items()},
-                "eval/episodes": int(rets.size),
-                "eval/final": float(final),
-                **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},
-                "time": time.perf_counter() - started,
-            }
-        )
-        run.write_progress(step, cfg.bc_steps, returns[-1])
-        reporter.update(step, returns[-1])
+        tail = {
+            "eval/episodes": int(rets.size),
+            "eval/final": float(final),
+            **{k: float(v) for k, v in metrics.items() if isinstance(v, (int, float))},
+        }
+        mean = record.evaluation(step, rets, lengths, task, state, tail=tail)
+        reporter.update(step, mean)
         last_step[0] = step
 
     last_step = [0]
 
     def note(text: str) -> None:
-        reporter.update(last_step[0], returns[-1] if returns else None, note=text)
+        reporter.update(last_step[0], record.last_return, note=text)
 
     # a clone's sizes: its input (the observation and its K before), actions, layers, initial log std, normaliser, mean
     shape = (
@@ -165,12 +189,12 @@ def train_offline(
             note=note,
         )
         state = fit(job)
-        atomic_torch_save({**state, "config": cfg.__dict__}, run.checkpoint_path)
+        record.checkpoint({**state, "config": cfg.__dict__})
         finished = True
     finally:
-        reporter.stop(cfg.bc_steps if finished else 0, returns[-1] if returns else None, finished=finished)
+        reporter.stop(cfg.bc_steps if finished else 0, record.last_return, finished=finished)
         venv.close()
-        log.close()
+        record.close()
     return {
         "steps": cfg.bc_steps,
         "env_steps": setup_env_steps,  # outside evaluation: bc-select's selection rollouts, else none
@@ -369,10 +393,44 @@ def _state(members: list[ClonePolicy]) -> dict[str, Any]:
     return {"policy": members[0].state_dict(), "ensemble": [p.state_dict() for p in members]}
 
 
+@dataclass(frozen=True)
+class CloneRows:
+    """What a cloning method fits: the rows ``obs`` [N, O], ``act`` [N, A], their ``weights`` [N] (None: equal),
+    ``starts`` [N] (True where a stretch of one episode begins) and the metrics it adds to every evaluation."""
+
+    obs: np.ndarray
+    act: np.ndarray
+    weights: np.ndarray | None
+    starts: np.ndarray | None
+    extra: dict[str, float]
+
+    def fit(self, job: OfflineJob) -> dict[str, Any]:
+        """:func:`_fit_one` on these rows: the method's clone (or ``bc_ensemble``'s clones)."""
+        return _fit_one(job, self.obs, self.act, self.weights, self.extra, self.starts)
+
+
+def bc_rows(job: OfflineJob, scores: Scores | None = None) -> CloneRows:
+    """``bc``'s rows: every pair, equally weighted."""
+    return CloneRows(job.obs, job.act, None, job.starts, {})
+
+
+def filter_rows(job: OfflineJob, scores: Scores) -> CloneRows:
+    """``bc-filter``'s rows: the best-scoring whole episodes holding ``keep_share`` of the transitions."""
+    rows = top_episodes(job.demos, scores, job.cfg.keep_share)
+    kept = {"score/kept_share": rows.size / job.demos.n}
+    return CloneRows(job.obs[rows], job.act[rows], None, segment_starts(rows, job.starts), kept)
+
+
+def weight_rows(job: OfflineJob, scores: Scores) -> CloneRows:
+    """``bc-weight``'s rows: every pair, each weighted by its episode's score (:func:`episode_weights`)."""
+    w = episode_weights(job.demos, scores, job.cfg.score_temperature)
+    return CloneRows(job.obs, job.act, w, job.starts, {"score/weight_ess": effective_sample_fraction(w)})
+
+
 def fit_bc_method(job: OfflineJob) -> dict[str, Any]:
     """``bc`` (and ``bc-rnn``, ``bc-chunk``: the same with their architecture): one clone by maximum likelihood
     on every pair."""
-    return _fit_one(job, job.obs, job.act, starts=job.starts)
+    return bc_rows(job).fit(job)
 
 
 def fit_bcnd_method(job: OfflineJob) -> dict[str, Any]:
@@ -435,23 +493,21 @@ def _scores(job: OfflineJob) -> Scores:
 
 def fit_bc_filter_method(job: OfflineJob) -> dict[str, Any]:
     """``bc-filter``: BC on the best-scoring whole episodes holding ``keep_share`` of the transitions."""
-    rows = top_episodes(job.demos, _scores(job), job.cfg.keep_share)
-    starts = segment_starts(rows, job.starts)
-    return _fit_one(
-        job, job.obs[rows], job.act[rows], extra={"score/kept_share": rows.size / job.demos.n}, starts=starts
-    )
+    return filter_rows(job, _scores(job)).fit(job)
 
 
 def fit_bc_weight_method(job: OfflineJob) -> dict[str, Any]:
     """``bc-weight``: BC on every pair, each weighted by its episode's score (:func:`episode_weights`)."""
-    w = episode_weights(job.demos, _scores(job), job.cfg.score_temperature)
-    return _fit_one(
-        job, job.obs, job.act, weights=w, extra={"score/weight_ess": effective_sample_fraction(w)}, starts=job.starts
-    )
+    return weight_rows(job, _scores(job)).fit(job)
 
 
-#: the candidates' kinds of ``bc-select``: BC on every pair, on the score-weighted pairs, on the kept episodes
-SELECT_KINDS = ("bc", "bc-weight", "bc-filter")
+#: the candidates' kinds of ``bc-select``, the cloning methods it chooses among, each with the rows its fit takes:
+#: BC on every pair, on the score-weighted pairs, on the kept episodes
+SELECT_KINDS: tuple[tuple[str, Callable[[OfflineJob, Scores], CloneRows]], ...] = (
+    ("bc", bc_rows),
+    ("bc-weight", weight_rows),
+    ("bc-filter", filter_rows),
+)
 #: seeds of the selection rollouts start here (the evaluations' at 10,000: never the same episodes)
 SELECT_SEED = 50_000
 
@@ -463,18 +519,13 @@ def fit_bc_select_method(job: OfflineJob) -> dict[str, Any]:
     mean return are in the final metrics row (``select/<kind>/<k>/criterion``, ``.../return``)."""
     cfg = job.cfg
     scores = _scores(job)
-    kept = top_episodes(job.demos, scores, cfg.keep_share)
-    weights = episode_weights(job.demos, scores, cfg.score_temperature)
-    rows = {
-        "bc": (job.obs, job.act, None, job.starts),
-        "bc-weight": (job.obs, job.act, weights, job.starts),
-        "bc-filter": (job.obs[kept], job.act[kept], None, segment_starts(kept, job.starts)),
-    }
+    kept = top_episodes(job.demos, scores, cfg.keep_share)  # the reference states of the choice
     k_total, n_kinds = int(cfg.select_clones), len(SELECT_KINDS)
     candidates: list[tuple[str, Any, dict[str, Any]]] = []
     every_member: list[Any] = []
-    for i, kind in enumerate(SELECT_KINDS):
-        data = _split(job, *rows[kind])
+    for i, (kind, rows_of) in enumerate(SELECT_KINDS):
+        rows = rows_of(job, scores)  # the rows that kind's own fit takes
+        data = _split(job, rows.obs, rows.act, rows.weights, rows.starts)
         members = [_clone(job, data, k) for k in range(k_total)]
         every_member += members
         candidates += [(f"{kind}/{k}", _actor([p]), _state([p])) for k, p in enumerate(members)]

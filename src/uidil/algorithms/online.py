@@ -31,17 +31,18 @@ from uidil.algorithms.method_types import SETUP_ENV_STEPS
 from uidil.algorithms.methods import get_method
 from uidil.algorithms.pairs import PairView, clip_actions
 from uidil.algorithms.progress import ProgressReporter
+from uidil.algorithms.protocol import Learner, RunRecorder
 from uidil.algorithms.rex import LearnedReward
-from uidil.config import TrainConfig, next_eval_step
+from uidil.config import TrainConfig, check_choice, next_eval_step
 from uidil.data import Demonstrations
 from uidil.device import resolve_device
 from uidil.envs.registry import task_spec
-from uidil.envs.vector import Collector, task_means
+from uidil.envs.vector import Collector
 from uidil.errors import RunInterrupted, TrainingDiverged, UidError
 from uidil.nets import GaussianPolicy, NumpyActor, RunningNorm, ValueNet
-from uidil.rl import PPO, TRPO, PPOConfig, Rollout, TRPOConfig
+from uidil.rl import GENERATORS, PPO, TRPO, Rollout
 from uidil.rl.bc_term import BCTerm, bc_weight
-from uidil.runs import MetricsLog, RunDir, atomic_torch_save, atomic_write_text
+from uidil.runs import RunDir, atomic_torch_save, atomic_write_text
 
 
 class OnlineTrainer:
@@ -85,32 +86,8 @@ class OnlineTrainer:
         if self.method.adversarial:
             assert demos is not None
             self.imitation = AdversarialImitation(cfg, self.method, labelled, demos, self.disc_input, self.rng)
-        if cfg.learner == "trpo":
-            self.learner: TRPO | PPO = TRPO(
-                self.policy,
-                self.value,
-                TRPOConfig(
-                    gamma=cfg.gamma,
-                    gae_lambda=cfg.gae_lambda,
-                    max_kl=cfg.max_kl,
-                    kl_std=cfg.trpo_kl_std,
-                    bootstrap_truncation=cfg.bootstrap_truncation,
-                    entropy_coef=cfg.entropy_coef,
-                ),
-                seed=cfg.seed,
-            )
-        else:
-            self.learner = PPO(
-                self.policy,
-                self.value,
-                PPOConfig(
-                    gamma=cfg.gamma,
-                    gae_lambda=cfg.gae_lambda,
-                    bootstrap_truncation=cfg.bootstrap_truncation,
-                    entropy_coef=cfg.entropy_coef,
-                ),
-                seed=cfg.seed,
-            )
+        check_choice(cfg, "learner")
+        self.learner: TRPO | PPO = GENERATORS[cfg.learner].build(self.policy, self.value, cfg, cfg.seed)
         #: --bc-term: a BC term of the demonstrations kept in the policy objective (uidil.rl.bc_term)
         self.bc_term: BCTerm | None = None
         if cfg.bc_term > 0:
@@ -259,6 +236,59 @@ class OnlineTrainer:
         self.next_eval = next_eval_step(self.cfg, self.step)
 
 
+class OnlineLearner(Learner):
+    """The online methods' learner (adversarial, reward-learning, RL): an :class:`OnlineTrainer` run by
+    :func:`train_online`, resumable from its checkpoint; ``step`` counts environment steps, and the reported
+    number is the mean of the last ``final_window`` evaluations."""
+
+    resumable = True
+    unit = "step"
+    final_measure = "mean of the last final_window evaluations"
+
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        method: Any,
+        labelled: Demonstrations | None,
+        demos: Demonstrations | None,
+        checkpoint: dict[str, Any] | None = None,
+    ) -> None:
+        self.cfg = cfg
+        self.trainer = OnlineTrainer(cfg, labelled, demos, checkpoint=checkpoint)
+        if checkpoint is not None:
+            self.trainer.load_state_dict(checkpoint)
+
+    @property
+    def budget(self) -> int:
+        return self.cfg.steps
+
+    @classmethod
+    def final_evaluations(cls, cfg: TrainConfig) -> tuple[int, int]:
+        return cfg.final_window, cfg.eval_window
+
+    @classmethod
+    def summary_fields(cls, cfg: TrainConfig) -> dict[str, Any]:
+        return {"eval_schedule": cfg.eval_schedule, "learner": cfg.learner}
+
+    def check_resume(self, run: RunDir) -> None:
+        step, cfg = self.trainer.step, self.cfg
+        if step >= cfg.steps and run.summary_path.exists():
+            raise UidError(
+                f"{run.path} already finished ({step:,} steps); pass a larger --steps with --resume to train it longer"
+            )
+        if cfg.steps < step:
+            raise UidError(
+                f"--steps {cfg.steps:,} is below {run.path}'s progress ({step:,} steps trained): give at least "
+                f"{step:,}, or leave --steps out to finish the run"
+            )
+        run.truncate_metrics(step)
+        if run.read_config().get("steps") != cfg.steps:  # --resume --steps N: the folder says N
+            atomic_write_text(run.config_path, cfg.to_json() + "\n")
+
+    def train(self, run: RunDir, reporter: ProgressReporter, resumed: bool = False) -> dict[str, Any]:
+        return train_online(self.trainer, run, reporter, resumed=resumed)
+
+
 #: share of the demonstrations held out (blocks of 50 rows) to stop the cloning of --init-policy bc
 INIT_HOLDOUT = 0.2
 
@@ -295,7 +325,7 @@ def train_online(
     """The loop: train ``trainer`` (fresh, or ``resumed`` from its checkpoint) up to its budget into
     the run folder ``run``; returns the summary fields of the training itself."""
     cfg = trainer.cfg
-    log = MetricsLog(run, resume_step=trainer.step if resumed else None)
+    record = RunRecorder(run, cfg, cfg.steps, trainer.eval_returns, resume_step=trainer.step if resumed else None)
     collector = Collector(
         cfg.task,
         cfg.num_envs,
@@ -303,19 +333,14 @@ def train_online(
         cfg.eval_episodes,
         cfg.env_kwargs,
         seed=cfg.seed + 1000 * trainer.iteration,
-        eval_seed=cfg.seed + 10_000,
         num_workers=cfg.num_workers,
     )
-    collector.eval_calls = len(trainer.eval_returns)
     if resumed and trainer.collector_state is not None:
         # continue the environments mid-episode, exactly where the checkpoint left them
         collector.set_state(trainer.collector_state)
-    started = time.perf_counter()
+    started = record.started
     wall_before = trainer.wall_time
     eval_time = 0.0
-
-    def last_return() -> float | None:
-        return trainer.eval_returns[-1] if trainer.eval_returns else None
 
     finished = False
     stop = _StopSignals()
@@ -332,45 +357,33 @@ def train_online(
             if trainer.step >= trainer.next_eval or trainer.step >= cfg.steps:
                 t1 = time.perf_counter()
                 task: dict[str, np.ndarray] = {}
-                returns, lengths = collector.evaluate(NumpyActor(trainer.policy), task)
-                run.save_best(
-                    {"policy": trainer.policy.state_dict()}, trainer.step, float(returns.mean()), trainer.eval_returns
-                )
-                trainer.eval_returns.append(float(returns.mean()))
-                log.append(
-                    {
-                        "step": trainer.step,
-                        "iteration": trainer.iteration,
-                        "eval/return_mean": float(returns.mean()),
-                        "eval/return_std": float(returns.std()),
-                        "eval/length_mean": float(lengths.mean()),
-                        **{f"eval/task/{k}": v for k, v in task_means(task).items()},
-                        "train/episode_return": float(np.mean(trainer.train_episode_returns[-20:]))
-                        if trainer.train_episode_returns
-                        else None,
-                        "train/steps_per_second": trainer.steps_per_second,
-                        **metrics,
-                        **trainer.evaluation_metrics(),
-                        "time": time.perf_counter() - started,
-                    }
-                )
-                run.write_progress(trainer.step, cfg.steps, last_return())
+                returns, lengths = collector.evaluate(NumpyActor(trainer.policy), task, seed=record.next_seed)
+                tail = {
+                    "train/episode_return": float(np.mean(trainer.train_episode_returns[-20:]))
+                    if trainer.train_episode_returns
+                    else None,
+                    "train/steps_per_second": trainer.steps_per_second,
+                    **metrics,
+                    **trainer.evaluation_metrics(),
+                }
+                state = {"policy": trainer.policy.state_dict()}
+                record.evaluation(trainer.step, returns, lengths, task, state, {"iteration": trainer.iteration}, tail)
                 trainer.next_eval = next_eval_step(cfg, trainer.step)
                 eval_time += time.perf_counter() - t1
             if trainer.step >= trainer.next_ckpt or trainer.step >= cfg.steps:
                 while trainer.next_ckpt <= trainer.step:
                     trainer.next_ckpt += cfg.checkpoint_every
                 trainer.wall_time = wall_before + time.perf_counter() - started
-                atomic_torch_save({**trainer.state_dict(), "collector": collector.get_state()}, run.checkpoint_path)
+                record.checkpoint({**trainer.state_dict(), "collector": collector.get_state()})
                 if not trainer.method.takes_demos:  # RL on the environment's reward: an expert
                     _expert_snapshot(run, trainer)
-            reporter.update(trainer.step, last_return(), trainer.steps_per_second)
+            reporter.update(trainer.step, record.last_return, trainer.steps_per_second)
         finished = True
     finally:
         stop.restore()
-        reporter.stop(trainer.step, last_return(), trainer.steps_per_second, finished=finished)
+        reporter.stop(trainer.step, record.last_return, trainer.steps_per_second, finished=finished)
         collector.close()
-        log.close()
+        record.close()
     setup = int(trainer.evaluation_metrics().get(SETUP_ENV_STEPS, 0))
     return {
         "steps": trainer.step,

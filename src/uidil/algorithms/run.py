@@ -1,8 +1,9 @@
-"""One training run, start to end: :func:`train_run` checks the configuration, writes the run
-folder and hands the run to the trainer of its method's family.
+"""One training run, start to end: :func:`train_run` checks the configuration, builds the learner its method
+names (:data:`uidil.algorithms.trainers.TRAINERS`, one protocol: :class:`uidil.algorithms.protocol.Learner`), writes
+the run folder and trains:
 
-- online methods (adversarial, reward-learning, RL): :func:`uidil.algorithms.online.train_online`;
-- offline methods (BC, BCND): :func:`uidil.algorithms.offline.train_offline`.
+- online methods (adversarial, reward-learning, RL): :class:`uidil.algorithms.online.OnlineLearner`;
+- offline methods (BC, BCND, ...): :class:`uidil.algorithms.offline.OfflineLearner`.
 
 Every check that can fail on bad input happens in :func:`validate`, before anything is written.
 The run folder ends with ``summary.json``: the reported numbers, the settings the method read
@@ -30,11 +31,10 @@ from uidil.algorithms.methods import (
     grad_penalty_weight,
     resolve_defaults,
 )
-from uidil.algorithms.offline import check_offline_inputs, train_offline
-from uidil.algorithms.online import OnlineTrainer, train_online
 from uidil.algorithms.pairs import obs_columns
 from uidil.algorithms.progress import ProgressReporter, log_seconds
 from uidil.algorithms.reads import fields_read, settings_read
+from uidil.algorithms.trainers import learner_of
 from uidil.config import TrainConfig, check_ranges
 from uidil.data import Demonstrations, build_training_set, load
 from uidil.device import resolve_device
@@ -42,7 +42,7 @@ from uidil.envs.registry import check_fits, check_steps, not_finite, task_spec
 from uidil.errors import UidError
 from uidil.fileio import load_torch_data
 from uidil.objectives.losses import check_alpha
-from uidil.runs import LOCK_FILE, RunDir, atomic_write_text
+from uidil.runs import LOCK_FILE, RunDir
 from uidil.version import record_stamp
 
 
@@ -132,7 +132,7 @@ def train_run(cfg: TrainConfig, overwrite: bool = False, resume: bool = False, p
     method = get_method(cfg.method)
     cfg = resolve_defaults(cfg)  # the folder records the values used, not "the default"
     if resume:
-        if method.offline:
+        if not learner_of(method).resumable:
             raise UidError(f"{cfg.method} trains offline in one go and cannot be resumed; rerun it with --overwrite")
         if not run.checkpoint_path.exists():
             raise UidError(f"nothing to resume in {run.path}: no checkpoints/latest.pt")
@@ -156,53 +156,33 @@ def _train(
 ) -> dict[str, Any]:
     labelled, demos, whole = validate(cfg)
     torch.set_num_threads(1)
-    if method.offline:
-        assert demos is not None
-        check_offline_inputs(cfg, method, demos)  # before the folder is written (or an existing one replaced)
+    kind = learner_of(method)
+    # loaded on the CPU, then copied onto the run's device: a checkpoint resumes on any device
+    state = load_torch_data(run.checkpoint_path, "the run's checkpoint") if resume else None
+    # built before the folder is written: a method's setup (2IWIL's classifier, T-REX's reward, a clone's windows)
+    # can still refuse the demonstrations
+    learner = kind(cfg, method, labelled, demos, checkpoint=state)
+    if resume:
+        learner.check_resume(run)
+    else:
         run.create(cfg.to_json(), overwrite)
         run.write_inputs(cfg.demos)
-        reporter = ProgressReporter(progress, _label(cfg), cfg.bc_steps, unit="gradient step")
-        body = train_offline(cfg, method, demos, run, reporter)
-    else:
-        # built before the folder is written: a method's setup (2IWIL's classifier, T-REX's reward)
-        # can still refuse the demonstrations
-        # loaded on the CPU, then copied onto the run's device: a checkpoint resumes on any device
-        state = load_torch_data(run.checkpoint_path, "the run's checkpoint") if resume else None
-        trainer = OnlineTrainer(cfg, labelled, demos, checkpoint=state)
-        if state is not None:
-            trainer.load_state_dict(state)
-            if trainer.step >= cfg.steps and run.summary_path.exists():
-                raise UidError(
-                    f"{run.path} already finished ({trainer.step:,} steps); pass a larger --steps with "
-                    f"--resume to train it longer"
-                )
-            if cfg.steps < trainer.step:
-                raise UidError(
-                    f"--steps {cfg.steps:,} is below {run.path}'s progress ({trainer.step:,} steps "
-                    f"trained): give at least {trainer.step:,}, or leave --steps out to finish the run"
-                )
-            run.truncate_metrics(trainer.step)
-            if run.read_config().get("steps") != cfg.steps:  # --resume --steps N: the folder says N
-                atomic_write_text(run.config_path, cfg.to_json() + "\n")
-        else:
-            run.create(cfg.to_json(), overwrite)
-            run.write_inputs(cfg.demos)
-        reporter = ProgressReporter(progress, _label(cfg), cfg.steps)
-        body = train_online(trainer, run, reporter, resumed=resume)
+    reporter = ProgressReporter(progress, _label(cfg), learner.budget, unit=kind.unit)
+    body = learner.train(run, reporter, resumed=resume)
     summary = make_summary(cfg, body, labelled, whole)
-    task = task_summary(run.read_metrics(), cfg.final_window, not method.offline)
+    task = task_summary(run.read_metrics(), kind.final_evaluations(cfg)[0])
     if task:
         summary["task_metrics"] = task
     run.write_summary(summary)
     return summary
 
 
-def task_summary(rows: list[dict[str, Any]], window: int, online: bool) -> dict[str, float] | None:
+def task_summary(rows: list[dict[str, Any]], window: int) -> dict[str, float] | None:
     """The run's task metrics (``eval/task/NAME`` in its metrics: e.g. Nut Assembly's share of episodes that
     reach the handle, ``reached``, and the step of the first reach, ``first_reach_step``) over the evaluations
-    its ``final_return`` averages: the last ``window`` (an offline run: its final policy's). None without any."""
-    evals = [r for r in rows if "eval/return_mean" in r]
-    evals = evals[-window:] if online else evals[-1:]
+    its ``final_return`` averages: the last ``window`` (:meth:`~uidil.algorithms.protocol.Learner.final_evaluations`;
+    an offline run: its final policy's, 1). None without any."""
+    evals = [r for r in rows if "eval/return_mean" in r][-window:]
     names = sorted({k for r in evals for k in r if k.startswith("eval/task/")})
     out = {}
     for k in names:
@@ -228,11 +208,12 @@ def make_summary(
     """
     body = dict(body)
     returns = body.pop("eval_returns")
-    online = not get_method(cfg.method).offline
-    # offline methods: the final policy's return (its last evaluation, of final_window x eval_episodes
-    # episodes) is the number; the evaluations before it are of policies still training
-    final = returns[-cfg.final_window :] if online else returns[-1:]
-    last = returns[-cfg.eval_window :] if online else returns[-1:]
+    kind = learner_of(get_method(cfg.method))
+    # which evaluations the numbers average (offline methods: the final policy's, of final_window x eval_episodes
+    # episodes; the evaluations before it are of policies still training)
+    n_final, n_last = kind.final_evaluations(cfg)
+    final, last = returns[-n_final:], returns[-n_last:]
+    own = kind.summary_fields(cfg)
     summary: dict[str, Any] = {
         "method": cfg.method,
         "task": cfg.task,
@@ -240,13 +221,13 @@ def make_summary(
         "steps": body.pop("steps"),
         "final_return": float(np.mean(final)) if final else None,
         "final_window": len(final),
-        "final_measure": "mean of the last final_window evaluations" if online else "the final policy's evaluation",
+        "final_measure": kind.final_measure,
         "return_last100": float(np.mean(last)) if last else None,
         "evaluations": len(returns),
-        "eval_schedule": cfg.eval_schedule if online else None,
+        "eval_schedule": own["eval_schedule"],
         "last_return": returns[-1] if returns else None,
         **body,
-        "learner": cfg.learner if online else None,
+        "learner": own["learner"],
         "demos": str(Path(cfg.demos)) if cfg.demos else None,
         "demos_name": (cfg.demos_name or Path(cfg.demos).stem) if cfg.demos else None,
         "mixing": cfg.mixing,

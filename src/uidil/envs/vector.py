@@ -436,10 +436,15 @@ class Collector:
             episodes = [e for c in self._conns for e in c.recv()]
         return {k: v.copy() for k, v in self.buffers.items()}, episodes
 
-    def evaluate(self, actor, task: dict[str, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate(
+        self, actor, task: dict[str, np.ndarray] | None = None, seed: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``eval_episodes`` episodes with the mean action: (returns, lengths); ``task`` filled with the
-        episodes' task metrics (:func:`run_episodes`)."""
-        seed = self.eval_seed + self.eval_calls * self.eval_episodes
+        episodes' task metrics (:func:`run_episodes`). ``seed``: the first episode's seed (a run's recorder gives
+        it: :func:`uidil.algorithms.protocol.evaluation_seed`); None counts this collector's calls from
+        ``eval_seed``."""
+        if seed is None:
+            seed = self.eval_seed + self.eval_calls * self.eval_episodes
         self.eval_calls += 1
         if self.workers <= 0:
             assert self.eval_venv is not None, "Collector built with eval_episodes=0"
