@@ -360,6 +360,65 @@ def versions() -> str:
     )
 
 
+def measure_training(args: argparse.Namespace, task: str, method: str, demos: Path, tmp: Path) -> dict:
+    """Train ``method`` on ``task`` ``--repeats`` times (run folders under ``tmp``), printing each; returns the
+    summary of the fastest, with its overhead (wall time outside training and evaluation)."""
+    tries = []
+    for r in range(args.repeats):
+        s = train_once(task, method, demos, tmp / f"{task}-{method}-{r}", args.steps, args.seed)
+        s["overhead_seconds"] = max(0.0, s["outer_seconds"] - s["train_seconds"] - s["eval_seconds"])
+        tries.append(s)
+        print(
+            f"  train {method:<9}{s['steps_per_second']:>8,.0f} steps/s  ({s['steps']:,} steps in "
+            f"{s['train_seconds']:.1f} s, overhead {s['overhead_seconds']:.1f} s; {load()})",
+            flush=True,
+        )
+    kept = max(tries, key=lambda x: x["steps_per_second"])
+    if args.repeats > 1:
+        print(f"  train {method:<9}{kept['steps_per_second']:>8,.0f} steps/s  kept (fastest of {args.repeats})")
+    return kept
+
+
+def measure_pair(args: argparse.Namespace, task: str, method: str, demos: Path, tmp: Path) -> list[dict]:
+    """Train two one-core runs of ``method`` on ``task`` at once (``--concurrent``), printing their rates; returns
+    their summaries."""
+    pair = train_pair(task, method, demos, tmp / f"{task}-{method}-pair", args.steps, args.seed)
+    print(
+        f"  2 at once {method:<9}"
+        + " + ".join(f"{x['steps_per_second']:,.0f}" for x in pair)
+        + f" = {sum(x['steps_per_second'] for x in pair):,.0f} steps/s  (each: "
+        + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in CONCURRENT_SETTINGS.items())
+        + f"; {load()})",
+        flush=True,
+    )
+    return pair
+
+
+def measure_evaluation(args: argparse.Namespace, task: str, trained: Path) -> dict:
+    """Time evaluations of the policy of run folder ``trained`` on ``task``, printing the rate; returns the
+    measurement the projection uses (with termination off where an episode ended early)."""
+    e = eval_throughput(task, trained, args.evals, args.seed)
+    print(
+        f"  evaluation   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
+        f"({e['seconds_per_eval']:.2f} s per "
+        f"evaluation of {e['episodes']} episodes in {e['workers']} workers, {args.methods[-1]} policy after "
+        f"{args.steps:,} steps: episode length mean {e['mean_length']:.0f}, min {e['min_length']}; {load()})",
+        flush=True,
+    )
+    if e["min_length"] < EPISODE_STEPS and task in NO_TERMINATION:
+        # episodes that end early cost resets and idle copies, not 1,000-step episodes: time
+        # full episodes of the same policy with termination off (same physics per step)
+        e = eval_throughput(task, trained, args.evals, args.seed, NO_TERMINATION[task])
+        print(
+            f"  eval, full   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
+            f"({e['seconds_per_eval']:.2f} s "
+            f"per evaluation, {NO_TERMINATION[task]}: episode length mean {e['mean_length']:.0f}; "
+            f"used for the projection; {load()})",
+            flush=True,
+        )
+    return e
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = print
@@ -395,54 +454,10 @@ def main(argv: list[str] | None = None) -> int:
             ref[task] = reference_env_steps(task, args.ref_steps, args.seed)
             out(f"  reference    gymnasium env.step, 1 process, random actions: {ref[task]:,.0f} steps/s  ({load()})")
             for method in args.methods:
-                tries = []
-                for r in range(args.repeats):
-                    s = train_once(task, method, demos, tmp / f"{task}-{method}-{r}", args.steps, args.seed)
-                    s["overhead_seconds"] = max(0.0, s["outer_seconds"] - s["train_seconds"] - s["eval_seconds"])
-                    tries.append(s)
-                    out(
-                        f"  train {method:<9}{s['steps_per_second']:>8,.0f} steps/s  ({s['steps']:,} steps in "
-                        f"{s['train_seconds']:.1f} s, overhead {s['overhead_seconds']:.1f} s; {load()})",
-                        flush=True,
-                    )
-                runs[task, method] = max(tries, key=lambda x: x["steps_per_second"])
-                if args.repeats > 1:
-                    out(
-                        f"  train {method:<9}{runs[task, method]['steps_per_second']:>8,.0f} steps/s  kept (fastest of "
-                        f"{args.repeats})"
-                    )
+                runs[task, method] = measure_training(args, task, method, demos, tmp)
                 if args.concurrent:
-                    pair = train_pair(task, method, demos, tmp / f"{task}-{method}-pair", args.steps, args.seed)
-                    pairs[task, method] = pair
-                    out(
-                        f"  2 at once {method:<9}"
-                        + " + ".join(f"{x['steps_per_second']:,.0f}" for x in pair)
-                        + f" = {sum(x['steps_per_second'] for x in pair):,.0f} steps/s  (each: "
-                        + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in CONCURRENT_SETTINGS.items())
-                        + f"; {load()})",
-                        flush=True,
-                    )
-            trained = tmp / f"{task}-{args.methods[-1]}-0"
-            e = eval_throughput(task, trained, args.evals, args.seed)
-            out(
-                f"  evaluation   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
-                f"({e['seconds_per_eval']:.2f} s per "
-                f"evaluation of {e['episodes']} episodes in {e['workers']} workers, {args.methods[-1]} policy after "
-                f"{args.steps:,} steps: episode length mean {e['mean_length']:.0f}, min {e['min_length']}; {load()})",
-                flush=True,
-            )
-            if e["min_length"] < EPISODE_STEPS and task in NO_TERMINATION:
-                # episodes that end early cost resets and idle copies, not 1,000-step episodes: time
-                # full episodes of the same policy with termination off (same physics per step)
-                e = eval_throughput(task, trained, args.evals, args.seed, NO_TERMINATION[task])
-                out(
-                    f"  eval, full   {e['steps_per_second']:>8,.0f} steps/s simulated, median of {_rates(e)}  "
-                    f"({e['seconds_per_eval']:.2f} s "
-                    f"per evaluation, {NO_TERMINATION[task]}: episode length mean {e['mean_length']:.0f}; "
-                    f"used for the projection; {load()})",
-                    flush=True,
-                )
-            evals[task] = e
+                    pairs[task, method] = measure_pair(args, task, method, demos, tmp)
+            evals[task] = measure_evaluation(args, task, tmp / f"{task}-{args.methods[-1]}-0")
 
     # ----------------------------------------------------------------------------- tables
     out("\nThroughput (steps/s; ratio = / gymnasium env.step on 1 core)")

@@ -112,11 +112,15 @@ def fmt_p(p: float) -> str:
     return "-" if math.isnan(p) else (f"{p:.4f}" if p >= 0.0001 else f"{p:.1e}")
 
 
-def main(paths: list[str]) -> int:
-    paths = paths or [str(HERE / "summary.csv"), str(HERE / "reused.csv")]
-    paths = [p for p in paths if Path(p).is_file()]
-    groups: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
-    env_steps: dict[tuple[str, str], dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+#: (task, demonstration set) -> the comparison's row (:func:`role`) -> one value per run
+PerRow = dict[tuple[str, str], dict[str, list[float]]]
+
+
+def read_summaries(paths: list[str]) -> tuple[PerRow, PerRow, dict[tuple[str, str], float]]:
+    """The runs of the summary.csv files ``paths``, per cell and row (:func:`role`): their numbers, their
+    environment steps, and each cell's optimal demonstrator's return (:func:`optimal_return`)."""
+    groups: PerRow = defaultdict(lambda: defaultdict(list))
+    env_steps: PerRow = defaultdict(lambda: defaultdict(list))
     optimal: dict[tuple[str, str], float] = {}
     seen: set[tuple[str, str, str, str]] = set()
     for p in paths:
@@ -134,6 +138,13 @@ def main(paths: list[str]) -> int:
                     best = optimal_return(cell, float(row["best_demo_return"]) if row.get("best_demo_return") else None)
                     if best is not None:
                         optimal[cell] = best
+    return groups, env_steps, optimal
+
+
+def main(paths: list[str]) -> int:
+    paths = paths or [str(HERE / "summary.csv"), str(HERE / "reused.csv")]
+    paths = [p for p in paths if Path(p).is_file()]
+    groups, env_steps, optimal = read_summaries(paths)
     refs = vild_references()
     choice = read_choice(HERE / "choice.csv")
 

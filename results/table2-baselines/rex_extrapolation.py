@@ -29,7 +29,9 @@ experiments/table2.toml``). About two minutes (D-REX: more, it rolls out its BC 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -91,7 +93,12 @@ def rollouts(kind: str, n: int, seed: int, policy=None) -> tuple[np.ndarray, np.
     return np.concatenate(states), np.concatenate(actions), float(ret.mean())
 
 
-def main() -> None:
+#: the learned reward of states (and actions: zeros when not given), as the RL stage gets it
+Reward = Callable[..., np.ndarray]
+
+
+def parse_args() -> argparse.Namespace:
+    """The command line (see the module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
         "--run",
@@ -113,8 +120,12 @@ def main() -> None:
         default=ROOT / "sweeps/table2/demos/D1-HalfCheetah-v5.h5",
         help="held-out episodes besides the training file's",
     )
-    args = ap.parse_args()
-    torch.set_num_threads(1)
+    return ap.parse_args()
+
+
+def learned_reward(args: argparse.Namespace) -> tuple[TrainConfig, Any, LearnedReward]:
+    """The config, labelled training set and learned reward of ``--run`` (or of a fresh config), with the fit's
+    training pairs accuracy and loss printed."""
     if args.run is not None:
         cfg = TrainConfig.from_dict(RunDir(args.run).read_config())
         if cfg.method not in ("t-rex", "d-rex") or cfg.task != TASK:
@@ -137,10 +148,11 @@ def main() -> None:
     )
     for key in sorted(k for k in fit if k.startswith("drex/return_eps")):
         print(f"   D-REX ranked rollouts, epsilon {key.removeprefix('drex/return_eps')}: true return {fit[key]:.0f}")
+    return cfg, labelled, reward
 
-    def r(obs: np.ndarray, act: np.ndarray | None = None) -> np.ndarray:
-        return reward(obs, np.zeros((len(obs), labelled.act_dim), np.float32) if act is None else act)
 
+def held_out_ranking(args: argparse.Namespace, cfg: TrainConfig, r: Reward) -> None:
+    """1.: every episode's predicted return (the training file's and D1's) against its true return."""
     print("\n1. Episodes: predicted return (sum of the RL stage's reward) against the true return")
     print("| set | source | true return | predicted return |")
     print("|---|---|---|---|")
@@ -158,7 +170,9 @@ def main() -> None:
         f"Spearman {spearmanr(true_a, pred_a).statistic:.2f}"
     )
 
-    states, acts = labelled.observations.astype(np.float32), labelled.actions.astype(np.float32)
+
+def forward_speed(states: np.ndarray, acts: np.ndarray, r: Reward) -> None:
+    """2.: the mean learned reward of the demonstration states with their forward velocity set to each v."""
     vel = states[:, VEL]
     grid = (-6, -3, -1, 0, 1, 3, 6, 9, 12)
     print("\n2. Forward speed: index 8 of every demonstration state set to v, mean learned reward")
@@ -179,6 +193,12 @@ def main() -> None:
         f"{np.corrcoef(r(states, acts), vel)[0, 1]:.2f}"
     )
 
+
+def other_states(
+    args: argparse.Namespace, cfg: TrainConfig, labelled: Any, states: np.ndarray, acts: np.ndarray, r: Reward
+) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """3.: the mean learned reward per step of each demonstrator's states, of zero and random actions' rollouts
+    and with ``--run`` of its agent's; returns the agent's rollouts (name, states, actions), none without it."""
     print("\n3. Mean learned reward per step (10 episodes for each rollout)")
     print("| states | true return | mean learned reward per step |")
     print("|---|---|---|")
@@ -199,8 +219,12 @@ def main() -> None:
             obs, act, ret = rollouts(kind, 10, cfg.seed, policy)
             agents.append((f"agent, {kind} action", obs, act))
             print(f"| the agent of {args.run.name}, {kind} action | {ret:.0f} | {r(obs, act).mean():.2f} |")
-    if not agents:
-        return
+    return agents
+
+
+def agent_states(states: np.ndarray, agents: list[tuple[str, np.ndarray, np.ndarray]]) -> None:
+    """4.: per observation entry, the agents' mean and share of states outside the demonstration states' range;
+    their speed and action size; the median distance of their states to the nearest demonstration state."""
     lo, hi = states.min(0), states.max(0)
     print(
         "\n4. Where the agent's states leave the demonstration states: per observation entry, the agent's mean "
@@ -239,6 +263,24 @@ def main() -> None:
         f"demonstration states {nearest(z[probe], probe):.2f}, "
         + ", ".join(f"{name} {nearest(o[rng.choice(len(o), 500, replace=False)] / sd):.2f}" for name, o, _ in agents)
     )
+
+
+def main() -> None:
+    """Print the four analyses of the module docstring (the fourth with ``--run`` only)."""
+    args = parse_args()
+    torch.set_num_threads(1)
+    cfg, labelled, reward = learned_reward(args)
+
+    def r(obs: np.ndarray, act: np.ndarray | None = None) -> np.ndarray:
+        return reward(obs, np.zeros((len(obs), labelled.act_dim), np.float32) if act is None else act)
+
+    held_out_ranking(args, cfg, r)
+    states, acts = labelled.observations.astype(np.float32), labelled.actions.astype(np.float32)
+    forward_speed(states, acts, r)
+    agents = other_states(args, cfg, labelled, states, acts, r)
+    if not agents:
+        return
+    agent_states(states, agents)
 
 
 if __name__ == "__main__":

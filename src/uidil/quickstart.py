@@ -210,6 +210,41 @@ class _Progress:
             self.bar.stop()
 
 
+def _remove_runs(out: Path, names: list[str]) -> None:
+    """Remove the run folders ``names`` of the quickstart folder ``out`` that exist (``--overwrite``)."""
+    for name in names:
+        if (out / name).exists():
+            shutil.rmtree(out / name)
+
+
+def _demonstrators_table(demonstrators: list[tuple[str, float]]) -> Table:
+    """The demonstrators' returns, best first (:func:`demonstrator_returns`)."""
+    head = Table("demonstrator", "return", title=f"{TASK}: the demonstrators (their files' mean returns)")
+    for name, ret in demonstrators:
+        head.add_row(name, f"{ret:.1f}")
+    return head
+
+
+def _methods_table(seed: int, demonstrators: list[tuple[str, float]], rows: list[tuple[str, dict, float]]) -> Table:
+    """Each method's return, its share of the optimal demonstrator's (the first of ``demonstrators``), its budget
+    and wall time; ``rows``: (method, run summary, wall seconds) in the order of the runs."""
+    optimal = demonstrators[0][1] if demonstrators else None
+    table = Table(
+        "method",
+        "return",
+        "% of optimal",
+        "budget",
+        "wall time",
+        title=f"{TASK}, D2 demonstrations, seed {seed} (return: an online method's mean over its "
+        f"last evaluations, an offline one's final policy)",
+    )
+    for method, s, seconds in rows:
+        share = "-" if not optimal else f"{100 * s['final_return'] / optimal:.0f}%"
+        unit = "gradient steps" if s.get("steps_per_second") is None else "steps"
+        table.add_row(method, f"{s['final_return']:.1f}", share, f"{s['steps']:,} {unit}", f"{seconds / 60:.1f} min")
+    return table
+
+
 def run_quickstart(
     demos: Path | None,
     out: Path,
@@ -238,9 +273,7 @@ def run_quickstart(
     demo_file, origin = resolve_demos(demos, out)
     spec = quickstart_spec(demo_file, out, tuple(methods), steps, seed, preset, torch_threads)
     if overwrite:
-        for r in spec.runs:
-            if (out / r.name).exists():
-                shutil.rmtree(out / r.name)
+        _remove_runs(out, [r.name for r in spec.runs])
     console.print(f"demonstrations: {origin}; {len(spec.runs)} methods, {workers} at a time -> {out}")
     names = [r.name for r in spec.runs]
     method_of = {r.name: r.config.method for r in spec.runs}
@@ -279,28 +312,10 @@ def run_quickstart(
     for n in names:  # a run finished by an earlier call: its own wall time
         wall.setdefault(n, float(summaries[method_of[n]].get("wall_seconds") or 0.0))
     demonstrators = demonstrator_returns(next(iter(summaries.values())))
-    optimal = demonstrators[0][1] if demonstrators else None
-    head = Table("demonstrator", "return", title=f"{TASK}: the demonstrators (their files' mean returns)")
-    for name, ret in demonstrators:
-        head.add_row(name, f"{ret:.1f}")
-    console.print(head)
-    table = Table(
-        "method",
-        "return",
-        "% of optimal",
-        "budget",
-        "wall time",
-        title=f"{TASK}, D2 demonstrations, seed {seed} (return: an online method's mean over its "
-        f"last evaluations, an offline one's final policy)",
+    console.print(_demonstrators_table(demonstrators))
+    console.print(
+        _methods_table(seed, demonstrators, [(method_of[n], summaries[method_of[n]], wall[n]) for n in names])
     )
-    for n in names:
-        s = summaries[method_of[n]]
-        share = "-" if not optimal else f"{100 * s['final_return'] / optimal:.0f}%"
-        unit = "gradient steps" if s.get("steps_per_second") is None else "steps"
-        table.add_row(
-            method_of[n], f"{s['final_return']:.1f}", share, f"{s['steps']:,} {unit}", f"{wall[n] / 60:.1f} min"
-        )
-    console.print(table)
     plot = plot_learning_curves(
         [out / n for n in names],
         out / "learning-curves.png",

@@ -299,34 +299,68 @@ def parse_spec(raw: dict[str, Any], path: Path, preset: str | None = None) -> Sp
 def _expand(
     raw: dict[str, Any], arm: dict[str, Any], where: str, demo_sets: dict[str, DemoSet], preset: str | None
 ) -> list[Run]:
-    from uidil.algorithms.methods import get_method, resolve_defaults
-    from uidil.envs.registry import check_task_name
+    """The runs of one arm: every (task, demonstration set, method, grid combination, seed), its keys checked
+    before any run is made."""
 
     def pick(key: str, default: Any = None) -> Any:
         return arm.get(key, raw.get(key, default))
 
-    methods = _list(pick("methods"), f"'methods' of {where}", str) if pick("methods") is not None else None
-    tasks = _list(pick("tasks"), f"'tasks' of {where}", str) if pick("tasks") is not None else None
+    methods, tasks = _arm_methods_tasks(pick("methods"), pick("tasks"), where)
+    demos = _arm_demos(pick("demos", list(demo_sets)), methods, where, demo_sets)
+    seeds = _list(pick("seeds", [0]), f"'seeds' of {where}", int)
+    steps = pick("steps")
+    if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps <= 0):
+        raise UidError(f"'steps' of {where} must be a positive integer, got {steps!r}")
+    settings, grid = _arm_overrides(raw, arm, where, methods)
+    own = set(arm.get("settings", {})) | set(grid)  # what distinguishes this arm's runs in their names
+    keys = sorted(grid)
+    return [
+        _make_run(task, dset, method, seed, {**settings, **dict(zip(keys, combo))}, steps, own, preset)
+        for task, dset, method, combo, seed in itertools.product(
+            tasks, demos, methods, itertools.product(*(grid[k] for k in keys)), seeds
+        )
+    ]
+
+
+def _arm_methods_tasks(methods_value: Any, tasks_value: Any, where: str) -> tuple[list[str], list[str]]:
+    """An arm's methods and tasks, each name checked (an unknown one: the error naming the closest)."""
+    from uidil.algorithms.methods import get_method
+    from uidil.envs.registry import check_task_name
+
+    methods = _list(methods_value, f"'methods' of {where}", str) if methods_value is not None else None
+    tasks = _list(tasks_value, f"'tasks' of {where}", str) if tasks_value is not None else None
     if not methods or not tasks:
         raise UidError(f"{where} needs 'methods' and 'tasks'")
     for m in methods:
         get_method(m)
     for t in tasks:
         check_task_name(t)
+    return methods, tasks
+
+
+def _arm_demos(demos_value: Any, methods: list[str], where: str, demo_sets: dict[str, DemoSet]) -> list[str]:
+    """An arm's demonstration set names (``demos_value``: its 'demos', by default every set); [""] for an arm of
+    RL methods only in a spec without sets."""
+    from uidil.algorithms.methods import get_method
+
     only_rl = not any(get_method(m).takes_demos for m in methods)
     if only_rl and not demo_sets:
         demos = [""]  # RL on the environment's reward (experts) takes no demonstrations
     else:
-        demos = _list(pick("demos", list(demo_sets)), f"'demos' of {where}", str)
+        demos = _list(demos_value, f"'demos' of {where}", str)
     if not demo_sets and not only_rl:
         raise UidError(f"{where} has methods that learn from demonstrations; add a [demo_sets.NAME] table with 'path'")
     for d in demos if demo_sets else []:
         if d not in demo_sets:
             raise unknown_name(f"demonstration set in 'demos' of {where}", d, demo_sets)
-    seeds = _list(pick("seeds", [0]), f"'seeds' of {where}", int)
-    steps = pick("steps")
-    if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps <= 0):
-        raise UidError(f"'steps' of {where} must be a positive integer, got {steps!r}")
+    return demos
+
+
+def _arm_overrides(
+    raw: dict[str, Any], arm: dict[str, Any], where: str, methods: list[str]
+) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+    """An arm's [settings] and [grid] over the spec's, values coerced to their fields' types; a field that none of
+    the arm's methods reads (with any learner the arm uses) is an error naming the methods that read it."""
     settings = {**raw.get("settings", {}), **arm.get("settings", {})}
     grid = {**raw.get("grid", {}), **arm.get("grid", {})}
     settings = {k: _coerce(k, v, f"[settings] of {where}") for k, v in settings.items()}
@@ -343,26 +377,35 @@ def _expand(
                 f"{name!r} in {where} is read by none of its methods ({', '.join(methods)}); it is read by "
                 f"{', '.join(users) if users else 'no method'}"
             )
-    own = set(arm.get("settings", {})) | set(grid)  # what distinguishes this arm's runs in their names
-    out = []
-    keys = sorted(grid)
-    for task, dset, method, combo, seed in itertools.product(
-        tasks, demos, methods, itertools.product(*(grid[k] for k in keys)), seeds
-    ):
-        values = {**settings, **dict(zip(keys, combo))}
-        learner = values.get("learner", "trpo")
-        read = fields_read(method, learner)
-        values = {k: v for k, v in values.items() if k in read}
-        if "eval_schedule" in read and "eval_schedule" not in values:
-            values["eval_schedule"] = SWEEP_EVAL_SCHEDULE  # the same reported number for less evaluation
-        if steps is not None and "steps" in read:
-            values["steps"] = steps
-        m = get_method(method)
-        cfg = TrainConfig(method=method, task=task, seed=seed, demos_name=dset if m.takes_demos else "", **values)
-        if preset:  # the preset wins over the spec (``--preset fast`` runs any spec in seconds)
-            cfg = apply_preset(cfg, preset, explicit=set())
-        cfg = resolve_defaults(cfg)  # the plan records the values used, not "the default"
-        suffix = "".join(f"-{k}={_fmt(v)}" for k, v in sorted(values.items()) if k in own)
-        name = "/".join(p for p in (safe(task), safe(dset), f"{method}{suffix}", f"seed{seed}") if p)
-        out.append(Run(name=name, config=cfg, demo_set=dset))
-    return out
+    return settings, grid
+
+
+def _make_run(
+    task: str,
+    dset: str,
+    method: str,
+    seed: int,
+    values: dict[str, Any],
+    steps: int | None,
+    own: set[str],
+    preset: str | None,
+) -> Run:
+    """One run of an arm: ``values`` (the arm's settings and one grid combination) kept where ``method`` reads
+    them, its folder named by those of ``own`` (the keys the arm itself sets)."""
+    from uidil.algorithms.methods import get_method, resolve_defaults
+
+    learner = values.get("learner", "trpo")
+    read = fields_read(method, learner)
+    values = {k: v for k, v in values.items() if k in read}
+    if "eval_schedule" in read and "eval_schedule" not in values:
+        values["eval_schedule"] = SWEEP_EVAL_SCHEDULE  # the same reported number for less evaluation
+    if steps is not None and "steps" in read:
+        values["steps"] = steps
+    m = get_method(method)
+    cfg = TrainConfig(method=method, task=task, seed=seed, demos_name=dset if m.takes_demos else "", **values)
+    if preset:  # the preset wins over the spec (``--preset fast`` runs any spec in seconds)
+        cfg = apply_preset(cfg, preset, explicit=set())
+    cfg = resolve_defaults(cfg)  # the plan records the values used, not "the default"
+    suffix = "".join(f"-{k}={_fmt(v)}" for k, v in sorted(values.items()) if k in own)
+    name = "/".join(p for p in (safe(task), safe(dset), f"{method}{suffix}", f"seed{seed}") if p)
+    return Run(name=name, config=cfg, demo_set=dset)

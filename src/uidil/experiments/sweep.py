@@ -380,13 +380,10 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
     transitions and returns) is the planned file's; its ``config.json`` then names the planned file,
     and ``reused.json`` says where it came from and which file it named before."""
 
-    from uidil.algorithms.run import file_demo_sources, same_training_set
-
     found: dict[str, tuple[bool, str]] = {}
     for name, cfg in configs.items():
         if (root / name).exists():
             continue
-        target = budget(cfg)
         for src in sources:
             d = Path(src) / name
             summary, stored, corrupt = _finished_run(d)
@@ -395,57 +392,73 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
                 continue
             if summary is None or stored is None:
                 continue
-            if int(summary.get("steps") or 0) < target:
-                found[name] = False, f"not taken from {src}: {summary.get('steps')} of {target} steps"
+            why = _not_reusable(summary, stored, cfg)
+            if why:
+                found[name] = False, f"not taken from {src}: {why}"
                 continue
-            try:
-                diff = config_differences(TrainConfig.from_dict(stored), cfg)
-            except (UidError, TypeError, ValueError) as exc:
-                found[name] = False, f"not taken from {src}: unreadable config.json ({exc})"
-                continue
-            if diff:
-                found[name] = False, f"not taken from {src}: other settings ({'; '.join(diff)})"
-                continue
-            if cfg.demos:
-                planned = file_demo_sources(str(cfg.demos), cfg.mixing, cfg.per_source)
-                recorded = summary.get("demo_sources")
-                if not planned or not isinstance(recorded, list):
-                    found[name] = False, f"not taken from {src}: cannot tell that it trained on {cfg.demos}"
-                    continue
-                if not same_training_set(list(planned), recorded):
-                    found[name] = False, f"not taken from {src}: its training set is not {cfg.demos}'s"
-                    continue
-            # built beside the sweep and renamed into place: a run folder is whole or absent
-            tmp = root / f".reuse-{os.getpid()}-{safe(name)}"
-            shutil.rmtree(tmp, ignore_errors=True)
-            tmp.mkdir(parents=True)
-            here_demos = str(Path(cfg.demos).resolve()) if cfg.demos else stored.get("demos")
-            for f in RUN_FILES:
-                if (d / f).exists() and f not in ("config.json", "summary.json", REUSED, METRICS_KEPT):
-                    shutil.copyfile(d / f, tmp / f)
-            if not (d / "metrics.jsonl").exists() and (d / METRICS_KEPT).exists():  # a kept run: plain again
-                (tmp / "metrics.jsonl").write_text(RunDir(d).metrics_text())
-            # the run's records name this sweep's demonstration file (the same training set, checked above)
-            if summary.get("demos") is not None:
-                summary["demos"] = here_demos
-            if isinstance(summary.get("settings"), dict) and "demos" in summary["settings"]:
-                summary["settings"]["demos"] = here_demos
-            (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-            before = _json_object(d / REUSED) or {}
-            here = str(d.resolve())
-            note = {
-                "from": here,
-                "first_from": before.get("first_from", before.get("from", here)),
-                "demos_was": before.get("demos_was", stored.get("demos")),
-            }
-            (tmp / REUSED).write_text(json.dumps(note, indent=1) + "\n")
-            (tmp / "config.json").write_text(json.dumps({**stored, "demos": here_demos}, indent=2) + "\n")
-            write_marker(tmp, RUN_MARKER)
-            (root / name).parent.mkdir(parents=True, exist_ok=True)
-            os.rename(tmp, root / name)
+            _copy_reused(root, name, d, summary, stored, cfg)
             found[name] = True, f"from {src}"
             break
     return found
+
+
+def _not_reusable(summary: dict[str, Any], stored: dict[str, Any], cfg: TrainConfig) -> str:
+    """Why the finished run of ``summary`` and ``stored`` (its config.json) cannot stand in for the planned run of
+    ``cfg``; "" when it can."""
+    from uidil.algorithms.run import file_demo_sources, same_training_set
+
+    target = budget(cfg)
+    if int(summary.get("steps") or 0) < target:
+        return f"{summary.get('steps')} of {target} steps"
+    try:
+        diff = config_differences(TrainConfig.from_dict(stored), cfg)
+    except (UidError, TypeError, ValueError) as exc:
+        return f"unreadable config.json ({exc})"
+    if diff:
+        return f"other settings ({'; '.join(diff)})"
+    if cfg.demos:
+        planned = file_demo_sources(str(cfg.demos), cfg.mixing, cfg.per_source)
+        recorded = summary.get("demo_sources")
+        if not planned or not isinstance(recorded, list):
+            return f"cannot tell that it trained on {cfg.demos}"
+        if not same_training_set(list(planned), recorded):
+            return f"its training set is not {cfg.demos}'s"
+    return ""
+
+
+def _copy_reused(
+    root: Path, name: str, d: Path, summary: dict[str, Any], stored: dict[str, Any], cfg: TrainConfig
+) -> None:
+    """Copy the finished run folder ``d`` (its ``summary`` and ``stored`` config read) to ``root / name``, its
+    records naming the planned demonstration file, with ``reused.json`` saying where it came from."""
+    # built beside the sweep and renamed into place: a run folder is whole or absent
+    tmp = root / f".reuse-{os.getpid()}-{safe(name)}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    here_demos = str(Path(cfg.demos).resolve()) if cfg.demos else stored.get("demos")
+    for f in RUN_FILES:
+        if (d / f).exists() and f not in ("config.json", "summary.json", REUSED, METRICS_KEPT):
+            shutil.copyfile(d / f, tmp / f)
+    if not (d / "metrics.jsonl").exists() and (d / METRICS_KEPT).exists():  # a kept run: plain again
+        (tmp / "metrics.jsonl").write_text(RunDir(d).metrics_text())
+    # the run's records name this sweep's demonstration file (the same training set, checked above)
+    if summary.get("demos") is not None:
+        summary["demos"] = here_demos
+    if isinstance(summary.get("settings"), dict) and "demos" in summary["settings"]:
+        summary["settings"]["demos"] = here_demos
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    before = _json_object(d / REUSED) or {}
+    here = str(d.resolve())
+    note = {
+        "from": here,
+        "first_from": before.get("first_from", before.get("from", here)),
+        "demos_was": before.get("demos_was", stored.get("demos")),
+    }
+    (tmp / REUSED).write_text(json.dumps(note, indent=1) + "\n")
+    (tmp / "config.json").write_text(json.dumps({**stored, "demos": here_demos}, indent=2) + "\n")
+    write_marker(tmp, RUN_MARKER)
+    (root / name).parent.mkdir(parents=True, exist_ok=True)
+    os.rename(tmp, root / name)
 
 
 def _finished_run(d: Path) -> tuple[dict[str, Any] | None, dict[str, Any] | None, str]:
@@ -585,6 +598,77 @@ def _last_lines(path: Path, n: int = 3) -> str:
 INTERRUPTED_EXITS = ("exit code 130", "exit code 143")
 
 
+class _RunStates:
+    """The states of a sweep's runs, read from their folders. A status file that cannot be written (the disk is
+    full) is kept in memory instead for the rest of the sweep, so the run is retried and recorded as failed like
+    any other."""
+
+    def __init__(self, root: Path, configs: dict[str, TrainConfig], retries: int) -> None:
+        self.root = root
+        self.configs = configs
+        self.retries = retries
+        self.memo: dict[str, dict[str, Any]] = {}  # status of runs whose status file could not be written
+
+    def state(self, name: str) -> RunState:
+        """Run ``name``'s state now."""
+        return run_state(self.root, name, self.configs[name], self.retries, self.memo.get(name))
+
+    def status(self, name: str) -> dict[str, Any]:
+        """Run ``name``'s last recorded status ({} when none)."""
+        return self.memo.get(name) or _read_json(self.root / name / STATUS) or {}
+
+    def record(self, name: str, status: dict[str, Any]) -> None:
+        """Write run ``name``'s status file, or keep ``status`` in memory where it cannot be written."""
+        try:
+            atomic_write_text(self.root / name / STATUS, json.dumps(status))
+            self.memo.pop(name, None)
+        except (OSError, UidError):
+            self.memo[name] = status
+
+    def forget_failed(self) -> None:
+        """Remove the status file of every run recorded as failed: each gets a fresh round of attempts."""
+        for n in self.configs:
+            if self.state(n).state == "failed":
+                (self.root / n / STATUS).unlink(missing_ok=True)
+
+
+def _checked_configs(spec: Spec, root: Path, files: dict[tuple[str, str], Path]) -> dict[str, TrainConfig]:
+    """Every run's configuration in the sweep folder ``root`` (``files``: the demonstration files made for it),
+    each validated, and a run folder from an earlier sweep with other settings refused, before anything trains."""
+    from uidil.algorithms.run import validate
+
+    configs = {
+        r.name: (
+            r.with_root(root, str(files[(r.demo_set, r.config.task)]))
+            if get_method(r.config.method).takes_demos
+            else r.config
+        )
+        for r in spec.runs
+    }
+    configs = {n: dataclasses.replace(c, out=str(root / n)) for n, c in configs.items()}
+    for name, cfg in configs.items():
+        try:
+            validate(cfg)
+        except UidError as exc:
+            raise UidError(f"run {name}: {exc}") from None
+        refuse_other_settings(root, name, cfg)
+    return configs
+
+
+def _ended_status(error: str | None, attempts: int, log: Path) -> dict[str, Any]:
+    """The status to record for a run whose attempt ``attempts`` ended without it done (``error``: the backend's,
+    None for an exit 0): interrupted, or failed with the line of its ``log`` that says why."""
+    msg = error or "finished without a summary"
+    detail = _last_lines(log)
+    if error in INTERRUPTED_EXITS:  # stopped by a signal sent to it alone, after a checkpoint
+        return {
+            "state": "interrupted",
+            "attempts": attempts,
+            "error": f"{msg} (stopped by a signal; resumes from its checkpoint)",
+        }
+    return {"state": "failed", "attempts": attempts, "error": f"{msg}: {detail}" if detail else msg}
+
+
 def run_sweep(
     spec: Spec,
     root: Path,
@@ -610,25 +694,7 @@ def run_sweep(
     check_plan(spec, spec.runs)  # nothing is written for a plan the runs would refuse
     make_sweep_folder(root, "a sweep")
     files = prepare_demos(spec, root, spec.runs, say=say)
-    configs = {
-        r.name: (
-            r.with_root(root, str(files[(r.demo_set, r.config.task)]))
-            if get_method(r.config.method).takes_demos
-            else r.config
-        )
-        for r in spec.runs
-    }
-    configs = {n: dataclasses.replace(c, out=str(root / n)) for n, c in configs.items()}
-    # every run's settings and demonstrations are checked, and a run folder from an earlier sweep with
-    # other settings refused, before anything trains
-    from uidil.algorithms.run import validate
-
-    for name, cfg in configs.items():
-        try:
-            validate(cfg)
-        except UidError as exc:
-            raise UidError(f"run {name}: {exc}") from None
-        refuse_other_settings(root, name, cfg)
+    configs = _checked_configs(spec, root, files)
     # the plan names paths relative to the sweep folder, so that the folder can be moved or mounted
     # elsewhere (a Ray node) and still resume
     write_plan(
@@ -637,32 +703,19 @@ def run_sweep(
     emit = on_event or (lambda *_: None)
     for name, (taken, how) in reuse_runs(root, configs, [Path(p) for p in reuse or []]).items():
         emit("reused" if taken else "not reused", RunState(name, "done" if taken else "pending", 0, 0, 0, how))
-    memo: dict[str, dict[str, Any]] = {}  # status of runs whose status file could not be written
-
-    def state_of(name: str) -> RunState:
-        return run_state(root, name, configs[name], retries, memo.get(name))
-
-    def record(name: str, status: dict[str, Any]) -> None:
-        try:
-            atomic_write_text(root / name / STATUS, json.dumps(status))
-            memo.pop(name, None)
-        except (OSError, UidError):
-            memo[name] = status
-
+    runs = _RunStates(root, configs, retries)
     if retry_failed:
-        for n in configs:
-            if state_of(n).state == "failed":
-                (root / n / STATUS).unlink(missing_ok=True)
-    queue = [n for n in configs if state_of(n).state in ("pending", "interrupted")]
+        runs.forget_failed()
+    queue = [n for n in configs if runs.state(n).state in ("pending", "interrupted")]
     active: dict[str, Any] = {}  # run name -> backend handle
     try:
         while queue or active:
             while queue and len(active) < backend.workers:
                 name = queue.pop(0)
-                if state_of(name).state in ("running", "done"):
+                if runs.state(name).state in ("running", "done"):
                     continue  # another sweep process has it, or finished it since the queue was made
                 active[name] = backend.submit(root, name)
-                emit("start", state_of(name))
+                emit("start", runs.state(name))
             time.sleep(poll_seconds)
             for name in list(active):
                 finished, error = backend.poll(active[name])
@@ -670,29 +723,14 @@ def run_sweep(
                     continue
                 del active[name]
                 release_ended(root / name)
-                state = state_of(name)
+                state = runs.state(name)
                 if error is None and state.state == "done":
-                    record(name, {"state": "done", "attempts": state.attempts})
+                    runs.record(name, {"state": "done", "attempts": state.attempts})
                     emit("done", state)
                     continue
-                status = memo.get(name) or _read_json(root / name / STATUS) or {}
-                attempts = int(status.get("attempts", 0)) + 1
-                msg = error or "finished without a summary"
-                detail = _last_lines(root / name / LOG)
-                if error in INTERRUPTED_EXITS:  # stopped by a signal sent to it alone, after a checkpoint
-                    record(
-                        name,
-                        {
-                            "state": "interrupted",
-                            "attempts": attempts,
-                            "error": f"{msg} (stopped by a signal; resumes from its checkpoint)",
-                        },
-                    )
-                else:
-                    record(
-                        name, {"state": "failed", "attempts": attempts, "error": f"{msg}: {detail}" if detail else msg}
-                    )
-                state = state_of(name)
+                attempts = int(runs.status(name).get("attempts", 0)) + 1
+                runs.record(name, _ended_status(error, attempts, root / name / LOG))
+                state = runs.state(name)
                 if attempts <= retries:
                     queue.append(name)
                     emit("retry", state)
@@ -704,7 +742,7 @@ def run_sweep(
         raise
     finally:
         backend.close()
-    return [state_of(n) for n in configs]
+    return [runs.state(n) for n in configs]
 
 
 def lock(d: Path) -> None:

@@ -190,6 +190,25 @@ def load_expert(path: PathLike) -> ExpertFolder:
         raise UidError(f"expert folder {root} does not exist")
     if not root.is_dir():
         raise UidError(f"{root} is a file, not an expert folder")
+    index, cfg = _read_expert_files(root)
+    task, env_kwargs = _expert_task(root / "expert.json", index, cfg)
+    ckpts, final_name = _expert_checkpoints(root, index)
+    cfg_path = root / "config.json"
+    defaults = TrainConfig()
+    hidden = cfg.get("hidden", defaults.hidden)
+    if not isinstance(hidden, list | tuple) or not all(isinstance(h, int) and h > 0 for h in hidden):
+        raise UidError(f"{cfg_path}: hidden must be a list of positive integers, got {hidden!r}")
+    return ExpertFolder(
+        path=root, task=task, env_kwargs=dict(env_kwargs),
+        checkpoints=tuple(sorted(ckpts.values(), key=lambda c: (c.step, c.name))), final=ckpts[final_name],
+        hidden=tuple(hidden), log_std_init=float(cfg.get("log_std_init", defaults.log_std_init)),
+        obs_norm=bool(cfg.get("obs_norm", defaults.obs_norm)), tanh_mean=cfg.get("policy_mean") == "tanh", config=cfg,
+    )  # fmt: skip
+
+
+def _read_expert_files(root: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The index (expert.json) and training configuration (config.json) of the expert folder ``root``, each a
+    JSON object; a folder without its index gets a hint at what it is and what makes one."""
     index_path = root / "expert.json"
     if not index_path.exists():
         if (root / "config.json").exists():
@@ -204,6 +223,11 @@ def load_expert(path: PathLike) -> ExpertFolder:
     cfg = _read_json(cfg_path, "training configuration")
     if not isinstance(index, dict) or not isinstance(cfg, dict):
         raise UidError(f"{index_path} and {cfg_path} must each hold a JSON object")
+    return index, cfg
+
+
+def _expert_task(index_path: Path, index: dict[str, Any], cfg: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """An expert's task and environment keyword arguments: the index's, else its config's."""
     task = index.get("task") or cfg.get("task")
     if not isinstance(task, str):
         raise UidError(f"{index_path} names no task")
@@ -211,7 +235,13 @@ def load_expert(path: PathLike) -> ExpertFolder:
     if not isinstance(env_kwargs, dict):
         raise UidError(f"{index_path}: env_kwargs must be an object, got {env_kwargs!r}")
     task_spec(task, env_kwargs)  # unknown task or bad keyword arguments: a clear error now
+    return task, env_kwargs
 
+
+def _expert_checkpoints(root: Path, index: dict[str, Any]) -> tuple[dict[str, Checkpoint], str]:
+    """The checkpoints an expert folder's ``index`` lists, by path, and the final one's path (read from its file
+    when the list leaves it out); every file must exist."""
+    index_path = root / "expert.json"
     entries = index.get("checkpoints")
     if not isinstance(entries, list) or not entries:
         raise UidError(f"{index_path} lists no checkpoints")
@@ -238,16 +268,7 @@ def load_expert(path: PathLike) -> ExpertFolder:
     missing = [c.name for c in ckpts.values() if not c.path.is_file()]
     if missing:
         raise UidError(f"expert folder {root} lists checkpoint file(s) that do not exist: {', '.join(missing)}")
-    defaults = TrainConfig()
-    hidden = cfg.get("hidden", defaults.hidden)
-    if not isinstance(hidden, list | tuple) or not all(isinstance(h, int) and h > 0 for h in hidden):
-        raise UidError(f"{cfg_path}: hidden must be a list of positive integers, got {hidden!r}")
-    return ExpertFolder(
-        path=root, task=task, env_kwargs=dict(env_kwargs),
-        checkpoints=tuple(sorted(ckpts.values(), key=lambda c: (c.step, c.name))), final=ckpts[final_name],
-        hidden=tuple(hidden), log_std_init=float(cfg.get("log_std_init", defaults.log_std_init)),
-        obs_norm=bool(cfg.get("obs_norm", defaults.obs_norm)), tanh_mean=cfg.get("policy_mean") == "tanh", config=cfg,
-    )  # fmt: skip
+    return ckpts, final_name
 
 
 def _policy_layout(policy: GaussianPolicy) -> dict[str, Any]:
