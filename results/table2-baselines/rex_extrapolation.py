@@ -134,7 +134,7 @@ def learned_reward(args: argparse.Namespace) -> tuple[TrainConfig, Any, LearnedR
             )
     else:
         cfg = TrainConfig(task=TASK, method=args.method, seed=args.seed, demos=str(args.d2))
-    labelled, _ = validate(cfg)
+    labelled, _, _ = validate(cfg)
     ckpt = args.run / "checkpoints" / "latest.pt" if args.run is not None else None
     state = torch.load(ckpt, weights_only=False, map_location="cpu") if ckpt is not None and ckpt.exists() else None
     if state is not None and "learned_reward" in state:  # the run's own reward, kept in its checkpoint
