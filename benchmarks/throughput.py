@@ -13,6 +13,9 @@ B. The reference: sb3-contrib's ``TRPO("MlpPolicy", ...)`` on the environment's 
    5,000 steps per update, gamma 0.995, GAE lambda 0.97, max KL 0.01, 3 critic updates with
    minibatches of 128), one environment (SB3 wraps it in a DummyVecEnv), on the CPU.
    Reported: timesteps / seconds of ``model.learn``.
+R. gymnasium's own ``env.step`` on one core, random actions (``table2_cost.reference_env_steps``), before A and
+   after B: A's and B's throughputs are also printed as a ratio to it, figures that the VM's day moves much less
+   than the steps/s themselves (both methods step the same simulator).
 C. Wall time with the paper's evaluation protocol on (10 episodes with the mean action every 5,000
    steps): wall, training and evaluation seconds, and wall(C) / training time(A).
 
@@ -30,6 +33,7 @@ Quick check::
 
     python benchmarks/throughput.py --steps 10000 --sb3-steps 5000
 
+The line before the last: ``per env.step: uid-gail X, sb3-contrib-trpo Y (env.step E steps/s on one core)``.
 The last line is always ``uid-gail N steps/s, sb3-contrib-trpo M steps/s, ratio R``. Numbers
 depend on the machine and on whatever else it runs: compare runs made on the same idle machine.
 """
@@ -48,6 +52,7 @@ import warnings
 from pathlib import Path
 
 import torch
+from table2_cost import reference_env_steps  # benchmarks/ is on the path: this file runs as a script
 
 #: torch's thread count before anything here changes it (``uidil`` training sets 1 thread).
 DEFAULT_TORCH_THREADS = torch.get_num_threads()
@@ -55,6 +60,8 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 TASK = "HalfCheetah-v5"
 DEMO_GLOB = "uid-official/TRAJ_h5_D2/HalfCheetah-v2/*.h5"
 GIB = 1024**3
+#: steps of each env.step reference measurement
+REF_STEPS = 20_000
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -190,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp)
         demos, what = import_demos(args.data, tmp)
         out(f"  demonstrations    {what}")
+        env_before = reference_env_steps(TASK, REF_STEPS, args.seed)
+        out(f"\n[R] gymnasium env.step, 1 process, random actions: {env_before:,.0f} steps/s", flush=True)
 
         # A: training throughput, evaluation effectively off (only the final one, excluded anyway)
         out("\n[A] UID-GAIL + TRPO, evaluation off ...", flush=True)
@@ -220,6 +229,9 @@ def main(argv: list[str] | None = None) -> int:
         out(f"    steps           {b['steps']:,}")
         out(f"    learn() time    {b['seconds']:.2f} s")
         out(f"    throughput      {b['steps_per_second']:,.0f} steps/s")
+
+        env_after = reference_env_steps(TASK, REF_STEPS, args.seed)
+        out(f"\n[R] gymnasium env.step again, after A and B: {env_after:,.0f} steps/s", flush=True)
 
         # C: the paper's evaluation protocol on
         c = None
@@ -256,6 +268,11 @@ def main(argv: list[str] | None = None) -> int:
     out(f"    throughput >= 15,000 steps/s  {'yes' if n >= 15_000 else 'no'}")
     out(f"    ratio >= 6.0                  {'yes' if ratio >= 6.0 else 'no'}")
     out(f"    load average at end           {load_after[0]:.2f} (1 min); other work on the CPUs skews all numbers")
+    env_step = (env_before + env_after) / 2
+    out(
+        f"per env.step: uid-gail {n / env_step:.3f}, sb3-contrib-trpo {m / env_step:.3f} "
+        f"(env.step {env_step:,.0f} steps/s on one core, the mean of before and after)"
+    )
     out(f"uid-gail {round(n)} steps/s, sb3-contrib-trpo {round(m)} steps/s, ratio {ratio:.1f}")
     return 0
 
