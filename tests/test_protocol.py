@@ -68,9 +68,8 @@ def test_train_run_drives_any_registered_learner(tmp_path, monkeypatch):
         unit = "pretend step"
         final_measure = "mean of the last two evaluations"
 
-        def __init__(self, cfg, method, labelled, demos, checkpoint=None):
+        def prepare(self):
             built.append(run_dir.exists())
-            self.cfg = cfg
 
         @property
         def budget(self) -> int:

@@ -69,17 +69,9 @@ class OfflineLearner(Learner):
     unit = "gradient step"
     final_measure = "the final policy's evaluation"
 
-    def __init__(
-        self,
-        cfg: TrainConfig,
-        method: Method,
-        labelled: Demonstrations | None,
-        demos: Demonstrations | None,
-        checkpoint: dict[str, Any] | None = None,
-    ) -> None:
-        assert demos is not None, "an offline method learns from demonstrations"
-        check_offline_inputs(cfg, method, demos)
-        self.cfg, self.method, self.demos = cfg, method, demos
+    def prepare(self) -> None:
+        assert self.demos is not None, "an offline method learns from demonstrations"
+        check_offline_inputs(self.cfg, self.method, self.demos)
 
     @property
     def budget(self) -> int:
@@ -90,6 +82,7 @@ class OfflineLearner(Learner):
         return 1, 1  # the final policy's evaluation; those before it are of policies still training
 
     def train(self, run: RunDir, reporter: ProgressReporter, resumed: bool = False) -> dict[str, Any]:
+        assert self.demos is not None
         return train_offline(self.cfg, self.method, self.demos, run, reporter)
 
 

@@ -245,18 +245,10 @@ class OnlineLearner(Learner):
     unit = "step"
     final_measure = "mean of the last final_window evaluations"
 
-    def __init__(
-        self,
-        cfg: TrainConfig,
-        method: Any,
-        labelled: Demonstrations | None,
-        demos: Demonstrations | None,
-        checkpoint: dict[str, Any] | None = None,
-    ) -> None:
-        self.cfg = cfg
-        self.trainer = OnlineTrainer(cfg, labelled, demos, checkpoint=checkpoint)
-        if checkpoint is not None:
-            self.trainer.load_state_dict(checkpoint)
+    def prepare(self) -> None:
+        self.trainer = OnlineTrainer(self.cfg, self.labelled, self.demos, checkpoint=self.checkpoint)
+        if self.checkpoint is not None:
+            self.trainer.load_state_dict(self.checkpoint)
 
     @property
     def budget(self) -> int:

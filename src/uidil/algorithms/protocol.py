@@ -126,7 +126,6 @@ class Learner(abc.ABC):
     #: the summary's ``final_measure``: what ``final_return`` is
     final_measure: ClassVar[str] = ""
 
-    @abc.abstractmethod
     def __init__(
         self,
         cfg: TrainConfig,
@@ -137,7 +136,14 @@ class Learner(abc.ABC):
     ) -> None:
         """``labelled``: the training set with its hidden labels (analyses, and methods that declare
         ``reads_quality``); ``demos``: the same rows unlabeled (None for RL on the environment's reward);
-        ``checkpoint``: the state of the run being resumed."""
+        ``checkpoint``: the state of the run being resumed. Then :meth:`prepare`."""
+        self.cfg, self.method, self.labelled, self.demos, self.checkpoint = cfg, method, labelled, demos, checkpoint
+        self.prepare()
+
+    @abc.abstractmethod
+    def prepare(self) -> None:
+        """Build what training needs (a method's setup, the networks; a resumed run's state), refusing inputs the
+        method cannot use: this runs before the run folder is written."""
 
     def check_resume(self, run: RunDir) -> None:
         """Refuse a resume that cannot continue (a finished run, a budget below its progress); may update the
