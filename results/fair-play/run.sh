@@ -9,7 +9,9 @@
 # 0), seeds 0-4: the runs results/label-free/runs.tar.xz lost (issue 37). 3: the offline methods on the new cells,
 # seeds 3-4. 4: GAIL without the penalty (its better setting on 3 of Table 2's 4 cells) on the new cells, seeds 0-4.
 # 5: UID-GAIL there, seeds 0-4. 6: the rest of Table 2's cells (offline rows, RIL-Co, uid-ref), seeds 0-4.
-# 7: RIL-Co and uid-ref on the new cells, then GAIL with the default penalty 10 there (every seed).
+# 7: RIL-Co and uid-ref on the new cells, then GAIL with the default penalty 10 there (every seed). 4b: GAIL with the
+# default penalty 10 on the new cells alone (phase 7's last sweep, brought forward: the acceptance compares with GAIL
+# at its better penalty, so both penalties come before UID-GAIL); the default order runs it after phase 4.
 set -euo pipefail
 main=$(cd "$(dirname "$0")/../.." && pwd)
 frozen=${FROZEN:-/work/frozen}
@@ -24,7 +26,7 @@ new=(--only '*/VILD-*/*' --only 'Hopper-v5/*')   # every run of the 8 new cells
 reuse=()
 [ -f "$main/results/fair-play/runs.tar.xz" ] && reuse=(--reuse "$main/results/fair-play/runs")
 sweep() { (cd "$frozen" && nice -n 10 uid sweep experiments/fair-play.toml --out "$main/sweeps/fair-play" --workers "${WORKERS:-2}" "${reuse[@]}" "$@"); }
-for phase in ${PHASES:-1 2 3 4 5 6 7}; do
+for phase in ${PHASES:-1 2 3 4 4b 5 6 7}; do
   echo "=== phase $phase ($(date -u +%H:%M))"
   case $phase in
     1) sweep --seeds 0,1,2 --only '*/VILD-*/bc*' --only '*/VILD-*/cobc*' --only 'Hopper-v5/*/bc*' --only 'Hopper-v5/*/cobc*' ;;
@@ -32,6 +34,7 @@ for phase in ${PHASES:-1 2 3 4 5 6 7}; do
              --only 'Walker2d-v5/D2-realigned/gail-*grad_penalty=0*' ;;
     3) sweep --seeds 3,4 --only '*/VILD-*/bc*' --only '*/VILD-*/cobc*' --only 'Hopper-v5/*/bc*' --only 'Hopper-v5/*/cobc*' ;;
     4) sweep --only '*/VILD-*/gail-*grad_penalty=0*' --only 'Hopper-v5/*/gail-*grad_penalty=0*' ;;
+    4b) sweep --only '*/VILD-*/gail-eval_schedule=tail/*' --only 'Hopper-v5/*/gail-eval_schedule=tail-mixing=all/*' ;;
     5) sweep --only '*/VILD-*/uid-gail*' --only 'Hopper-v5/*/uid-gail*' ;;
     6) sweep --only '*/D1/*' --only '*/D2-realigned/*' ;;
     7) sweep --only '*/VILD-*/ril-co*' --only 'Hopper-v5/*/ril-co*' --only '*/VILD-*/uid-ref*' --only 'Hopper-v5/*/uid-ref*'
