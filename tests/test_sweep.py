@@ -409,14 +409,18 @@ def test_kept_runs_archive_is_deterministic_merges_and_migrates_the_older_layout
 
 def test_dry_run_projects_offline_runs_by_their_clones_and_scales_by_a_probe(tmp_path, d2_demos):
     from uidil.config import TrainConfig
-    from uidil.experiments.cost import gradient_steps, probe_eval_speed, run_seconds
+    from uidil.experiments.cost import gradient_steps, offline_seconds, probe_eval_speed, run_seconds
 
     bc, sel = TrainConfig(method="bc"), TrainConfig(method="bc-select")
     assert gradient_steps(sel) == 9 * sel.bc_steps + 5 * sel.score_steps and gradient_steps(bc) == bc.bc_steps
     assert run_seconds(sel) > 5 * run_seconds(bc)  # bc-select's nine clones and its scorer
-    rnn = TrainConfig(method="bc-rnn", bc_ensemble=5)  # a recurrent step costs ~36 feed-forward ones
-    assert gradient_steps(rnn) == pytest.approx(5 * rnn.bc_steps * 970 / 27)
-    assert gradient_steps(TrainConfig(method="bc", bc_policy="chunk")) > bc.bc_steps
+    rnn = TrainConfig(method="bc-rnn", bc_ensemble=5)  # a recurrent step: 1/27 s of gradient time, not 1/970
+    assert gradient_steps(rnn) == 5 * rnn.bc_steps
+    # five clones of 10,000 recurrent steps: 50,000 / 27 s of LSTM on top of a feed-forward run's rate (about 37
+    # minutes, as measured), not 36 times that rate (4 hours: the projection before 2026-12-25)
+    assert offline_seconds(rnn) == pytest.approx(5 * rnn.bc_steps * (1 / 125 + 1 / 27 - 1 / 970))
+    assert 30 * 60 < offline_seconds(rnn) < 45 * 60
+    assert offline_seconds(TrainConfig(method="bc", bc_policy="chunk")) > offline_seconds(bc)
     assert run_seconds(bc, speed=0.5) == pytest.approx(2 * run_seconds(bc))
     assert probe_eval_speed("HalfCheetah-v5", seconds=0.2) > 100
     spec = tmp_path / "s.toml"

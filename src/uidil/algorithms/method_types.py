@@ -151,7 +151,7 @@ class Method:
     #: (:meth:`clone_policy`)
     policy: str | None = None
     #: offline family: ``clones(cfg)``, the clones of ``bc_steps`` gradient steps a run trains (a sweep's cost
-    #: projection, :func:`uidil.experiments.cost.gradient_steps`)
+    #: projection, :func:`uidil.experiments.cost.offline_seconds`)
     clones: Callable[[Any], int] = _one_clone
     #: ``diverges_uncorrected(cfg)``: whether ``cfg``'s loss is UID's Jensen-Shannon risk, which without a
     #: correction and a gradient penalty is unbounded in the agent's logits and diverged in

@@ -37,22 +37,36 @@ OFFLINE_STEPS_PER_SECOND = 125.0
 PROBE_SECONDS = 1.5
 
 
-#: the cost of one gradient step of a sequence clone against a feed-forward one (one torch thread, HalfCheetah,
-#: 2 x 100 units, batch 256): recurrent 27 steps/s, chunking 780, feed-forward 970 (docs/methods/bc-rnn.md,
-#: docs/methods/bc-chunk.md, 2026-12-25)
-POLICY_STEP_COST = {"mlp": 1.0, "rnn": 970.0 / 27.0, "chunk": 970.0 / 780.0}
+#: gradient steps per second of one clone by architecture (one torch thread, batch 256, 2 x 100 units), measured
+#: alone: feed-forward 970, recurrent 27, chunking 780 on HalfCheetah (docs/methods/bc-rnn.md,
+#: docs/methods/bc-chunk.md, 2026-12-25); recurrent 26.6 and chunking 666 on Nut Assembly's shapes (46-dim
+#: observations, 7-dim actions) on 2026-12-25 with both cores busy
+POLICY_STEPS_PER_SECOND = {"mlp": 970.0, "rnn": 27.0, "chunk": 780.0}
 
 
-def gradient_steps(cfg: TrainConfig) -> float:
-    """The cloning gradient steps an offline run takes, in feed-forward steps: its clones times ``bc_steps``
-    (a sequence clone's steps weighted by :data:`POLICY_STEP_COST`), plus the scorer's clones for the score-using
-    methods (5 bootstrap clones of ``score_steps``)."""
+def gradient_steps(cfg: TrainConfig) -> int:
+    """The cloning gradient steps an offline run takes: its clones times ``bc_steps``, plus the scorer's clones
+    for the score-using methods (5 bootstrap clones of ``score_steps``)."""
     from uidil.algorithms.methods import get_method
 
     method = get_method(cfg.method)
     scoring = 5 * int(cfg.score_steps)
-    n = method.clone_count(cfg) * int(cfg.bc_steps) * POLICY_STEP_COST[method.clone_policy(cfg)]
-    return n + (scoring if method.uses_scores else 0)
+    return method.clone_count(cfg) * int(cfg.bc_steps) + (scoring if method.uses_scores else 0)
+
+
+def offline_seconds(cfg: TrainConfig) -> float:
+    """An offline run's seconds before its final evaluation: every gradient step at the measured rate of a
+    feed-forward run's whole training (:data:`OFFLINE_STEPS_PER_SECOND`, its evaluations along the way included),
+    and a sequence clone's steps the extra time of their architecture's gradient step on top
+    (:data:`POLICY_STEPS_PER_SECOND`: a recurrent step costs 1/27 s where a feed-forward one costs 1/970, not 36
+    times the whole feed-forward rate, which counts the evaluations 36 times too)."""
+    from uidil.algorithms.methods import get_method
+
+    method = get_method(cfg.method)
+    kind = method.clone_policy(cfg)
+    extra = 1.0 / POLICY_STEPS_PER_SECOND[kind] - 1.0 / POLICY_STEPS_PER_SECOND["mlp"]
+    clone_steps = method.clone_count(cfg) * int(cfg.bc_steps)
+    return gradient_steps(cfg) / OFFLINE_STEPS_PER_SECOND + clone_steps * extra
 
 
 def probe_eval_speed(task: str, env_kwargs: dict | None = None, seconds: float = PROBE_SECONDS) -> float:
@@ -99,7 +113,7 @@ def run_seconds(cfg: TrainConfig, measured: dict[str, tuple[float, float]] | Non
     horizon = task_spec(cfg.task, cfg.env_kwargs).max_episode_steps
     if get_method(cfg.method).offline:
         final = cfg.final_window * cfg.eval_episodes * horizon / eval_sps
-        return (gradient_steps(cfg) / OFFLINE_STEPS_PER_SECOND + final) / speed
+        return (offline_seconds(cfg) + final) / speed
     return (cfg.steps / train_sps + evaluations(cfg) * cfg.eval_episodes * horizon / eval_sps) / speed
 
 
