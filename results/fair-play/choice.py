@@ -3,7 +3,8 @@ same start states for every candidate; the choice never read them) of the candid
 (the mean over its 12), of the best one (an oracle that reads the hidden return) and of the mean ensemble of all
 nine candidate clones (logged from commit 188c1fd on). Writes choice.csv beside this file.
 
-    python results/fair-play/choice.py [RUN_FOLDER_GLOB ...]   (default: every bc-select run of sweeps/fair-play)
+    python results/fair-play/choice.py [RUN_FOLDER_GLOB ...]
+    (default: every bc-select run of sweeps/fair-play and of the kept archive, results/fair-play/runs.tar.xz)
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import glob
 import sys
 from pathlib import Path
 
-from uidil.analysis import read_metrics
+from uidil.analysis import open_runs, read_metrics
 
 HERE = Path(__file__).resolve().parent
 FIELDS = ["task", "demos", "seed", "chosen", "random", "oracle", "all_ensemble", "candidates", "run"]
@@ -46,8 +47,22 @@ def choice_row(folder: str) -> dict[str, object] | None:
 
 
 def main(patterns: list[str]) -> int:
-    patterns = patterns or ["sweeps/fair-play/*/*/bc-select/seed*", "sweeps/fair-play/*/*/bc-select-*/seed*"]
-    out = [r for d in sorted({p for pat in patterns for p in glob.glob(pat)}) if (r := choice_row(d))]
+    if not patterns:  # this session's sweep folder first, then the kept archive of the earlier ones
+        patterns = [
+            f"{root}/*/*/{group}/seed*"
+            for root in ("sweeps/fair-play", open_runs(HERE / "runs"))
+            for group in ("bc-select", "bc-select-*")
+        ]
+    kept = str(open_runs(HERE / "runs"))
+    out, seen = [], set()
+    for d in sorted({p for pat in patterns for p in glob.glob(str(pat))}, key=lambda p: not p.startswith("sweeps")):
+        ident = Path(d).parts[-4:]
+        if ident not in seen and (r := choice_row(d)):
+            seen.add(ident)
+            if d.startswith(kept):  # where the archive keeps it, not the cache folder it was unpacked into
+                r["run"] = "results/fair-play/runs" + d[len(kept) :]
+            out.append(r)
+    out.sort(key=lambda r: (r["task"], r["demos"], int(str(r["seed"]))))
     with open(HERE / "choice.csv", "w", newline="") as f:
         w = csv.DictWriter(f, FIELDS)
         w.writeheader()
