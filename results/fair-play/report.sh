@@ -9,7 +9,7 @@ here=results/fair-play
 # the runs of this session's sweep folder and those of every earlier session (the kept archive): a sweep folder holds
 # only the runs its phases reused or trained, so reporting it alone would drop the others from the tables; a run in
 # both is counted once (the same experiment and seed)
-roots=(sweeps/fair-play)
+roots=(sweeps/fair-play*/)   # sweeps/fair-play and any second process's (run.sh's OUT)
 [ -f "$here/runs.tar.xz" ] && roots+=("$here/runs")
 uid report "${roots[@]}" --out "$here" --keep-runs --title "bc-select against baselines at equal care (issue 36)" \
   > /dev/null

@@ -4,6 +4,8 @@
 # resume from their checkpoints). From the main checkout's root:
 #   bash results/fair-play/run.sh            # every phase
 #   PHASES="1 2" bash results/fair-play/run.sh
+#   OUT=fair-play-b PHASES=6 WORKERS=1 bash results/fair-play/run.sh   # a second process beside the first, on other
+#                                                                       # phases, into its own sweep folder
 # Phases, in the order the acceptance needs them (re-ordered on 2026-12-25; the runs and settings are the same):
 # 1: the offline methods on the 8 new cells, seeds 0-2. 2: Walker2d D2 re-paired's BC, bc-select and GAIL (penalty
 # 0), seeds 0-4: the runs results/label-free/runs.tar.xz lost (issue 37). 3: the offline methods on the new cells,
@@ -25,7 +27,7 @@ new=(--only '*/VILD-*/*' --only 'Hopper-v5/*')   # every run of the 8 new cells
 # the finished runs of earlier sessions come back from the report's archive (sweeps/ does not survive a session)
 reuse=()
 [ -f "$main/results/fair-play/runs.tar.xz" ] && reuse=(--reuse "$main/results/fair-play/runs")
-sweep() { (cd "$frozen" && nice -n 10 uid sweep experiments/fair-play.toml --out "$main/sweeps/fair-play" --workers "${WORKERS:-2}" "${reuse[@]}" "$@"); }
+sweep() { (cd "$frozen" && nice -n 10 uid sweep experiments/fair-play.toml --out "$main/sweeps/${OUT:-fair-play}" --workers "${WORKERS:-2}" "${reuse[@]}" "$@"); }
 for phase in ${PHASES:-1 2 3 4 4b 5 6 7}; do
   echo "=== phase $phase ($(date -u +%H:%M))"
   case $phase in
