@@ -246,7 +246,10 @@ def targets(
         gap = 100 * (mean - bc_mean) / opt
         margin = f"{'yes' if gap >= -3 else 'no'} ({gap:+.1f}% of opt)"
         below = beats(best_bc) if bc_mean < 0.8 * opt else f"n/a (BC at {100 * bc_mean / opt:.0f}%)"
-    return f"| {cell[0]} {cell[1]} | {vild} | {beats('cobc')} | {beats(best_gail)} | {margin} | {below} |"
+    gail = beats(best_gail)
+    if len(gails) == 1:  # the better penalty is not known until both ran
+        gail += f", {best_gail.removeprefix('GAIL ').strip('()')} only"
+    return f"| {cell[0]} {cell[1]} | {vild} | {beats('cobc')} | {gail} | {margin} | {below} |"
 
 
 if __name__ == "__main__":
