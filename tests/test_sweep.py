@@ -390,6 +390,12 @@ def test_kept_runs_archive_is_deterministic_merges_and_migrates_the_older_layout
     run(b, "bc/seed1", 2.0)
     copy_run_files([b], out / "runs")  # merged: both seeds
     assert sorted(p.parent.name for p in open_runs(out / "runs").rglob("summary.json")) == ["seed0", "seed1"]
+    # a run read back from the archive is named by its place in it, not by the cache folder it was unpacked into
+    from uidil.runs import kept_path
+
+    unpacked = open_runs(out / "runs" / "bc" / "seed1")
+    assert unpacked != out / "runs" / "bc" / "seed1" and kept_path(unpacked) == out / "runs" / "bc" / "seed1"
+    assert kept_path(b / "bc" / "seed1") == b / "bc" / "seed1"
     # a report folder of the older layout (runs/ with metrics.jsonl.xz) is packed, and the folder goes
     old = tmp_path / "old"
     run(old / "runs", "gail/seed0", 3.0)

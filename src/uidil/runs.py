@@ -135,6 +135,26 @@ def open_runs(path: str | os.PathLike) -> Path:
     return p
 
 
+def kept_path(path: str | os.PathLike) -> Path:
+    """Where ``path`` is kept: a run folder inside an unpacked kept-runs archive (:func:`open_runs`) as the place
+    in the archive's ``runs/`` folder it came from (relative to the working folder where it lies under it), so a
+    report remade from an archive names its runs the same on every machine; other paths as given."""
+    p = Path(path)
+    for up in p.parents:
+        marker = up.parent / ".complete"
+        if up.name == "runs" and up.parent.parent.name == "kept-runs" and marker.is_file():
+            try:
+                archive = Path(marker.read_text().strip())
+            except OSError:
+                return p
+            kept = archive.parent / "runs" / p.relative_to(up)
+            try:
+                return kept.resolve().relative_to(Path.cwd().resolve())
+            except ValueError:
+                return kept
+    return p
+
+
 def _cache_root() -> Path:
     import tempfile
 

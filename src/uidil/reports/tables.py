@@ -16,6 +16,7 @@ from uidil.errors import unknown_name
 from uidil.reports import paper, stats
 from uidil.reports.groups import Group, Grouping, collect, method_order
 from uidil.reports.reference import random_return
+from uidil.runs import kept_path
 
 #: summary.csv columns, in order (a legacy row's other keys follow them).
 COLUMNS = [
@@ -99,7 +100,7 @@ def run_rows(grouping: Grouping) -> list[dict[str, Any]]:
                     "steps_per_second": s.get("steps_per_second"),
                     "train_seconds": s.get("train_seconds"),
                     "wall_seconds": s.get("wall_seconds"),
-                    "run": str(r.path),
+                    "run": str(kept_path(r.path)),  # a run of a kept archive: its place there
                     # the task's own measures (Nut Assembly: share of episodes reaching the handle, first reach)
                     **{f"task/{k}": v for k, v in (s.get("task_metrics") or {}).items()},
                 }
