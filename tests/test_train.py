@@ -515,6 +515,26 @@ def test_bc_selects_progress_says_its_selection_rollouts(tmp_path, monkeypatch, 
     assert "selection rollouts 0/" in err and "selection rollouts 11/12" in err, err
 
 
+def test_an_ensembles_progress_says_which_clone_trains(tmp_path, monkeypatch, capsys):
+    """The clones before an ensemble's last are not evaluated along the way: the progress line says which clone
+    trains and how far it is (a recurrent clone takes minutes), and the run's numbers are those without the notes."""
+    from uidil.algorithms import offline
+
+    monkeypatch.setenv("UIDIL_LOG_SECONDS", "0")
+    cfg = toy_config(tmp_path / "a", method="bc", bc_ensemble=3)
+    with_notes = train_run(cfg, progress=True)["final_return"]
+    err = capsys.readouterr().err
+    assert "clone 1/3, gradient step 0/" in err and "clone 2/3, gradient step" in err, err
+    assert f"clone 2/3, gradient step {cfg.bc_steps:,}/{cfg.bc_steps:,}" in err, err
+    original = offline._clone
+
+    def silent(job, data, k, on_eval=None, reseed=True):  # the clones before the last fitted without a callback
+        return original(job, data, k, on_eval if k == int(job.cfg.bc_ensemble) - 1 else None, reseed)
+
+    monkeypatch.setattr(offline, "_clone", silent)
+    assert train_run(toy_config(tmp_path / "b", method="bc", bc_ensemble=3))["final_return"] == with_notes
+
+
 def test_progress_reporter_rate_limits_itself(monkeypatch):
     import io
 

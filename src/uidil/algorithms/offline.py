@@ -363,7 +363,8 @@ def _fit_one(
     sequence clone needs); ``bc_ensemble`` = K > 1 trains K clones, clone k
     with its own seed (:func:`_clone_seed`: its initialisation and minibatches; the same held-out rows),
     and plays the mean of their mean actions (:class:`EnsemblePolicy`). Only the last clone's fit is
-    evaluated along the way, as the ensemble of the clones so far."""
+    evaluated along the way, as the ensemble of the clones so far; the others say how far they are on the
+    progress line (``job.note``: "clone 2/5, gradient step 4,000/10,000"; a recurrent clone takes minutes)."""
     more = extra or {}
     steps, every = job.cfg.bc_steps, job.every
     k_total = int(job.cfg.bc_ensemble)
@@ -374,8 +375,13 @@ def _fit_one(
         members = [*done, policy]
         job.evaluate(step, _actor(members), {**m, **more}, _state(members), final=step + every > steps)
 
+    def on_progress(policy: ClonePolicy, step: int, m: dict[str, float]) -> None:  # reads nothing the fit uses
+        job.note(f"clone {len(done) + 1}/{k_total}, gradient step {step:,}/{steps:,}")
+
     for k in range(k_total):
-        done.append(_clone(job, data, k, on_eval if k == k_total - 1 else None, reseed=k_total > 1))
+        if k_total > 1:
+            job.note(f"clone {k + 1}/{k_total}, gradient step 0/{steps:,}")
+        done.append(_clone(job, data, k, on_eval if k == k_total - 1 else on_progress, reseed=k_total > 1))
     return _state(done)
 
 
