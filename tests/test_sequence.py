@@ -183,6 +183,7 @@ def cue_runs(cue_file: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[s
         "rnn": ("bc-rnn", {}),
         "chunk": ("bc-chunk", {}),
         "chunk-old": ("bc-chunk", {"bc_chunk_decay": 5.0}),
+        "rnn-ensemble": ("bc-rnn", {"bc_ensemble": 2, "bc_seq_len": 4}),  # restarts within an episode
     }
     out = {}
     for name, (method, extra) in runs.items():
@@ -382,17 +383,62 @@ def test_the_video_plays_the_episode_the_evaluation_plays(cue_runs, monkeypatch)
     assert steps == 10 and len(frames) == 22
 
 
-def test_export_refuses_a_sequence_policy_and_says_why(cue_runs, tmp_path):
-    for name, words in (("rnn", "recurrent clone"), ("chunk", "action-chunking clone")):
-        with pytest.raises(UidError, match=f"feed-forward policies only.*{words}"):
-            uidil.export_policy(cue_runs[name], tmp_path / f"{name}.pt", format="torchscript")
-        assert not (tmp_path / f"{name}.pt").exists()
+def test_export_refuses_a_chunking_policy_and_says_why(cue_runs, tmp_path):
+    with pytest.raises(UidError, match="feed-forward and recurrent policies.*action-chunking clone"):
+        uidil.export_policy(cue_runs["chunk"], tmp_path / "chunk.pt", format="torchscript")
+    assert not (tmp_path / "chunk.pt").exists()
     res = runner.invoke(
-        app, ["export", str(cue_runs["rnn"]), "--format", "torchscript", "--out", str(tmp_path / "x.pt")]
+        app, ["export", str(cue_runs["chunk"]), "--format", "torchscript", "--out", str(tmp_path / "x.pt")]
     )
     assert res.exit_code == 2 and res.output.startswith("error: ") and "predict" in res.output, res.output
     # a feed-forward clone of the same task still exports
     uidil.export_policy(cue_runs["bc"], tmp_path / "bc.pt", format="torchscript")
+
+
+@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+@pytest.mark.parametrize("name", ["rnn", "rnn-ensemble"])
+def test_an_exported_recurrent_policy_steps_through_episodes_as_predict_does(cue_runs, tmp_path, fmt, name):
+    """Three rows, 23 steps, next_state fed back, observations from the demonstrations and scaled by 30 (the
+    clipping acts); row 1 restarts its episode at step 9 and row 2 at steps 6 and 17 (their state zeroed). The
+    model restarts the LSTM state itself every seq_len steps of an episode (4 for the ensemble): the actions are
+    predict's throughout, and a state carried past seq_len would not be."""
+    from uidil.export import read_metadata
+
+    if fmt == "onnx":
+        pytest.importorskip("onnx", reason="ONNX export needs onnx: pip install 'uidil[export]'")
+        ort = pytest.importorskip("onnxruntime", reason="the onnx tests need onnxruntime")
+    policy = uidil.load_policy(cue_runs[name])
+    path = uidil.export_policy(policy, tmp_path / f"policy.{fmt}", format=fmt)
+    meta = read_metadata(path)
+    size = int(meta["state_size"])
+    assert meta["policy"] == "rnn" and size == 1 + len(policy.networks) * 2 * sum(policy.networks[0].hidden)
+    if fmt == "onnx":
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+
+        def run(obs, state):
+            return session.run(None, {"obs": obs, "state": state})
+
+    else:
+        module = torch.jit.load(str(path))
+
+        def run(obs, state):
+            with torch.no_grad():
+                a, s = module(torch.from_numpy(obs), torch.from_numpy(state))
+            return a.numpy(), s.numpy()
+
+    obs_all = cue_demos(3, seed=5).observations.astype(np.float32)
+    state = np.zeros((3, size), np.float32)
+    policy.start_episodes()
+    for t in range(23):
+        obs = np.stack([obs_all[t % len(obs_all)], obs_all[(3 * t) % len(obs_all)], 30 * obs_all[(t + 7) % 30]])
+        starts = np.array([t == 0, t in (0, 9), t in (0, 6, 17)])
+        state[starts] = 0.0  # an episode's start: a zero state
+        action, state = run(obs, state)
+        want = policy.predict(obs, episode_start=starts)[0]
+        np.testing.assert_allclose(action, want, atol=1e-5, rtol=0, err_msg=f"step {t}")
+        state = np.array(state)  # writable for the next step's restart
+    seq_len = policy.networks[0].seq_len
+    assert state[0, 0] == 23 % seq_len and state[2, 0] == (23 - 17) % seq_len  # steps since the last restart
 
 
 def test_uid_train_bc_rnn_fast_then_eval(cue_file, tmp_path):

@@ -19,9 +19,17 @@ step. At an episode's first observation ``obs0`` the history is that observation
 row is ``[o_0, o_0, ..., o_0]``); after each step feed ``next_history`` back, and reset a row's history in the same
 way when its episode restarts.
 
-A recurrent or chunking clone (``--method bc-rnn``, ``bc-chunk``, ``--bc-policy rnn|chunk``) is refused with an
-error that says so: its action depends on a state carried between steps (the LSTM's; the earlier chunks'
-predictions), which the exported model would have to take and return as further inputs and outputs.
+A recurrent clone (``--method bc-rnn``, ``--bc-policy rnn``) has one more input and output: ``state`` [B, S], zeros
+at an episode's start, and ``next_state``, to feed back at the next step (``state_size`` S in the file's metadata).
+It holds every member's LSTM state and, in its first column, the steps since that state last restarted: the model
+sets the LSTM state to zero itself every ``seq_len`` steps, as :class:`uidil.algorithms.sequence.RecurrentActor`
+does, so the caller only zeroes a row when its episode restarts::
+
+    state = np.zeros((1, int(meta["state_size"])), np.float32)          # read_metadata(path)
+    action, state = session.run(None, {"obs": obs[None].astype(np.float32), "state": state})
+
+An action-chunking clone (``--method bc-chunk``, ``--bc-policy chunk``) is refused with an error that says so: its
+action is the weighted mean of the predictions that the chunks of earlier steps made for this one.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ from typing import TYPE_CHECKING, Any
 import torch
 from torch import nn
 
+from uidil.algorithms.sequence import RecurrentGaussianPolicy
 from uidil.errors import UidError, unknown_name
 from uidil.fileio import atomic_path
 from uidil.nets import GaussianPolicy, RunningNorm
@@ -80,6 +89,104 @@ class _Member(nn.Module):
         return torch.tanh(x) if self.tanh_mean else x
 
 
+class _RecurrentMember(nn.Module):
+    """One recurrent ensemble member's mean action for one step, unclipped: normaliser (explicit buffers), its LSTM
+    layers from the given per-layer (h, c) [B, H], the linear mean head, tanh if any; returns the new (h, c)."""
+
+    obs_mean: torch.Tensor
+    obs_std: torch.Tensor
+
+    def __init__(self, net: RecurrentGaussianPolicy) -> None:
+        super().__init__()
+        norm = net.norm
+        self.normalise = isinstance(norm, RunningNorm)
+        d = int(net.obs_dim)
+        mean = norm._mean32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.zeros(d)
+        std = norm._std32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.ones(d)
+        self.register_buffer("obs_mean", mean.float())
+        self.register_buffer("obs_std", std.float())
+        self.clip = float(norm.clip) if isinstance(norm, RunningNorm) else 0.0
+        self.rnn = copy.deepcopy(net.rnn).float().cpu()
+        self.mu = copy.deepcopy(net.mu).float().cpu()
+        self.tanh_mean = bool(net.tanh_mean)
+        self.hidden = tuple(int(h) for h in net.hidden)
+
+    def forward(
+        self, rows: torch.Tensor, state: list[tuple[torch.Tensor, torch.Tensor]]
+    ) -> tuple[torch.Tensor, list[tuple[torch.Tensor, torch.Tensor]]]:
+        x = rows
+        if self.normalise:
+            x = torch.clamp((x - self.obs_mean) / self.obs_std, -self.clip, self.clip)
+        x = x.unsqueeze(1)  # [B, 1, O]: one step
+        after = []
+        for layer, (h, c) in zip(self.rnn, state):
+            x, (h2, c2) = layer(x, (h.unsqueeze(0), c.unsqueeze(0)))
+            after.append((h2[0], c2[0]))
+        mean = self.mu(x[:, 0])
+        return (torch.tanh(mean) if self.tanh_mean else mean), after
+
+
+class RecurrentPolicyModule(nn.Module):
+    """A recurrent :class:`uidil.api.Policy` (bc-rnn) as one torch module: ``forward(obs [B, obs_dim], state [B, S])
+    -> (action [B, act_dim], next_state [B, S])``. ``state`` is zeros at an episode's start; its column 0 counts the
+    steps since the LSTM state last restarted (the model zeroes the LSTM state when it is 0, every ``seq_len``
+    steps), then each member's (h, c) per layer."""
+
+    action_low: torch.Tensor
+    action_high: torch.Tensor
+
+    def __init__(self, policy: Policy) -> None:
+        super().__init__()
+        nets = recurrent_networks(policy)
+        self.members = nn.ModuleList([_RecurrentMember(net) for net in nets]).eval()
+        self.seq_len = int(nets[0].seq_len)
+        self.hidden = tuple(int(h) for h in nets[0].hidden)
+        self.state_size = state_size(policy)
+        self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
+        self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
+        self.requires_grad_(False)
+        self.eval()
+
+    def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        count = state[:, :1]  # [B, 1]: steps since the LSTM state last restarted
+        keep = (count != 0).to(state.dtype)  # 0 where it restarts now: the state is zeros there
+        lstm = state[:, 1:] * keep
+        acts, parts, i = [], [count + 1.0], 0
+        for member in self.members:
+            layers = []
+            for h in self.hidden:
+                layers.append((lstm[:, i : i + h], lstm[:, i + h : i + 2 * h]))
+                i += 2 * h
+            act, after = member(obs, layers)
+            acts.append(act)
+            for h_new, c_new in after:
+                parts += [h_new, c_new]
+        nxt = torch.cat(parts, 1)
+        wrapped = nxt[:, :1] * (nxt[:, :1] < float(self.seq_len)).to(nxt.dtype)  # seq_len steps on: 0 again
+        act = torch.stack(acts, 0).mean(0)
+        act = torch.maximum(torch.minimum(act, self.action_high), self.action_low)
+        return act, torch.cat([wrapped, nxt[:, 1:]], 1)
+
+
+def recurrent_networks(policy: Policy) -> list[RecurrentGaussianPolicy]:
+    """The networks of a recurrent policy (bc-rnn); anything else is refused."""
+    nets = [net for net in policy.networks if isinstance(net, RecurrentGaussianPolicy)]
+    if not nets or len(nets) != len(policy.networks):
+        raise UidError(f"a recurrent policy's networks are LSTM clones; this is a {policy.kind} policy")
+    if len({(n.hidden, n.seq_len) for n in nets}) != 1:
+        raise UidError("the members of this recurrent ensemble differ in their layers or window: not exportable")
+    return nets
+
+
+def state_size(policy: Policy) -> int:
+    """The width S of a recurrent policy's exported ``state`` [B, S]: the step counter and each member's (h, c) per
+    layer (0 for a feed-forward policy)."""
+    if policy.kind != "rnn":
+        return 0
+    nets = recurrent_networks(policy)
+    return 1 + len(nets) * 2 * sum(nets[0].hidden)
+
+
 class PolicyModule(nn.Module):
     """A :class:`uidil.api.Policy` as one torch module, with no uidil code at run time.
 
@@ -116,23 +223,32 @@ class PolicyModule(nn.Module):
 
 
 def feed_forward_networks(policy: Policy) -> list[GaussianPolicy]:
-    """The networks of a feed-forward policy; a recurrent or chunking clone (bc-rnn, bc-chunk, ``--bc-policy``)
-    is refused in one line: its action depends on a state carried from step to step (an LSTM's, re-initialised
-    every ``seq_len`` steps; the pending predictions of past chunks) that an exported file does not hold yet."""
+    """The networks of a feed-forward policy; a chunking clone (bc-chunk, ``--bc-policy chunk``) is refused in one
+    line: its action is the weighted mean of the predictions past chunks made for this step, which an exported file
+    does not hold yet (a recurrent clone exports through :class:`RecurrentPolicyModule`)."""
     nets = [net for net in policy.networks if isinstance(net, GaussianPolicy)]
     if len(nets) != len(policy.networks):
         what = {
-            "rnn": "a recurrent clone (bc-rnn): its action depends on the LSTM state carried from step to step "
-            "and re-initialised every seq_len steps",
             "chunk": "an action-chunking clone (bc-chunk): its action is the weighted mean of the predictions "
             "that the chunks of earlier steps made for this one",
         }.get(policy.kind, f"a {policy.kind} policy")
         raise UidError(
-            f"uid export writes feed-forward policies only, and this is {what}, a state the exported file would "
-            f"have to take and return at every step, which uidil does not export yet; play it with "
+            f"uid export writes feed-forward and recurrent policies, and this is {what}, a state the exported file "
+            f"would have to take and return at every step, which uidil does not export yet; play it with "
             f"uidil.load_policy(...).predict(obs, episode_start=...)"
         )
     return nets
+
+
+def policy_module(policy: Policy) -> nn.Module:
+    """The exported module of ``policy``: :class:`RecurrentPolicyModule` for a recurrent one, else
+    :class:`PolicyModule` (a chunking clone refused, :func:`feed_forward_networks`)."""
+    if policy.kind == "rnn":
+        if policy.history:
+            raise UidError("a recurrent policy with an observation history is not exportable")
+        return RecurrentPolicyModule(policy)
+    feed_forward_networks(policy)
+    return PolicyModule(policy)
 
 
 def policy_metadata(policy: Policy) -> dict[str, str]:
@@ -152,6 +268,18 @@ def policy_metadata(policy: Policy) -> dict[str, str]:
     }
     if policy.history:
         meta["episode_start"] = "history = the episode's first observation repeated `history` times"
+    if policy.kind == "rnn":
+        nets = recurrent_networks(policy)
+        meta.update(
+            {
+                "policy": "rnn",
+                "state_size": str(state_size(policy)),
+                "seq_len": str(nets[0].seq_len),
+                "inputs": "obs [B, obs_dim], state [B, state_size]",
+                "outputs": "action [B, act_dim], next_state [B, state_size]",
+                "episode_start": "state = zeros; feed next_state back at the next step",
+            }
+        )
     if policy.env_kwargs:
         meta["env_kwargs"] = json.dumps(policy.env_kwargs, sort_keys=True, default=str)
     return meta
@@ -159,18 +287,22 @@ def policy_metadata(policy: Policy) -> dict[str, str]:
 
 def _example(policy: Policy, batch: int = 2) -> tuple[torch.Tensor, ...]:
     obs = torch.zeros(batch, policy.obs_dim)
+    if policy.kind == "rnn":
+        return obs, torch.zeros(batch, state_size(policy))
     if policy.history:
         return obs, torch.zeros(batch, policy.history, policy.obs_dim)
     return (obs,)
 
 
 def _names(policy: Policy) -> tuple[list[str], list[str]]:
+    if policy.kind == "rnn":
+        return ["obs", "state"], ["action", "next_state"]
     if policy.history:
         return ["obs", "history"], ["action", "next_history"]
     return ["obs"], ["action"]
 
 
-def _write_onnx(module: PolicyModule, policy: Policy, tmp: Path) -> None:
+def _write_onnx(module: nn.Module, policy: Policy, tmp: Path) -> None:
     try:
         import onnx
     except ImportError:
@@ -190,7 +322,9 @@ def _write_onnx(module: PolicyModule, policy: Policy, tmp: Path) -> None:
             do_constant_folding=True,
         )
     model = onnx.load(str(tmp))
-    model.doc_string = f"uidil policy for {policy.task}: action = clip(mean over the ensemble of its mean action)"
+    model.doc_string = f"uidil policy for {policy.task}: action = clip(mean over the ensemble of its mean action)" + (
+        "; state: zeros at an episode's start, then next_state" if policy.kind == "rnn" else ""
+    )
     del model.metadata_props[:]
     for key, value in policy_metadata(policy).items():
         model.metadata_props.add(key=key, value=value)
@@ -198,7 +332,7 @@ def _write_onnx(module: PolicyModule, policy: Policy, tmp: Path) -> None:
     onnx.save(model, str(tmp))
 
 
-def _write_torchscript(module: PolicyModule, policy: Policy, tmp: Path) -> None:
+def _write_torchscript(module: nn.Module, policy: Policy, tmp: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         traced = torch.jit.trace(module, _example(policy), check_trace=True)
@@ -222,8 +356,9 @@ def export_policy(
     (feed it at the next step); at an episode's first observation ``o0`` the history is ``o0`` repeated K times, as
     :class:`uidil.history.ObservationHistory` fills it. An ONNX file records task, sizes, history and uidil's
     version in its ``metadata_props``, a TorchScript file in its extra file ``uidil.json``. ``overwrite=False``
-    refuses an existing ``path``. A recurrent or chunking clone (bc-rnn, bc-chunk) is refused
-    (:func:`feed_forward_networks`): its state is not exported yet.
+    refuses an existing ``path``. A recurrent clone (bc-rnn) also takes ``state`` [B, S] (zeros at an episode's
+    start) and returns ``next_state`` (:class:`RecurrentPolicyModule`; S is ``state_size`` in the metadata). A
+    chunking clone (bc-chunk) is refused (:func:`feed_forward_networks`): its state is not exported yet.
     """
     from uidil.api import Policy, load_policy
 
@@ -244,8 +379,7 @@ def export_policy(
         raise UidError(f"{out} is a folder: give the file to write, e.g. {out / ('policy.' + _suffix(format))}")
     if out.exists() and not overwrite:
         raise UidError(f"{out} exists: pass --overwrite (overwrite=True) to replace it")
-    feed_forward_networks(policy)  # a recurrent or chunking clone: refused before anything is written
-    module = PolicyModule(policy)
+    module = policy_module(policy)  # a chunking clone: refused before anything is written
     with atomic_path(out) as tmp:
         (_write_onnx if format == "onnx" else _write_torchscript)(module, policy, tmp)
     return out
