@@ -184,6 +184,7 @@ def cue_runs(cue_file: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[s
         "chunk": ("bc-chunk", {}),
         "chunk-old": ("bc-chunk", {"bc_chunk_decay": 5.0}),
         "rnn-ensemble": ("bc-rnn", {"bc_ensemble": 2, "bc_seq_len": 4}),  # restarts within an episode
+        "chunk-ensemble": ("bc-chunk", {"bc_ensemble": 2, "bc_chunk": 3}),
     }
     out = {}
     for name, (method, extra) in runs.items():
@@ -383,25 +384,24 @@ def test_the_video_plays_the_episode_the_evaluation_plays(cue_runs, monkeypatch)
     assert steps == 10 and len(frames) == 22
 
 
-def test_export_refuses_a_chunking_policy_and_says_why(cue_runs, tmp_path):
-    with pytest.raises(UidError, match="feed-forward and recurrent policies.*action-chunking clone"):
-        uidil.export_policy(cue_runs["chunk"], tmp_path / "chunk.pt", format="torchscript")
-    assert not (tmp_path / "chunk.pt").exists()
-    res = runner.invoke(
-        app, ["export", str(cue_runs["chunk"]), "--format", "torchscript", "--out", str(tmp_path / "x.pt")]
-    )
-    assert res.exit_code == 2 and res.output.startswith("error: ") and "predict" in res.output, res.output
-    # a feed-forward clone of the same task still exports
-    uidil.export_policy(cue_runs["bc"], tmp_path / "bc.pt", format="torchscript")
+def test_uid_export_writes_a_sequence_policy(cue_runs, tmp_path):
+    from uidil.export import read_metadata
+
+    for name in ("rnn", "chunk"):
+        out = tmp_path / f"{name}.pt"
+        res = runner.invoke(app, ["export", str(cue_runs[name]), "--format", "torchscript", "--out", str(out)])
+        assert res.exit_code == 0 and out.is_file(), res.output
+        assert read_metadata(out)["policy"] == name and int(read_metadata(out)["state_size"]) > 1
 
 
 @pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
-@pytest.mark.parametrize("name", ["rnn", "rnn-ensemble"])
-def test_an_exported_recurrent_policy_steps_through_episodes_as_predict_does(cue_runs, tmp_path, fmt, name):
+@pytest.mark.parametrize("name", ["rnn", "rnn-ensemble", "chunk", "chunk-old", "chunk-ensemble"])
+def test_an_exported_sequence_policy_steps_through_episodes_as_predict_does(cue_runs, tmp_path, fmt, name):
     """Three rows, 23 steps, next_state fed back, observations from the demonstrations and scaled by 30 (the
-    clipping acts); row 1 restarts its episode at step 9 and row 2 at steps 6 and 17 (their state zeroed). The
-    model restarts the LSTM state itself every seq_len steps of an episode (4 for the ensemble): the actions are
-    predict's throughout, and a state carried past seq_len would not be."""
+    clipping acts); row 1 restarts its episode at step 9 and row 2 at steps 6 and 17 (their state zeroed). A
+    recurrent model restarts the LSTM state itself every seq_len steps of an episode (4 for the ensemble); a chunking
+    one plays ACT's temporal ensemble of the pending predictions (m = 0.01 and 5, chunks of 10 and 3): the actions
+    are predict's throughout."""
     from uidil.export import read_metadata
 
     if fmt == "onnx":
@@ -411,7 +411,9 @@ def test_an_exported_recurrent_policy_steps_through_episodes_as_predict_does(cue
     path = uidil.export_policy(policy, tmp_path / f"policy.{fmt}", format=fmt)
     meta = read_metadata(path)
     size = int(meta["state_size"])
-    assert meta["policy"] == "rnn" and size == 1 + len(policy.networks) * 2 * sum(policy.networks[0].hidden)
+    net = policy.networks[0]
+    per_member = 2 * sum(net.hidden) if policy.kind == "rnn" else net.chunk * net.act_dim + net.chunk
+    assert meta["policy"] == policy.kind and size == 1 + len(policy.networks) * per_member
     if fmt == "onnx":
         session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
 
@@ -437,8 +439,10 @@ def test_an_exported_recurrent_policy_steps_through_episodes_as_predict_does(cue
         want = policy.predict(obs, episode_start=starts)[0]
         np.testing.assert_allclose(action, want, atol=1e-5, rtol=0, err_msg=f"step {t}")
         state = np.array(state)  # writable for the next step's restart
-    seq_len = policy.networks[0].seq_len
-    assert state[0, 0] == 23 % seq_len and state[2, 0] == (23 - 17) % seq_len  # steps since the last restart
+    if policy.kind == "rnn":  # steps since the last restart
+        assert state[0, 0] == 23 % net.seq_len and state[2, 0] == (23 - 17) % net.seq_len
+    else:  # the episode's step, held at k - 1
+        assert state[0, 0] == min(23, net.chunk - 1) and state[2, 0] == min(23 - 17, net.chunk - 1)
 
 
 def test_uid_train_bc_rnn_fast_then_eval(cue_file, tmp_path):

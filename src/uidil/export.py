@@ -28,8 +28,9 @@ does, so the caller only zeroes a row when its episode restarts::
     state = np.zeros((1, int(meta["state_size"])), np.float32)          # read_metadata(path)
     action, state = session.run(None, {"obs": obs[None].astype(np.float32), "state": state})
 
-An action-chunking clone (``--method bc-chunk``, ``--bc-policy chunk``) is refused with an error that says so: its
-action is the weighted mean of the predictions that the chunks of earlier steps made for this one.
+An action-chunking clone (``--method bc-chunk``, ``--bc-policy chunk``) takes and returns a ``state`` in the same
+way: the episode's step and the weighted predictions the chunks of earlier steps made for the next k steps
+(ACT's temporal ensembling, as :class:`uidil.algorithms.sequence.ChunkActor` plays it).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from typing import TYPE_CHECKING, Any
 import torch
 from torch import nn
 
-from uidil.algorithms.sequence import RecurrentGaussianPolicy
+from uidil.algorithms.sequence import ChunkGaussianPolicy, RecurrentGaussianPolicy
 from uidil.errors import UidError, unknown_name
 from uidil.fileio import atomic_path
 from uidil.nets import GaussianPolicy, RunningNorm
@@ -168,6 +169,88 @@ class RecurrentPolicyModule(nn.Module):
         return act, torch.cat([wrapped, nxt[:, 1:]], 1)
 
 
+class _ChunkMember(nn.Module):
+    """One chunking ensemble member's predictions for the next k steps [B, k, A], unclipped: normaliser, MLP, tanh."""
+
+    obs_mean: torch.Tensor
+    obs_std: torch.Tensor
+
+    def __init__(self, net: ChunkGaussianPolicy) -> None:
+        super().__init__()
+        norm = net.norm
+        self.normalise = isinstance(norm, RunningNorm)
+        d = int(net.obs_dim)
+        mean = norm._mean32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.zeros(d)
+        std = norm._std32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.ones(d)
+        self.register_buffer("obs_mean", mean.float())
+        self.register_buffer("obs_std", std.float())
+        self.clip = float(norm.clip) if isinstance(norm, RunningNorm) else 0.0
+        self.mu = copy.deepcopy(net.mu).float().cpu()
+        self.tanh_mean = bool(net.tanh_mean)
+        self.k, self.act_dim = int(net.chunk), int(net.act_dim)
+
+    def forward(self, rows: torch.Tensor) -> torch.Tensor:
+        x = rows
+        if self.normalise:
+            x = torch.clamp((x - self.obs_mean) / self.obs_std, -self.clip, self.clip)
+        mean = self.mu(x).reshape(-1, self.k, self.act_dim)
+        return torch.tanh(mean) if self.tanh_mean else mean
+
+
+class ChunkPolicyModule(nn.Module):
+    """An action-chunking :class:`uidil.api.Policy` (bc-chunk) as one torch module, played by ACT's temporal
+    ensembling as :class:`uidil.algorithms.sequence.ChunkActor` plays it: ``forward(obs [B, obs_dim], state [B, S])
+    -> (action [B, act_dim], next_state [B, S])``. ``state`` is zeros at an episode's start; its column 0 is the
+    episode's step (held at k - 1 once it gets there: the weights do not change after), then per member the
+    weighted sums of the predictions made so far for the next k steps [k, A] and the sums of their weights [k]."""
+
+    action_low: torch.Tensor
+    action_high: torch.Tensor
+    offsets: torch.Tensor
+
+    def __init__(self, policy: Policy) -> None:
+        super().__init__()
+        nets = chunk_networks(policy)
+        self.members = nn.ModuleList([_ChunkMember(net) for net in nets]).eval()
+        self.k, self.act_dim, self.decay = int(nets[0].chunk), int(nets[0].act_dim), float(nets[0].decay)
+        self.state_size = state_size(policy)
+        self.register_buffer("offsets", torch.arange(self.k, dtype=torch.float32))
+        self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
+        self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
+        self.requires_grad_(False)
+        self.eval()
+
+    def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        k, a = self.k, self.act_dim
+        step = state[:, :1]  # [B, 1]
+        # the weight of this step's chunk in the ensemble of step t + d: exp(-m min(t, k - 1 - d)) (chunk_weights)
+        w = torch.exp(-self.decay * torch.minimum(step, (k - 1) - self.offsets.unsqueeze(0)))  # [B, k]
+        acts, parts, i = [], [torch.clamp(step + 1.0, max=float(k - 1))], 1
+        for member in self.members:
+            sums = state[:, i : i + k * a].reshape(-1, k, a) + w.unsqueeze(-1) * member(obs)
+            weights = state[:, i + k * a : i + k * a + k] + w
+            i += k * a + k
+            acts.append(sums[:, 0] / weights[:, :1])
+            # the next step's view: drop this step, open an empty slot for step t + k
+            parts += [
+                torch.cat([sums[:, 1:], torch.zeros_like(sums[:, :1])], 1).flatten(1),
+                torch.cat([weights[:, 1:], torch.zeros_like(weights[:, :1])], 1),
+            ]
+        act = torch.stack(acts, 0).mean(0)
+        act = torch.maximum(torch.minimum(act, self.action_high), self.action_low)
+        return act, torch.cat(parts, 1)
+
+
+def chunk_networks(policy: Policy) -> list[ChunkGaussianPolicy]:
+    """The networks of a chunking policy (bc-chunk); anything else is refused."""
+    nets = [net for net in policy.networks if isinstance(net, ChunkGaussianPolicy)]
+    if not nets or len(nets) != len(policy.networks):
+        raise UidError(f"a chunking policy's networks are chunking clones; this is a {policy.kind} policy")
+    if len({(n.chunk, n.decay, n.act_dim) for n in nets}) != 1:
+        raise UidError("the members of this chunking ensemble differ in their chunk or decay: not exportable")
+    return nets
+
+
 def recurrent_networks(policy: Policy) -> list[RecurrentGaussianPolicy]:
     """The networks of a recurrent policy (bc-rnn); anything else is refused."""
     nets = [net for net in policy.networks if isinstance(net, RecurrentGaussianPolicy)]
@@ -179,8 +262,12 @@ def recurrent_networks(policy: Policy) -> list[RecurrentGaussianPolicy]:
 
 
 def state_size(policy: Policy) -> int:
-    """The width S of a recurrent policy's exported ``state`` [B, S]: the step counter and each member's (h, c) per
-    layer (0 for a feed-forward policy)."""
+    """The width S of a sequence policy's exported ``state`` [B, S]: a step counter, then each member's (h, c) per
+    layer (recurrent) or its pending weighted predictions and weights (chunking); 0 for a feed-forward policy."""
+    if policy.kind == "chunk":
+        chunks = chunk_networks(policy)
+        k, a = chunks[0].chunk, chunks[0].act_dim
+        return 1 + len(chunks) * (k * a + k)
     if policy.kind != "rnn":
         return 0
     nets = recurrent_networks(policy)
@@ -223,30 +310,21 @@ class PolicyModule(nn.Module):
 
 
 def feed_forward_networks(policy: Policy) -> list[GaussianPolicy]:
-    """The networks of a feed-forward policy; a chunking clone (bc-chunk, ``--bc-policy chunk``) is refused in one
-    line: its action is the weighted mean of the predictions past chunks made for this step, which an exported file
-    does not hold yet (a recurrent clone exports through :class:`RecurrentPolicyModule`)."""
+    """The networks of a feed-forward policy (a sequence clone exports through :class:`RecurrentPolicyModule` or
+    :class:`ChunkPolicyModule`)."""
     nets = [net for net in policy.networks if isinstance(net, GaussianPolicy)]
     if len(nets) != len(policy.networks):
-        what = {
-            "chunk": "an action-chunking clone (bc-chunk): its action is the weighted mean of the predictions "
-            "that the chunks of earlier steps made for this one",
-        }.get(policy.kind, f"a {policy.kind} policy")
-        raise UidError(
-            f"uid export writes feed-forward and recurrent policies, and this is {what}, a state the exported file "
-            f"would have to take and return at every step, which uidil does not export yet; play it with "
-            f"uidil.load_policy(...).predict(obs, episode_start=...)"
-        )
+        raise UidError(f"a feed-forward policy's networks are MLP clones; this is a {policy.kind} policy")
     return nets
 
 
 def policy_module(policy: Policy) -> nn.Module:
-    """The exported module of ``policy``: :class:`RecurrentPolicyModule` for a recurrent one, else
-    :class:`PolicyModule` (a chunking clone refused, :func:`feed_forward_networks`)."""
-    if policy.kind == "rnn":
+    """The exported module of ``policy``: :class:`RecurrentPolicyModule` (bc-rnn), :class:`ChunkPolicyModule`
+    (bc-chunk) or :class:`PolicyModule`."""
+    if policy.kind in ("rnn", "chunk"):
         if policy.history:
-            raise UidError("a recurrent policy with an observation history is not exportable")
-        return RecurrentPolicyModule(policy)
+            raise UidError(f"a {policy.kind} policy with an observation history is not exportable")
+        return RecurrentPolicyModule(policy) if policy.kind == "rnn" else ChunkPolicyModule(policy)
     feed_forward_networks(policy)
     return PolicyModule(policy)
 
@@ -268,18 +346,23 @@ def policy_metadata(policy: Policy) -> dict[str, str]:
     }
     if policy.history:
         meta["episode_start"] = "history = the episode's first observation repeated `history` times"
-    if policy.kind == "rnn":
-        nets = recurrent_networks(policy)
+    if policy.kind in ("rnn", "chunk"):
         meta.update(
             {
-                "policy": "rnn",
+                "policy": policy.kind,
                 "state_size": str(state_size(policy)),
-                "seq_len": str(nets[0].seq_len),
                 "inputs": "obs [B, obs_dim], state [B, state_size]",
                 "outputs": "action [B, act_dim], next_state [B, state_size]",
                 "episode_start": "state = zeros; feed next_state back at the next step",
             }
         )
+        if policy.kind == "rnn":
+            meta["seq_len"] = str(recurrent_networks(policy)[0].seq_len)
+        else:
+            meta["chunk"], meta["chunk_decay"] = (
+                str(chunk_networks(policy)[0].chunk),
+                str(chunk_networks(policy)[0].decay),
+            )
     if policy.env_kwargs:
         meta["env_kwargs"] = json.dumps(policy.env_kwargs, sort_keys=True, default=str)
     return meta
@@ -287,7 +370,7 @@ def policy_metadata(policy: Policy) -> dict[str, str]:
 
 def _example(policy: Policy, batch: int = 2) -> tuple[torch.Tensor, ...]:
     obs = torch.zeros(batch, policy.obs_dim)
-    if policy.kind == "rnn":
+    if policy.kind in ("rnn", "chunk"):
         return obs, torch.zeros(batch, state_size(policy))
     if policy.history:
         return obs, torch.zeros(batch, policy.history, policy.obs_dim)
@@ -295,7 +378,7 @@ def _example(policy: Policy, batch: int = 2) -> tuple[torch.Tensor, ...]:
 
 
 def _names(policy: Policy) -> tuple[list[str], list[str]]:
-    if policy.kind == "rnn":
+    if policy.kind in ("rnn", "chunk"):
         return ["obs", "state"], ["action", "next_state"]
     if policy.history:
         return ["obs", "history"], ["action", "next_history"]
@@ -323,7 +406,7 @@ def _write_onnx(module: nn.Module, policy: Policy, tmp: Path) -> None:
         )
     model = onnx.load(str(tmp))
     model.doc_string = f"uidil policy for {policy.task}: action = clip(mean over the ensemble of its mean action)" + (
-        "; state: zeros at an episode's start, then next_state" if policy.kind == "rnn" else ""
+        "; state: zeros at an episode's start, then next_state" if policy.kind in ("rnn", "chunk") else ""
     )
     del model.metadata_props[:]
     for key, value in policy_metadata(policy).items():
@@ -357,8 +440,8 @@ def export_policy(
     :class:`uidil.history.ObservationHistory` fills it. An ONNX file records task, sizes, history and uidil's
     version in its ``metadata_props``, a TorchScript file in its extra file ``uidil.json``. ``overwrite=False``
     refuses an existing ``path``. A recurrent clone (bc-rnn) also takes ``state`` [B, S] (zeros at an episode's
-    start) and returns ``next_state`` (:class:`RecurrentPolicyModule`; S is ``state_size`` in the metadata). A
-    chunking clone (bc-chunk) is refused (:func:`feed_forward_networks`): its state is not exported yet.
+    start) and returns ``next_state`` (:class:`RecurrentPolicyModule`; S is ``state_size`` in the metadata), and so
+    does a chunking clone (bc-chunk, :class:`ChunkPolicyModule`: its pending predictions are the state).
     """
     from uidil.api import Policy, load_policy
 
@@ -379,7 +462,7 @@ def export_policy(
         raise UidError(f"{out} is a folder: give the file to write, e.g. {out / ('policy.' + _suffix(format))}")
     if out.exists() and not overwrite:
         raise UidError(f"{out} exists: pass --overwrite (overwrite=True) to replace it")
-    module = policy_module(policy)  # a chunking clone: refused before anything is written
+    module = policy_module(policy)  # before anything is written
     with atomic_path(out) as tmp:
         (_write_onnx if format == "onnx" else _write_torchscript)(module, policy, tmp)
     return out
