@@ -194,7 +194,9 @@ def export(
     The model takes obs float32 [B, obs_dim] and returns action float32 [B, act_dim], the deterministic action of
     Policy.predict (observation normaliser, ensemble mean and clipping to the action bounds included). A policy
     trained with --bc-history K also takes history [B, K, obs_dim] (the K previous observations, newest first;
-    at an episode's first observation, that observation K times) and returns next_history for the next step.
+    at an episode's first observation, that observation K times) and returns next_history for the next step. A
+    sequence clone (bc-rnn, bc-chunk) also takes state float32 [B, state_size] (zeros at an episode's start; the
+    file's metadata gives state_size) and returns next_state for the next step.
     """
     from uidil.export import FORMATS, export_policy
 
