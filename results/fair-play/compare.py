@@ -236,7 +236,7 @@ def targets(
     if ref and "VILD (with IDs)" in ref:
         v = ref["VILD (with IDs)"]
         vild = f"{'yes' if mean >= v else 'no'} ({mean:.0f} vs {v:.0f})"
-    gails = [r for r in gs if r.startswith("GAIL")]
+    gails = [r for r in gs if r.startswith("GAIL") and len(gs[r]) >= 2]  # a penalty with one seed so far: not yet
     best_gail = max(gails, key=lambda r: mean_std(gs[r])[0]) if gails else None
     bcs = [r for r in gs if r.startswith("BC")]
     best_bc = max(bcs, key=lambda r: mean_std(gs[r])[0]) if bcs else None
