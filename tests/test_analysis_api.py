@@ -58,3 +58,18 @@ def test_the_analysis_surface_reads_a_kept_run_and_tests_like_the_reports(tmp_pa
     assert analysis.holm([0.01, 0.04]) == pytest.approx([0.02, 0.04])
     groups = analysis.collect_runs(run.parent).groups
     assert len(groups) == 1 and len(groups[0].runs) == 5
+
+
+def test_selection_candidates_reads_a_kept_bc_select_runs_choice(tmp_path, monkeypatch):
+    """A bc-select run of the kept archive: its candidates, criterion, selection returns and choice, the chosen one
+    the lowest criterion; a run that chose nothing (BC) gives None."""
+    from uidil import analysis
+
+    monkeypatch.setenv("UIDIL_CACHE", str(tmp_path / "cache"))
+    cell = ROOT / "results" / "label-free" / "runs" / "Walker2d-v5" / "D2-realigned"
+    got = analysis.selection_candidates(cell / "bc-select" / "seed0")
+    assert got is not None and len(got.names) == len(got.criterion) == len(got.returns) >= 9
+    assert got.criterion[got.chosen] == min(got.criterion)
+    last = analysis.read_metrics(cell / "bc-select" / "seed0")[-1]
+    assert got.returns[got.chosen] == pytest.approx(float(last[f"select/{got.names[got.chosen]}/return"]))
+    assert analysis.selection_candidates(cell / "bc" / "seed0") is None

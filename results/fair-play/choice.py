@@ -14,7 +14,7 @@ import glob
 import sys
 from pathlib import Path
 
-from uidil.analysis import open_runs, read_metrics
+from uidil.analysis import open_runs, selection_candidates
 
 HERE = Path(__file__).resolve().parent
 FIELDS = ["task", "demos", "seed", "chosen", "random", "oracle", "all_ensemble", "candidates", "run"]
@@ -22,25 +22,19 @@ FIELDS = ["task", "demos", "seed", "chosen", "random", "oracle", "all_ensemble",
 
 def choice_row(folder: str) -> dict[str, object] | None:
     """The row of one bc-select run folder (``.../TASK/DEMOS/bc-select/seedN``), None when it has not finished."""
-    rows = read_metrics(folder)
-    if not rows or "select/chosen" not in rows[-1]:
+    got = selection_candidates(folder)
+    if got is None:
         return None
-    last = rows[-1]
-    names = [
-        k[len("select/") : -len("/criterion")]
-        for k in last
-        if k.startswith("select/") and k.endswith("/criterion") and k != "select/criterion"
-    ]
-    ret = [float(last[f"select/{n}/return"]) for n in names]
+    ret = got.returns
     parts = Path(folder).parts
     return {
         "task": parts[-4],
         "demos": parts[-3],
         "seed": parts[-1].removeprefix("seed"),
-        "chosen": ret[int(last["select/chosen"])],
+        "chosen": ret[got.chosen],
         "random": sum(ret) / len(ret),
         "oracle": max(ret),
-        "all_ensemble": last.get("select/all-ensemble/return", ""),
+        "all_ensemble": "" if got.all_ensemble is None else got.all_ensemble,
         "candidates": len(ret),
         "run": folder,
     }

@@ -17,25 +17,9 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import spearmanr
 
-from uidil.analysis import read_metrics
+from uidil.analysis import selection_candidates
 
 HERE = Path(__file__).resolve().parent
-
-
-def candidates(folder: str) -> tuple[list[str], np.ndarray, np.ndarray, int] | None:
-    """(names, criterion, selection-rollout return, chosen index) of one finished bc-select run, else None."""
-    rows = read_metrics(folder)
-    if not rows or "select/chosen" not in rows[-1]:
-        return None
-    last = rows[-1]
-    names = [
-        k[len("select/") : -len("/criterion")]
-        for k in last
-        if k.startswith("select/") and k.endswith("/criterion") and k != "select/criterion"
-    ]
-    crit = np.array([float(last[f"select/{n}/criterion"]) for n in names])
-    ret = np.array([float(last[f"select/{n}/return"]) for n in names])
-    return names, crit, ret, int(last["select/chosen"])
 
 
 def main(patterns: list[str]) -> int:
@@ -47,10 +31,11 @@ def main(patterns: list[str]) -> int:
     ]
     got = []
     for folder in sorted({p for pat in patterns for p in glob.glob(pat)}):
-        c = candidates(folder)
+        c = selection_candidates(folder)
         if c is None:
             continue
-        names, crit, ret, k = c
+        names, k = c.names, c.chosen
+        crit, ret = np.array(c.criterion), np.array(c.returns)
         rho = float(spearmanr(crit, ret).statistic)
         best = int(np.argmax(ret))
         got.append((ret[k], ret.mean(), ret[best], rho))

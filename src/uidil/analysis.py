@@ -6,7 +6,8 @@ internals, so that the internals can move without breaking a study's analysis (i
   :func:`read_summary`, :func:`read_config` of one run folder, :func:`collect_runs` (runs grouped as ``uid report``
   groups them), :func:`keep_runs` (what ``uid report --keep-runs`` keeps of runs, merged into ``OUT/runs.tar.xz``),
   :data:`P_DEMO` (the prefix of the discriminator's per-source verdicts in a run's metrics) and
-  :func:`source_return` (a summary's source entry's mean return);
+  :func:`source_return` (a summary's source entry's mean return), :func:`selection_candidates` (a bc-select run's
+  candidates, their criterion and selection-rollout returns, and its choice);
 - statistics: :func:`mean_std` (sample std, ddof 1), :func:`welch` (Welch's t-test, one- or two-sided),
   :func:`ttest` (Student's, equal variances, as the paper's Table 3), :func:`holm` (Holm's step-down correction);
 - policies: :func:`uidil.api.load_policy`, :func:`evaluate_policy` (episodes of the mean or sampled action).
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from uidil.evaluate import evaluate_policy
 from uidil.reports.groups import P_DEMO, Grouping, source_return
@@ -26,6 +27,7 @@ from uidil.runs import RunDir, open_runs
 
 __all__ = [
     "P_DEMO",
+    "Selection",
     "collect_runs",
     "evaluate_policy",
     "holm",
@@ -35,6 +37,7 @@ __all__ = [
     "read_config",
     "read_metrics",
     "read_summary",
+    "selection_candidates",
     "source_return",
     "ttest",
     "welch",
@@ -54,6 +57,39 @@ def read_summary(run: str | Path) -> dict[str, Any]:
 def read_config(run: str | Path) -> dict[str, Any]:
     """A run's ``config.json`` (every setting it was started with)."""
     return json.loads((open_runs(run) / "config.json").read_text())
+
+
+class Selection(NamedTuple):
+    """A bc-select run's choice: its candidates' ``names``, ``criterion`` (the lowest is chosen) and
+    selection-rollout mean ``returns``, the ``chosen`` index and the mean ensemble of all its clones' return
+    (``all_ensemble``; None in runs before commit 188c1fd logged it)."""
+
+    names: list[str]
+    criterion: list[float]
+    returns: list[float]
+    chosen: int
+    all_ensemble: float | None
+
+
+def selection_candidates(run: str | Path) -> Selection | None:
+    """A finished bc-select run's :class:`Selection`, from its last metrics row; None while it has not chosen."""
+    rows = read_metrics(run)
+    if not rows or "select/chosen" not in rows[-1]:
+        return None
+    last = rows[-1]
+    names = [
+        k[len("select/") : -len("/criterion")]
+        for k in last
+        if k.startswith("select/") and k.endswith("/criterion") and k != "select/criterion"
+    ]
+    ens = last.get("select/all-ensemble/return")
+    return Selection(
+        names,
+        [float(last[f"select/{n}/criterion"]) for n in names],
+        [float(last[f"select/{n}/return"]) for n in names],
+        int(last["select/chosen"]),
+        None if ens is None else float(ens),
+    )
 
 
 def collect_runs(roots: list[str | Path] | str | Path) -> Grouping:
