@@ -63,17 +63,18 @@ TORCHSCRIPT_METADATA = "uidil.json"
 
 
 class _Member(nn.Module):
-    """One ensemble member's mean action, unclipped: normaliser (explicit buffers), mean MLP, tanh if any."""
+    """One ensemble member's pieces every kind shares: the normaliser (explicit buffers: the float32 statistics the
+    policy itself applies, RunningNorm's cache, NumpyActor's copy), the mean head ``mu`` and the tanh squash if
+    any. :meth:`forward` is a feed-forward member's mean action, unclipped."""
 
     obs_mean: torch.Tensor
     obs_std: torch.Tensor
 
-    def __init__(self, net: GaussianPolicy) -> None:
+    def __init__(self, net: GaussianPolicy | RecurrentGaussianPolicy | ChunkGaussianPolicy) -> None:
         super().__init__()
         norm = net.norm
         self.normalise = isinstance(norm, RunningNorm)
         d = int(net.obs_dim)
-        # the float32 statistics the policy itself applies (RunningNorm's cache, NumpyActor's copy)
         mean = norm._mean32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.zeros(d)
         std = norm._std32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.ones(d)
         self.register_buffer("obs_mean", mean.float())
@@ -81,72 +82,75 @@ class _Member(nn.Module):
         self.clip = float(norm.clip) if isinstance(norm, RunningNorm) else 0.0
         self.mu = copy.deepcopy(net.mu).float().cpu()
         self.tanh_mean = bool(net.tanh_mean)
+
+    def norm(self, rows: torch.Tensor) -> torch.Tensor:
+        if not self.normalise:
+            return rows
+        return torch.clamp((rows - self.obs_mean) / self.obs_std, -self.clip, self.clip)
+
+    def squash(self, mean: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(mean) if self.tanh_mean else mean
 
     def forward(self, rows: torch.Tensor) -> torch.Tensor:
-        x = rows
-        if self.normalise:
-            x = torch.clamp((x - self.obs_mean) / self.obs_std, -self.clip, self.clip)
-        x = self.mu(x)
-        return torch.tanh(x) if self.tanh_mean else x
+        return self.squash(self.mu(self.norm(rows)))
 
 
-class _RecurrentMember(nn.Module):
-    """One recurrent ensemble member's mean action for one step, unclipped: normaliser (explicit buffers), its LSTM
-    layers from the given per-layer (h, c) [B, H], the linear mean head, tanh if any; returns the new (h, c)."""
-
-    obs_mean: torch.Tensor
-    obs_std: torch.Tensor
+class _RecurrentMember(_Member):
+    """One recurrent ensemble member's mean action for one step, unclipped: its LSTM layers from the given per-layer
+    (h, c) [B, H] between the normaliser and the linear mean head; returns the new (h, c)."""
 
     def __init__(self, net: RecurrentGaussianPolicy) -> None:
-        super().__init__()
-        norm = net.norm
-        self.normalise = isinstance(norm, RunningNorm)
-        d = int(net.obs_dim)
-        mean = norm._mean32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.zeros(d)
-        std = norm._std32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.ones(d)
-        self.register_buffer("obs_mean", mean.float())
-        self.register_buffer("obs_std", std.float())
-        self.clip = float(norm.clip) if isinstance(norm, RunningNorm) else 0.0
+        super().__init__(net)
         self.rnn = copy.deepcopy(net.rnn).float().cpu()
-        self.mu = copy.deepcopy(net.mu).float().cpu()
-        self.tanh_mean = bool(net.tanh_mean)
         self.hidden = tuple(int(h) for h in net.hidden)
 
-    def forward(
+    def forward(  # type: ignore[override]
         self, rows: torch.Tensor, state: list[tuple[torch.Tensor, torch.Tensor]]
     ) -> tuple[torch.Tensor, list[tuple[torch.Tensor, torch.Tensor]]]:
-        x = rows
-        if self.normalise:
-            x = torch.clamp((x - self.obs_mean) / self.obs_std, -self.clip, self.clip)
-        x = x.unsqueeze(1)  # [B, 1, O]: one step
+        x = self.norm(rows).unsqueeze(1)  # [B, 1, O]: one step
         after = []
         for layer, (h, c) in zip(self.rnn, state):
             x, (h2, c2) = layer(x, (h.unsqueeze(0), c.unsqueeze(0)))
             after.append((h2[0], c2[0]))
-        mean = self.mu(x[:, 0])
-        return (torch.tanh(mean) if self.tanh_mean else mean), after
+        return self.squash(self.mu(x[:, 0])), after
 
 
-class RecurrentPolicyModule(nn.Module):
-    """A recurrent :class:`uidil.api.Policy` (bc-rnn) as one torch module: ``forward(obs [B, obs_dim], state [B, S])
-    -> (action [B, act_dim], next_state [B, S])``. ``state`` is zeros at an episode's start; its column 0 counts the
-    steps since the LSTM state last restarted (the model zeroes the LSTM state when it is 0, every ``seq_len``
-    steps), then each member's (h, c) per layer."""
+class _Exported(nn.Module):
+    """What every exported module shares: the action bounds as buffers, and :meth:`play`, the mean of the members'
+    mean actions clipped to them (as :meth:`uidil.api.Policy.predict` plays an ensemble). Subclasses build their
+    members, then call :meth:`freeze`."""
 
     action_low: torch.Tensor
     action_high: torch.Tensor
 
     def __init__(self, policy: Policy) -> None:
         super().__init__()
+        self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
+        self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
+
+    def freeze(self) -> None:
+        self.requires_grad_(False)
+        self.eval()
+
+    def play(self, acts: list[torch.Tensor]) -> torch.Tensor:
+        act = torch.stack(acts, 0).mean(0)
+        return torch.maximum(torch.minimum(act, self.action_high), self.action_low)
+
+
+class RecurrentPolicyModule(_Exported):
+    """A recurrent :class:`uidil.api.Policy` (bc-rnn) as one torch module: ``forward(obs [B, obs_dim], state [B, S])
+    -> (action [B, act_dim], next_state [B, S])``. ``state`` is zeros at an episode's start; its column 0 counts the
+    steps since the LSTM state last restarted (the model zeroes the LSTM state when it is 0, every ``seq_len``
+    steps), then each member's (h, c) per layer."""
+
+    def __init__(self, policy: Policy) -> None:
+        super().__init__(policy)
         nets = recurrent_networks(policy)
         self.members = nn.ModuleList([_RecurrentMember(net) for net in nets]).eval()
         self.seq_len = int(nets[0].seq_len)
         self.hidden = tuple(int(h) for h in nets[0].hidden)
         self.state_size = state_size(policy)
-        self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
-        self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
-        self.requires_grad_(False)
-        self.eval()
+        self.freeze()
 
     def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         count = state[:, :1]  # [B, 1]: steps since the LSTM state last restarted
@@ -164,61 +168,37 @@ class RecurrentPolicyModule(nn.Module):
                 parts += [h_new, c_new]
         nxt = torch.cat(parts, 1)
         wrapped = nxt[:, :1] * (nxt[:, :1] < float(self.seq_len)).to(nxt.dtype)  # seq_len steps on: 0 again
-        act = torch.stack(acts, 0).mean(0)
-        act = torch.maximum(torch.minimum(act, self.action_high), self.action_low)
-        return act, torch.cat([wrapped, nxt[:, 1:]], 1)
+        return self.play(acts), torch.cat([wrapped, nxt[:, 1:]], 1)
 
 
-class _ChunkMember(nn.Module):
-    """One chunking ensemble member's predictions for the next k steps [B, k, A], unclipped: normaliser, MLP, tanh."""
-
-    obs_mean: torch.Tensor
-    obs_std: torch.Tensor
+class _ChunkMember(_Member):
+    """One chunking ensemble member's predictions for the next k steps [B, k, A], unclipped."""
 
     def __init__(self, net: ChunkGaussianPolicy) -> None:
-        super().__init__()
-        norm = net.norm
-        self.normalise = isinstance(norm, RunningNorm)
-        d = int(net.obs_dim)
-        mean = norm._mean32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.zeros(d)
-        std = norm._std32.detach().cpu().clone() if isinstance(norm, RunningNorm) else torch.ones(d)
-        self.register_buffer("obs_mean", mean.float())
-        self.register_buffer("obs_std", std.float())
-        self.clip = float(norm.clip) if isinstance(norm, RunningNorm) else 0.0
-        self.mu = copy.deepcopy(net.mu).float().cpu()
-        self.tanh_mean = bool(net.tanh_mean)
+        super().__init__(net)
         self.k, self.act_dim = int(net.chunk), int(net.act_dim)
 
     def forward(self, rows: torch.Tensor) -> torch.Tensor:
-        x = rows
-        if self.normalise:
-            x = torch.clamp((x - self.obs_mean) / self.obs_std, -self.clip, self.clip)
-        mean = self.mu(x).reshape(-1, self.k, self.act_dim)
-        return torch.tanh(mean) if self.tanh_mean else mean
+        return self.squash(self.mu(self.norm(rows)).reshape(-1, self.k, self.act_dim))
 
 
-class ChunkPolicyModule(nn.Module):
+class ChunkPolicyModule(_Exported):
     """An action-chunking :class:`uidil.api.Policy` (bc-chunk) as one torch module, played by ACT's temporal
     ensembling as :class:`uidil.algorithms.sequence.ChunkActor` plays it: ``forward(obs [B, obs_dim], state [B, S])
     -> (action [B, act_dim], next_state [B, S])``. ``state`` is zeros at an episode's start; its column 0 is the
     episode's step (held at k - 1 once it gets there: the weights do not change after), then per member the
     weighted sums of the predictions made so far for the next k steps [k, A] and the sums of their weights [k]."""
 
-    action_low: torch.Tensor
-    action_high: torch.Tensor
     offsets: torch.Tensor
 
     def __init__(self, policy: Policy) -> None:
-        super().__init__()
+        super().__init__(policy)
         nets = chunk_networks(policy)
         self.members = nn.ModuleList([_ChunkMember(net) for net in nets]).eval()
         self.k, self.act_dim, self.decay = int(nets[0].chunk), int(nets[0].act_dim), float(nets[0].decay)
         self.state_size = state_size(policy)
         self.register_buffer("offsets", torch.arange(self.k, dtype=torch.float32))
-        self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
-        self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
-        self.requires_grad_(False)
-        self.eval()
+        self.freeze()
 
     def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         k, a = self.k, self.act_dim
@@ -236,9 +216,7 @@ class ChunkPolicyModule(nn.Module):
                 torch.cat([sums[:, 1:], torch.zeros_like(sums[:, :1])], 1).flatten(1),
                 torch.cat([weights[:, 1:], torch.zeros_like(weights[:, :1])], 1),
             ]
-        act = torch.stack(acts, 0).mean(0)
-        act = torch.maximum(torch.minimum(act, self.action_high), self.action_low)
-        return act, torch.cat(parts, 1)
+        return self.play(acts), torch.cat(parts, 1)
 
 
 def chunk_networks(policy: Policy) -> list[ChunkGaussianPolicy]:
@@ -274,7 +252,7 @@ def state_size(policy: Policy) -> int:
     return 1 + len(nets) * 2 * sum(nets[0].hidden)
 
 
-class PolicyModule(nn.Module):
+class PolicyModule(_Exported):
     """A :class:`uidil.api.Policy` as one torch module, with no uidil code at run time.
 
     Without a history: ``forward(obs [B, obs_dim]) -> action [B, act_dim]``. With a history of K steps:
@@ -282,21 +260,14 @@ class PolicyModule(nn.Module):
     history newest first; start an episode with its first observation repeated K times (see the module's doc).
     """
 
-    action_low: torch.Tensor
-    action_high: torch.Tensor
-
     def __init__(self, policy: Policy) -> None:
-        super().__init__()
+        super().__init__(policy)
         self.members = nn.ModuleList([_Member(net) for net in feed_forward_networks(policy)]).eval()
         self.history = int(policy.history)
-        self.register_buffer("action_low", torch.as_tensor(policy.action_low, dtype=torch.float32).clone())
-        self.register_buffer("action_high", torch.as_tensor(policy.action_high, dtype=torch.float32).clone())
-        self.requires_grad_(False)
-        self.eval()
+        self.freeze()
 
     def _act(self, rows: torch.Tensor) -> torch.Tensor:
-        act = torch.stack([m(rows) for m in self.members], 0).mean(0)
-        return torch.maximum(torch.minimum(act, self.action_high), self.action_low)
+        return self.play([m(rows) for m in self.members])
 
     def forward(
         self, obs: torch.Tensor, history: torch.Tensor | None = None
