@@ -644,6 +644,25 @@ def test_init_policy_bc_starts_the_policy_as_a_clone_on_a_mujoco_task(d2_demos, 
     assert summary["settings"]["init_policy"] == "bc"
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert "init/val_mse" in rows[0]
+    # analysis.clone_error measures a run's policy on the pairs the clone was held out on: for the clone the run
+    # started from (the same seed's clone, put in a copy's checkpoint) it is the run's init/val_mse; training moved it
+    import shutil
+
+    from uidil.algorithms.run import validate
+    from uidil.analysis import clone_error, read_config
+
+    run_cfg = TrainConfig.from_dict(read_config(out))
+    labelled, run_demos, _ = validate(run_cfg)
+    start = OnlineTrainer(run_cfg, labelled, run_demos)
+    assert start.init_metrics["init/val_mse"] == pytest.approx(rows[0]["init/val_mse"], rel=1e-6)
+    copy = tmp_path / "g-start"
+    shutil.copytree(out, copy)
+    from uidil.fileio import load_torch_data
+
+    state = load_torch_data(copy / "checkpoints" / "latest.pt")
+    torch.save({**state, "policy": start.policy.state_dict()}, copy / "checkpoints" / "latest.pt")
+    assert clone_error(copy) == pytest.approx(rows[0]["init/val_mse"], rel=1e-5)
+    assert clone_error(out) != pytest.approx(rows[0]["init/val_mse"], rel=1e-3)
     for method in ("bc", "rl"):
         with pytest.raises(UidError, match="init-policy bc"):
             train_run(

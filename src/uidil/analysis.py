@@ -10,7 +10,9 @@ internals, so that the internals can move without breaking a study's analysis (i
   candidates, their criterion and selection-rollout returns, and its choice);
 - statistics: :func:`mean_std` (sample std, ddof 1), :func:`welch` (Welch's t-test, one- or two-sided),
   :func:`ttest` (Student's, equal variances, as the paper's Table 3), :func:`holm` (Holm's step-down correction);
-- policies: :func:`uidil.api.load_policy`, :func:`evaluate_policy` (episodes of the mean or sampled action).
+- policies: :func:`uidil.api.load_policy`, :func:`evaluate_policy` (episodes of the mean or sampled action),
+  :func:`clone_error` (how far a run's policy moved from its demonstrations: the mean action's squared error on the
+  pairs ``--init-policy bc`` held out, as its ``init/val_mse``).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from uidil.runs import RunDir, open_runs
 __all__ = [
     "P_DEMO",
     "Selection",
+    "clone_error",
     "collect_runs",
     "evaluate_policy",
     "holm",
@@ -104,3 +107,35 @@ def keep_runs(roots: list[Path], runs: Path) -> tuple[int, int]:
     from uidil.reports.cli import copy_run_files
 
     return copy_run_files(roots, runs)
+
+
+def clone_error(run: str | Path, checkpoint: str = "latest") -> float:
+    """The mean action's squared error (summed over action dimensions, averaged over pairs) of a run's policy
+    (``checkpoint``: ``latest`` or ``best``) on the demonstration pairs that ``--init-policy bc`` holds out at the
+    run's seed: the quantity its ``init/val_mse`` reports for the clone it started from, so the two say how far
+    training moved the policy from what cloning found. The run's training set is built again from its config's
+    ``demos`` as the run built it (a path relative to where the run was started: call from there)."""
+    import numpy as np
+    import torch
+
+    from uidil.algorithms.online import init_split
+    from uidil.algorithms.run import validate
+    from uidil.api import load_policy
+    from uidil.config import TrainConfig
+    from uidil.errors import UidError
+
+    cfg = TrainConfig.from_dict(read_config(run))
+    if not cfg.demos:
+        raise UidError(f"{run} has no demonstrations in its config: nothing to compare its policy with")
+    policy = load_policy(open_runs(run), checkpoint)
+    if policy.kind != "mlp":
+        raise UidError(f"clone_error compares a feed-forward policy's mean action; {run} has a {policy.kind} policy")
+    _, demos, _ = validate(cfg)  # the training set as the run built it from its file (mixing, ratio, ...)
+    assert demos is not None  # cfg.demos names a file
+    _, _, held = init_split(demos, cfg.seed, policy.action_low, policy.action_high)
+    if held is None:
+        raise UidError(f"{cfg.demos} is too small to hold out pairs ({demos.n} pairs)")
+    obs, act = (torch.as_tensor(np.asarray(x, np.float32)) for x in held)
+    with torch.no_grad():
+        means = torch.stack([net(obs)[0] for net in policy.networks]).mean(0)
+    return float(((means - act) ** 2).sum(-1).mean())

@@ -285,6 +285,19 @@ class OnlineLearner(Learner):
 INIT_HOLDOUT = 0.2
 
 
+def init_split(
+    demos: Demonstrations, seed: int, low: Any, high: Any
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    """``--init-policy bc``'s pairs: (training obs, actions clipped to [low, high], the held-out (obs, act) or None),
+    :data:`INIT_HOLDOUT` of the blocks held out by the run's ``seed``."""
+    from uidil.algorithms.offline import split_holdout
+
+    obs, act, _, validation = split_holdout(
+        demos.observations, clip_actions(demos.actions, low, high), INIT_HOLDOUT, seed
+    )
+    return obs, act, validation
+
+
 def init_policy_by_bc(
     policy: GaussianPolicy, demos: Demonstrations, cfg: TrainConfig, low: Any, high: Any
 ) -> dict[str, float]:
@@ -293,11 +306,8 @@ def init_policy_by_bc(
     :data:`INIT_HOLDOUT` of the blocks), then put its log std back where it started, so that the learner
     explores as it would from a random policy. Returns ``init/val_mse`` and ``init/selected_step``."""
     from uidil.algorithms.bc import fit_bc
-    from uidil.algorithms.offline import split_holdout
 
-    obs, act, _, validation = split_holdout(
-        demos.observations, clip_actions(demos.actions, low, high), INIT_HOLDOUT, cfg.seed
-    )
+    obs, act, validation = init_split(demos, cfg.seed, low, high)
     start_std = policy.log_std.detach().clone()
     device = policy.log_std.device
     policy.to("cpu")
