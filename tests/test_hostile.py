@@ -289,6 +289,30 @@ def test_keep_runs_gives_every_run_of_several_roots_its_own_path(tmp_path, monke
     assert len(summaries) == 3, summaries
 
 
+def test_keep_runs_reading_its_own_archive_keeps_each_run_once(tmp_path, monkeypatch):
+    """`uid report SWEEP OUT/runs --out OUT --keep-runs` (this session's sweep and the earlier sessions' kept runs, as
+    results/fair-play/report.sh does) used to stage the archive's own runs again under a root name, nesting a copy
+    of the whole archive one folder deeper at every report (results/fair-play held 8 copies)."""
+    from uidil.reports.cli import copy_run_files
+    from uidil.runs import open_runs
+
+    monkeypatch.setenv("UIDIL_CACHE", str(tmp_path / "cache"))
+    sweep, out = tmp_path / "sweep", tmp_path / "out"
+    _fake_run(sweep / "a" / "seed0", 1.0)
+    copy_run_files([sweep], out / "runs")
+    _fake_run(sweep / "b" / "seed0", 2.0)
+    want = [f"runs/{r}/seed0/{f}" for r in "ab" for f in ("config.json", "metrics.jsonl", "summary.json")]
+    for _ in range(2):  # the same report twice: the archive is the same
+        copy_run_files([sweep, open_runs(out / "runs")], out / "runs")
+        assert _archived(out / "runs.tar.xz") == want
+    shutil.rmtree(sweep)  # a new session: the sweep folder is gone, its runs stay kept
+    _fake_run(sweep / "c" / "seed0", 3.0)
+    copy_run_files([sweep, open_runs(out / "runs")], out / "runs")
+    assert [n for n in _archived(out / "runs.tar.xz") if n.endswith("summary.json")] == [
+        f"runs/{r}/seed0/summary.json" for r in "abc"
+    ]
+
+
 # ----------------------------------------------------------------------------- silently wrong results, the API's own errors
 
 

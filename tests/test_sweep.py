@@ -276,6 +276,34 @@ def test_a_sweep_on_a_new_machine_reuses_a_reports_kept_runs_and_trains_only_the
     assert "[reused]" not in res.output and res.output.count("training set is not") == 2
 
 
+def test_a_sweep_reuses_the_runs_a_report_of_two_sweep_folders_kept_under_their_names(tmp_path, toy_demos):
+    """A report of two sweep folders (results/fair-play/report.sh: a second process's folder beside the first) keeps
+    each one's runs under its folder's name (first/..., first-b/...): a later sweep's --reuse finds them there."""
+    spec = write_spec(tmp_path, SMALL)
+    for out, seed in (("first", "0"), ("first-b", "1")):
+        res = runner.invoke(
+            app, ["sweep", str(spec), "--out", str(tmp_path / out), "--preset", "fast", "--seeds", seed]
+        )
+        assert res.exit_code == 0, res.output
+    rep = tmp_path / "report"
+    res = runner.invoke(
+        app, ["report", str(tmp_path / "first"), str(tmp_path / "first-b"), "--out", str(rep), "--keep-runs"]
+    )
+    assert res.exit_code == 0, res.output
+    from uidil.runs import unpack_runs
+
+    kept = unpack_runs(rep / "runs.tar.xz")
+    assert {p.relative_to(kept).parts[0] for p in kept.rglob("summary.json")} == {"first", "first-b"}
+    res = runner.invoke(
+        app,
+        ["sweep", str(spec), "--out", str(tmp_path / "fresh"), "--preset", "fast", "--reuse", str(rep / "runs")],
+        terminal_width=300,
+    )
+    assert res.exit_code == 0, res.output
+    assert sum(ln.startswith("[reused]") for ln in res.output.splitlines()) == 4
+    assert not any(ln.startswith("[start]") for ln in res.output.splitlines())
+
+
 def plan_demos(root: Path, name: str) -> Path:
     return root / read_plan(root)[name].demos
 

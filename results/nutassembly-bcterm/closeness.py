@@ -5,17 +5,22 @@ error on the demonstration pairs that ``--init-policy bc`` held out, of the clon
 logged by the run), of its final policy and of its best-evaluation checkpoint (``uidil.analysis.clone_error``), with
 the run's paper's number (the mean of its last 100 evaluations) and its share of evaluation episodes reaching the
 handle. Needs the run folders' checkpoints (a report's runs.tar.xz keeps none): run it on the sweep folder, from the
-repository root, and keep its output (closeness.md).
+repository root. Its rows are merged into closeness.csv beside this file (a run measured once stays there when a
+later session's sweep folder no longer has it), and the table of every row is printed.
 
     python results/nutassembly-bcterm/closeness.py [SWEEP ...] > results/nutassembly-bcterm/closeness.md
 """
 
 from __future__ import annotations
 
+import csv
 import sys
 from pathlib import Path
 
 from uidil.analysis import clone_error, mean_std, read_metrics, read_summary
+
+CSV = Path(__file__).with_name("closeness.csv")
+FIELDS = ["arm", "method", "seed", "init", "final", "best", "return", "reached"]
 
 
 def rows(roots: list[Path]) -> list[dict]:
@@ -44,7 +49,22 @@ def rows(roots: list[Path]) -> list[dict]:
 
 def main(argv: list[str]) -> None:
     roots = [Path(a) for a in argv] or [Path("sweeps/nutassembly-bcterm")]
-    table = rows(roots)
+    merged = {}
+    if CSV.exists():
+        for r in csv.DictReader(CSV.open()):
+            merged[(r["arm"], r["method"], int(r["seed"]))] = {
+                **r,
+                "seed": int(r["seed"]),
+                **{k: float(r[k]) for k in ("init", "final", "best", "return")},
+                "reached": float(r["reached"]) if r["reached"] else None,
+            }
+    for r in rows(roots):
+        merged[(r["arm"], r["method"], r["seed"])] = r
+    table = [merged[k] for k in sorted(merged)]
+    with CSV.open("w", newline="") as f:
+        w = csv.DictWriter(f, FIELDS)
+        w.writeheader()
+        w.writerows({k: ("" if r[k] is None else r[k]) for k in FIELDS} for r in table)
     print("# How far the runs moved from their clone (`python results/nutassembly-bcterm/closeness.py`)\n")
     print(
         "Mean action's squared error on the pairs `--init-policy bc` held out (20% of the blocks, the run's seed): "

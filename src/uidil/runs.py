@@ -135,24 +135,33 @@ def open_runs(path: str | os.PathLike) -> Path:
     return p
 
 
+def unpacked_from(path: str | os.PathLike) -> tuple[Path, Path] | None:
+    """(the kept-runs archive, the place in its ``runs/`` folder) of a path inside an unpacked archive
+    (:func:`open_runs`), or None for any other path."""
+    p = Path(path)
+    for up in (p, *p.parents):
+        marker = up.parent / ".complete"
+        if up.name == "runs" and up.parent.parent.name == "kept-runs" and marker.is_file():
+            try:
+                return Path(marker.read_text().strip()), p.relative_to(up)
+            except OSError:
+                return None
+    return None
+
+
 def kept_path(path: str | os.PathLike) -> Path:
     """Where ``path`` is kept: a run folder inside an unpacked kept-runs archive (:func:`open_runs`) as the place
     in the archive's ``runs/`` folder it came from (relative to the working folder where it lies under it), so a
     report remade from an archive names its runs the same on every machine; other paths as given."""
     p = Path(path)
-    for up in p.parents:
-        marker = up.parent / ".complete"
-        if up.name == "runs" and up.parent.parent.name == "kept-runs" and marker.is_file():
-            try:
-                archive = Path(marker.read_text().strip())
-            except OSError:
-                return p
-            kept = archive.parent / "runs" / p.relative_to(up)
-            try:
-                return kept.resolve().relative_to(Path.cwd().resolve())
-            except ValueError:
-                return kept
-    return p
+    where = unpacked_from(p)
+    if where is None:
+        return p
+    kept = where[0].parent / "runs" / where[1]
+    try:
+        return kept.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        return kept
 
 
 def _cache_root() -> Path:

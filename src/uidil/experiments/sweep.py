@@ -381,11 +381,18 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
     and ``reused.json`` says where it came from and which file it named before."""
 
     found: dict[str, tuple[bool, str]] = {}
+    deeper: dict[Path, list[Path]] = {}  # per source, its finished run folders, the shallowest first
     for name, cfg in configs.items():
         if (root / name).exists():
             continue
         for src in sources:
             d = Path(src) / name
+            if not (d / "summary.json").is_file():
+                # a report of several sweep folders keeps each one's runs under its name (fair-play/Hopper-v5/...):
+                # the same run one or more folders deeper, the shallowest first (its settings are checked below)
+                runs = deeper.setdefault(Path(src), _finished_folders(Path(src)))
+                tail = Path(name).parts
+                d = next((r for r in runs if r.relative_to(src).parts[-len(tail) :] == tail), d)
             summary, stored, corrupt = _finished_run(d)
             if corrupt:
                 found[name] = False, f"not taken from {src}: {corrupt}"
@@ -400,6 +407,13 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
             found[name] = True, f"from {src}"
             break
     return found
+
+
+def _finished_folders(src: Path) -> list[Path]:
+    """``src``'s run folders that hold a summary.json, the shallowest first."""
+    if not src.is_dir():
+        return []
+    return [f.parent for f in sorted(src.rglob("summary.json"), key=lambda f: (len(f.parts), str(f)))]
 
 
 def _not_reusable(summary: dict[str, Any], stored: dict[str, Any], cfg: TrainConfig) -> str:

@@ -14,7 +14,16 @@ from rich.table import Table
 
 from uidil.cli_demos import friendly
 from uidil.errors import UidError
-from uidil.runs import METRICS_KEPT, RUN_FILES, RUNS_ARCHIVE, RunDir, kept_metrics_text, open_runs, pack_runs
+from uidil.runs import (
+    METRICS_KEPT,
+    RUN_FILES,
+    RUNS_ARCHIVE,
+    RunDir,
+    kept_metrics_text,
+    open_runs,
+    pack_runs,
+    unpacked_from,
+)
 
 
 def _pm(ms: tuple[float, float, int] | list | None) -> str:
@@ -151,6 +160,11 @@ def copy_run_files(roots: list[Path], dest: Path) -> tuple[int, int]:
     import tempfile
 
     dest = Path(dest)
+    # a root read from this very archive (`uid report sweeps/x results/x/runs --out results/x --keep-runs`) is kept
+    # already: the merge below keeps every member the new files do not replace; staged again under a root name it
+    # would nest a copy of the whole archive one folder deeper at every report
+    own = dest.with_name(dest.name + ".tar.xz").resolve()
+    roots = [r for r in roots if (u := unpacked_from(r)) is None or u[0].resolve() != own]
     older = _older_layout(dest)
     staging = Path(tempfile.mkdtemp(prefix=".kept-runs-", dir=dest.parent if dest.parent.exists() else None))
     try:
