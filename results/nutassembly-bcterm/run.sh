@@ -13,6 +13,7 @@ commit=d9d7516
 here=results/nutassembly-bcterm
 if [ ! -d "$wt/src/uidil" ]; then git -C "$main" worktree add -f "$wt" "$commit"; fi
 [ -d "$main/.venv" ] && . "$main/.venv/bin/activate"
+PYTHONPATH="$wt/src" python -c "import uidil, sys; p = uidil.__file__; sys.exit(0 if p.startswith('$wt') else f'uidil comes from {p}, not $wt')"
 reuse=()
 [ -f "$main/$here/runs.tar.xz" ] && reuse=(--reuse "$main/$here/runs")
 for seed in ${SEEDS:-0 1 2}; do
