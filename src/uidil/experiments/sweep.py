@@ -381,7 +381,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
     and ``reused.json`` says where it came from and which file it named before."""
 
     found: dict[str, tuple[bool, str]] = {}
-    deeper: dict[Path, list[Path]] = {}  # per source, its finished run folders, the shallowest first
+    deeper: dict[Path, list[tuple[tuple[str, ...], Path]]] = {}  # per source: its finished runs, the shallowest first
     for name, cfg in configs.items():
         if (root / name).exists():
             continue
@@ -392,7 +392,7 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
                 # the same run one or more folders deeper, the shallowest first (its settings are checked below)
                 runs = deeper.setdefault(Path(src), _finished_folders(Path(src)))
                 tail = Path(name).parts
-                d = next((r for r in runs if r.relative_to(src).parts[-len(tail) :] == tail), d)
+                d = next((r for parts, r in runs if parts[-len(tail) :] == tail), d)
             summary, stored, corrupt = _finished_run(d)
             if corrupt:
                 found[name] = False, f"not taken from {src}: {corrupt}"
@@ -409,11 +409,13 @@ def reuse_runs(root: Path, configs: dict[str, TrainConfig], sources: list[Path])
     return found
 
 
-def _finished_folders(src: Path) -> list[Path]:
-    """``src``'s run folders that hold a summary.json, the shallowest first."""
+def _finished_folders(src: Path) -> list[tuple[tuple[str, ...], Path]]:
+    """``src``'s run folders that hold a summary.json, with their path's parts relative to ``src``, the shallowest
+    first."""
     if not src.is_dir():
         return []
-    return [f.parent for f in sorted(src.rglob("summary.json"), key=lambda f: (len(f.parts), str(f)))]
+    found = sorted(src.rglob("summary.json"), key=lambda f: (len(f.parts), str(f)))
+    return [(f.parent.relative_to(src).parts, f.parent) for f in found]
 
 
 def _not_reusable(summary: dict[str, Any], stored: dict[str, Any], cfg: TrainConfig) -> str:
