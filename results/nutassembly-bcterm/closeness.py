@@ -30,8 +30,8 @@ def rows(roots: list[Path]) -> list[dict]:
         s = read_summary(run)
         metrics = read_metrics(run)
         init = next((m["init/val_mse"] for m in metrics if "init/val_mse" in m), None)
-        if init is None:
-            continue
+        if init is None or not (run / "checkpoints" / "latest.pt").exists():
+            continue  # not a bc-started run, or one reused from an archive (its row is in closeness.csv already)
         out.append(
             {
                 "arm": "bc-term" if "bc_term=" in run.parent.name else "no-term",
