@@ -27,11 +27,12 @@ def rows(roots: list[Path]) -> list[dict]:
     out = []
     for summary in sorted(p for root in roots for p in root.rglob("summary.json")):
         run = summary.parent
+        if not (run / "checkpoints" / "latest.pt").exists():
+            continue  # reused from an archive, which keeps no checkpoints (its row is in closeness.csv already)
+        init = next((m["init/val_mse"] for m in read_metrics(run) if "init/val_mse" in m), None)
+        if init is None:
+            continue  # not a bc-started run
         s = read_summary(run)
-        metrics = read_metrics(run)
-        init = next((m["init/val_mse"] for m in metrics if "init/val_mse" in m), None)
-        if init is None or not (run / "checkpoints" / "latest.pt").exists():
-            continue  # not a bc-started run, or one reused from an archive (its row is in closeness.csv already)
         out.append(
             {
                 "arm": "bc-term" if "bc_term=" in run.parent.name else "no-term",
